@@ -157,3 +157,12 @@ set_tests_properties(analysis_py PROPERTIES LABELS tools TIMEOUT 300)
 # harness (one user-mode-linux boot per script).
 cutbox_gtest(shape_cut_test sim sim/shape_cut_test.cc)
 target_link_libraries(shape_cut_test PRIVATE cutbox_bus_tools)
+foreach(t bus_engage bus_watchdog bus_badframes bus_conformance)
+  add_test(NAME vcan_${t}
+           COMMAND ${PROJECT_SOURCE_DIR}/host_tools/with-vcan -- ${PROJECT_SOURCE_DIR}/tests/vcan/${t}_test.sh
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  # RUN_SERIAL: they judge rates and node timing on an emulated CPU; a second
+  # guest or a compile beside them on the 2-core machine is what makes them slow.
+  set_tests_properties(vcan_${t} PROPERTIES LABELS vcan TIMEOUT 900 RUN_SERIAL TRUE
+                       ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_BUILD_DIR=${CMAKE_BINARY_DIR}")
+endforeach()

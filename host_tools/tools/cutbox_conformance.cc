@@ -28,10 +28,12 @@
 //             and 100 rad/s, (slave) wrench within 500 N / 50 Nm; no "not available"
 //   boot      safe (Enabled = 0) before any command
 //   answers   every command answered by exactly one state frame echoing its Cycle
-//             (late answers are reported; frames sent while no command came for 1.5
-//             periods are free-running, not answers)
+//             (late answers are reported; a frame echoing an answered Cycle is
+//             free-running, not an answer, when read half a period or more after
+//             its answer, or after a late answer)
 //   rate      free-running frames (listen, silent) at 1e6/period_us per second
-//             within 20 %
+//             within 20 %, over the time the guest ran (stalls of the whole
+//             emulated machine, seen in this tool's own wake-ups, subtracted)
 //   move      probe: moved > 1 mm along W with Enable = 1, reporting Enabled = 1
 //   hold      probe: moved < max(0.2 mm, 10 % of move) with Enable = 0, reporting Enabled = 0
 //   na        Enabled = 0 answering a command with a "not available" wrench, no motion
@@ -87,7 +89,8 @@ struct Sent {
 };
 
 struct Rx {
-  std::uint64_t t_us;
+  std::uint64_t t_us;     // receive time (kernel, converted; may be early by up to a period, see below)
+  std::uint64_t read_us;  // when this tool read it (its own clock: exact, and never early)
   cutbox::proto::Integrity integrity;
   bool fd;
   bool brs;
@@ -232,6 +235,13 @@ int main(int argc, char** argv) {
     cutbox::RtOptions ro;
     ro.priority = opt.priority;
     ro.hold_dma_latency = false;
+    // No mlockall: under user-mode-linux locking the whole binary faults in
+    // every page at once and holds the emulated machine for hundreds of ms,
+    // long enough for the box to miss most deadlines of a window
+    // (LOOP_OVERRUN). A node's working set is small and is touched in its
+    // first cycles anyway.
+    ro.lock_memory = false;
+    ro.stack_prefault_bytes = std::size_t{64} * 1024U;
     (void)rt.apply(ro, stderr);
   }
   cutbox::SocketCanConfig pc;
@@ -268,6 +278,8 @@ int main(int argc, char** argv) {
   std::vector<Rx> rx;
   sent.reserve(static_cast<std::size_t>(periods(opt.answer_s) + 2000U));
   rx.reserve(sent.capacity() * 2U);
+  std::vector<std::uint64_t> wakes;  // this tool's own wake-ups: its stalls are the guest's
+  wakes.reserve(rx.capacity());
   std::uint64_t foreign_cmds = 0;
   std::uint32_t cycle = 1000;  // any start: nodes must not assume 0
   std::uint8_t counter = 0;
@@ -282,6 +294,7 @@ int main(int argc, char** argv) {
     for (std::uint64_t k = 0; k < len[ph] && *stop == 0; ++k) {
       clock.sleep_until_us(next);
       const std::uint64_t now = clock.now_us();
+      wakes.push_back(now);
       next += period_us;
       if (next <= now) {
         next = now + period_us;  // late: no burst of commands
@@ -295,6 +308,7 @@ int main(int argc, char** argv) {
           }
           Rx r{};
           r.t_us = f.timestamp_us != 0 ? f.timestamp_us : now;
+          r.read_us = std::max(now, r.t_us);  // the port read it after `now`
           r.fd = f.fd;
           r.brs = f.brs;
           r.len = f.len;
@@ -428,15 +442,26 @@ int main(int argc, char** argv) {
 
   // answers. The first frame echoing a Cycle sent is its answer. A later frame
   // echoing the same Cycle is free-running (legal: the node saw no command for 2
-  // of its periods) when it left at least 1.5 periods after that command was
-  // sent, else an extra answer. A frame echoing a Cycle never sent is legal
-  // only as a free-running frame before the first answer (it echoes what the
-  // node answered before, 0 after boot).
+  // of its periods, judged on its own clock from the commands' arrival) when
+  // this tool read it half a period or more after the answer, or when the
+  // answer itself was read a period or more after the command was sent (the
+  // node was late: by its clock the box had been silent when it caught up, and
+  // it may free-run right after answering). Otherwise it is an extra answer: a
+  // node answering twice sends both frames together, promptly. Read times, not
+  // receive times: SocketCanPort converts the kernel's CLOCK_REALTIME stamp with
+  // two clock reads, and a stall of the (emulated) machine between them makes a
+  // stamp early by up to a period (clamped to the previous drain), on both
+  // sides of the bus.
+  // A frame echoing a Cycle never sent is legal only as a free-running frame
+  // before the first answer (it echoes what the node answered before, 0 after
+  // boot).
   std::vector<std::uint32_t> answered(sent.size(), 0);
+  std::vector<std::uint64_t> answer_read_us(sent.size(), 0);
   std::uint64_t unknown_echo = 0;
   std::uint64_t late = 0;
   std::uint64_t answers = 0;
   std::uint64_t extra = 0;
+  std::string first_extra;
   std::uint64_t free_running = 0;
   const std::uint32_t first_cycle = sent.empty() ? 0 : sent.front().cycle;
   bool any_answer = false;
@@ -456,18 +481,24 @@ int main(int argc, char** argv) {
     const std::size_t idx = e - first_cycle;
     if (answered[idx] == 0) {
       r.kind = Rx::Kind::kAnswer;
+      answer_read_us[idx] = r.read_us;
       any_answer = true;
       ++answered[idx];
       ++answers;
       if (idx + 1 < sent.size() && r.t_us > sent[idx + 1].t_us) {
         ++late;
       }
-    } else if (r.t_us >= sent[idx].t_us + period_us * 3U / 2U) {
+    } else if (r.read_us >= answer_read_us[idx] + period_us / 2U || answer_read_us[idx] >= sent[idx].t_us + period_us) {
       r.kind = Rx::Kind::kFreeRun;
       ++free_running;
     } else {
       r.kind = Rx::Kind::kExtra;
-      ++extra;
+      if (extra++ == 0) {
+        first_extra = "; first extra: echo " + std::to_string(e) + ", read " +
+                      fmt("%.1f", static_cast<double>(r.read_us - answer_read_us[idx]) * 1e-3) +
+                      " ms after its answer";
+      }
+      ++answered[idx];
     }
   }
   std::uint64_t missing = 0;
@@ -479,10 +510,33 @@ int main(int argc, char** argv) {
           " extra answers, " + std::to_string(unknown_echo) + " echoing a Cycle never sent, " +
           std::to_string(free_running) + " free-running; " +
           fmt("%.1f", sent.empty() ? 0.0 : 100.0 * static_cast<double>(answers - late) / static_cast<double>(std::max<std::uint64_t>(answers, 1))) +
-          " % arrived before the next command" + (send_fail > 0 ? "; " + std::to_string(send_fail) + " sends failed" : ""));
+          " % arrived before the next command" + (send_fail > 0 ? "; " + std::to_string(send_fail) + " sends failed" : "") +
+          first_extra);
 
-  // rate while silent (listen, and silent after its first 2 periods)
-  const auto rate_of = [&rx, period_us](Phase ph, std::uint64_t from_us) {
+  // Rate while silent (listen, and silent after its first 2 periods). Under an
+  // emulator the whole guest stalls now and then (100-220 ms under
+  // user-mode-linux, docs/vcan.md): nobody runs, the node sends nothing. This
+  // tool's own wake-ups show those stalls (a gap of more than 1.5 periods: the
+  // time beyond one period is stalled), and the rate is judged over the time
+  // the guest ran; the raw rate is printed too.
+  const auto stalled_us = [&wakes, period_us](std::uint64_t t0, std::uint64_t t1) {
+    std::uint64_t lost = 0;
+    for (std::size_t i = 1; i < wakes.size(); ++i) {
+      const std::uint64_t a = std::max(wakes[i - 1], t0);
+      const std::uint64_t b = std::min(wakes[i], t1);
+      if (b > a && wakes[i] - wakes[i - 1] > period_us * 3U / 2U) {
+        lost += (b - a) > period_us ? (b - a) - period_us : 0U;
+      }
+    }
+    return lost;
+  };
+  struct Rate {
+    double raw = 0.0;
+    double running = 0.0;
+    double stalled_s = 0.0;
+  };
+  const auto rate_of = [&rx, &stalled_us](Phase ph, std::uint64_t from_us) {
+    Rate out;
     std::uint64_t n = 0;
     std::uint64_t t0 = 0;
     std::uint64_t t1 = 0;
@@ -495,17 +549,24 @@ int main(int argc, char** argv) {
         ++n;
       }
     }
-    (void)period_us;
-    return n > 2 ? static_cast<double>(n - 1) / (static_cast<double>(t1 - t0) * 1e-6) : 0.0;
+    if (n > 2) {
+      const std::uint64_t lost = std::min(stalled_us(t0, t1), (t1 - t0) / 2U);
+      out.raw = static_cast<double>(n - 1) / (static_cast<double>(t1 - t0) * 1e-6);
+      out.running = static_cast<double>(n - 1) / (static_cast<double>(t1 - t0 - lost) * 1e-6);
+      out.stalled_s = static_cast<double>(lost) * 1e-6;
+    }
+    return out;
   };
   const double nominal = 1e6 / static_cast<double>(period_us);
-  const double r_listen = rate_of(Phase::kListen, 0);
+  const Rate r_listen = rate_of(Phase::kListen, 0);
   const std::uint64_t silence_from = sent.empty() ? 0 : sent.back().t_us;
-  const double r_silent = rate_of(Phase::kSilent, silence_from + 2U * period_us);
-  const auto within = [nominal](double r) { return r >= 0.8 * nominal && r <= 1.2 * nominal; };
+  const Rate r_silent = rate_of(Phase::kSilent, silence_from + 2U * period_us);
+  const auto within = [nominal](const Rate& r) { return r.running >= 0.8 * nominal && r.running <= 1.2 * nominal; };
   add("rate", within(r_listen) && within(r_silent),
-      "free-running " + fmt("%.1f", r_listen) + " frames/s before any command, " + fmt("%.1f", r_silent) +
-          " frames/s after the box fell silent; nominal " + fmt("%.1f", nominal) + " (+-20 %)");
+      "free-running " + fmt("%.1f", r_listen.running) + " frames/s before any command (raw " +
+          fmt("%.1f", r_listen.raw) + ", " + fmt("%.2f", r_listen.stalled_s) + " s stalled), " +
+          fmt("%.1f", r_silent.running) + " frames/s after the box fell silent (raw " + fmt("%.1f", r_silent.raw) +
+          ", " + fmt("%.2f", r_silent.stalled_s) + " s stalled); nominal " + fmt("%.1f", nominal) + " (+-20 %)");
 
   // probes: the pose of the answers of a phase, relative to its first answer
   const Vec3 w_dir = probe.head<3>().normalized();
@@ -607,7 +668,8 @@ int main(int argc, char** argv) {
           << ", \"detail\": \"" << d << "\"}";
     }
     out << "}, \"move_mm\": " << move_mm << ", \"hold_mm\": " << hold_mm << ", \"watchdog_safe_ms\": " << safe_ms
-        << ", \"rate_listen_fps\": " << r_listen << ", \"rate_silent_fps\": " << r_silent << "}\n";
+        << ", \"rate_listen_fps\": " << r_listen.running << ", \"rate_silent_fps\": " << r_silent.running
+        << ", \"rate_listen_raw_fps\": " << r_listen.raw << ", \"rate_silent_raw_fps\": " << r_silent.raw << "}\n";
     if (!out) {
       std::fprintf(stderr, "cutbox-conformance: cannot write %s\n", opt.json.c_str());
       return 1;

@@ -278,6 +278,13 @@ int main(int argc, char** argv) {
     cutbox::RtOptions ro;
     ro.priority = opt.priority;
     ro.hold_dma_latency = false;
+    // No mlockall: under user-mode-linux locking the whole binary faults in
+    // every page at once and holds the emulated machine for hundreds of ms,
+    // long enough for the box to miss most deadlines of a window
+    // (LOOP_OVERRUN). A node's working set is small and is touched in its
+    // first cycles anyway.
+    ro.lock_memory = false;
+    ro.stack_prefault_bytes = std::size_t{64} * 1024U;
     (void)rt.apply(ro, stderr);
   }
   if (!cutbox::install_stop_handlers(&err)) {

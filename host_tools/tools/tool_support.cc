@@ -43,10 +43,7 @@ bool check_valid(const std::string& what, const Params& p, std::string* error) {
   std::string line;
   error->clear();
   while (std::getline(lines, line)) {
-    *error += what;
-    *error += ": ";
-    *error += line;
-    *error += "\n";
+    error->append(what).append(": ").append(line).append("\n");
   }
   if (!error->empty() && error->back() == '\n') {
     error->pop_back();
@@ -127,7 +124,9 @@ bool load_params(const ParamsChoice& choice, LoadedParams* out, std::string* err
       return false;
     }
     out->params = bp.params;
-    out->note = bp.message;
+    const std::string prefix = "parameters: ";
+    out->note = "store " + (bp.message.compare(0, prefix.size(), prefix) == 0 ? bp.message.substr(prefix.size())
+                                                                               : bp.message);
     return check_valid(choice.store_path, out->params, error);
   }
   return true;

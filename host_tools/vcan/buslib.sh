@@ -23,6 +23,19 @@
 # tolerates (missed deadlines, 400 ms timeouts). Recorder and console stay
 # SCHED_OTHER (the recorder's 8 MiB socket buffers ride out the waits).
 
+# bus_param_of IMAGE|SOURCE KEY: one parameter's value as cutbox-param shows it
+# (a TOML source is compiled first, into BUS_DIR): bus_param_of F loop.period_us.
+bus_param_of() {
+  local img=$1 v
+  if [[ $img != *.cbp ]]; then
+    img=$BUS_DIR/$(basename "$1").cbp
+    "$BUS_BIN/cutbox-param" compile "$1" -o "$img" >/dev/null || bus_die "cutbox-param compile $1 failed"
+  fi
+  v=$("$BUS_BIN/cutbox-param" show "$img" | awk -v k="$2" '{ sub(/^\*/, ""); if ($1 == k && $2 == "=") { print $3; exit } }')
+  [[ -n $v ]] || bus_die "no $2 in $img"
+  echo "$v"
+}
+
 # bus_params_with FILE EXTRA_TOML: FILE = the route's profile source plus EXTRA_TOML
 # (tables the profile does not set, e.g. "[trace]\nenable = true"). Natively the
 # profile is the schema defaults, so FILE holds EXTRA_TOML alone.
@@ -47,10 +60,9 @@ bus_init() { # DIR_PARENT
     [[ -x $BUS_BIN/$t ]] || bus_die "$BUS_BIN/$t is missing: build first (cmake --build)"
   done
   [[ -f $BUS_IMAGE ]] || bus_die "$BUS_IMAGE is missing: the build compiles it (target cutbox_images)"
-  BUS_PERIOD_US=$("$BUS_BIN/cutbox-param" show "$BUS_IMAGE" | sed -n 's/^[* ] loop\.period_us = \([0-9]*\) us.*/\1/p')
-  [[ $BUS_PERIOD_US =~ ^[0-9]+$ ]] || BUS_PERIOD_US=$([[ $BUS_ROUTE == uml ]] && echo 4000 || echo 1000)
   mkdir -p "$1"
   BUS_DIR=$(mktemp -d "$1/run.XXXXXX")
+  BUS_PERIOD_US=$(bus_param_of "$BUS_IMAGE" loop.period_us)
   BUS_PIDS=()
   BUS_SIM_PRIO=${BUS_SIM_PRIO:-85}
   BUS_BOX_PRIO=${BUS_BOX_PRIO:-80}

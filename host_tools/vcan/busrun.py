@@ -183,7 +183,10 @@ def segment_report(run: Run, st: dict, seg: dict) -> dict:
         if name == "BOX_STATUS":  # sent on both buses: count one
             sel &= run.ifaces(name) == status_iface
         n = int(sel.sum())
-        frames[name] = {"frames": n, "per_cycle": n / max(1, c1 - c0)}
+        # distinct: cycles answered (a state frame echoes the Cycle it answers;
+        # a free-running frame, sent while the box is silent, repeats the last)
+        distinct = int(np.unique(c[sel]).size)
+        frames[name] = {"frames": n, "per_cycle": n / max(1, c1 - c0), "distinct": distinct}
     rep["frames"] = frames
     # time window of the engagement: from its first to its last MASTER_CMD
     mc, mt = run.values("MASTER_CMD", "Cycle"), run.times("MASTER_CMD")

@@ -13,6 +13,7 @@ import signal
 import socket
 import subprocess
 import tempfile
+import tomllib
 import time
 import unittest
 
@@ -110,7 +111,9 @@ class Runs(unittest.TestCase):
 
     def test_period_comes_from_the_parameters(self):
         s, _, _ = self.run_json(["--cycles", "3", "--params", str(REPO / "config" / "profiles" / "emulator.toml")])
-        self.assertEqual(s["period_us"], 4000)
+        profile = tomllib.loads((REPO / "config" / "profiles" / "emulator.toml").read_text())
+        self.assertEqual(s["period_us"], profile["loop"]["period_us"])
+        self.assertNotEqual(s["period_us"], 1000, "the profile's period, not the default")
 
     def test_store_that_does_not_boot_runs_in_fault(self):
         with tempfile.TemporaryDirectory() as d:

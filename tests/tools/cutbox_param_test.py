@@ -529,11 +529,13 @@ class BuildProducts(ToolCase):
         rc, out, err = run("show", built)
         self.assertEqual(rc, 0, err)
         shown = parse_show(self, out)
-        self.assertEqual(shown["loop.period_us"][:2], (True, "4000"))
+        period = int(shown["loop.period_us"][1])
+        self.assertTrue(shown["loop.period_us"][0], "the profile sets its own period")
+        self.assertGreaterEqual(period, 4000, "user-mode-linux cannot keep 1 kHz (docs/vcan.md)")
         for key in ("watchdog.master_timeout_ms", "watchdog.slave_timeout_ms"):
             self.assertGreaterEqual(int(shown[key][1]), 40, key)
         # The overrun window still spans about one second of cycles.
-        self.assertEqual(int(shown["loop.overrun_window"][1]) * 4000, 1_000_000)
+        self.assertEqual(int(shown["loop.overrun_window"][1]) * period, 1_000_000)
 
 
 class DemoBootsFromTheStore(ToolCase):

@@ -18,6 +18,7 @@ t0=$(date +%s.%N)
 command -v cansend >/dev/null || bus_die "cansend not found (Debian package can-utils)"
 events=$BUS_DIR/events
 params=$BUS_PARAMS_SRC
+BUS_PERIOD_US=$(bus_param_of "$params" loop.period_us)  # what the box runs on
 failed=0
 bus_log "route $BUS_ROUTE, period $BUS_PERIOD_US us, parameters $params"
 

@@ -99,7 +99,7 @@ def rates_in(run: busrun.Run, segs, period_us: int, route: str) -> dict:
     return out
 
 
-def ages(segs, assert_exchange=True):
+def ages(segs, assert_exchange=True, note=""):
     ma = [s["master_age_ms"] for s in segs if s["cycles"] > 0]
     sa = [s["slave_age_ms"] for s in segs if s["cycles"] > 0]
     mc = [s["master_age_cycles"] for s in segs if s["cycles"] > 0]
@@ -107,7 +107,7 @@ def ages(segs, assert_exchange=True):
     if not ma:
         return
     wmean = lambda xs: sum(x["mean"] * x["n"] for x in xs) / max(1, sum(x["n"] for x in xs))
-    measure(f"input age in ACTIVE: master mean {wmean(ma):.2f} ms max {max(x['max'] for x in ma):.2f} ms "
+    measure(f"input age in ACTIVE{note}: master mean {wmean(ma):.2f} ms max {max(x['max'] for x in ma):.2f} ms "
             f"(cycles mean {wmean(mc):.2f} max {max(x['max'] for x in mc):.0f}); slave mean {wmean(sa):.2f} ms "
             f"max {max(x['max'] for x in sa):.2f} ms (cycles mean {wmean(sc):.2f} max {max(x['max'] for x in sc):.0f})")
     if not assert_exchange:
@@ -141,8 +141,14 @@ def cmd_engage(a) -> None:
               f"mode {s['mode']}: one MASTER_CMD and one SLAVE_CMD per box cycle ({fr['MASTER_CMD']['frames']}, "
               f"{fr['SLAVE_CMD']['frames']} for {s['cycles']} cycles)")
         for n in ("MASTER_STATE", "SLAVE_STATE"):
-            check(0.99 <= fr[n]["per_cycle"] <= 1.02,
-                  f"mode {s['mode']}: {n} answers every cycle ({fr[n]['frames']} for {s['cycles']} cycles)")
+            # Every cycle answered (distinct EchoCycle values); the surplus are the
+            # node's free-running frames while the box stalled (the contract: after
+            # 2 silent periods a node sends its state every period, echoing the last
+            # Cycle it answered), bounded by the box's missed deadlines.
+            extra = fr[n]["frames"] - fr[n]["distinct"]
+            check(fr[n]["distinct"] >= 0.99 * s["cycles"] and extra <= max(5, 2 * s["missed_deadlines"]),
+                  f"mode {s['mode']}: {n} answers every cycle ({fr[n]['distinct']} cycles answered of {s['cycles']}; "
+                  f"{extra} free-running frames while the box stalled, {s['missed_deadlines']} missed deadlines)")
         check(fr["BOX_TRACE"]["frames"] == s["cycles"],
               f"mode {s['mode']}: BOX_TRACE every cycle (trace.enable, decimation 1): {fr['BOX_TRACE']['frames']}")
         check(s["e2e_bad"] == 0 and s["rx_unknown"] == 0, f"mode {s['mode']}: no bad frame counted by the box "
@@ -322,7 +328,7 @@ def cmd_watchdog(a) -> None:
     rr = busrun.rates(run, a.period_us)
     measure("rates over the whole log: " + ", ".join(f"{k} {v['fps']:.1f}/s" for k, v in rr.items()))
     segs = [busrun.segment_report(run, st, s) for s in busrun.engagements(st)]
-    ages(segs, assert_exchange=False)  # includes the cycles after a kill, where the age grows to the timeout
+    ages(segs, assert_exchange=False, note=" (with the cycles after each kill, where it grows to the timeout)")
 
 
 # ----------------------------------------------------------------- bad frames
@@ -345,8 +351,9 @@ def cmd_badframes(a) -> None:
     segs = []
     measure("rates over the whole log: " + ", ".join(f"{k} {v['fps']:.1f}/s" for k, v in busrun.rates(run, a.period_us).items()))
     if st is not None:
-        measure(f"input age in IDLE (BOX_STATUS): master mean {np.nanmean(st['MasterAge']) * 1e3:.2f} ms, "
-                f"slave mean {np.nanmean(st['SlaveAge']) * 1e3:.2f} ms")
+        measure(f"input age in IDLE (BOX_STATUS): master mean {np.nanmean(st['MasterAge']) * 1e3:.2f} ms (stopped for "
+                f"the injections: saturates at 65.5 ms), slave mean {np.nanmean(st['SlaveAge']) * 1e3:.2f} ms, "
+                f"max {np.nanmax(st['SlaveAge']) * 1e3:.2f} ms")
     del segs
 
 

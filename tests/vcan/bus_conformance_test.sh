@@ -17,6 +17,7 @@ trap 'bus_stop_all; [[ ${keep:-0} == 1 ]] || rm -rf "$BUS_DIR"' EXIT
 t0=$(date +%s.%N)
 [[ -x $BUS_BIN/cutbox-conformance ]] || bus_die "$BUS_BIN/cutbox-conformance is missing"
 params=$BUS_PARAMS_SRC
+BUS_PERIOD_US=$(bus_param_of "$params" loop.period_us)  # what the box runs on
 failed=0
 bus_log "route $BUS_ROUTE, period $BUS_PERIOD_US us, parameters $params"
 

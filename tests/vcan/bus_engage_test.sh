@@ -4,7 +4,7 @@
 #   the route's profile (emulator profile under user-mode-linux, defaults
 #   natively) plus trace.enable; cutbox-record captures both buses;
 #   cutbox-console engages T, U and C in turn (OPERATOR_CMD, --wait-state
-#   ACTIVE), the master's operator cuts a slanted line, then disengages (IDLE).
+#   ACTIVE), the master's operator cuts a 3 cm line, then disengages (IDLE).
 # Then tests/vcan/bus_check.py engage checks the capture: every engagement
 # reached ACTIVE and came back through DISENGAGED; one command per box cycle and
 # an answer to each; control frames at the profile's rate (frames/s within 20 %
@@ -20,11 +20,12 @@ trap 'bus_stop_all; [[ ${keep:-0} == 1 ]] || rm -rf "$BUS_DIR"' EXIT
 t0=$(date +%s.%N)
 params=$BUS_DIR/params.toml
 bus_params_with "$params" '[trace]\nenable = true\ndecimation = 1'
+BUS_PERIOD_US=$(bus_param_of "$params" loop.period_us)  # what the box runs on
 bus_log "route $BUS_ROUTE, period $BUS_PERIOD_US us, parameters $params ($(basename "$BUS_PARAMS_SRC") + trace)"
 
 bus_start rec "$BUS_BIN/cutbox-record" --if vcan0,vcan1 -o "$BUS_DIR/bus.log"
 bus_start_box --params "$params"
-BUS_MASTER_ARGS="--shape slant --length-mm 30" bus_start_sims --params "$params"
+BUS_MASTER_ARGS="--shape line --length-mm 30" bus_start_sims --params "$params"
 cut_s=$(sed -n 's/.*shape [a-z]* (\([0-9.]*\) s per engage).*/\1/p' "$BUS_DIR/master.out")
 failed=0
 for mode in T U C; do

@@ -72,7 +72,7 @@ def status(iface="vcan0"):
 
 
 def settle():
-    time.sleep(0.2)  # the box reads the frames in its next cycle (4 ms); statuses come every ~12 ms
+    time.sleep(0.2)  # the box reads the frames in its next cycle (8 ms); a status follows every cycle there
 
 
 steps = []

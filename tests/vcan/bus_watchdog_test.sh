@@ -25,6 +25,7 @@ events=$BUS_DIR/events
 ev() { printf '%s %s\n' "$1" "$2" >>"$events"; }
 now() { date +%s.%N; }  # CLOCK_REALTIME, the clock of the log's timestamps
 params=$BUS_PARAMS_SRC
+BUS_PERIOD_US=$(bus_param_of "$params" loop.period_us)  # what the box runs on
 failed=0
 fail() { failed=1; bus_log "FAIL: $*"; }
 bus_log "route $BUS_ROUTE, period $BUS_PERIOD_US us, parameters $params"
@@ -60,7 +61,7 @@ start_node master
 start_node slave
 bus_wait_present
 node_wd=$(sed -n 's/.*node watchdog \([0-9]*\) ms.*/\1/p' "$BUS_DIR/master.out")
-timeout_ms=$("$BUS_BIN/cutbox-param" show "$BUS_IMAGE" | sed -n 's/^[* ] watchdog\.slave_timeout_ms = \([0-9]*\) ms.*/\1/p')
+timeout_ms=$(bus_param_of "$params" watchdog.slave_timeout_ms)
 bus_log "box timeout $timeout_ms ms, node watchdog $node_wd ms"
 
 # 1. absent in IDLE

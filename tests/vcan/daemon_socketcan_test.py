@@ -14,7 +14,7 @@ Checks, with python-can as the peer on vcan0 and vcan1:
   - SIGTERM: exit 0, and the last command on each bus is enable=0 with the
     alive counter and the cycle number continuing, as the nodes expect.
 Under user-mode-linux (CUTBOX_VCAN_ROUTE=uml) the daemon runs on the emulator
-profile (config/profiles/emulator.toml: 4 ms period); natively, on the defaults.
+profile (config/profiles/emulator.toml: 8 ms period); natively, on the defaults.
 Asserts in frames and box counters, never in wall time. Exits 1 naming the
 first failed check.
 """
