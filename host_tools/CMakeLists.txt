@@ -91,3 +91,6 @@ foreach(tool sim console record conformance)
   add_executable(cutbox-${tool} tools/cutbox_${tool}.cc)
   target_link_libraries(cutbox-${tool} PRIVATE cutbox_bus_tools cutbox_warnings)
 endforeach()
+
+# --- the simulated experiment (issue 5): cutbox-trial, cutbox-replay (study/CMakeLists.txt)
+add_subdirectory(study)

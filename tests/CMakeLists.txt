@@ -166,3 +166,32 @@ foreach(t bus_engage bus_watchdog bus_badframes bus_conformance)
   set_tests_properties(vcan_${t} PROPERTIES LABELS vcan TIMEOUT 900 RUN_SERIAL TRUE
                        ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_BUILD_DIR=${CMAKE_BINARY_DIR}")
 endforeach()
+
+# --- the simulated experiment (issue 5): models, shapes, operator, trials; the CLI and replay
+if(TARGET cutbox_study)
+  cutbox_gtest(study_trial_test sim sim/study_trial_test.cc)
+  target_link_libraries(study_trial_test PRIVATE cutbox_study)
+  add_test(NAME cutbox_trial_py
+           COMMAND ${CUTBOX_PYTHON} -m unittest -v cutbox_trial_test
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+  set_tests_properties(cutbox_trial_py PROPERTIES LABELS sim
+                       ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endif()
+
+# --- the simulated study (issue 5, points 5, 6, 8): cutbox-study on a stand-in
+# trial binary (study/fake_trial.py), and a 5-subject study with the real cutbox-trial.
+# Python only (the trial binary has its own tests): not in sanitized builds, where
+# a sanitized cutbox-trial would make the 45-trial study several times slower.
+if(NOT CUTBOX_SANITIZE)
+add_test(NAME study_py
+         COMMAND ${CUTBOX_PYTHON} -m unittest -v test_study
+         WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/study)
+set_tests_properties(study_py PROPERTIES LABELS tools TIMEOUT 300)
+endif()
+if(TARGET cutbox-trial AND NOT CUTBOX_SANITIZE)
+  add_test(NAME study_e2e_py
+           COMMAND ${CUTBOX_PYTHON} -m unittest -v test_study_e2e
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/study)
+  set_tests_properties(study_e2e_py PROPERTIES LABELS tools TIMEOUT 600
+                       ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+endif()

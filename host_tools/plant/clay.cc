@@ -37,8 +37,27 @@ Vec4 Clay::wrench(const Vec4& blade_pose, const Vec4& blade_vel) const noexcept 
   const double f_l = -d * (p.c_lat_yield_N_per_m * std::tanh(vl / p.v_eps_mps) + p.c_lat_Ns_per_m2 * vl);
   const double m = -d * (p.m_yaw_yield_Nm_per_m * std::tanh(w / p.w_eps_radps) + p.c_yaw_Nms_per_rad_m * w);
 
-  const Vec3 f = f_u * u + f_l * l + f_n * z_b();
-  return make_vec4(f, m);
+  double f_lat = f_l;
+  double m_yaw = m;
+  if (p.yaw_sweep > 0.0 && p.blade_length_m > 0.0) {
+    // The swept blade (see ClayParams::yaw_sweep): midpoint rule over r in [0, L].
+    constexpr int kN = 16;
+    const double L = p.blade_length_m;
+    const double dr = L / kN;
+    double fi = 0.0;
+    double mi = 0.0;
+    for (int i = 0; i < kN; ++i) {
+      const double r = (i + 0.5) * dr;
+      const double v_r = vl - r * w;
+      const double q = -(d / L) * (p.c_lat_yield_N_per_m * std::tanh(v_r / p.v_eps_mps) + p.c_lat_Ns_per_m2 * v_r);
+      fi += q * dr;
+      mi -= r * q * dr;
+    }
+    f_lat = f_l + p.yaw_sweep * (fi - f_l);
+    m_yaw = m + p.yaw_sweep * (mi - m);
+  }
+  const Vec3 f = f_u * u + f_lat * l + f_n * z_b();
+  return make_vec4(f, m_yaw);
 }
 
 double Clay::max_damping_Ns_per_m() const noexcept {

@@ -89,6 +89,22 @@ struct ClayParams {
   double v_eps_mps = 0.002;
   // Smoothing yaw rate: the speed v_eps at the blade's mid-length L/2.
   double w_eps_radps = 0.002 / (kBladeLengthInClay_m / 2.0);
+
+  // Swept blade (issue 5). The lumped terms above treat the lateral force and
+  // the yaw torque apart, as if the whole blade moved sideways at the tip's
+  // speed, and yaw made no net force. They are the two limits of one lateral
+  // pressure spread over the blade's length L behind the tip,
+  //   q(r) = -(d / L) (c_lat_yield tanh(v_l(r) / v_eps) + c_lat v_l(r)),
+  //   v_l(r) = v.l(a) - r w  (the blade's point r behind the tip, yawing at w),
+  // whose resultant is f_l = int_0^L q dr and whose torque about the tip is
+  // m = -int_0^L r q dr: for pure translation f_l is the lumped lateral term,
+  // for pure yaw m is the lumped yaw term, but a yaw in place also pushes the
+  // clay sideways with a net force (c_lat d L w / 2 in the viscous part) that
+  // the lumped model drops. yaw_sweep in [0, 1] blends from the lumped terms (0,
+  // the default: the model as first written) to the integrated ones (1),
+  // integrated with a 16-point midpoint rule over blade_length_m.
+  double yaw_sweep = 0.0;
+  double blade_length_m = kBladeLengthInClay_m;
 };
 
 class Clay {

@@ -174,6 +174,16 @@ class CrossChecks(unittest.TestCase):
         self.assertEqual([e["effect"] for e in res["effects"]], ["shape", "mode", "shape:mode"])
         self.assertEqual(round(res["effects"][0]["F"], 2), 33.77)
 
+    def test_no_residual_variance_gives_nan_not_an_exception(self):
+        # Deterministic simulated subjects can produce identical cells (every
+        # subject 0 N lateral in U and C): the contrast F is 0/0 there.
+        rows = [(s, m, sh, 1.0) for s in range(4) for m in ("T", "U", "C") for sh in ("L", "B")]
+        df = pd.DataFrame(rows, columns=["subject", "mode", "shape", "y"])
+        res = st.rm_anova2(df, "y", "subject", ("mode", "shape"))
+        self.assertEqual(len(res["effects"]), 3)
+        for e in res["effects"]:
+            self.assertTrue(math.isnan(e["F_contrasts"]), e)
+
 
 class PostHoc(unittest.TestCase):
     def data(self, interaction):

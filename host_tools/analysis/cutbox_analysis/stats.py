@@ -247,6 +247,8 @@ def _f_from_contrasts(y: np.ndarray, c: np.ndarray):
     z = y @ c
     ss_eff = n * float((z.mean(axis=0) ** 2).sum())
     ss_err = (n - 1) * float(np.trace(np.atleast_2d(np.cov(z, rowvar=False, ddof=1))))
+    if ss_err == 0.0:  # no residual variance (e.g. identical trials): F is undefined, not infinite
+        return math.nan, p, (n - 1) * p
     return (ss_eff / p) / (ss_err / ((n - 1) * p)), p, (n - 1) * p
 
 

@@ -1,0 +1,215 @@
+#include "study/trial_runner.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <vector>
+
+#include "cutbox/box.h"
+#include "cutbox/node_codec.h"
+#include "sim/device_node.h"
+#include "tools/tool_support.h"
+
+namespace cutbox::study {
+
+const char* outcome_name(Outcome o) noexcept {
+  switch (o) {
+    case Outcome::kCompleted:
+      return "completed";
+    case Outcome::kTimeout:
+      return "timeout";
+    case Outcome::kFault:
+      return "fault";
+  }
+  return "?";
+}
+
+namespace {
+
+using plant::Vec2;
+
+Mode box_mode(plant::StudyMode m) {
+  switch (m) {
+    case plant::StudyMode::kT:
+      return Mode::kT;
+    case plant::StudyMode::kU:
+      return Mode::kU;
+    case plant::StudyMode::kC:
+      return Mode::kC;
+  }
+  return Mode::kNone;
+}
+
+constexpr int kIdleLeadInCycles = 50;
+
+}  // namespace
+
+TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowSink& rows) {
+  TrialResult r;
+  const Params& p = spec.params;
+  const ModelConfig& m = spec.models;
+  const plant::StudyShape& shape = spec.shape;
+  const Vec2 first = shape.point_at(0.0);
+  const double yaw0 = shape.heading_at(0.0);
+  const Vec4 slave_start(first(0), first(1), spec.slave_height_m, yaw0);
+  // The handle sits above the table in the master's own space, pointing the
+  // same way as the blade (the subject holds it so before engaging).
+  const Vec4 master_start(0.0, 0.0, 0.03, yaw0);
+
+  const sim::NodeConfig ncfg = tools::node_config(p, tools::default_node_watchdog_ms(p));
+  Box box(p);
+  sim::MasterNode master(ncfg, m.master, plant::OperatorParams{}, plant::TimedPath(), master_start);
+  sim::SlaveNode slave(ncfg, m.slave, m.clay, true, slave_start);
+  plant::CLawKnowledge c;
+  c.k = p.carlike.curv_k;
+  c.n = p.carlike.curv_n;
+  c.R_min_m = p.carlike.R_min_m;
+  c.K_zm_Nm_per_rad = p.carlike.K_zm;
+  plant::StudyOperator op(spec.subject, m.population, spec.mode, c, &shape, m.master.mass, spec.phase_seed);
+  master.set_operator(&op);
+
+  const std::uint64_t period = p.loop.period_us;
+  std::uint64_t now = 1000000;  // the log starts at 1 s: every stamp is non-zero
+  const std::uint64_t t_begin = now;
+  const auto timeout_us = static_cast<std::uint64_t>(std::max(0.0, spec.timeout_s) * 1e6);
+  std::vector<proto::CanFrame> pending;
+  pending.reserve(16);
+  std::array<proto::CanFrame, sim::DeviceNode::kTxCapacity> buf{};
+  std::uint8_t op_counter = 0;
+  std::uint8_t op_seq = 0;
+  bool engage_sent = false;
+  bool started = false;
+  double s_true = 0.0;
+  std::uint64_t engage_at = 0;
+
+  auto sink = [&](const proto::CanFrame& f) {
+    ++r.frames;
+    if (frames) {
+      frames(f);
+    }
+  };
+  auto take = [&](sim::DeviceNode& n) {
+    const std::size_t k = n.take_tx(buf.data(), buf.size());
+    for (std::size_t i = 0; i < k; ++i) {
+      sink(buf[i]);
+      pending.push_back(buf[i]);
+    }
+  };
+
+  for (std::uint64_t cycle = 0;; ++cycle) {
+    // 1. nodes to t_k
+    master.advance_to(now);
+    slave.advance_to(now);
+    take(master);
+    take(slave);
+    // 2. the eye
+    const Vec4 ps = slave.robot().pose();
+    op.observe(master.time_s(), ps);
+    // 3. the operator's request
+    if (!engage_sent && cycle >= static_cast<std::uint64_t>(kIdleLeadInCycles)) {
+      proto::OperatorView o;
+      o.request = RequestKind::kEngage;
+      o.mode = box_mode(spec.mode);
+      o.seq = ++op_seq;
+      proto::CanFrame f;
+      proto::encode_operator(o, op_counter++, &f);
+      f.iface = kBusMaster;
+      f.timestamp_us = now;
+      sink(f);
+      pending.push_back(f);
+      engage_sent = true;
+      engage_at = now;
+    }
+    // 4. the box
+    const Box::TxBatch& tx = box.step(now, pending.data(), pending.size());
+    pending.clear();
+    for (std::size_t i = 0; i < tx.count; ++i) {
+      proto::CanFrame f = tx.frames[i];
+      f.timestamp_us = now;
+      sink(f);
+    }
+    // 5. delivered at t_k; the nodes answer at t_k
+    for (std::size_t i = 0; i < tx.count; ++i) {
+      const proto::CanFrame& f = tx.frames[i];
+      if (f.iface == kBusMaster) {
+        master.on_frame(f, now);
+      } else if (f.iface == kBusSlave) {
+        slave.on_frame(f, now);
+      }
+    }
+    take(master);
+    take(slave);
+
+    const Status& st = box.outputs().status;
+    if (engage_sent && !started && st.state == State::kActive) {
+      const Vec4 pm = master.device().pose();
+      op.start(master.time_s(), pm, wrap(ps(3) - pm(3)));
+      started = true;
+    }
+    const bool contact = slave.clay().in_contact(ps);
+    const double t_s = static_cast<double>(now) * 1e-6;
+    if (contact && !r.contact) {
+      r.contact = true;
+      r.t_first_contact_s = t_s;
+    }
+    double dist = 0.0;
+    s_true = shape.project_local(Vec2(ps(0), ps(1)), s_true, 0.01, 0.03, &dist);
+    const Vec4 fe = slave.environment_wrench();
+    const double fe_lat = fe.head<3>().dot(l_dir(ps(3)));
+    if (r.contact) {
+      r.max_abs_fe_lat_N = std::max(r.max_abs_fe_lat_N, std::abs(fe_lat));
+    }
+    if (rows) {
+      CycleRow row;
+      row.t_s = t_s;
+      row.ps = ps;
+      row.pm = master.device().pose();
+      row.fe = fe;
+      row.fe_lat = fe_lat;
+      row.in_contact = contact;
+      row.state = st.state;
+      row.mode = st.mode;
+      row.op_phase = op.phase();
+      row.s_track_m = s_true;
+      row.dist_m = dist;
+      row.tau_m = box.outputs().master.wrench;
+      row.tau_s = box.outputs().slave.wrench;
+      rows(row);
+    }
+    ++r.cycles;
+    r.t_end_s = t_s;
+    r.sim_time_s = static_cast<double>(now - t_begin) * 1e-6;
+
+    if (st.state == State::kFault) {
+      r.outcome = Outcome::kFault;
+      r.fault = st.fault;
+      r.fault_sub = st.fault_sub;
+      r.note = "box fault";
+      break;
+    }
+    if (started && st.state != State::kActive) {
+      r.outcome = Outcome::kFault;
+      r.note = "the box left ACTIVE without a fault (event " + std::to_string(static_cast<int>(st.event)) + ")";
+      break;
+    }
+    if (engage_sent && !started && st.state == State::kIdle && now > engage_at + 10 * period) {
+      r.outcome = Outcome::kFault;
+      r.note = "engage refused or timed out (event " + std::to_string(static_cast<int>(st.event)) + ")";
+      break;
+    }
+    if (r.contact && started && s_true >= shape.length_m() - spec.complete_margin_m) {
+      r.outcome = Outcome::kCompleted;
+      r.completion_time_s = t_s - r.t_first_contact_s;
+      break;
+    }
+    if (now - t_begin >= timeout_us) {
+      r.outcome = Outcome::kTimeout;
+      r.note = "timeout after " + std::to_string(spec.timeout_s) + " s";
+      break;
+    }
+    now += period;
+  }
+  return r;
+}
+
+}  // namespace cutbox::study

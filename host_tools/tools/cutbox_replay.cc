@@ -1,0 +1,242 @@
+// cutbox-replay: feeds a recorded candump -L log into Box::step() and writes
+// the box's frames (issue 5, point 7):
+//
+//   cutbox-replay IN.log [--params FILE | --image FILE] [--compare] > OUT.log
+//
+// Cycles. The box's own frames in the log (MASTER_CMD, SLAVE_CMD, BOX_STATUS,
+// BOX_TRACE) mark the cycle boundaries: a run of consecutive box frames with
+// one timestamp, none repeating its (ID, interface), is one cycle, stepped at
+// that timestamp with every other frame read since the previous cycle (device
+// states, OPERATOR_CMD, anything else) in log order, each with its interface
+// (vcanN / canN -> bus N) and timestamp. The recorded box frames themselves are
+// not fed back (the box never receives its own frames). The box runs on the
+// same parameters as the recording (--params / --image; default the schema
+// defaults); BOX_TRACE on interface 2 selects the trace's own interface.
+// Output: the replayed box's frames in candump -L, stamped with the cycle's
+// timestamp, on the interfaces it sends them to. Replaying a cutbox-trial log
+// with the same build and parameters reproduces its box frames bit for bit.
+// --compare: also compares the replayed frames with the recorded ones, cycle by
+// cycle, and reports the count of cycles that differ (exit 1 when any does).
+//
+// Malformed lines are counted (by reason, first examples with their line
+// numbers) and skipped; the summary goes to stderr. Exit 0; 1 the log cannot
+// be read, the parameters are invalid, or --compare found a difference;
+// 2 usage.
+#include <cinttypes>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "cutbox/box.h"
+#include "study/candump.h"
+#include "tools/tool_support.h"
+
+namespace cutbox {
+namespace {
+
+constexpr const char* kUsage =
+    "usage: cutbox-replay IN.log [--params FILE | --image FILE] [--compare] > OUT.log\n"
+    "  feeds the device and operator frames of a candump -L log into Box::step(), one cycle per\n"
+    "  group of the box's own frames in the log, and prints the box's frames (candump -L)\n"
+    "  --params FILE  the box's parameter source (as the recording ran)\n"
+    "  --image FILE   a compiled parameter image\n"
+    "  --compare      compare with the recorded box frames; exit 1 when a cycle differs\n";
+
+int usage_error(const std::string& msg) {
+  std::fprintf(stderr, "cutbox-replay: %s\n%s", msg.c_str(), kUsage);
+  return 2;
+}
+
+bool is_box_frame(std::uint32_t id) {
+  return id == proto::kIdMasterCmd || id == proto::kIdSlaveCmd || id == proto::kIdBoxStatus || id == proto::kIdBoxTrace;
+}
+
+bool same_frame(const proto::CanFrame& a, const proto::CanFrame& b) {
+  if (a.id != b.id || a.len != b.len || a.fd != b.fd || a.brs != b.brs || a.iface != b.iface) {
+    return false;
+  }
+  for (std::size_t i = 0; i < a.len; ++i) {
+    if (a.data[i] != b.data[i]) {
+      return false;
+    }
+  }
+  return true;
+}
+
+int run(int argc, char** argv) {
+  std::string in_path;
+  tools::ParamsChoice choice;
+  bool compare = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::printf("%s", kUsage);
+      return 0;
+    }
+    if (a == "--params" || a == "--image") {
+      if (i + 1 >= argc) {
+        return usage_error(a + " needs a value");
+      }
+      (a == "--params" ? choice.params_path : choice.image_path) = argv[++i];
+    } else if (a == "--compare") {
+      compare = true;
+    } else if (!a.empty() && a[0] == '-') {
+      return usage_error("unknown argument " + a);
+    } else if (in_path.empty()) {
+      in_path = a;
+    } else {
+      return usage_error("only one input log");
+    }
+  }
+  if (in_path.empty()) {
+    return usage_error("IN.log is required");
+  }
+  if (!choice.params_path.empty() && !choice.image_path.empty()) {
+    return usage_error("--params and --image are exclusive");
+  }
+  tools::LoadedParams lp;
+  std::string err;
+  if (!tools::load_params(choice, &lp, &err)) {
+    std::fprintf(stderr, "cutbox-replay: %s\n", err.c_str());
+    return 1;
+  }
+  std::ifstream in(in_path);
+  if (!in) {
+    std::fprintf(stderr, "cutbox-replay: %s: cannot read\n", in_path.c_str());
+    return 1;
+  }
+
+  // Pass 1: the trace's interface decides the box's config (BOX_TRACE on
+  // bus 2: its own interface). Pass 2 replays; both stream the file.
+  bool trace_own = false;
+  std::string line;
+  {
+    proto::CanFrame f;
+    std::string why;
+    while (std::getline(in, line)) {
+      if (study::parse_candump_line(line, &f, &why) && f.id == proto::kIdBoxTrace && f.iface == kBusTrace) {
+        trace_own = true;
+        break;
+      }
+    }
+    in.clear();
+    in.seekg(0);
+  }
+  std::map<std::string, std::uint64_t> malformed;
+  std::vector<std::string> examples;
+  std::uint64_t lineno = 0;
+  std::uint64_t bad = 0;
+  std::uint64_t nframes = 0;
+
+  BoxConfig bc;
+  bc.trace_own_iface = trace_own;
+  Box box(lp.params, 0, bc);
+  std::vector<proto::CanFrame> rx;
+  std::vector<proto::CanFrame> recorded;  // the current group's recorded box frames
+  std::string out;
+  out.reserve(1U << 20U);
+  std::uint64_t cycles = 0;
+  std::uint64_t box_frames = 0;
+  std::uint64_t differing = 0;
+  std::uint64_t first_diff_cycle = 0;
+  bool in_group = false;
+  std::uint64_t group_ts = 0;
+
+  auto close_group = [&]() {
+    if (!in_group) {
+      return;
+    }
+    const Box::TxBatch& tx = box.step(group_ts, rx.data(), rx.size());
+    rx.clear();
+    ++cycles;
+    bool same = tx.count == recorded.size();
+    for (std::size_t i = 0; i < tx.count; ++i) {
+      proto::CanFrame f = tx.frames[i];
+      f.timestamp_us = group_ts;
+      study::append_candump_line(&out, f);
+      ++box_frames;
+      if (same && !same_frame(f, recorded[i])) {
+        same = false;
+      }
+    }
+    if (!same) {
+      if (differing == 0) {
+        first_diff_cycle = cycles;
+      }
+      ++differing;
+    }
+    recorded.clear();
+    in_group = false;
+    if (out.size() > (1U << 20U) - 1024U) {
+      std::fwrite(out.data(), 1, out.size(), stdout);
+      out.clear();
+    }
+  };
+
+  while (std::getline(in, line)) {
+    ++lineno;
+    proto::CanFrame f;
+    std::string why;
+    if (!study::parse_candump_line(line, &f, &why)) {
+      if (!why.empty()) {
+        ++bad;
+        ++malformed[why];
+        if (examples.size() < 3) {
+          examples.push_back("line " + std::to_string(lineno) + ": " + why);
+        }
+      }
+      continue;
+    }
+    ++nframes;
+    if (is_box_frame(f.id)) {
+      bool repeat = false;
+      for (const proto::CanFrame& g : recorded) {
+        repeat = repeat || (g.id == f.id && g.iface == f.iface);
+      }
+      if (in_group && (f.timestamp_us != group_ts || repeat)) {
+        close_group();
+      }
+      if (!in_group) {
+        in_group = true;
+        group_ts = f.timestamp_us;
+      }
+      recorded.push_back(f);
+    } else {
+      close_group();
+      rx.push_back(f);
+    }
+  }
+  close_group();
+  std::fwrite(out.data(), 1, out.size(), stdout);
+  std::fflush(stdout);
+
+  std::fprintf(stderr, "cutbox-replay: %s: %" PRIu64 " lines, %" PRIu64 " frames, %" PRIu64 " malformed",
+               in_path.c_str(), lineno, nframes, bad);
+  for (const auto& [why, n] : malformed) {
+    std::fprintf(stderr, " [%s: %" PRIu64 "]", why.c_str(), n);
+  }
+  std::fprintf(stderr, "; %" PRIu64 " cycles, %" PRIu64 " box frames written (%s)\n", cycles, box_frames,
+               lp.note.c_str());
+  for (const std::string& e : examples) {
+    std::fprintf(stderr, "cutbox-replay:   malformed %s\n", e.c_str());
+  }
+  if (!rx.empty()) {
+    std::fprintf(stderr, "cutbox-replay: %zu frames after the last box frame were not replayed\n", rx.size());
+  }
+  if (compare) {
+    std::fprintf(stderr, "cutbox-replay: compare: %" PRIu64 " of %" PRIu64 " cycles differ", differing, cycles);
+    if (differing > 0) {
+      std::fprintf(stderr, " (first: cycle %" PRIu64 ")", first_diff_cycle);
+    }
+    std::fprintf(stderr, "\n");
+    return differing == 0 ? 0 : 1;
+  }
+  return 0;
+}
+
+}  // namespace
+}  // namespace cutbox
+
+int main(int argc, char** argv) { return cutbox::run(argc, argv); }

@@ -1,0 +1,123 @@
+"""A 5-subject study with the real cutbox-trial, end to end (issue 5: "a
+5-subject study runs in CI").
+
+The binary comes from $CUTBOX_BIN_DIR (ctest sets it to the build's bin
+directory). Without the variable the test is skipped with that reason; with
+it, a missing binary is a failure.
+"""
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import unittest
+
+import _study_support as S
+from cutbox_analysis import METRIC_NAMES
+
+SUBJECTS = 5
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+class RealStudy(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        bin_dir = os.environ.get("CUTBOX_BIN_DIR")
+        if not bin_dir:
+            raise unittest.SkipTest("CUTBOX_BIN_DIR is not set (ctest sets it to the build's bin directory)")
+        cls.trial = os.path.join(bin_dir, "cutbox-trial")
+        cls.tmp = tempfile.mkdtemp(prefix="cutbox-study-e2e-")
+        cls.out = os.path.join(cls.tmp, "study")
+        cls.p = None
+        if os.access(cls.trial, os.X_OK):
+            cls.p = subprocess.run([S.PYTHON, S.STUDY, "--subjects", str(SUBJECTS), "--out", cls.out, "--jobs", "2",
+                                    "--seed", "1", "--trial-plots", "first", "--trial-bin", cls.trial],
+                                   capture_output=True, text=True, timeout=1200)
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    def setUp(self):
+        self.assertTrue(os.access(self.trial, os.X_OK), f"{self.trial} is missing (build the cutbox-trial target)")
+
+    def test_study_runs_and_every_trial_completes(self):
+        self.assertEqual(self.p.returncode, 0, self.p.stderr[-3000:])
+        trials = read_csv(os.path.join(self.out, "trials.csv"))
+        self.assertEqual(len(trials), SUBJECTS * 9)
+        bad = [(t["subject"], t["mode"], t["shape"], t["outcome"], t["message"]) for t in trials
+               if t["outcome"] != "completed"]
+        self.assertEqual(bad, [])
+        self.assertIn(f"{SUBJECTS * 9}/{SUBJECTS * 9} trials completed", self.p.stdout)
+        self.assertIn("| C | S |", self.p.stdout)
+        for t in trials:  # simulated time passed, the log had contact samples
+            self.assertGreater(float(t["sim_s"]), float(t["time_s"]))
+            self.assertGreater(int(t["n_contact"]), 1000)
+
+    def test_results_csv(self):
+        with open(os.path.join(self.out, "results.csv")) as f:
+            lines = f.read().splitlines()
+        self.assertEqual(lines[0], S.HEADER)
+        rows = read_csv(os.path.join(self.out, "results.csv"))
+        self.assertEqual(len(rows), SUBJECTS * 9)
+        self.assertEqual({(r["subject"], r["mode"], r["shape"]) for r in rows},
+                         {(f"s{s:02d}", m, sh) for s in range(1, SUBJECTS + 1) for m in "TUC" for sh in "LBS"})
+        for r in rows:
+            vals = [float(r[k]) for k in METRIC_NAMES]
+            self.assertTrue(all(v >= 0 for v in vals), r)
+            self.assertGreater(float(r["time_s"]), 1.0)
+
+    def test_report_anova_figures_manifest(self):
+        with open(os.path.join(self.out, "anova.json")) as f:
+            a = json.load(f)
+        for m in METRIC_NAMES:
+            res = a["metrics"][m]
+            self.assertEqual(res["n_subjects"], SUBJECTS, m)
+            self.assertEqual([e["effect"] for e in res["effects"]], ["mode", "shape", "mode:shape"], m)
+        with open(os.path.join(self.out, "fig4.png"), "rb") as f:
+            self.assertEqual(f.read(8), b"\x89PNG\r\n\x1a\n")
+        for cell in ("s01_T_L", "s01_C_S"):
+            for png in ("trial_path.png", "lateral_force.png"):
+                self.assertGreater(os.path.getsize(os.path.join(self.out, "trials", cell, png)), 1000)
+        with open(os.path.join(self.out, "report.md")) as f:
+            rep = f.read()
+        for part in ("## Mean ± SEM", "## Paper's claims", "## ANOVA", "Table I"):
+            self.assertIn(part, rep)
+        with open(os.path.join(self.out, "manifest.json")) as f:
+            man = json.load(f)
+        self.assertEqual(man["subjects"], SUBJECTS)
+        self.assertEqual(sorted(man["order"]), [f"s{s:02d}" for s in range(1, SUBJECTS + 1)])
+        listing = subprocess.run([self.trial, "--list-models"], capture_output=True, text=True, timeout=60).stdout
+        self.assertEqual([c["key"] for c in man["models"]["constants"]], [ln.split()[0] for ln in listing.splitlines()])
+        self.assertEqual(man["trial_bin"]["path"], os.path.abspath(self.trial))
+        self.assertEqual(man["outcomes"], {"completed": SUBJECTS * 9})
+        self.assertGreater(man["speed_x_real_time"], 1.0)
+
+    def test_rerun_is_identical_and_matches_the_trials_own_analysis(self):
+        """Subject 1's S trials again, one process at a time, in a 1-subject
+        study with the binary's own metrics.json: the same numbers (the
+        order, --jobs and N do not change a trial), and the binary's analysis
+        agrees with the study's in-process one."""
+        out = os.path.join(self.tmp, "again")
+        p = subprocess.run([S.PYTHON, S.STUDY, "--subjects", "1", "--out", out, "--jobs", "1", "--seed", "1",
+                            "--shapes", "S", "--trial-plots", "none", "--trial-metrics", "--quiet",
+                            "--trial-bin", self.trial], capture_output=True, text=True, timeout=600)
+        self.assertEqual(p.returncode, 0, p.stderr[-3000:])
+        first = {(r["mode"], r["shape"]): r for r in read_csv(os.path.join(self.out, "results.csv"))
+                 if r["subject"] == "s01"}
+        again = read_csv(os.path.join(out, "results.csv"))
+        self.assertEqual(len(again), 3)
+        for r in again:
+            self.assertEqual(r, first[(r["mode"], r["shape"])])
+        for t in read_csv(os.path.join(out, "trials.csv")):
+            self.assertLess(float(t["trial_metrics_diff"]), 1e-9, t)
+
+
+if __name__ == "__main__":
+    unittest.main()

@@ -1,0 +1,216 @@
+"""Tests of cutbox-trial and cutbox-replay (issue 5; host_tools/tools/cutbox_trial.cc,
+cutbox_replay.cc): exit codes, files, determinism of trial.log, the metrics
+file, and replay reproducing the box's frames bit for bit.
+
+Run with /usr/bin/python3 -m unittest -v cutbox_trial_test (from tests/tools).
+The binaries are in $CUTBOX_BIN_DIR (default build/bin of this repository).
+"""
+
+import json
+import os
+import pathlib
+import subprocess
+import tempfile
+import unittest
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+BIN_DIR = pathlib.Path(os.environ.get("CUTBOX_BIN_DIR", str(REPO / "build" / "bin")))
+TRIAL = str(BIN_DIR / "cutbox-trial")
+REPLAY = str(BIN_DIR / "cutbox-replay")
+BOX_IDS = ("100", "101", "130", "140")
+
+
+def run(*args, **kw):
+    return subprocess.run(list(args), capture_output=True, text=True, timeout=300, **kw)
+
+
+def box_lines(text):
+    """The box's frames of a candump -L log (MASTER_CMD, SLAVE_CMD, BOX_STATUS, BOX_TRACE)."""
+    out = []
+    for line in text.splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[2].split("#")[0] in BOX_IDS:
+            out.append(line)
+    return out
+
+
+class Usage(unittest.TestCase):
+    def test_bad_flags_exit_2_with_usage(self):
+        with tempfile.TemporaryDirectory() as d:
+            cases = [
+                [],
+                ["--mode", "X", "--shape", "L", "--subject", "1", "--out", d],
+                ["--mode", "T", "--shape", "L", "--subject", "0", "--out", d],
+                ["--mode", "T", "--shape", "L", "--subject", "1"],
+                ["--mode", "T", "--shape", "Q", "--subject", "1", "--out", d],
+                ["--mode", "T", "--shape", "L", "--subject", "1", "--out", d, "--bogus"],
+                ["--mode", "T", "--shape", "L", "--subject", "1", "--out", d, "--timeout-s", "abc"],
+                ["--mode", "T", "--shape", "L", "--subject", "1", "--out", d, "--seed"],
+            ]
+            for args in cases:
+                with self.subTest(args=args):
+                    r = run(TRIAL, *args)
+                    self.assertEqual(r.returncode, 2, r.stderr)
+                    self.assertIn("usage:", r.stderr)
+
+    def test_unknown_set_key_exits_2_naming_it(self):
+        r = run(TRIAL, "--list-models", "--set", "clay.no_such_key=1")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("clay.no_such_key", r.stderr)
+        r = run(TRIAL, "--list-models", "--set", "clay.c_lat_Ns_per_m2=-5")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("clay.c_lat_Ns_per_m2", r.stderr)
+
+    def test_replay_usage(self):
+        self.assertEqual(run(REPLAY).returncode, 2)
+        self.assertEqual(run(REPLAY, "a.log", "--bogus").returncode, 2)
+        self.assertEqual(run(REPLAY, "/nonexistent/trial.log").returncode, 1)
+
+
+class Models(unittest.TestCase):
+    def test_list_models_one_line_per_constant(self):
+        r = run(TRIAL, "--list-models")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        rows = [line.split() for line in r.stdout.splitlines()]
+        self.assertGreater(len(rows), 50)
+        keys = {row[0]: row for row in rows}
+        for row in rows:
+            self.assertEqual(len(row), 4, row)
+            float(row[1])
+            self.assertIn(row[3], ("0", "1"))
+        self.assertIn("clay.c_lat_Ns_per_m2", keys)
+        self.assertIn("operator.delay_mean_s", keys)
+        self.assertTrue(6 <= sum(row[3] == "1" for row in rows) <= 8)
+        r = run(TRIAL, "--list-models", "--set", "clay.c_lat_Ns_per_m2=12500")
+        self.assertIn("clay.c_lat_Ns_per_m2 12500 Ns/m^2 1", r.stdout.splitlines())
+
+    def test_broken_models_file_exits_1_naming_the_key(self):
+        text = (REPO / "config" / "models.toml").read_text()
+        broken = text.replace("c_fwd_N_per_m = { value = 500.0", "c_fwd_N_per_m = { value = -500.0")
+        self.assertNotEqual(text, broken)
+        with tempfile.TemporaryDirectory() as d:
+            p = os.path.join(d, "m.toml")
+            pathlib.Path(p).write_text(broken)
+            r = run(TRIAL, "--mode", "T", "--shape", "L", "--subject", "1", "--out", d, "--models", p)
+            self.assertEqual(r.returncode, 1)
+            self.assertIn("clay.c_fwd_N_per_m", r.stderr)
+
+
+class ShortTrial(unittest.TestCase):
+    """A trial stopped by its timeout after 4 s (engage and the first seconds of the cut)."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        cls.dirs = []
+        cls.results = []
+        for name in ("a", "b"):
+            d = os.path.join(cls.tmp.name, name)
+            r = run(TRIAL, "--mode", "U", "--shape", "S", "--subject", "2", "--seed", "5", "--out", d,
+                    "--timeout-s", "4", "--no-metrics", "--quiet")
+            cls.dirs.append(d)
+            cls.results.append(r)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def test_timeout_exit_code_and_files(self):
+        r = self.results[0]
+        self.assertEqual(r.returncode, 3, r.stderr)
+        self.assertEqual(r.stdout, "")  # --quiet
+        d = self.dirs[0]
+        for f in ("trial.log", "trial.csv", "shape.csv"):
+            self.assertTrue(os.path.getsize(os.path.join(d, f)) > 0, f)
+        self.assertFalse(os.path.exists(os.path.join(d, "metrics.json")))  # --no-metrics
+        header = pathlib.Path(d, "trial.csv").read_text().splitlines()[0].split(",")
+        for col in ("t", "ps_x", "ps_y", "ps_z", "ps_a", "fe_lat", "in_contact"):
+            self.assertIn(col, header)
+        self.assertEqual(pathlib.Path(d, "shape.csv").read_text().splitlines()[0], "x_m,y_m")
+
+    def test_same_arguments_same_log(self):
+        a = pathlib.Path(self.dirs[0], "trial.log").read_bytes()
+        b = pathlib.Path(self.dirs[1], "trial.log").read_bytes()
+        self.assertGreater(len(a), 100000)
+        self.assertEqual(a, b)
+
+    def test_replay_reproduces_the_box_frames_bit_for_bit(self):
+        log = os.path.join(self.dirs[0], "trial.log")
+        r = run(REPLAY, log, "--compare")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("0 malformed", r.stderr)
+        recorded = box_lines(pathlib.Path(log).read_text())
+        replayed = r.stdout.splitlines()
+        self.assertGreater(len(recorded), 4000)
+        self.assertEqual(recorded, replayed)
+
+    def test_replay_counts_malformed_lines_and_a_changed_input_shows(self):
+        text = pathlib.Path(self.dirs[0], "trial.log").read_text().splitlines()
+        # Garbage lines are counted, never fatal.
+        mangled = text[:100] + ["garbage", "(1.000000) vcan0 11", "(x) vcan0 111##100"] + text[100:]
+        # One slave state changed in its last data byte (its CRC now fails): the
+        # box sees a bad frame and its later frames differ.
+        for i in range(2000, len(mangled)):
+            parts = mangled[i].split()
+            if parts[1] == "vcan1" and parts[2].startswith("111##"):
+                last = parts[2][-1]
+                parts[2] = parts[2][:-1] + ("0" if last != "0" else "1")
+                mangled[i] = " ".join(parts)
+                break
+        with tempfile.TemporaryDirectory() as d:
+            p = os.path.join(d, "m.log")
+            pathlib.Path(p).write_text("\n".join(mangled) + "\n")
+            r = run(REPLAY, p, "--compare")
+            self.assertEqual(r.returncode, 1, r.stderr)
+            self.assertIn("3 malformed", r.stderr)
+            self.assertNotIn("0 of", r.stderr)
+
+    def test_discard_log_keeps_the_metrics(self):
+        with tempfile.TemporaryDirectory() as d:
+            r = run(TRIAL, "--mode", "T", "--shape", "B", "--subject", "1", "--out", d, "--timeout-s", "6",
+                    "--discard-log", "--quiet")
+            self.assertEqual(r.returncode, 3, r.stderr)  # timeout: stopped before the end of B
+            self.assertFalse(os.path.exists(os.path.join(d, "trial.log")))
+            m = json.loads(pathlib.Path(d, "metrics.json").read_text())
+            self.assertEqual(m["outcome"], "timeout")
+            self.assertIsInstance(m["error_mm"], float)
+
+    def test_user_shape_csv(self):
+        with tempfile.TemporaryDirectory() as d:
+            shape = os.path.join(d, "mine.csv")
+            pathlib.Path(shape).write_text("# a user shape\nx_mm,y_mm\n-60,0\n0,10\n60,0\n")
+            out = os.path.join(d, "out")
+            r = run(TRIAL, "--mode", "C", "--shape", shape, "--subject", "1", "--out", out, "--timeout-s", "2",
+                    "--no-metrics")
+            self.assertEqual(r.returncode, 3, r.stderr)
+            self.assertIn("shape mine.csv", r.stdout)
+            rows = pathlib.Path(out, "shape.csv").read_text().splitlines()
+            self.assertEqual(rows, ["x_m,y_m", "-0.06,0", "0,0.01", "0.06,0"])
+            bad = os.path.join(d, "bad.csv")
+            pathlib.Path(bad).write_text("x,y\n0,0\n1,1\n")
+            r = run(TRIAL, "--mode", "C", "--shape", bad, "--subject", "1", "--out", out)
+            self.assertEqual(r.returncode, 1)
+            self.assertIn("header", r.stderr)
+
+
+class FullTrial(unittest.TestCase):
+    def test_completes_with_metrics_matching_the_runner(self):
+        with tempfile.TemporaryDirectory() as d:
+            r = run(TRIAL, "--mode", "T", "--shape", "L", "--subject", "1", "--out", d)
+            self.assertEqual(r.returncode, 0, r.stderr + r.stdout)
+            self.assertIn("completed", r.stdout)
+            m = json.loads(pathlib.Path(d, "metrics.json").read_text())
+            for k in ("time_s", "error_mm", "max_lat_N", "mean_lat_N", "roughness_mm"):
+                self.assertIsInstance(m[k], float, k)
+            self.assertEqual(m["outcome"], "completed")
+            t = m["trial"]
+            self.assertEqual((t["mode"], t["shape"], t["subject"], t["seed"]), ("T", "L", 1, 1))
+            # The analysis's notion of the trial (first in-contact SLAVE_STATE to
+            # the last sample) is the runner's start and completion.
+            self.assertAlmostEqual(m["time_s"], t["completion_time_s"], delta=0.0015)
+            self.assertGreater(t["x_real_time"], 1.0)
+            self.assertLess(m["error_mm"], 5.0)
+
+
+if __name__ == "__main__":
+    unittest.main()
