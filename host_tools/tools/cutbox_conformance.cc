@@ -55,8 +55,8 @@
 
 #include "clock.h"
 #include "cutbox/box.h"
-#include "rt_setup.h"
 #include "cutbox/node_codec.h"
+#include "rt_setup.h"
 #include "socketcan_port.h"
 #include "stop_signal.h"
 #include "tools/tool_support.h"
@@ -134,8 +134,8 @@ int parse_args(int argc, char** argv, Options* o) {
       print_usage(stdout);
       return 0;
     }
-    const char* known[] = {"--role",        "--if",      "--seconds", "--params",  "--image",
-                           "--store",       "--watchdog-ms", "--probe-N", "--json", "--priority"};
+    const char* known[] = {"--role",  "--if",          "--seconds", "--params", "--image",
+                           "--store", "--watchdog-ms", "--probe-N", "--json",   "--priority"};
     if (std::none_of(std::begin(known), std::end(known), [&a](const char* k) { return a == k; })) {
       return usage_error("unknown argument '" + a + "'");
     }
@@ -187,8 +187,7 @@ int parse_args(int argc, char** argv, Options* o) {
     return usage_error("--if is required");
   }
   const int sources = static_cast<int>(!o->params.params_path.empty()) +
-                      static_cast<int>(!o->params.image_path.empty()) +
-                      static_cast<int>(!o->params.store_path.empty());
+                      static_cast<int>(!o->params.image_path.empty()) + static_cast<int>(!o->params.store_path.empty());
   if (sources > 1) {
     return usage_error("--params, --image and --store exclude each other");
   }
@@ -201,7 +200,9 @@ struct Check {
   std::string detail;
 };
 
-bool finite4(const Vec4& v) { return std::isfinite(v(0)) && std::isfinite(v(1)) && std::isfinite(v(2)) && std::isfinite(v(3)); }
+bool finite4(const Vec4& v) {
+  return std::isfinite(v(0)) && std::isfinite(v(1)) && std::isfinite(v(2)) && std::isfinite(v(3));
+}
 
 std::string fmt(const char* f, double a) {
   char b[64];
@@ -266,8 +267,9 @@ int main(int argc, char** argv) {
   };
   const double silent_s = std::max(3.0 * wd_ms * 1e-3, 1.0);
   const std::array<std::uint64_t, 8> len = {periods(1.0), periods(opt.answer_s), periods(0.25), periods(0.5),
-                                            periods(0.3), periods(0.1), periods(0.3), periods(silent_s)};
-  std::printf("cutbox-conformance: %s node on %s: period %" PRIu64 " us, node watchdog %u ms (%s), probe %.1f N "
+                                            periods(0.3), periods(0.1),          periods(0.3),  periods(silent_s)};
+  std::printf("cutbox-conformance: %s node on %s: period %" PRIu64
+              " us, node watchdog %u ms (%s), probe %.1f N "
               "along +x; parameters: %s\n",
               opt.master ? "master" : "slave", opt.ifname.c_str(), period_us, wd_ms,
               opt.watchdog_ms > 0 ? "given" : "contract default", opt.probe_N, lp.note.c_str());
@@ -362,8 +364,9 @@ int main(int argc, char** argv) {
     add("node", false, "no " + std::string(state_def.name) + " frame at all on " + opt.ifname);
   }
   if (foreign_cmds > 0) {
-    add("alone", false, std::to_string(foreign_cmds) + " " + cutbox::proto::message(cmd_msg).name +
-                            " frames from another sender: a box is on this bus; stop it first");
+    add("alone", false,
+        std::to_string(foreign_cmds) + " " + cutbox::proto::message(cmd_msg).name +
+            " frames from another sender: a box is on this bus; stop it first");
   }
   // frames
   std::uint64_t not_fd = 0;
@@ -377,9 +380,9 @@ int main(int argc, char** argv) {
     bad_crc += r.integrity == cutbox::proto::Integrity::kBadCrc ? 1U : 0U;
   }
   add("frames", !rx.empty() && not_fd + no_brs + bad_len + bad_crc == 0,
-      std::to_string(rx.size()) + " state frames: " + std::to_string(not_fd) + " not CAN FD, " + std::to_string(no_brs) +
-          " without BRS, " + std::to_string(bad_len) + " of another length than " + std::to_string(state_def.len) +
-          ", " + std::to_string(bad_crc) + " with a bad CRC");
+      std::to_string(rx.size()) + " state frames: " + std::to_string(not_fd) + " not CAN FD, " +
+          std::to_string(no_brs) + " without BRS, " + std::to_string(bad_len) + " of another length than " +
+          std::to_string(state_def.len) + ", " + std::to_string(bad_crc) + " with a bad CRC");
   // counter
   std::uint64_t ctr_bad = 0;
   std::uint64_t ctr_same = 0;
@@ -389,8 +392,8 @@ int main(int argc, char** argv) {
     ctr_bad += d != 1 ? 1U : 0U;
   }
   add("counter", rx.size() > 1 && ctr_bad == 0,
-      std::to_string(ctr_bad) + " of " + std::to_string(rx.size() > 0 ? rx.size() - 1 : 0) +
-          " steps not +1 (" + std::to_string(ctr_same) + " repeated)");
+      std::to_string(ctr_bad) + " of " + std::to_string(rx.size() > 0 ? rx.size() - 1 : 0) + " steps not +1 (" +
+          std::to_string(ctr_same) + " repeated)");
   // values
   std::uint64_t na = 0;
   std::uint64_t out_of_range = 0;
@@ -438,7 +441,8 @@ int main(int argc, char** argv) {
     }
   }
   add("boot", boot_frames > 0 && boot_enabled == 0,
-      std::to_string(boot_frames) + " frames before any command, " + std::to_string(boot_enabled) + " with Enabled = 1");
+      std::to_string(boot_frames) + " frames before any command, " + std::to_string(boot_enabled) +
+          " with Enabled = 1");
 
   // answers. The first frame echoing a Cycle sent is its answer. A later frame
   // echoing the same Cycle is free-running (legal: the node saw no command for 2
@@ -495,8 +499,7 @@ int main(int argc, char** argv) {
       r.kind = Rx::Kind::kExtra;
       if (extra++ == 0) {
         first_extra = "; first extra: echo " + std::to_string(e) + ", read " +
-                      fmt("%.1f", static_cast<double>(r.read_us - answer_read_us[idx]) * 1e-3) +
-                      " ms after its answer";
+                      fmt("%.1f", static_cast<double>(r.read_us - answer_read_us[idx]) * 1e-3) + " ms after its answer";
       }
       ++answered[idx];
     }
@@ -509,9 +512,11 @@ int main(int argc, char** argv) {
       std::to_string(sent.size()) + " commands: " + std::to_string(missing) + " unanswered, " + std::to_string(extra) +
           " extra answers, " + std::to_string(unknown_echo) + " echoing a Cycle never sent, " +
           std::to_string(free_running) + " free-running; " +
-          fmt("%.1f", sent.empty() ? 0.0 : 100.0 * static_cast<double>(answers - late) / static_cast<double>(std::max<std::uint64_t>(answers, 1))) +
-          " % arrived before the next command" + (send_fail > 0 ? "; " + std::to_string(send_fail) + " sends failed" : "") +
-          first_extra);
+          fmt("%.1f", sent.empty() ? 0.0
+                                   : 100.0 * static_cast<double>(answers - late) /
+                                         static_cast<double>(std::max<std::uint64_t>(answers, 1))) +
+          " % arrived before the next command" +
+          (send_fail > 0 ? "; " + std::to_string(send_fail) + " sends failed" : "") + first_extra);
 
   // Rate while silent (listen, and silent after its first 2 periods). Under an
   // emulator the whole guest stalls now and then (100-220 ms under
@@ -638,8 +643,8 @@ int main(int argc, char** argv) {
   const std::uint64_t frames_allowed = (static_cast<std::uint64_t>(wd_ms) * 1000U + period_us - 1U) / period_us + 2U;
   const double safe_ms = first_safe_us > 0 ? static_cast<double>(first_safe_us - silence_from) * 1e-3 : -1.0;
   const double min_ms = 4.0 * static_cast<double>(period_us) * 1e-3;
-  add("watchdog", arm.n > 0 && arm.enabled > 0 && first_safe_us > 0 && safe_ms >= min_ms &&
-                      enabled_free_frames <= frames_allowed,
+  add("watchdog",
+      arm.n > 0 && arm.enabled > 0 && first_safe_us > 0 && safe_ms >= min_ms && enabled_free_frames <= frames_allowed,
       std::string("armed (") + std::to_string(arm.enabled) + " of " + std::to_string(arm.n) +
           " answers Enabled = 1), then silent: " +
           (first_safe_us > 0 ? "Enabled = 0 after " + fmt("%.1f", safe_ms) + " ms" : "never Enabled = 0") + ", " +

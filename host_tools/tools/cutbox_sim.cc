@@ -122,9 +122,9 @@ int parse_args(int argc, char** argv, Options* o) {
       o->clay = false;
       continue;
     }
-    const char* known[] = {"--role",  "--if",    "--params",    "--image",  "--store",   "--watchdog-ms",
-                           "--shape", "--depth-mm", "--length-mm", "--bad", "--seconds", "--priority",
-                           "--stats-json"};
+    const char* known[] = {"--role",        "--if",       "--params",    "--image",     "--store",
+                           "--watchdog-ms", "--shape",    "--depth-mm",  "--length-mm", "--bad",
+                           "--seconds",     "--priority", "--stats-json"};
     if (std::none_of(std::begin(known), std::end(known), [&a](const char* k) { return a == k; })) {
       return usage_error("unknown argument '" + a + "'");
     }
@@ -191,8 +191,7 @@ int parse_args(int argc, char** argv, Options* o) {
     return usage_error("--if is required");
   }
   const int sources = static_cast<int>(!o->params.params_path.empty()) +
-                      static_cast<int>(!o->params.image_path.empty()) +
-                      static_cast<int>(!o->params.store_path.empty());
+                      static_cast<int>(!o->params.image_path.empty()) + static_cast<int>(!o->params.store_path.empty());
   if (sources > 1) {
     return usage_error("--params, --image and --store exclude each other");
   }
@@ -203,7 +202,9 @@ std::string counters_json(const cutbox::sim::DeviceNode& node, const cutbox::Por
                           std::uint64_t tx_failed, std::size_t shapes) {
   const cutbox::sim::NodeCounters& c = node.counters();
   std::string s = "{\"role\": \"" + std::string(node.role() == NodeRole::kMaster ? "master" : "slave") + "\"";
-  const auto field = [&s](const char* k, std::uint64_t v) { s += std::string(", \"") + k + "\": " + std::to_string(v); };
+  const auto field = [&s](const char* k, std::uint64_t v) {
+    s += std::string(", \"") + k + "\": " + std::to_string(v);
+  };
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.3f", run_s);
   s += std::string(", \"run_s\": ") + buf;
@@ -322,8 +323,7 @@ int main(int argc, char** argv) {
   // ---- the loop
   cutbox::MonotonicClock clock;
   const std::uint64_t t_start = clock.now_us();
-  const std::uint64_t t_stop =
-      opt.seconds > 0.0 ? t_start + static_cast<std::uint64_t>(opt.seconds * 1e6) : UINT64_MAX;
+  const std::uint64_t t_stop = opt.seconds > 0.0 ? t_start + static_cast<std::uint64_t>(opt.seconds * 1e6) : UINT64_MAX;
   std::array<cutbox::proto::CanFrame, 64> rx{};
   std::array<cutbox::proto::CanFrame, cutbox::sim::DeviceNode::kTxCapacity> tx{};
   std::uint64_t tx_failed = 0;
@@ -425,17 +425,19 @@ int main(int argc, char** argv) {
   const double run_s = static_cast<double>(clock.now_us() - t_start) * 1e-6;
   const cutbox::sim::NodeCounters& c = node->counters();
   const cutbox::PortStats& ps = port.stats();
-  std::printf("cutbox-sim: %s on %s stopped (%s) after %.1f s: commands valid %u, stale %u, bad %u, "
-              "not-available %u; answers %u, free-running %u; BOX_STATUS %u; watchdog trips %u; "
-              "send failures %" PRIu64 ", kernel rx drops %" PRIu64 "; %" PRIu64 " wake-ups, longest gap %.1f ms "
-              "(at %.1f s), longest command wait %.1f ms, most commands in one wake-up %" PRIu64 "; "
-              "%" PRIu64 " frames dropped at boot%s\n",
-              master ? "master" : "slave", opt.ifname.c_str(), *stop != 0 ? "signal" : "time limit", run_s,
-              c.rx_valid, c.rx_stale, c.rx_bad, c.rx_invalid_value, c.tx_answers, c.tx_free_run, c.rx_status,
-              c.watchdog_trips, tx_failed, ps.rx_kernel_drops, wakes, static_cast<double>(max_gap_us) * 1e-3,
-              static_cast<double>(max_gap_at_us) * 1e-6, static_cast<double>(max_read_delay_us) * 1e-3, max_batch,
-              dropped_at_boot,
-              master ? ("; shapes started " + std::to_string(shape.starts())).c_str() : "");
+  std::printf(
+      "cutbox-sim: %s on %s stopped (%s) after %.1f s: commands valid %u, stale %u, bad %u, "
+      "not-available %u; answers %u, free-running %u; BOX_STATUS %u; watchdog trips %u; "
+      "send failures %" PRIu64 ", kernel rx drops %" PRIu64 "; %" PRIu64
+      " wake-ups, longest gap %.1f ms "
+      "(at %.1f s), longest command wait %.1f ms, most commands in one wake-up %" PRIu64
+      "; "
+      "%" PRIu64 " frames dropped at boot%s\n",
+      master ? "master" : "slave", opt.ifname.c_str(), *stop != 0 ? "signal" : "time limit", run_s, c.rx_valid,
+      c.rx_stale, c.rx_bad, c.rx_invalid_value, c.tx_answers, c.tx_free_run, c.rx_status, c.watchdog_trips, tx_failed,
+      ps.rx_kernel_drops, wakes, static_cast<double>(max_gap_us) * 1e-3, static_cast<double>(max_gap_at_us) * 1e-6,
+      static_cast<double>(max_read_delay_us) * 1e-3, max_batch, dropped_at_boot,
+      master ? ("; shapes started " + std::to_string(shape.starts())).c_str() : "");
   if (!opt.stats_json.empty()) {
     std::ofstream out(opt.stats_json);
     out << counters_json(*node, ps, run_s, tx_failed, shape.starts());

@@ -125,8 +125,8 @@ bool load_params(const ParamsChoice& choice, LoadedParams* out, std::string* err
     }
     out->params = bp.params;
     const std::string prefix = "parameters: ";
-    out->note = "store " + (bp.message.compare(0, prefix.size(), prefix) == 0 ? bp.message.substr(prefix.size())
-                                                                               : bp.message);
+    out->note =
+        "store " + (bp.message.compare(0, prefix.size(), prefix) == 0 ? bp.message.substr(prefix.size()) : bp.message);
     return check_valid(choice.store_path, out->params, error);
   }
   return true;

@@ -71,8 +71,8 @@ class Scene {
     }
     const Box::TxBatch& tx = box_.step(now_us_, to_box.data(), to_box.size());
     for (std::size_t i = 0; i < tx.count; ++i) {
-      (tx.frames[i].iface == kBusMaster ? static_cast<sim::DeviceNode&>(master_) : slave_).on_frame(tx.frames[i],
-                                                                                                   now_us_);
+      (tx.frames[i].iface == kBusMaster ? static_cast<sim::DeviceNode&>(master_) : slave_)
+          .on_frame(tx.frames[i], now_us_);
     }
     // The simulator starts the shape when the box reports ACTIVE.
     const proto::StatusView* st = master_.last_status();
