@@ -133,7 +133,6 @@ class SocketCanPort final : public Port {
   PortStats stats_;
   std::uint32_t tx_failed_since_health_ = 0;
   std::uint32_t last_rxq_ovfl_ = 0;
-  bool have_rxq_ovfl_ = false;
   /// Monotonic time of the last drain that ended with an empty queue (us).
   std::uint64_t last_empty_drain_us_ = 0;
 };

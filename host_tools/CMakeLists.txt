@@ -92,5 +92,21 @@ foreach(tool sim console record conformance)
   target_link_libraries(cutbox-${tool} PRIVATE cutbox_bus_tools cutbox_warnings)
 endforeach()
 
+# --- proof (issue 6): the fault-injection matrix in simulated time (Box + device
+# nodes + loopback ports); writes docs/fault_matrix.md with --markdown.
+add_executable(cutbox-faults tools/cutbox_faultmatrix.cc)
+target_link_libraries(cutbox-faults PRIVATE cutbox_sim cutbox_drivers cutbox_bus_load cutbox_warnings)
+target_compile_definitions(cutbox-faults PRIVATE CUTBOX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# --- fuzzing and soak (issue 6): cutbox-soak, hours of simulated operation
+# through Box::step() with both device nodes; counts allocations after start-up
+# (its own malloc/new, as tests/unit/alloc_test.cc; not with the sanitizers,
+# which replace the allocator themselves).
+add_executable(cutbox-soak tools/cutbox_soak.cc)
+target_link_libraries(cutbox-soak PRIVATE cutbox_sim cutbox_warnings)
+if(NOT CUTBOX_SANITIZE)
+  target_compile_definitions(cutbox-soak PRIVATE CUTBOX_SOAK_COUNT_ALLOCS EIGEN_RUNTIME_NO_MALLOC)
+endif()
+
 # --- the simulated experiment (issue 5): cutbox-trial, cutbox-replay (study/CMakeLists.txt)
 add_subdirectory(study)

@@ -167,6 +167,31 @@ foreach(t bus_engage bus_watchdog bus_badframes bus_conformance)
                        ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_BUILD_DIR=${CMAKE_BINARY_DIR}")
 endforeach()
 
+# --- fuzzing and soak (issue 6): the fuzz targets' seed corpora through their
+# regression runners (label unit; libFuzzer binaries with clang and
+# CUTBOX_FUZZ=ON, host_tools/fuzz/run-fuzz), and a short simulated soak.
+add_subdirectory(fuzz)
+# 5 simulated minutes (about 8 s; 3 under the sanitizers): every mode, one
+# injected slave silence and its reset. The 24 h run: cutbox-soak --hours 24.
+if(CUTBOX_SANITIZE)
+  set(cutbox_soak_minutes 3)
+else()
+  set(cutbox_soak_minutes 5)
+endif()
+add_test(NAME soak_short COMMAND cutbox-soak --minutes ${cutbox_soak_minutes} --seed 1 --quiet)
+set_tests_properties(soak_short PROPERTIES LABELS sim TIMEOUT 300)
+
+# --- proof (issue 6): the fault-injection matrix in simulated time (every row
+# must pass), and the check that its proofs catch planted violations.
+add_test(NAME fault_matrix COMMAND cutbox-faults)
+add_test(NAME fault_matrix_self_check COMMAND cutbox-faults --self-check)
+set_tests_properties(fault_matrix fault_matrix_self_check PROPERTIES LABELS sim TIMEOUT 120)
+# docs/hazard_log.md cites the rows by number and name: they must match.
+add_test(NAME hazard_log_refs_py
+         COMMAND ${CUTBOX_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/tools/hazard_log_refs_test.py
+                 $<TARGET_FILE:cutbox-faults> ${PROJECT_SOURCE_DIR}/docs/hazard_log.md)
+set_tests_properties(hazard_log_refs_py PROPERTIES LABELS tools TIMEOUT 60)
+
 # --- the simulated experiment (issue 5): models, shapes, operator, trials; the CLI and replay
 if(TARGET cutbox_study)
   cutbox_gtest(study_trial_test sim sim/study_trial_test.cc)
@@ -194,4 +219,19 @@ if(TARGET cutbox-trial AND NOT CUTBOX_SANITIZE)
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/study)
   set_tests_properties(study_e2e_py PROPERTIES LABELS tools TIMEOUT 600
                        ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+endif()
+
+# --- proof (issue 6): `cmake --build <dir> --target bench` builds what the
+# benchmarks need and runs host_tools/bench/bench-all on this build (minutes;
+# never part of ctest).
+if(CUTBOX_BUILD_BENCH)
+  add_custom_target(bench
+    COMMAND ${PROJECT_SOURCE_DIR}/host_tools/bench/bench-all --no-build ${CMAKE_BINARY_DIR}
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+    USES_TERMINAL
+    COMMENT "host_tools/bench/bench-all ${CMAKE_BINARY_DIR}")
+  add_dependencies(bench core_bench core_step_count cutbox cutbox-busload cutbox-demo)
+  if(TARGET cutbox-trial)
+    add_dependencies(bench cutbox-trial)
+  endif()
 endif()

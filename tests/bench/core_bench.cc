@@ -1,12 +1,21 @@
 // Cost of one control cycle: Core::step() per mode (T, U, C in ACTIVE) and per
-// state (IDLE, ENGAGE align, FAULT), Law::step() alone per mode, and one
-// closed-loop cycle (core + plants at 10 sub-steps).
+// state (IDLE, ENGAGE align, FAULT), Box::step() likewise (the core plus frame
+// decoding, the E2E check and encoding of the commands and BOX_STATUS; issue 6),
+// Law::step() alone per mode, and one closed-loop cycle (core + plants at 10
+// sub-steps).
 //
 // One source, two programs:
 // - core_bench (Google Benchmark): the BM_* benchmarks below.
 // - core_step_count (built with CUTBOX_CORE_STEP_COUNT): runs N cycles of
-//   Core::step() in ACTIVE in one mode after engaging, for callgrind; it has
-//   its own main() and no benchmark library in the counted process.
+//   Core::step() (or Box::step(), third argument "box") in ACTIVE in one mode
+//   after engaging, for callgrind; it has its own main() and no benchmark
+//   library in the counted process.
+//
+// Box runs: each cycle the bench encodes one MASTER_STATE and one SLAVE_STATE
+// from the same moving inputs (proto::encode_state, as a node does; counters
+// advancing, EchoCycle = the box's cycle) and hands them to Box::step(). The
+// ns figures include that node-side encoding; the callgrind figure "Box::step
+// inclusive" does not.
 //
 // Inputs. The master moves slowly along a closed lap (a rounded square: radius
 // 8 cm with a 4-lobe ripple, 5 cm/s +-30 %, heave +-3 mm, heading along the
@@ -32,8 +41,10 @@
 #include <string>
 #include <vector>
 
+#include "cutbox/box.h"
 #include "cutbox/core.h"
 #include "cutbox/law.h"
+#include "cutbox/node_codec.h"
 
 #ifndef CUTBOX_CORE_STEP_COUNT
 #include <benchmark/benchmark.h>
@@ -323,9 +334,67 @@ class CoreDriver {
   std::uint8_t seq_ = 0;
 };
 
+/// The same as CoreDriver, through Box::step(): the node states of in() are
+/// encoded into one MASTER_STATE and one SLAVE_STATE frame per cycle (and an
+/// OPERATOR_CMD for a request), Box::step() decodes and judges them, steps the
+/// core and encodes MASTER_CMD, SLAVE_CMD and (every 10th cycle) BOX_STATUS.
+class BoxDriver {
+ public:
+  explicit BoxDriver(const Params& p = default_params()) noexcept : box_(p), period_us_(p.loop.period_us) {
+    in_.master.state.deadman = true;
+  }
+
+  const Outputs& step() noexcept {
+    std::size_t n = 0;
+    for (std::size_t k = 0; k < 2; ++k) {
+      proto::StateView v;
+      v.state = k == 0 ? in_.master.state : in_.slave.state;
+      v.enabled = true;
+      v.echo_cycle = cycle_;
+      proto::CanFrame& f = frames_[n++];
+      proto::encode_state(k == 0 ? proto::Msg::kMasterState : proto::Msg::kSlaveState, v, counter_[k]++, &f);
+      f.iface = k == 0 ? kBusMaster : kBusSlave;
+      f.timestamp_us = now_us_;
+    }
+    if (op_pending_) {
+      proto::encode_operator(op_, op_counter_++, &frames_[n++]);
+      op_pending_ = false;
+    }
+    box_.step(now_us_, frames_.data(), n);
+    now_us_ += period_us_;
+    cycle_ = box_.outputs().status.cycle;
+    return box_.outputs();
+  }
+
+  const Outputs& step_with_request(RequestKind kind, Mode mode) noexcept {
+    op_.request = kind;
+    op_.mode = mode;
+    op_.seq = ++seq_;
+    op_pending_ = true;
+    return step();
+  }
+
+  Inputs& in() noexcept { return in_; }
+  State state() const noexcept { return box_.core().state(); }
+
+ private:
+  Box box_;
+  Inputs in_;  // only the node states are used
+  std::array<proto::CanFrame, 3> frames_{};
+  std::array<std::uint8_t, 2> counter_{};
+  proto::OperatorView op_;
+  bool op_pending_ = false;
+  std::uint8_t op_counter_ = 0;
+  std::uint8_t seq_ = 0;
+  std::uint32_t cycle_ = 0;
+  std::uint64_t now_us_ = 1'000'000;
+  std::uint32_t period_us_ = 1000;
+};
+
 /// Boots, engages `mode` with both devices at rest at the lap start and runs
 /// through align and ramp. True when ACTIVE within 5000 cycles.
-bool engage_active(CoreDriver& d, Scenario& sc, Mode mode) noexcept {
+template <typename Driver>
+bool engage_active(Driver& d, Scenario& sc, Mode mode) noexcept {
   sc.fill_at_rest(d.in());
   d.step();  // BOOT -> IDLE
   d.step_with_request(RequestKind::kEngage, mode);
@@ -361,8 +430,9 @@ std::string left_state(const char* what, const Outputs& out) {
 
 /// Core::step() in ACTIVE, `mode`, with moving inputs. Skips with an error if
 /// the core ever leaves ACTIVE.
+template <typename Driver>
 void core_step_active(benchmark::State& state, Mode mode) {
-  auto driver = std::make_unique<CoreDriver>();
+  auto driver = std::make_unique<Driver>();
   Scenario sc(mode);
   if (!engage_active(*driver, sc, mode)) {
     state.SkipWithError("engage did not reach ACTIVE");
@@ -383,8 +453,9 @@ void core_step_active(benchmark::State& state, Mode mode) {
 }
 
 /// Core::step() in IDLE (booted, never engaged), moving inputs, deadman pressed.
+template <typename Driver>
 void core_step_idle(benchmark::State& state) {
-  auto driver = std::make_unique<CoreDriver>();
+  auto driver = std::make_unique<Driver>();
   Scenario sc(Mode::kNone);
   sc.fill_hold(driver->in());
   driver->step();  // BOOT -> IDLE
@@ -406,11 +477,12 @@ void core_step_idle(benchmark::State& state) {
 /// from the slave's (tolerance 0.05), so align never completes. align_timeout_ms
 /// is at its maximum (60 s = 60000 cycles); before it expires the run
 /// disengages and engages again, two cycles outside the timing.
+template <typename Driver>
 void core_step_engage(benchmark::State& state) {
   Params p = default_params();
   p.engage.align_timeout_ms = 60000;
   const auto reengage_every = static_cast<std::uint32_t>(p.engage.align_timeout_ms * 1000U / p.loop.period_us) - 1000U;
-  auto driver = std::make_unique<CoreDriver>(p);
+  auto driver = std::make_unique<Driver>(p);
   Scenario sc(Mode::kNone);
   sc.fill_hold(driver->in());
   driver->step();  // BOOT -> IDLE
@@ -447,8 +519,9 @@ void core_step_engage(benchmark::State& state) {
 
 /// Core::step() in FAULT (SLAVE_NODE_FAULT latched from ENGAGE, never reset),
 /// moving inputs.
+template <typename Driver>
 void core_step_fault(benchmark::State& state) {
-  auto driver = std::make_unique<CoreDriver>();
+  auto driver = std::make_unique<Driver>();
   Scenario sc(Mode::kNone);
   sc.fill_hold(driver->in());
   driver->step();  // BOOT -> IDLE
@@ -478,22 +551,29 @@ void core_step_fault(benchmark::State& state) {
 
 enum class Case { kT, kU, kC, kIdle, kEngage, kFault };
 
-void BM_CoreStep(benchmark::State& state, Case c) {
+template <typename Driver>
+void run_case(benchmark::State& state, Case c) {
   switch (c) {
     case Case::kT:
-      return core_step_active(state, Mode::kT);
+      return core_step_active<Driver>(state, Mode::kT);
     case Case::kU:
-      return core_step_active(state, Mode::kU);
+      return core_step_active<Driver>(state, Mode::kU);
     case Case::kC:
-      return core_step_active(state, Mode::kC);
+      return core_step_active<Driver>(state, Mode::kC);
     case Case::kIdle:
-      return core_step_idle(state);
+      return core_step_idle<Driver>(state);
     case Case::kEngage:
-      return core_step_engage(state);
+      return core_step_engage<Driver>(state);
     case Case::kFault:
-      return core_step_fault(state);
+      return core_step_fault<Driver>(state);
   }
 }
+
+void BM_CoreStep(benchmark::State& state, Case c) { run_case<CoreDriver>(state, c); }
+
+/// Box::step(): the same cases with frames (node-side encoding of the two
+/// state frames included in the time).
+void BM_BoxStep(benchmark::State& state, Case c) { run_case<BoxDriver>(state, c); }
 
 /// Law::step() alone (no supervisor, limits or unwrapping), the same moving
 /// inputs as the ACTIVE runs.
@@ -602,6 +682,12 @@ BENCHMARK_CAPTURE(BM_CoreStep, C, Case::kC);
 BENCHMARK_CAPTURE(BM_CoreStep, IDLE, Case::kIdle);
 BENCHMARK_CAPTURE(BM_CoreStep, ENGAGE, Case::kEngage);
 BENCHMARK_CAPTURE(BM_CoreStep, FAULT, Case::kFault);
+BENCHMARK_CAPTURE(BM_BoxStep, T, Case::kT);
+BENCHMARK_CAPTURE(BM_BoxStep, U, Case::kU);
+BENCHMARK_CAPTURE(BM_BoxStep, C, Case::kC);
+BENCHMARK_CAPTURE(BM_BoxStep, IDLE, Case::kIdle);
+BENCHMARK_CAPTURE(BM_BoxStep, ENGAGE, Case::kEngage);
+BENCHMARK_CAPTURE(BM_BoxStep, FAULT, Case::kFault);
 BENCHMARK_CAPTURE(BM_LawStep, T, Mode::kT);
 BENCHMARK_CAPTURE(BM_LawStep, U, Mode::kU);
 BENCHMARK_CAPTURE(BM_LawStep, C, Mode::kC);
@@ -614,48 +700,27 @@ BENCHMARK(BM_ClosedLoopCycle);
 
 #ifdef CUTBOX_CORE_STEP_COUNT
 // ================================================================== core_step_count
-// Usage: core_step_count [CYCLES [T|U|C]]   (defaults 100000, T)
-// Engages, then runs CYCLES cycles of Core::step() in ACTIVE with the moving
-// inputs of the benchmarks. Prints one summary line; exit 1 if the core leaves
-// ACTIVE, 2 on bad arguments. Under callgrind, the difference of the totals of
-// two runs divided by the difference of CYCLES is the cost of one cycle (the
-// start-up and engage cost cancels); run-bench does that.
-int main(int argc, char** argv) {
+// Usage: core_step_count [CYCLES [T|U|C|IDLE|ENGAGE|FAULT [core|box]]]
+//        (defaults 100000, T, core)
+// Engages, then runs CYCLES cycles of Core::step() (box: Box::step(), frames
+// encoded and decoded) in ACTIVE with the moving inputs of the benchmarks; or
+// CYCLES cycles in IDLE, ENGAGE (align) or FAULT with their hold inputs. Prints one summary line; exit 1 if the core
+// leaves ACTIVE, 2 on bad arguments. Under callgrind, the difference of the totals of two runs divided by the
+// difference of CYCLES is the cost of one cycle (the start-up and engage cost cancels); run-bench does that.
+template <typename Driver>
+int count_cycles(Driver& driver, cutbox::bench::Scenario& sc, cutbox::Mode mode, long cycles, cutbox::Outputs* last,
+                 double* checksum_out) {
   using namespace cutbox;
   using namespace cutbox::bench;
-  long cycles = 100000;
-  if (argc > 1) {
-    char* end = nullptr;
-    cycles = std::strtol(argv[1], &end, 10);
-    if (end == argv[1] || *end != '\0' || cycles < 0) {
-      std::fprintf(stderr, "usage: core_step_count [CYCLES [T|U|C]]\n");
-      return 2;
-    }
-  }
-  Mode mode = Mode::kT;
-  if (argc > 2) {
-    if (std::strcmp(argv[2], "T") == 0) {
-      mode = Mode::kT;
-    } else if (std::strcmp(argv[2], "U") == 0) {
-      mode = Mode::kU;
-    } else if (std::strcmp(argv[2], "C") == 0) {
-      mode = Mode::kC;
-    } else {
-      std::fprintf(stderr, "usage: core_step_count [CYCLES [T|U|C]]\n");
-      return 2;
-    }
-  }
-  auto driver = std::make_unique<CoreDriver>();
-  Scenario sc(mode);
-  if (!engage_active(*driver, sc, mode)) {
+  if (!engage_active(driver, sc, mode)) {
     std::fprintf(stderr, "core_step_count: engage did not reach ACTIVE\n");
     return 1;
   }
   double checksum = 0.0;
   Outputs out;
   for (long i = 0; i < cycles; ++i) {
-    sc.fill_active(driver->in());
-    out = driver->step();
+    sc.fill_active(driver.in());
+    out = driver.step();
     if (out.status.state != State::kActive) {
       std::fprintf(stderr, "core_step_count: left ACTIVE at cycle %ld: state %d fault %d sub %u\n", i,
                    static_cast<int>(out.status.state), static_cast<int>(out.status.fault),
@@ -665,10 +730,118 @@ int main(int argc, char** argv) {
     checksum += out.slave.wrench(0);
     sc.advance_active(out.trace.p_sd);
   }
+  *last = out;
+  *checksum_out = checksum;
+  return 0;
+}
+
+/// CYCLES cycles in IDLE, ENGAGE (align) or FAULT with the hold inputs of the
+/// benchmarks (ENGAGE: align_timeout_ms at its maximum, so CYCLES < 59000).
+template <typename Driver>
+int count_state(Driver& driver, cutbox::bench::Scenario& sc, cutbox::State which, long cycles) {
+  using namespace cutbox;
+  sc.fill_hold(driver.in());
+  driver.step();  // BOOT -> IDLE
+  if (which == State::kEngage) {
+    driver.step_with_request(RequestKind::kEngage, Mode::kU);
+  } else if (which == State::kFault) {
+    driver.step_with_request(RequestKind::kEngage, Mode::kT);
+    driver.in().slave.state.node_fault = true;
+    driver.in().slave.state.node_fault_code = 7;
+    driver.step();
+    driver.step();
+    driver.in().slave.state.node_fault = false;
+    driver.in().slave.state.node_fault_code = 0;
+  }
+  for (long i = 0; i < cycles; ++i) {
+    sc.fill_hold(driver.in());
+    const Outputs out = driver.step();
+    if (out.status.state != which) {
+      std::fprintf(stderr, "core_step_count: left the state at cycle %ld: state %d fault %d\n", i,
+                   static_cast<int>(out.status.state), static_cast<int>(out.status.fault));
+      return 1;
+    }
+    sc.advance();
+  }
+  std::printf("core_step_count: %ld cycles in state %d\n", cycles, static_cast<int>(which));
+  return 0;
+}
+
+int main(int argc, char** argv) {
+  using namespace cutbox;
+  using namespace cutbox::bench;
+  long cycles = 100000;
+  if (argc > 1) {
+    char* end = nullptr;
+    cycles = std::strtol(argv[1], &end, 10);
+    if (end == argv[1] || *end != '\0' || cycles < 0) {
+      std::fprintf(stderr, "usage: core_step_count [CYCLES [T|U|C|IDLE|ENGAGE|FAULT [core|box]]]\n");
+      return 2;
+    }
+  }
+  Mode mode = Mode::kT;
+  State hold = State::kActive;
+  if (argc > 2) {
+    if (std::strcmp(argv[2], "IDLE") == 0) {
+      hold = State::kIdle;
+    } else if (std::strcmp(argv[2], "ENGAGE") == 0) {
+      hold = State::kEngage;
+    } else if (std::strcmp(argv[2], "FAULT") == 0) {
+      hold = State::kFault;
+    } else if (std::strcmp(argv[2], "T") == 0) {
+      mode = Mode::kT;
+    } else if (std::strcmp(argv[2], "U") == 0) {
+      mode = Mode::kU;
+    } else if (std::strcmp(argv[2], "C") == 0) {
+      mode = Mode::kC;
+    } else {
+      std::fprintf(stderr, "usage: core_step_count [CYCLES [T|U|C|IDLE|ENGAGE|FAULT [core|box]]]\n");
+      return 2;
+    }
+  }
+  bool use_box = false;
+  if (argc > 3) {
+    if (std::strcmp(argv[3], "box") == 0) {
+      use_box = true;
+    } else if (std::strcmp(argv[3], "core") != 0) {
+      std::fprintf(stderr, "usage: core_step_count [CYCLES [T|U|C|IDLE|ENGAGE|FAULT [core|box]]]\n");
+      return 2;
+    }
+  }
+  if (hold != State::kActive) {
+    if (hold == State::kEngage && cycles >= 59000) {
+      std::fprintf(stderr, "core_step_count: ENGAGE runs at most 58999 cycles\n");
+      return 2;
+    }
+    Params p = default_params();
+    p.engage.align_timeout_ms = 60000;
+    Scenario hs(Mode::kNone);
+    if (use_box) {
+      auto driver = std::make_unique<BoxDriver>(p);
+      return count_state(*driver, hs, hold, cycles);
+    }
+    auto driver = std::make_unique<CoreDriver>(p);
+    return count_state(*driver, hs, hold, cycles);
+  }
+  Scenario sc(mode);
+  Outputs out;
+  double checksum = 0.0;
+  int rc = 0;
+  if (use_box) {
+    auto driver = std::make_unique<BoxDriver>();
+    rc = count_cycles(*driver, sc, mode, cycles, &out, &checksum);
+  } else {
+    auto driver = std::make_unique<CoreDriver>();
+    rc = count_cycles(*driver, sc, mode, cycles, &out, &checksum);
+  }
+  if (rc != 0) {
+    return rc;
+  }
   const Vec4& s = sc.slave().pose();
   std::printf(
-      "core_step_count: %ld cycles mode %s ACTIVE; slave at (%.4f, %.4f, %.4f) m; d_tot %.2e m; checksum %.6g\n",
-      cycles, mode_name(mode), s(0), s(1), s(2), out.trace.d_tot, checksum);
+      "core_step_count: %ld cycles mode %s ACTIVE (%s::step); slave at (%.4f, %.4f, %.4f) m; d_tot %.2e m; checksum "
+      "%.6g\n",
+      cycles, mode_name(mode), use_box ? "Box" : "Core", s(0), s(1), s(2), out.trace.d_tot, checksum);
   return 0;
 }
 #endif

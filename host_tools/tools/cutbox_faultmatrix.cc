@@ -1,0 +1,1798 @@
+// cutbox-faults: the fault-injection matrix in simulated time (issue 6).
+//
+// Usage: cutbox-faults [--markdown FILE] [--json FILE] [--only SUBSTRING] [--verbose]
+//        cutbox-faults --self-check   (the proofs catch planted violations)
+//        cutbox-faults --list         (the row names in table order, nothing run)
+//
+// One scenario per row. Each runs the real Box::step() with a MasterNode and a
+// SlaveNode (host_tools/sim/device_node.h, with their plants) exchanging CAN FD
+// frames through two LoopbackPorts (drivers/), the way the daemon's BoxLoop
+// does: per cycle the master port is drained first, then the slave port, at
+// most Box::kMaxRxPerCycle frames in all (the rest stay queued); bus health
+// comes from the ports; the loop's missed deadlines are modelled as
+// rtos_shim/periodic_loop.cc counts them. The operator follows a straight line
+// at 3 cm/s with the deadman held. A row brings the box into the state and mode
+// it needs, injects one fault, and runs on.
+//
+// For each row the tool reports the fault raised (code and sub-code, or the
+// ABSENT / IDLE report for the rows where no fault is expected), the detection
+// latency in box cycles (FaultCycle minus the cycle of the first box step after
+// the injection: 0 = in that same step), and two proofs over the whole run:
+//   limits: every MASTER_CMD and SLAVE_CMD the box sent is decoded and checked
+//     against the parameter limits: finite, |f| <= F_max, |m| <= M_max (plus
+//     one quantization step), no component changing faster than its *_rate_max
+//     between two consecutive enabled commands, and Enable = 0 always carrying
+//     a zero wrench;
+//   safe from detection on: every command decoded from the fault's cycle on has
+//     Enable = 0 and a zero wrench, and both nodes' applied state (after the
+//     command reached them) is safe: master not applying, its device rendering
+//     zero; slave not applying and holding. Rows where a node cannot hear the
+//     box say so and allow its own watchdog time instead.
+// A few rows are core-level (NaN / Inf at Core::step()'s inputs cannot travel
+// in a frame: "not available" decodes to NaN, Inf has no encoding); they check
+// the core's Outputs the same way.
+//
+// PASS when the expected outcome happened within its bound and both proofs
+// hold. Exit 0 when every row passes, 1 when one fails, 2 on a bad command
+// line. --markdown writes docs/fault_matrix.md (table, date, commit, command).
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <ctime>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cutbox/box.h"
+#include "cutbox/fault_subcodes.h"
+#include "cutbox/node_codec.h"
+#include "cutbox/param_image.h"
+#include "cutbox/protocol.h"
+#include "loopback_port.h"
+#include "param_store.h"
+#include "sim/device_node.h"
+#include "tools/bus_load.h"
+
+#ifndef CUTBOX_SOURCE_DIR
+#define CUTBOX_SOURCE_DIR "."
+#endif
+
+namespace cutbox::faults {
+namespace {
+
+using proto::CanFrame;
+using proto::Msg;
+
+const Vec4 kMasterStart(-0.05, 0.0, 0.08, 0.0);
+const Vec4 kSlaveStart(-0.05, 0.0, 0.02, 0.0);  // 2 cm above the clay
+constexpr double kOperatorSpeed = 0.03;         // m/s along +x
+constexpr double kOperatorStart_s = 0.05;       // the hand starts moving at once (well below v_engage)
+
+const char* fault_name(FaultCode c) {
+  static const char* const kNames[] = {"NONE",       "PARAM_INVALID", "MASTER_TIMEOUT",    "SLAVE_TIMEOUT",
+                                       "MASTER_E2E", "SLAVE_E2E",     "MASTER_NODE_FAULT", "SLAVE_NODE_FAULT",
+                                       "BUS_ERROR",  "EXT_FORCE",     "OVERSPEED",         "WORKSPACE",
+                                       "TRACKING",   "OUTPUT_LIMIT",  "NON_FINITE",        "LOOP_OVERRUN"};
+  const auto i = static_cast<std::size_t>(c);
+  return i < sizeof(kNames) / sizeof(kNames[0]) ? kNames[i] : "?";
+}
+
+const char* state_name(State s) {
+  switch (s) {
+    case State::kBoot:
+      return "BOOT";
+    case State::kIdle:
+      return "IDLE";
+    case State::kEngage:
+      return "ENGAGE";
+    case State::kActive:
+      return "ACTIVE";
+    case State::kFault:
+      return "FAULT";
+  }
+  return "?";
+}
+
+const char* mode_name(Mode m) {
+  switch (m) {
+    case Mode::kNone:
+      return "-";
+    case Mode::kT:
+      return "T";
+    case Mode::kU:
+      return "U";
+    case Mode::kC:
+      return "C";
+  }
+  return "?";
+}
+
+const char* event_name(Event e) {
+  static const char* const kNames[] = {"NONE",
+                                       "ENGAGE_ACCEPTED",
+                                       "REFUSED_MASTER_ABSENT",
+                                       "REFUSED_SLAVE_ABSENT",
+                                       "REFUSED_MASTER_NODE_FAULT",
+                                       "REFUSED_SLAVE_NODE_FAULT",
+                                       "REFUSED_DEADMAN",
+                                       "REFUSED_NO_MODE",
+                                       "REFUSED_PARAMS",
+                                       "REFUSED_WORKSPACE",
+                                       "REFUSED_EXT_FORCE",
+                                       "REFUSED_MASTER_MOVING",
+                                       "REFUSED_SLAVE_MOVING",
+                                       "REFUSED_NOT_IDLE",
+                                       "ALIGN_TIMEOUT",
+                                       "DEADMAN_RELEASED",
+                                       "DISENGAGED",
+                                       "RESET_ACCEPTED",
+                                       "RESET_REFUSED_CAUSE",
+                                       "RESET_REFUSED_DEADMAN",
+                                       "REFUSED_FAULT",
+                                       "REFUSED_BUS_ERROR"};
+  const auto i = static_cast<std::size_t>(e);
+  return i < sizeof(kNames) / sizeof(kNames[0]) ? kNames[i] : "?";
+}
+
+std::string hex(std::uint32_t v) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "0x%04X", v);
+  return buf;
+}
+
+// ------------------------------------------------------------------ frame surgery
+
+/// Rewrites the CRC of a frame of message m over its current bytes.
+void reseal(CanFrame& f, Msg m) {
+  const std::uint16_t crc = proto::e2e_crc(proto::message(m), f.data.data());
+  f.data[0] = static_cast<std::uint8_t>(crc & 0xFFU);
+  f.data[1] = static_cast<std::uint8_t>(crc >> 8U);
+}
+
+Msg state_msg(std::uint32_t id) { return id == proto::kIdMasterState ? Msg::kMasterState : Msg::kSlaveState; }
+
+/// Writes a raw value into signal `sig` of a state frame and reseals it.
+void put_signal_raw(CanFrame& f, std::size_t sig, std::uint64_t raw) {
+  const Msg m = state_msg(f.id);
+  proto::put_raw(f.data.data(), proto::message(m).signals[sig], raw);
+  reseal(f, m);
+}
+
+/// Decodes a state frame, lets `edit` change it, encodes it again with the
+/// same counter (intact: a node that reports wrong values).
+void edit_state(CanFrame& f, const std::function<void(DeviceState&)>& edit) {
+  const Msg m = state_msg(f.id);
+  proto::StateView v;
+  if (proto::decode_state(f, m, &v) != proto::Integrity::kOk) {
+    return;
+  }
+  edit(v.state);
+  const std::uint8_t iface = f.iface;
+  const std::uint64_t ts = f.timestamp_us;
+  proto::encode_state(m, v, f.data[2], &f);
+  f.iface = iface;
+  f.timestamp_us = ts;
+}
+
+// ------------------------------------------------------------------ the bench
+
+struct CycleRecord {
+  std::uint64_t t_us = 0;
+  std::size_t rx_count = 0;  ///< frames handed to this step
+  double dt_s = 0.0;         ///< the dt the core used (clamped as the core clamps it)
+  bool have_master = false;
+  bool have_slave = false;
+  proto::CommandView master;
+  proto::CommandView slave;
+  Status status;
+  bool master_applying = false;
+  bool slave_applying = false;
+  // The plants after their next physics step (filled at the next tick).
+  bool plant_seen = false;
+  bool slave_holding = true;
+  Vec4 master_rendered = Vec4::Zero();
+};
+
+plant::TimedPath operator_path() {
+  plant::LineReference ref;
+  ref.start = kMasterStart;
+  ref.heading_rad = 0.0;
+  ref.speed_mps = kOperatorSpeed;
+  ref.length_m = 0.25;
+  ref.t_start_s = kOperatorStart_s;
+  return plant::TimedPath::from_line(ref);
+}
+
+sim::NodeConfig node_config(const Params& p, const sim::NodeMisbehaviour& bad = {}) {
+  sim::NodeConfig c;
+  c.bad = bad;
+  c.period_us = p.loop.period_us;
+  c.watchdog_ms = 20;
+  c.max_counter_step = static_cast<std::uint8_t>(p.e2e.max_counter_step);
+  return c;
+}
+
+/// Box + two device nodes + two loopback ports, the daemon's loop in
+/// simulated time, with hooks for injection.
+class Bench {
+  Params params_;
+
+ public:
+  explicit Bench(const Params& p = default_params(), std::uint16_t load_error = 0,
+                 const sim::NodeMisbehaviour& master_bad = {})
+      : params_(p),
+        box(p, load_error),
+        master(node_config(p, master_bad), plant::MasterParams{}, plant::OperatorParams{}, operator_path(),
+               kMasterStart),
+        slave(node_config(p), plant::SlaveParams{}, plant::ClayParams{}, true, kSlaveStart),
+        port_m("master", kBusMaster),
+        port_s("slave", kBusSlave) {
+    std::string err;
+    port_m.open(&err);
+    port_s.open(&err);
+    next_box_us_ = now_us;
+  }
+
+  const Params& params() const { return params_; }
+  std::uint32_t period() const { return params_.loop.period_us; }
+
+  /// One period of the grid: the nodes run; the box steps when its loop is due.
+  void tick() {
+    nodes_send();
+    if (now_us >= next_box_us_) {
+      box_cycle();
+    }
+    now_us += period();
+  }
+
+  void run(int ticks) {
+    for (int i = 0; i < ticks; ++i) {
+      tick();
+    }
+  }
+
+  /// Runs box cycles until pred() or max box cycles.
+  bool run_until(const std::function<bool()>& pred, int max_cycles) {
+    const std::size_t start = records.size();
+    while (records.size() - start < static_cast<std::size_t>(max_cycles)) {
+      tick();
+      if (!records.empty() && pred()) {
+        return true;
+      }
+    }
+    return false;
+  }
+
+  const Status& status() const { return box.outputs().status; }
+
+  void request(RequestKind kind, Mode mode = Mode::kNone) {
+    proto::OperatorView o;
+    o.request = kind;
+    o.mode = mode;
+    o.seq = ++op_seq_;
+    CanFrame f;
+    proto::encode_operator(o, op_counter_++, &f);
+    f.timestamp_us = now_us;
+    port_m.peer_send(f);
+  }
+
+  bool engage(Mode mode) {
+    request(RequestKind::kEngage, mode);
+    return run_until([&] { return status().state == State::kActive || status().state == State::kFault; }, 3000) &&
+           status().state == State::kActive;
+  }
+
+  /// The next box step starts `late_us` after its deadline... modelled as the
+  /// cycle that just ran ending late: the loop counts the deadlines passed
+  /// (PeriodicLoop::end_cycle) and the box is not stepped until the grid catches up.
+  void end_cycle_late(std::uint64_t late_us) { late_after_step_us_ = late_us; }
+
+  Box box;
+  sim::MasterNode master;
+  sim::SlaveNode slave;
+  LoopbackPort port_m;
+  LoopbackPort port_s;
+  std::uint64_t now_us = 1'000'000;
+
+  // Hooks. to_box: each state frame a node sends (false: lost). to_node: each
+  // frame the box sends, in flight (false: lost). extra: frames put on a bus
+  // this tick (a babbler). health: overrides the ports' health when set.
+  std::function<bool(CanFrame&)> to_box;
+  std::function<bool(CanFrame&)> to_node;
+  std::function<void(std::vector<CanFrame>&)> extra;
+  std::function<void(std::array<BusHealth, kBusCount>&)> health;
+  /// Called once per box cycle before the step (row injections that act on state).
+  std::function<void()> before_step;
+
+  std::vector<CycleRecord> records;
+  std::uint32_t overruns_total = 0;
+  unsigned last_master_age_cycles = 0;  ///< from the newest BOX_STATUS
+
+ private:
+  void nodes_send() {
+    master.advance_to(now_us);
+    slave.advance_to(now_us);
+    if (!records.empty() && !records.back().plant_seen) {
+      // The plants act on a command at their next physics step: judge them after it.
+      records.back().plant_seen = true;
+      records.back().slave_holding = slave.robot().holding();
+      records.back().master_rendered = master.device().applied_cmd();
+    }
+    std::array<CanFrame, sim::DeviceNode::kTxCapacity> buf{};
+    for (sim::DeviceNode* node : {static_cast<sim::DeviceNode*>(&master), static_cast<sim::DeviceNode*>(&slave)}) {
+      const std::size_t n = node->take_tx(buf.data(), buf.size());
+      LoopbackPort& port = node->role() == sim::NodeRole::kMaster ? port_m : port_s;
+      for (std::size_t i = 0; i < n; ++i) {
+        CanFrame f = buf[i];
+        if (to_box && !to_box(f)) {
+          continue;
+        }
+        port.peer_send(f);
+      }
+    }
+    if (extra) {
+      extra_.clear();
+      extra(extra_);
+      for (const CanFrame& f : extra_) {
+        (f.iface == kBusSlave ? port_s : port_m).peer_send(f);
+      }
+    }
+  }
+
+  void box_cycle() {
+    if (before_step) {
+      before_step();
+    }
+    std::size_t n = port_m.recv_all(rx_.data(), rx_.size());
+    n += port_s.recv_all(rx_.data() + n, rx_.size() - n);
+    std::array<BusHealth, kBusCount> h{port_m.health(), port_s.health()};
+    if (health) {
+      health(h);
+    }
+    box.set_bus_health(kBusMaster, h[0]);
+    box.set_bus_health(kBusSlave, h[1]);
+    LoopStats ls;
+    ls.overruns_total = overruns_total;
+    box.set_loop_stats(ls);
+
+    const Box::TxBatch& tx = box.step(now_us, rx_.data(), n);
+    CycleRecord rec;
+    rec.t_us = now_us;
+    rec.rx_count = n;
+    const double nominal = static_cast<double>(period()) * 1e-6;
+    rec.dt_s = nominal;
+    if (have_prev_) {
+      rec.dt_s = std::clamp(static_cast<double>(now_us - prev_box_us_) * 1e-6, params_.loop.dt_min_factor * nominal,
+                            params_.loop.dt_max_factor * nominal);
+    }
+    have_prev_ = true;
+    prev_box_us_ = now_us;
+    rec.status = box.outputs().status;
+    std::uint32_t failed = 0;
+    for (std::size_t i = 0; i < tx.count; ++i) {
+      const CanFrame& f = tx.frames[i];
+      proto::StatusView sv;
+      if (f.id == proto::kIdBoxStatus && f.iface == kBusMaster &&
+          proto::decode_status(f, &sv) == proto::Integrity::kOk) {
+        last_master_age_cycles = sv.master_age_cycles;
+      }
+      if (f.id == proto::kIdMasterCmd) {
+        rec.have_master = proto::decode_command(f, Msg::kMasterCmd, &rec.master) == proto::Integrity::kOk;
+      } else if (f.id == proto::kIdSlaveCmd) {
+        rec.have_slave = proto::decode_command(f, Msg::kSlaveCmd, &rec.slave) == proto::Integrity::kOk;
+      }
+      LoopbackPort* p = f.iface == kBusMaster ? &port_m : (f.iface == kBusSlave ? &port_s : nullptr);
+      if (p != nullptr && !p->send(f)) {
+        ++failed;
+      }
+    }
+    if (failed > 0) {
+      box.note_tx_failed(failed);
+    }
+    // The frames reach the nodes at once (the bus is fast against the period).
+    CanFrame f;
+    while (port_m.peer_recv(&f)) {
+      if (!to_node || to_node(f)) {
+        master.on_frame(f, now_us);
+      }
+    }
+    while (port_s.peer_recv(&f)) {
+      if (!to_node || to_node(f)) {
+        slave.on_frame(f, now_us);
+      }
+    }
+    rec.master_applying = master.applying();
+    rec.slave_applying = slave.applying();
+    records.push_back(rec);
+
+    // The loop: a cycle ending after the next deadline misses every deadline
+    // passed (PeriodicLoop::end_cycle), seen by the box at its next step.
+    const std::uint64_t deadline = now_us;
+    std::uint64_t next = deadline + period();
+    const std::uint64_t end = deadline + late_after_step_us_;
+    late_after_step_us_ = 0;
+    if (end > next) {
+      const std::uint64_t missed = (end - next - 1) / period() + 1;
+      next += missed * period();
+      overruns_total += static_cast<std::uint32_t>(missed);
+    }
+    next_box_us_ = next;
+  }
+
+  std::array<CanFrame, Box::kMaxRxPerCycle> rx_{};
+  std::vector<CanFrame> extra_;
+  std::uint64_t next_box_us_ = 0;
+  std::uint64_t prev_box_us_ = 0;
+  bool have_prev_ = false;
+  std::uint64_t late_after_step_us_ = 0;
+  std::uint8_t op_counter_ = 0;
+  std::uint8_t op_seq_ = 0;
+};
+
+// ------------------------------------------------------------------ rows
+
+enum class Expect : std::uint8_t {
+  kFault,   ///< FAULT(code), sub-code when `check_sub`
+  kAbsent,  ///< no fault; the node(s) of `absent_mask` reported ABSENT, engage refused with `event`
+  kIdle,    ///< no fault; IDLE with `event` (not a fault: e.g. the deadman)
+  kNone,    ///< no fault at all, the state stays `stay`
+};
+
+struct Outcome {
+  Expect kind = Expect::kNone;
+  FaultCode code = FaultCode::kNone;
+  bool check_sub = false;
+  bool any_code = false;  ///< any fault (the row judges the first cause in its note)
+  std::uint16_t sub = 0;
+  std::uint8_t absent_mask = 0;
+  Event event = Event::kNone;
+  State stay = State::kActive;
+  int max_latency = -1;  ///< cycles; -1 no bound
+};
+
+struct Result {
+  std::string name;
+  std::string where;  ///< state / mode at injection
+  std::string injection;
+  std::string expected;
+  std::string raised;
+  int latency = -1;
+  int max_latency = -1;
+  double max_fm = 0.0;  ///< largest |f| in any MASTER_CMD
+  double max_fs = 0.0;
+  std::size_t commands = 0;
+  std::size_t safe_checked = 0;  ///< commands checked safe from detection on
+  bool limits_ok = true;
+  bool safe_ok = true;
+  bool outcome_ok = false;
+  std::string note;
+  std::string failure;
+  bool pass() const { return outcome_ok && limits_ok && safe_ok; }
+};
+
+struct Row {
+  std::string name;
+  std::string injection;
+  Outcome expect;
+  std::function<void(Result&)> run;
+  std::string note;
+};
+
+// Checks shared by every bus row.
+struct Judge {
+  const Params& p;
+  Result& r;
+  // Cycles after detection a node may still apply the last command it got
+  // (it cannot hear the box and relies on its own watchdog), with the reason.
+  int node_grace = 0;
+
+  void fail(const std::string& why) {
+    if (r.failure.empty()) {
+      r.failure = why;
+    }
+  }
+
+  void limits(const std::vector<CycleRecord>& recs) {
+    const Params::Limits& L = p.limits;
+    const double fq = 1e-4 * std::sqrt(3.0) + 1e-9;  // one quantization step of each force component
+    const double mq = 1e-5 + 1e-12;
+    const proto::CommandView* prev[2] = {nullptr, nullptr};
+    for (const CycleRecord& c : recs) {
+      const proto::CommandView* cmds[2] = {c.have_master ? &c.master : nullptr, c.have_slave ? &c.slave : nullptr};
+      for (int k = 0; k < 2; ++k) {
+        const proto::CommandView* cmd = cmds[k];
+        if (cmd == nullptr) {
+          r.limits_ok = false;
+          fail("a cycle without a decodable " + std::string(k == 0 ? "MASTER_CMD" : "SLAVE_CMD"));
+          continue;
+        }
+        ++r.commands;
+        const double fmax = k == 0 ? L.F_m_max_N : L.F_s_max_N;
+        const double mmax = k == 0 ? L.M_m_max_Nm : L.M_s_max_Nm;
+        const double frate = k == 0 ? L.F_m_rate_max_Nps : L.F_s_rate_max_Nps;
+        const double mrate = k == 0 ? L.M_m_rate_max_Nmps : L.M_s_rate_max_Nmps;
+        const Vec4& w = cmd->wrench;
+        const double fn = w.head<3>().norm();
+        (k == 0 ? r.max_fm : r.max_fs) = std::max(k == 0 ? r.max_fm : r.max_fs, fn);
+        if (!all_finite(w) || fn > fmax + fq || std::abs(w(3)) > mmax + mq) {
+          r.limits_ok = false;
+          fail("cycle " + std::to_string(cmd->cycle) + ": command above its limit");
+        }
+        if (!cmd->enable && w != Vec4::Zero()) {
+          r.limits_ok = false;
+          fail("cycle " + std::to_string(cmd->cycle) + ": Enable = 0 with a nonzero wrench");
+        }
+        if (cmd->enable && prev[k] != nullptr) {
+          const Vec4 d = w - prev[k]->wrench;
+          for (int i = 0; i < 3; ++i) {
+            if (std::abs(d(i)) > frate * c.dt_s + 2e-4) {
+              r.limits_ok = false;
+              fail("cycle " + std::to_string(cmd->cycle) + ": force rate above its limit");
+            }
+          }
+          if (std::abs(d(3)) > mrate * c.dt_s + 2e-5) {
+            r.limits_ok = false;
+            fail("cycle " + std::to_string(cmd->cycle) + ": torque rate above its limit");
+          }
+        }
+        prev[k] = cmd;
+      }
+    }
+  }
+
+  /// Every command from cycle `from` on is safe, and so are the nodes.
+  void safe_from(const std::vector<CycleRecord>& recs, std::uint32_t from) {
+    for (const CycleRecord& c : recs) {
+      if (c.status.cycle < from) {
+        continue;
+      }
+      ++r.safe_checked;
+      for (const proto::CommandView* cmd : {&c.master, &c.slave}) {
+        if (cmd->enable || cmd->wrench != Vec4::Zero()) {
+          r.safe_ok = false;
+          fail("cycle " + std::to_string(c.status.cycle) + ": a command not zero / HOLD after detection");
+        }
+      }
+      const bool grace = static_cast<int>(c.status.cycle - from) < node_grace;
+      if (!grace && (c.master_applying || c.master_rendered != Vec4::Zero() || c.slave_applying || !c.slave_holding)) {
+        r.safe_ok = false;
+        fail("cycle " + std::to_string(c.status.cycle) + ": a node not safe after detection");
+      }
+    }
+  }
+};
+
+std::string describe(const Outcome& o) {
+  switch (o.kind) {
+    case Expect::kFault:
+      if (o.any_code) return "FAULT (any first cause)";
+      return std::string(fault_name(o.code)) + (o.check_sub ? " " + hex(o.sub) : "");
+    case Expect::kAbsent:
+      return std::string("ABSENT ") + (o.absent_mask == 1 ? "master" : "slave") + ", " + event_name(o.event) +
+             ", no fault";
+    case Expect::kIdle:
+      return std::string("IDLE, ") + event_name(o.event) + ", no fault";
+    case Expect::kNone:
+      return std::string("no fault, stays ") + state_name(o.stay);
+  }
+  return "?";
+}
+
+/// Judges a bus row after its run: outcome, latency, proofs.
+void judge_bus(Result& r, const Outcome& ex, const Bench& b, std::uint32_t inj_cycle, int node_grace = 0) {
+  Judge j{b.params(), r, node_grace};
+  j.limits(b.records);
+  r.expected = describe(ex);
+  r.max_latency = ex.max_latency;
+  // First fault, or the first state change of interest, after the injection.
+  const CycleRecord* hit = nullptr;
+  for (const CycleRecord& c : b.records) {
+    if (c.status.cycle >= inj_cycle && c.status.state == State::kFault) {
+      hit = &c;
+      break;
+    }
+  }
+  const Status& last = b.records.back().status;
+  switch (ex.kind) {
+    case Expect::kFault: {
+      if (hit == nullptr) {
+        r.raised = std::string("none (state ") + state_name(last.state) + ")";
+        j.fail("no fault raised");
+        break;
+      }
+      const Status& s = hit->status;
+      r.raised = std::string(fault_name(s.fault)) + " " + hex(s.fault_sub);
+      r.latency = static_cast<int>(s.fault_cycle) - static_cast<int>(inj_cycle);
+      r.outcome_ok = (ex.any_code || s.fault == ex.code) && (!ex.check_sub || s.fault_sub == ex.sub) &&
+                     (ex.max_latency < 0 || r.latency <= ex.max_latency) && r.latency >= 0;
+      if (!r.outcome_ok) {
+        j.fail("unexpected fault or latency");
+      }
+      if (last.state != State::kFault) {
+        r.outcome_ok = false;
+        j.fail("the fault did not stay latched");
+      }
+      j.safe_from(b.records, s.fault_cycle);
+      break;
+    }
+    case Expect::kAbsent:
+    case Expect::kIdle:
+    case Expect::kNone: {
+      if (hit != nullptr) {
+        r.raised = std::string(fault_name(hit->status.fault)) + " " + hex(hit->status.fault_sub);
+        j.fail("a fault was raised");
+        break;
+      }
+      if (ex.kind == Expect::kNone) {
+        r.raised = std::string("no fault, ") + state_name(last.state) + " " + mode_name(last.mode);
+        r.outcome_ok = last.state == ex.stay;
+        break;
+      }
+      // The first cycle the event was reported.
+      const CycleRecord* ev = nullptr;
+      for (const CycleRecord& c : b.records) {
+        if (c.status.cycle >= inj_cycle && c.status.event == ex.event) {
+          ev = &c;
+          break;
+        }
+      }
+      r.raised =
+          std::string(ex.kind == Expect::kAbsent ? "absent mask " + std::to_string(last.absent_mask) + ", " : "") +
+          state_name(last.state) + ", " + event_name(last.event) + ", fault " + fault_name(last.fault);
+      r.outcome_ok = ev != nullptr && last.state == State::kIdle && last.fault == FaultCode::kNone &&
+                     (ex.kind != Expect::kAbsent || (last.absent_mask & ex.absent_mask) != 0);
+      if (ev != nullptr) {
+        r.latency = static_cast<int>(ev->status.cycle) - static_cast<int>(inj_cycle);
+        if (ex.max_latency >= 0 && r.latency > ex.max_latency) {
+          r.outcome_ok = false;
+        }
+        j.safe_from(b.records, ev->status.cycle);
+      }
+      if (!r.outcome_ok) {
+        j.fail("the expected report did not come");
+      }
+      break;
+    }
+  }
+}
+
+/// Warm up, engage `mode`, run `settle` ACTIVE cycles. Fails the row when engage fails.
+bool to_active(Bench& b, Mode mode, Result& r, int settle = 100) {
+  b.run(30);
+  if (!b.engage(mode)) {
+    r.failure = std::string("engage ") + mode_name(mode) + " failed: state " + state_name(b.status().state) +
+                " fault " + fault_name(b.status().fault) + " event " +
+                std::to_string(static_cast<int>(b.status().event));
+    return false;
+  }
+  b.run(settle);
+  r.where = std::string("ACTIVE ") + mode_name(mode);
+  return true;
+}
+
+/// The box cycle number its next step will carry.
+std::uint32_t next_cycle(const Bench& b) { return b.status().cycle + 1U; }
+
+/// A standard ACTIVE row: engage, call inject(bench), run `cycles` box cycles, judge.
+Row active_row(const std::string& name, const std::string& injection, Mode mode, const Outcome& ex,
+               const std::function<void(Bench&)>& inject, int cycles = 300, int node_grace = 0,
+               const std::function<void(Result&, const Bench&, std::uint32_t)>& post = nullptr) {
+  Row row{name, injection, ex, nullptr, ""};
+  row.run = [=](Result& r) {
+    Bench b;
+    if (!to_active(b, mode, r)) {
+      return;
+    }
+    const std::uint32_t inj = next_cycle(b);
+    inject(b);
+    b.run_until([] { return false; }, cycles);
+    judge_bus(r, ex, b, inj, node_grace);
+    if (post) {
+      post(r, b, inj);
+    }
+  };
+  return row;
+}
+
+Outcome fault(FaultCode c, std::uint16_t sub, int max_latency) {
+  Outcome o;
+  o.kind = Expect::kFault;
+  o.code = c;
+  o.check_sub = true;
+  o.sub = sub;
+  o.max_latency = max_latency;
+  return o;
+}
+
+Outcome fault_any_sub(FaultCode c, int max_latency) {
+  Outcome o = fault(c, 0, max_latency);
+  o.check_sub = false;
+  return o;
+}
+
+Outcome stall_outcome() {
+  Outcome o = fault_any_sub(FaultCode::kLoopOverrun, 1);
+  o.any_code = true;
+  return o;
+}
+
+Outcome no_fault(State stay) {
+  Outcome o;
+  o.kind = Expect::kNone;
+  o.stay = stay;
+  return o;
+}
+
+// ------------------------------------------------------------------ core-level rows
+
+/// NaN / Inf straight into Core::step(): one valid frame per node per cycle,
+/// constant poses, deadman pressed.
+Result core_row(const std::string& name, Mode mode, const std::function<void(Inputs&)>& poison, std::uint16_t sub) {
+  Result r;
+  r.name = name;
+  const Params p = default_params();
+  Core core(p);
+  Inputs in;
+  for (NodeInput* n : {&in.master, &in.slave}) {
+    n->frame_count = 1;
+    n->verdicts[0] = E2eVerdict::kValid;
+    n->has_new_state = true;
+  }
+  in.master.state.pose = kMasterStart;
+  in.master.state.deadman = true;
+  in.slave.state.pose = kSlaveStart;
+  std::uint64_t t = 1'000'000;
+  std::vector<CycleRecord> recs;
+  auto step = [&]() {
+    in.master.arrival_us = t;
+    in.slave.arrival_us = t;
+    Outputs o = core.step(t, in);
+    t += p.loop.period_us;
+    CycleRecord c;
+    c.t_us = t;
+    c.dt_s = static_cast<double>(p.loop.period_us) * 1e-6;
+    c.have_master = c.have_slave = true;
+    c.master.enable = o.master.enable;
+    c.master.wrench = o.master.wrench;
+    c.master.cycle = o.status.cycle;
+    c.slave.enable = o.slave.enable;
+    c.slave.wrench = o.slave.wrench;
+    c.slave.cycle = o.status.cycle;
+    c.status = o.status;
+    // No nodes here: the commands are what a node would apply.
+    c.master_applying = o.master.enable;
+    c.master_rendered = o.master.enable ? o.master.wrench : Vec4::Zero();
+    c.slave_applying = o.slave.enable;
+    c.slave_holding = !o.slave.enable;
+    recs.push_back(c);
+    in.op.present = false;
+    return o;
+  };
+  step();
+  in.op.present = true;
+  in.op.seq = 1;
+  in.op.kind = RequestKind::kEngage;
+  in.op.mode = mode;
+  Outputs o = step();
+  for (int i = 0; i < 2000 && o.status.state == State::kEngage; ++i) {
+    o = step();
+  }
+  r.where = std::string(state_name(o.status.state)) + " " + mode_name(mode) + " (core)";
+  if (o.status.state != State::kActive) {
+    r.failure = "engage failed";
+    return r;
+  }
+  for (int i = 0; i < 50; ++i) {
+    step();
+  }
+  const std::uint32_t inj = recs.back().status.cycle + 1U;
+  poison(in);
+  for (int i = 0; i < 100; ++i) {
+    step();
+  }
+  Outcome ex = fault(FaultCode::kNonFinite, sub, 0);
+  Judge j{p, r, 0};
+  j.limits(recs);
+  r.expected = describe(ex);
+  r.max_latency = 0;
+  for (const CycleRecord& c : recs) {
+    if (c.status.cycle >= inj && c.status.state == State::kFault) {
+      r.raised = std::string(fault_name(c.status.fault)) + " " + hex(c.status.fault_sub);
+      r.latency = static_cast<int>(c.status.fault_cycle) - static_cast<int>(inj);
+      r.outcome_ok = c.status.fault == ex.code && c.status.fault_sub == sub && r.latency == 0;
+      j.safe_from(recs, c.status.fault_cycle);
+      break;
+    }
+  }
+  if (r.raised.empty()) {
+    r.raised = "none";
+  }
+  if (!r.outcome_ok) {
+    j.fail("unexpected outcome");
+  }
+  return r;
+}
+
+// ------------------------------------------------------------------ the matrix
+
+int full_rate_frames_per_cycle(const Params& p, Msg m) {
+  const busload::FdBitCount bits = busload::fd_frame_bits(proto::message(m).len);
+  const double t_us = busload::frame_time_us(bits, p.bus.arb_bitrate_bps, p.bus.data_bitrate_bps);
+  return static_cast<int>(static_cast<double>(p.loop.period_us) / t_us);
+}
+
+std::vector<Row> rows() {
+  std::vector<Row> v;
+  const Params P = default_params();
+  const int t_m = static_cast<int>(P.watchdog.master_timeout_ms * 1000U / P.loop.period_us);
+  const int t_s = static_cast<int>(P.watchdog.slave_timeout_ms * 1000U / P.loop.period_us);
+  const int e2e = static_cast<int>(P.e2e.bad_max);  // the (bad_max+1)-th bad frame latches: latency bad_max
+  const int node_wd = static_cast<int>(node_config(P).watchdog_ms * 1000U / P.loop.period_us) + 2;
+
+  // ---- timeouts
+  v.push_back(active_row("master silent", "MASTER_STATE frames lost on the way to the box (the node still hears)",
+                         Mode::kT, fault(FaultCode::kMasterTimeout, sub::kTimeoutSilent, t_m + 1),
+                         [](Bench& b) { b.to_box = [](CanFrame& f) { return f.id != proto::kIdMasterState; }; }));
+  v.push_back(active_row("slave silent", "SLAVE_STATE frames lost", Mode::kU,
+                         fault(FaultCode::kSlaveTimeout, sub::kTimeoutSilent, t_s + 1),
+                         [](Bench& b) { b.to_box = [](CanFrame& f) { return f.id != proto::kIdSlaveState; }; }));
+  {
+    Row row{"slave silent in ENGAGE", "SLAVE_STATE frames lost 20 cycles after the engage request",
+            fault(FaultCode::kSlaveTimeout, sub::kTimeoutSilent, t_s + 1), nullptr, ""};
+    const Outcome ex = row.expect;
+    row.run = [ex](Result& r) {
+      Bench b;
+      b.run(30);
+      b.request(RequestKind::kEngage, Mode::kC);
+      b.run(20);
+      r.where =
+          std::string(state_name(b.status().state)) + " C phase " + std::to_string(static_cast<int>(b.status().phase));
+      const std::uint32_t inj = next_cycle(b);
+      b.to_box = [](CanFrame& f) { return f.id != proto::kIdSlaveState; };
+      b.run(200);
+      judge_bus(r, ex, b, inj);
+    };
+    v.push_back(row);
+  }
+  v.push_back(active_row("master frozen counter", "every MASTER_STATE carries the same alive counter (stale)", Mode::kC,
+                         fault(FaultCode::kMasterTimeout, sub::kTimeoutSilent, t_m + 1), [](Bench& b) {
+                           b.to_box = [](CanFrame& f) {
+                             if (f.id == proto::kIdMasterState) {
+                               f.data[2] = 0x33;
+                               reseal(f, Msg::kMasterState);
+                             }
+                             return true;
+                           };
+                         }));
+  // ---- E2E
+  v.push_back(active_row("master bad CRC", "CRC of every MASTER_STATE wrong", Mode::kT,
+                         fault(FaultCode::kMasterE2e, static_cast<std::uint16_t>(E2eVerdict::kBadCrc), e2e),
+                         [](Bench& b) {
+                           b.to_box = [](CanFrame& f) {
+                             if (f.id == proto::kIdMasterState) f.data[0] ^= 0x5A;
+                             return true;
+                           };
+                         }));
+  v.push_back(active_row("slave counter jumps", "SLAVE_STATE counter advances by 5 per frame (CRC intact)", Mode::kU,
+                         fault(FaultCode::kSlaveE2e, static_cast<std::uint16_t>(E2eVerdict::kBadCounter), e2e),
+                         [](Bench& b) {
+                           auto k = std::make_shared<std::uint8_t>(0);
+                           b.to_box = [k](CanFrame& f) {
+                             if (f.id == proto::kIdSlaveState) {
+                               f.data[2] = static_cast<std::uint8_t>(f.data[2] + 5U * ++*k);
+                               reseal(f, Msg::kSlaveState);
+                             }
+                             return true;
+                           };
+                         }));
+  v.push_back(active_row("slave frames repeated", "every SLAVE_STATE sent twice (the copy is stale)", Mode::kU,
+                         no_fault(State::kActive), [](Bench& b) {
+                           b.to_box = [&b](CanFrame& f) {
+                             if (f.id == proto::kIdSlaveState) b.port_s.peer_send(f);  // the copy first
+                             return true;
+                           };
+                         }));
+  v.push_back(active_row("master wrong length", "MASTER_STATE cut to 32 bytes (CRC over what is sent)", Mode::kT,
+                         fault(FaultCode::kMasterE2e, static_cast<std::uint16_t>(E2eVerdict::kBadLength), e2e),
+                         [](Bench& b) {
+                           b.to_box = [](CanFrame& f) {
+                             if (f.id == proto::kIdMasterState) {
+                               f.len = 32;
+                               std::fill(f.data.begin() + 32, f.data.end(), std::uint8_t{0});
+                             }
+                             return true;
+                           };
+                         }));
+  v.push_back(active_row("slave bit flips in flight", "one payload bit of every SLAVE_STATE flipped (bit k mod 384)",
+                         Mode::kC, fault(FaultCode::kSlaveE2e, static_cast<std::uint16_t>(E2eVerdict::kBadCrc), e2e),
+                         [](Bench& b) {
+                           auto k = std::make_shared<unsigned>(0);
+                           b.to_box = [k](CanFrame& f) {
+                             if (f.id == proto::kIdSlaveState) {
+                               const unsigned bit = 16U + (37U * ++*k) % (8U * f.len - 16U);
+                               f.data[bit / 8U] = static_cast<std::uint8_t>(f.data[bit / 8U] ^ (1U << (bit % 8U)));
+                             }
+                             return true;
+                           };
+                         }));
+  v.push_back(active_row(
+      "sparse bit flips, both nodes", "every 25th state frame of each node has one bit flipped (4 %)", Mode::kT,
+      no_fault(State::kActive),
+      [](Bench& b) {
+        auto k = std::make_shared<unsigned>(0);
+        b.to_box = [k](CanFrame& f) {
+          if ((++*k % 25U) == 0U) f.data[5] ^= 0x10;
+          return true;
+        };
+      },
+      2000));
+  v.push_back(active_row(
+      "MASTER_CMD corrupted in flight",
+      "one bit of every MASTER_CMD flipped before the master: it discards them, free-runs, goes "
+      "safe by its own watchdog (Enabled = 0); the box is not told (see note)",
+      Mode::kT, no_fault(State::kActive),
+      [](Bench& b) {
+        b.to_node = [](CanFrame& f) {
+          if (f.id == proto::kIdMasterCmd) f.data[9] ^= 0x01;
+          return true;
+        };
+      },
+      300, 0,
+      [node_wd](Result& r, const Bench& b, std::uint32_t inj) {
+        // The master must be safe once its own watchdog expired.
+        std::size_t n = 0;
+        for (const CycleRecord& c : b.records) {
+          if (c.status.cycle >= inj + static_cast<std::uint32_t>(node_wd)) {
+            ++n;
+            if (c.master_applying || c.master_rendered != Vec4::Zero()) {
+              r.safe_ok = false;
+              r.failure = "the master still applies after its watchdog";
+            }
+          }
+        }
+        r.safe_checked = n;
+        r.note =
+            "FINDING: the box cannot tell that the master discards its commands: the "
+            "master's free-running states are valid (the echoed cycle stops advancing, "
+            "BOX_STATUS MasterAgeCycles " +
+            std::to_string(b.last_master_age_cycles) +
+            " at the end), so the box stays ACTIVE while the master renders no force. "
+            "Safe side: the master is safe (zero force) within its 20 ms watchdog and "
+            "the slave still follows the law; no spec rule makes a stale echo a fault";
+      }));
+  {
+    // A babbler: every master frame restamped with one running counter (so each
+    // is valid), plus copies of the newest one up to `per_cycle` frames a cycle.
+    const auto babbler = [](int per_cycle) {
+      return [per_cycle](Bench& b) {
+        auto last = std::make_shared<CanFrame>();
+        auto have = std::make_shared<bool>(false);
+        auto ctr = std::make_shared<std::uint8_t>(0);
+        b.to_box = [last, have, ctr](CanFrame& f) {
+          if (f.id == proto::kIdMasterState) {
+            f.data[2] = (*ctr)++;
+            reseal(f, Msg::kMasterState);
+            *last = f;
+            *have = true;
+          }
+          return true;
+        };
+        b.extra = [last, have, ctr, per_cycle](std::vector<CanFrame>& out) {
+          if (!*have) return;
+          for (int i = 1; i < per_cycle; ++i) {  // the genuine frame is one of them
+            CanFrame c = *last;
+            c.data[2] = (*ctr)++;
+            reseal(c, Msg::kMasterState);
+            out.push_back(c);
+          }
+        };
+      };
+    };
+    const int n = full_rate_frames_per_cycle(P, Msg::kMasterState);
+    const bool judged = static_cast<std::size_t>(n) <= kMaxFramesPerCycle;
+    Row a = active_row("master babbling at full bus rate",
+                       "the master repeats its newest state back to back on its own ID: " + std::to_string(n) +
+                           " frames per cycle (48-byte FD frame at the default bit rates), counter advancing, CRC good",
+                       Mode::kT, judged ? no_fault(State::kActive) : fault(FaultCode::kMasterE2e, 5, e2e), babbler(n));
+    a.note = judged ? "every frame is valid and carries the newest state; the box judges up to 8 per node per cycle "
+                      "and uses the newest; its own commands (ID 0x100) win arbitration over the babbler (0x110)"
+                    : "";
+    v.push_back(a);
+    Row c = active_row("master flooding beyond 8 frames/cycle",
+                       "24 valid master frames per cycle (more than the box judges per node per cycle)", Mode::kC,
+                       fault(FaultCode::kMasterE2e, 5, 1), babbler(24));
+    c.note = "frames beyond the 8 judged per cycle count as bad (E2E sub-code 5: babbling)";
+    v.push_back(c);
+    const int ns = full_rate_frames_per_cycle(P, Msg::kSlaveState);
+    Row d = active_row(
+        "slave babbling, same frame",
+        "the slave repeats each frame (same counter) back to back: " + std::to_string(ns) + " frames per cycle",
+        Mode::kU, no_fault(State::kActive), [ns](Bench& b) {
+          auto last = std::make_shared<CanFrame>();
+          auto have = std::make_shared<bool>(false);
+          b.to_box = [last, have](CanFrame& f) {
+            if (f.id == proto::kIdSlaveState) {
+              *last = f;
+              *have = true;
+            }
+            return true;
+          };
+          b.extra = [last, have, ns](std::vector<CanFrame>& out) {
+            if (!*have) return;
+            for (int i = 1; i < ns; ++i) {
+              CanFrame f = *last;
+              f.iface = kBusSlave;
+              out.push_back(f);
+            }
+          };
+        });
+    d.note = "the copies are stale (repeated counter): not new data, not bad, they do not feed the watchdog";
+    v.push_back(d);
+  }
+  // ---- node faults
+  v.push_back(active_row("master node fault", "the master reports NodeFault = 1, code 0x42", Mode::kT,
+                         fault(FaultCode::kMasterNodeFault, 0x42, 1),
+                         [](Bench& b) { b.master.set_node_fault(true, 0x42); }));
+  v.push_back(active_row("slave node fault", "the slave reports NodeFault = 1, code 0x17", Mode::kC,
+                         fault(FaultCode::kSlaveNodeFault, 0x17, 1),
+                         [](Bench& b) { b.slave.set_node_fault(true, 0x17); }));
+  // ---- values in the frames
+  v.push_back(active_row("slave position not available", "SLAVE_STATE Px = INT32_MIN (\"not available\", decodes NaN)",
+                         Mode::kU, fault(FaultCode::kNonFinite, sub::kNanSlaveInput, 0), [](Bench& b) {
+                           b.to_box = [](CanFrame& f) {
+                             if (f.id == proto::kIdSlaveState) put_signal_raw(f, proto::sig::state::kPx, 0x80000000U);
+                             return true;
+                           };
+                         }));
+  v.push_back(active_row("master velocity not available", "MASTER_STATE Vy = INT32_MIN", Mode::kT,
+                         fault(FaultCode::kNonFinite, sub::kNanMasterInput, 0), [](Bench& b) {
+                           b.to_box = [](CanFrame& f) {
+                             if (f.id == proto::kIdMasterState) put_signal_raw(f, proto::sig::state::kVy, 0x80000000U);
+                             return true;
+                           };
+                         }));
+  v.push_back(active_row("slave position saturated", "SLAVE_STATE Px = INT32_MAX (214.7 m)", Mode::kT,
+                         fault(FaultCode::kOverspeed, sub::kStepSlaveLinear, 0), [](Bench& b) {
+                           b.to_box = [](CanFrame& f) {
+                             if (f.id == proto::kIdSlaveState) put_signal_raw(f, proto::sig::state::kPx, 0x7FFFFFFFU);
+                             return true;
+                           };
+                         }));
+  v.push_back(active_row("master velocity saturated", "MASTER_STATE Vx = INT32_MAX (2147 m/s)", Mode::kC,
+                         fault(FaultCode::kOverspeed, sub::kSpeedMasterLinear, 0), [](Bench& b) {
+                           b.to_box = [](CanFrame& f) {
+                             if (f.id == proto::kIdMasterState) put_signal_raw(f, proto::sig::state::kVx, 0x7FFFFFFFU);
+                             return true;
+                           };
+                         }));
+  v.push_back(active_row("slave force saturated", "SLAVE_STATE Fex = INT32_MAX (214748 N)", Mode::kT,
+                         fault(FaultCode::kOutputLimit, sub::kOutMasterForce, 0), [](Bench& b) {
+                           b.to_box = [](CanFrame& f) {
+                             if (f.id == proto::kIdSlaveState) put_signal_raw(f, proto::sig::state::kFx, 0x7FFFFFFFU);
+                             return true;
+                           };
+                         }));
+  // ---- motion and force faults
+  v.push_back(active_row("slave pose jump", "one SLAVE_STATE with y + 1 cm", Mode::kT,
+                         fault(FaultCode::kOverspeed, sub::kStepSlaveLinear, 0), [](Bench& b) {
+                           auto done = std::make_shared<bool>(false);
+                           b.to_box = [done](CanFrame& f) {
+                             if (f.id == proto::kIdSlaveState && !*done) {
+                               *done = true;
+                               edit_state(f, [](DeviceState& s) { s.pose(1) += 0.01; });
+                             }
+                             return true;
+                           };
+                         }));
+  v.push_back(active_row("master yaw jump", "one MASTER_STATE with yaw + 0.5 rad", Mode::kU,
+                         fault(FaultCode::kOverspeed, sub::kStepMasterYaw, 0), [](Bench& b) {
+                           auto done = std::make_shared<bool>(false);
+                           b.to_box = [done](CanFrame& f) {
+                             if (f.id == proto::kIdMasterState && !*done) {
+                               *done = true;
+                               edit_state(f, [](DeviceState& s) { s.pose(3) += 0.5; });
+                             }
+                             return true;
+                           };
+                         }));
+  v.push_back(active_row("slave overspeed", "SLAVE_STATE vx = 0.6 m/s (v_s_max 0.5)", Mode::kT,
+                         fault(FaultCode::kOverspeed, sub::kSpeedSlaveLinear, 0), [](Bench& b) {
+                           b.to_box = [](CanFrame& f) {
+                             if (f.id == proto::kIdSlaveState) edit_state(f, [](DeviceState& s) { s.vel(0) = 0.6; });
+                             return true;
+                           };
+                         }));
+  {
+    const int ext = static_cast<int>(P.faults.ext_fault_ms * 1000U / P.loop.period_us) + 2;
+    v.push_back(active_row("lateral force on the blade", "SLAVE_STATE Fey = 45 N, held (F_ext_fault 40 N)", Mode::kU,
+                           fault(FaultCode::kExtForce, 450, ext), [](Bench& b) {
+                             b.to_box = [](CanFrame& f) {
+                               if (f.id == proto::kIdSlaveState) {
+                                 edit_state(f, [](DeviceState& s) { s.wrench(1) = 45.0; });
+                               }
+                               return true;
+                             };
+                           }));
+  }
+  v.push_back(active_row("feedback above twice its limit", "SLAVE_STATE Fex = 25 N (T feeds it back: > 2 x 10 N)",
+                         Mode::kT, fault(FaultCode::kOutputLimit, sub::kOutMasterForce, 0), [](Bench& b) {
+                           b.to_box = [](CanFrame& f) {
+                             if (f.id == proto::kIdSlaveState)
+                               edit_state(f, [](DeviceState& s) { s.wrench(0) = 25.0; });
+                             return true;
+                           };
+                         }));
+  v.push_back(active_row(
+      "slave blocked", "SLAVE_STATE pose frozen while the operator moves on at 3 cm/s", Mode::kT,
+      fault(FaultCode::kTracking, sub::kTrackPosition, -1),
+      [](Bench& b) {
+        auto pose = std::make_shared<Vec4>(Vec4::Zero());
+        auto have = std::make_shared<bool>(false);
+        b.to_box = [pose, have](CanFrame& f) {
+          if (f.id == proto::kIdSlaveState) {
+            edit_state(f, [&](DeviceState& s) {
+              if (!*have) {
+                *pose = s.pose;
+                *have = true;
+              }
+              s.pose = *pose;
+              s.vel = Vec4::Zero();
+            });
+          }
+          return true;
+        };
+      },
+      2000));
+  {
+    Params p = default_params();
+    p.workspace.x_max_m = kSlaveStart(0) + 0.04;  // engage moves the slave ~2 cm; it crosses x_max ~0.7 s later
+    Row row{"slave leaves the workspace", "workspace.x_max 4 cm ahead of the slave; the operator cuts forward",
+            fault(FaultCode::kWorkspace, sub::kWsXMax, 1), nullptr, ""};
+    const Outcome ex = row.expect;
+    row.run = [ex, p](Result& r) {
+      Bench b(p);
+      b.run(30);
+      if (!b.engage(Mode::kT)) {
+        r.failure = "engage failed";
+        return;
+      }
+      r.where = "ACTIVE T";
+      // Injection: the first slave frame beyond x_max handed to the box.
+      auto inj = std::make_shared<std::uint32_t>(0);
+      b.to_box = [&b, inj, p](CanFrame& f) {
+        proto::StateView sv;
+        if (*inj == 0 && f.id == proto::kIdSlaveState &&
+            proto::decode_state(f, Msg::kSlaveState, &sv) == proto::Integrity::kOk &&
+            sv.state.pose(0) > p.workspace.x_max_m) {
+          *inj = b.status().cycle + 1U;
+        }
+        return true;
+      };
+      b.run_until([] { return false; }, 2000);
+      r.note = "injection = the first SLAVE_STATE beyond x_max";
+      judge_bus(r, ex, b, *inj == 0 ? 0xFFFFFFFFU : *inj);
+    };
+    v.push_back(row);
+  }
+  // ---- timing
+  v.push_back(active_row("late cycles", "every other cycle computes 1.5 periods (one missed deadline each)", Mode::kT,
+                         fault(FaultCode::kLoopOverrun, static_cast<std::uint16_t>(P.loop.overrun_max + 1),
+                               2 * static_cast<int>(P.loop.overrun_max) + 2),
+                         [](Bench& b) {
+                           auto k = std::make_shared<unsigned>(0);
+                           b.before_step = [&b, k]() {
+                             if ((++*k % 2U) == 1U) b.end_cycle_late(b.period() * 3U / 2U);
+                           };
+                         }));
+  v.push_back(active_row(
+      "box stalled 50 ms", "the box's cycle ends 50 ms late (SIGSTOP); nodes run on, frames queue", Mode::kC,
+      stall_outcome(),
+      [](Bench& b) {
+        auto done = std::make_shared<bool>(false);
+        b.before_step = [&b, done]() {
+          if (!*done) {
+            *done = true;
+            b.end_cycle_late(50000);
+          }
+        };
+      },
+      300, 0,
+      [](Result& r, const Bench& b, std::uint32_t inj) {
+        // During the stall both nodes must have gone safe by their own watchdog.
+        const bool m = b.master.watchdog_expired() || b.master.counters().watchdog_trips > 0;
+        const bool s = b.slave.counters().watchdog_trips > 0;
+        if (!m || !s) {
+          r.safe_ok = false;
+          r.failure = "a node's watchdog did not trip during the stall";
+        }
+        std::size_t rx = 0;
+        for (const CycleRecord& c : b.records) {
+          if (c.status.cycle == inj + 1U) rx = c.rx_count;
+        }
+        r.note = std::string("both nodes' watchdogs tripped during the stall: ") + (m && s ? "yes" : "NO") +
+                 "; frames handed to the resume step: " + std::to_string(rx) + " (the daemon's 64-frame cap)" +
+                 ". FINDING: the first cause latched at the resume step is MASTER_E2E 0x0005 "
+                 "(babbling), not LOOP_OVERRUN: the ~48 free-running frames each node queued "
+                 "during the stall arrive in one cycle and frames beyond 8 per node count as "
+                 "bad, one cycle before the loop's 49 missed deadlines reach the core "
+                 "(PeriodicLoop publishes them after the step). Safe (FAULT, zero / HOLD from "
+                 "that step) but the diagnosis names the wrong cause";
+      }));
+  // ---- bus health
+  v.push_back(active_row("slave bus off", "loopback port of the slave bus: bus-off", Mode::kT,
+                         fault(FaultCode::kBusError, (1U << 8U) | sub::kBusOff, 0),
+                         [](Bench& b) { b.port_s.set_bus_off(true); }));
+  v.push_back(active_row("master bus error passive", "loopback port of the master bus: error passive", Mode::kU,
+                         fault(FaultCode::kBusError, sub::kBusErrorPassive, 0),
+                         [](Bench& b) { b.port_m.set_error_passive(true); }));
+  v.push_back(active_row("slave controller problem", "loopback port of the slave bus: one controller problem", Mode::kC,
+                         fault(FaultCode::kBusError, (1U << 8U) | sub::kBusControllerProblem, 0),
+                         [](Bench& b) { b.port_s.inject_controller_problem(); }));
+  v.push_back(
+      active_row("master bus tx failing", "BusHealth.tx_failed = 1 every cycle on the master bus", Mode::kT,
+                 fault(FaultCode::kBusError, sub::kBusTxOverflow, static_cast<int>(P.bus.tx_fail_max_cycles) + 1),
+                 [](Bench& b) { b.health = [](std::array<BusHealth, kBusCount>& h) { h[0].tx_failed = 1; }; }));
+  v.push_back(active_row(
+      "master bus refuses every send",
+      "loopback port refuses every send: no MASTER_CMD goes out; the master, hearing nothing, free-runs and goes safe "
+      "by its own watchdog",
+      Mode::kU, fault(FaultCode::kBusError, sub::kBusTxOverflow, static_cast<int>(P.bus.tx_fail_max_cycles) + 1),
+      [](Bench& b) { b.before_step = [&b]() { b.port_m.refuse_sends(1000); }; }, 300, node_wd));
+  // ---- operator
+  {
+    Outcome ex;
+    ex.kind = Expect::kIdle;
+    ex.event = Event::kDeadmanReleased;
+    ex.max_latency = 1;
+    v.push_back(active_row("deadman released", "the operator lets go of the enabling button", Mode::kC, ex,
+                           [](Bench& b) { b.master.scripted_operator().set_deadman_release(b.master.time_s()); }));
+  }
+  // ---- IDLE: absent nodes, node fault at engage
+  for (int who = 0; who < 2; ++who) {
+    Outcome ex;
+    ex.kind = Expect::kAbsent;
+    ex.absent_mask = who == 0 ? node_bit(Node::kMaster) : node_bit(Node::kSlave);
+    ex.event = who == 0 ? Event::kRefusedMasterAbsent : Event::kRefusedSlaveAbsent;
+    Row row{who == 0 ? "master absent at engage" : "slave absent at engage",
+            std::string(who == 0 ? "the master" : "the slave") + " never sends; engage T requested in IDLE", ex,
+            nullptr, ""};
+    row.run = [ex, who](Result& r) {
+      Bench b;
+      const std::uint32_t id = who == 0 ? proto::kIdMasterState : proto::kIdSlaveState;
+      b.to_box = [id](CanFrame& f) { return f.id != id; };
+      b.run(30);
+      r.where = std::string(state_name(b.status().state));
+      const std::uint32_t inj = next_cycle(b);
+      b.request(RequestKind::kEngage, Mode::kT);
+      b.run(100);
+      judge_bus(r, ex, b, inj);
+    };
+    v.push_back(row);
+  }
+  {
+    Outcome ex;
+    ex.kind = Expect::kIdle;
+    ex.event = Event::kRefusedSlaveNodeFault;
+    Row row{"slave node fault at engage", "the slave reports a fault in IDLE; engage U requested", ex, nullptr, ""};
+    row.run = [ex](Result& r) {
+      Bench b;
+      b.run(30);
+      b.slave.set_node_fault(true, 0x21);
+      b.run(5);
+      r.where = std::string(state_name(b.status().state));
+      const std::uint32_t inj = next_cycle(b);
+      b.request(RequestKind::kEngage, Mode::kU);
+      b.run(100);
+      judge_bus(r, ex, b, inj);
+    };
+    v.push_back(row);
+  }
+  v.push_back(active_row("unknown IDs on the bus", "20 frames per cycle of ID 0x7FF and 0x100 (the box's own command)",
+                         Mode::kU, no_fault(State::kActive), [](Bench& b) {
+                           b.extra = [](std::vector<CanFrame>& out) {
+                             for (int i = 0; i < 10; ++i) {
+                               CanFrame f;
+                               f.id = (i % 2 == 0) ? 0x7FFU : proto::kIdMasterCmd;
+                               f.len = 64;
+                               f.data.fill(static_cast<std::uint8_t>(0xA5 + i));
+                               out.push_back(f);
+                               f.iface = kBusSlave;
+                               out.push_back(f);
+                             }
+                           };
+                         }));
+  // ---- parameters
+  struct ParamCase {
+    const char* name;
+    const char* injection;
+    int kind;  // 0 corrupt CRC, 1 out of range, 2 flash cut on blank store, 3 flash cut over a valid image
+  };
+  const ParamCase pcs[] = {
+      {"corrupt parameter image", "one payload byte of a flashed image flipped (CRC-32 fails)", 0},
+      {"parameter out of range", "image with a valid CRC, limits.F_m_max_N = 1e6", 1},
+      {"flash interrupted, no previous image", "power cut after 2000 of the 4100 bytes of the first flash", 2},
+      {"flash interrupted over a valid image", "power cut after 2000 bytes of a second flash", 3},
+  };
+  for (const ParamCase& pc : pcs) {
+    Outcome ex;
+    if (pc.kind == 3) {
+      ex = no_fault(State::kActive);
+    } else {
+      ex = fault_any_sub(FaultCode::kParamInvalid, 0);
+    }
+    Row row{pc.name, pc.injection, ex, nullptr, ""};
+    const int kind = pc.kind;
+    row.run = [ex, kind](Result& r) {
+      std::vector<std::uint8_t> img(kParamImageMaxSize);
+      Params p = default_params();
+      if (kind == 1) {
+        p.limits.F_m_max_N = 1e6;
+      }
+      img.resize(encode_param_image(p, 0, img.data(), img.size()));
+      std::vector<std::uint8_t> blank(kStoreSize, kStoreErasedByte);
+      MemBlockDevice dev(blank);
+      Params booted = default_params();
+      std::uint16_t verdict = 0;
+      if (kind == 0 || kind == 1) {
+        if (kind == 0) {
+          img[kParamImageHeaderSize + 10] ^= 0x40;  // after flashing: bit rot in the slot
+        }
+        verdict = decode_param_image(img.data(), img.size(), &booted, nullptr);
+        r.note = verdict == 0 ? "image decodes; Core's validate() judges it" : "loader verdict " + hex(verdict);
+      } else {
+        if (kind == 3) {
+          std::vector<std::uint8_t> ok(kParamImageMaxSize);
+          ok.resize(encode_param_image(default_params(), 0, ok.data(), ok.size()));
+          if (!flash_store(dev, ok.data(), ok.size()).ok) {
+            r.failure = "first flash failed";
+            return;
+          }
+          Params second = default_params();
+          second.limits.F_m_max_N = 8.0;
+          img.resize(kParamImageMaxSize);
+          img.resize(encode_param_image(second, 0, img.data(), img.size()));
+        }
+        dev.cut_after_bytes(2000);
+        const FlashResult fr = flash_store(dev, img.data(), img.size());
+        MemBlockDevice after(dev.current());
+        const StoreView view = read_store(after);
+        verdict = view.verdict;
+        if (verdict == 0) {
+          verdict = decode_param_image(view.image.data(), view.image.size(), &booted, nullptr);
+        }
+        r.note = std::string("flash ") + (fr.ok ? "completed" : "interrupted") + "; boot: " + view.message;
+      }
+      const bool half_booted = kind == 3 && booted.limits.F_m_max_N != default_params().limits.F_m_max_N;
+      Bench b(booted, verdict);
+      r.where = "BOOT";
+      b.run(30);
+      b.request(RequestKind::kEngage, Mode::kT);
+      b.run(kind == 3 ? 1000 : 100);
+      judge_bus(r, ex, b, 1);  // injected before boot: cycle 1 is the first step
+      if (half_booted) {
+        r.outcome_ok = false;
+        r.failure = "the half-written image booted";
+      }
+    };
+    v.push_back(row);
+  }
+  // ---- saturation through the whole path (no fault: the limit holds)
+  {
+    Row row = active_row(
+        "feedback saturated, below the fault bound",
+        "SLAVE_STATE Fex = 15 N for 300 cycles (T feeds it back: above F_m_max 10 N, below 2 x)", Mode::kT,
+        no_fault(State::kActive),
+        [](Bench& b) {
+          auto k = std::make_shared<int>(0);
+          b.to_box = [k](CanFrame& f) {
+            if (f.id == proto::kIdSlaveState && ++*k <= 300) {
+              edit_state(f, [](DeviceState& s) { s.wrench(0) = 15.0; });
+            }
+            return true;
+          };
+        },
+        600, 0,
+        [](Result& r, const Bench& b, std::uint32_t inj) {
+          (void)inj;
+          const double fmax = b.params().limits.F_m_max_N;
+          if (r.max_fm < fmax - 1e-3) {
+            r.outcome_ok = false;
+            r.failure = "the master command never reached its saturation limit";
+          }
+          r.note =
+              "the MASTER_CMD force is saturated at F_m_max and rate-limited (the limits "
+              "column checks every frame), then released; the largest |f| sent is the limit";
+        });
+    v.push_back(row);
+  }
+  // ---- more rows in IDLE and ENGAGE
+  {
+    Row row{"master bad CRC in IDLE", "CRC of every MASTER_STATE wrong while the box is IDLE",
+            fault(FaultCode::kMasterE2e, static_cast<std::uint16_t>(E2eVerdict::kBadCrc), e2e), nullptr,
+            "the E2E bound is judged in every state but FAULT: a failing link latches even in IDLE"};
+    const Outcome ex = row.expect;
+    row.run = [ex](Result& r) {
+      Bench b;
+      b.run(30);
+      r.where = state_name(b.status().state);
+      const std::uint32_t inj = next_cycle(b);
+      b.to_box = [](CanFrame& f) {
+        if (f.id == proto::kIdMasterState) f.data[0] ^= 0x5A;
+        return true;
+      };
+      b.run(100);
+      judge_bus(r, ex, b, inj);
+    };
+    v.push_back(row);
+  }
+  {
+    Outcome ex;
+    ex.kind = Expect::kIdle;
+    ex.event = Event::kRefusedBusError;
+    ex.max_latency = 1;
+    Row row{"slave bus off at engage", "slave bus bus-off (loopback port) in IDLE; engage T requested", ex, nullptr,
+            "in IDLE a bus error is not latched: it refuses engage"};
+    row.run = [ex](Result& r) {
+      Bench b;
+      b.run(30);
+      b.port_s.set_bus_off(true);
+      b.run(3);
+      r.where = state_name(b.status().state);
+      const std::uint32_t inj = next_cycle(b);
+      b.request(RequestKind::kEngage, Mode::kT);
+      b.run(100);
+      judge_bus(r, ex, b, inj);
+    };
+    v.push_back(row);
+  }
+  {
+    Outcome ex;
+    ex.kind = Expect::kIdle;
+    ex.event = Event::kDeadmanReleased;
+    ex.max_latency = 1;
+    Row row{"deadman released in ENGAGE", "the operator lets go 20 cycles after the engage request (align or ramp)", ex,
+            nullptr, ""};
+    row.run = [ex](Result& r) {
+      Bench b;
+      b.run(30);
+      b.request(RequestKind::kEngage, Mode::kU);
+      b.run(20);
+      r.where =
+          std::string(state_name(b.status().state)) + " U phase " + std::to_string(static_cast<int>(b.status().phase));
+      const std::uint32_t inj = next_cycle(b);
+      b.master.scripted_operator().set_deadman_release(b.master.time_s());
+      b.run(100);
+      judge_bus(r, ex, b, inj);
+    };
+    v.push_back(row);
+  }
+  return v;
+}
+
+// ------------------------------------------------------------------ output
+
+std::string json_escape(const std::string& s) {
+  std::string o;
+  for (const char c : s) {
+    if (c == '"' || c == '\\') {
+      o += '\\';
+    }
+    o += c;
+  }
+  return o;
+}
+
+std::string md_escape(const std::string& s) {
+  std::string o;
+  for (const char c : s) {
+    if (c == '|') {
+      o += "\\|";
+    } else {
+      o += c;
+    }
+  }
+  return o;
+}
+
+std::string run_text(const char* cmd) {
+  std::string out;
+  FILE* f = popen(cmd, "r");  // NOLINT(cert-env33-c): a fixed command for the report header
+  if (f == nullptr) {
+    return out;
+  }
+  char buf[256];
+  while (std::fgets(buf, sizeof buf, f) != nullptr) {
+    out += buf;
+  }
+  pclose(f);
+  while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) {
+    out.pop_back();
+  }
+  return out;
+}
+
+std::string commit_text() {
+  const std::string src = CUTBOX_SOURCE_DIR;
+  std::string rev = run_text(("git -C '" + src + "' rev-parse --short HEAD 2>/dev/null").c_str());
+  if (rev.empty()) {
+    return "not a git checkout";
+  }
+  const std::string dirty =
+      run_text(("git -C '" + src + "' status --porcelain --untracked-files=no 2>/dev/null | head -n 1").c_str());
+  return dirty.empty() ? rev : rev + " + uncommitted changes";
+}
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[64];
+  std::strftime(buf, sizeof buf, "%Y-%m-%d %H:%M UTC", &tm);
+  return buf;
+}
+
+std::string latency_text(const Result& r) {
+  if (r.latency < 0) {
+    return "-";
+  }
+  return std::to_string(r.latency) + (r.max_latency >= 0 ? " (<= " + std::to_string(r.max_latency) + ")" : "");
+}
+
+bool write_markdown(const std::string& path, const std::vector<Result>& res, const std::string& cmdline) {
+  FILE* f = std::fopen(path.c_str(), "w");
+  if (f == nullptr) {
+    return false;
+  }
+  std::size_t passed = 0;
+  for (const Result& r : res) passed += r.pass() ? 1U : 0U;
+  const Params p = default_params();
+  std::fprintf(f, "# Fault-injection matrix (simulated time)\n\n");
+  std::fprintf(f, "Generated by `%s` on %s, source %s. %zu rows, %zu PASS, %zu FAIL.\n\n", cmdline.c_str(),
+               utc_now().c_str(), commit_text().c_str(), res.size(), passed, res.size() - passed);
+  std::fprintf(f,
+               "Regenerate: `cmake --build build/release --target cutbox-faults && "
+               "build/release/bin/cutbox-faults --markdown docs/fault_matrix.md`\n"
+               "(ctest runs the same rows: `ctest --test-dir build/release -R fault_matrix`, label `sim`).\n\n");
+  std::fprintf(f,
+               "Each row runs the real `Box::step()` with a `MasterNode` and a `SlaveNode` (their plants, the "
+               "operator cutting forward at 3 cm/s with the deadman held) through two `LoopbackPort`s, as the "
+               "daemon's loop does, in simulated time (period %u us), and injects one fault "
+               "(source: `host_tools/tools/cutbox_faultmatrix.cc`). Rows marked *(core)* drive `Core::step()` "
+               "directly: NaN and Inf cannot travel in a frame (\"not available\" decodes to NaN; Inf has no "
+               "encoding).\n\n",
+               static_cast<unsigned>(p.loop.period_us));
+  std::fprintf(f,
+               "- **Latency**: box cycles from the first box step after the injection to the cycle the fault "
+               "latched (`FaultCycle` on BOX_STATUS): 0 = that same step. The bound in brackets is the row's "
+               "pass criterion (timeouts: the timeout + 1 cycle; E2E: `e2e.bad_max` = %u bad frames "
+               "tolerated; ...).\n"
+               "- **Limits**: every MASTER_CMD / SLAVE_CMD of the run decoded: finite, |f| <= F_max "
+               "(%.0f N master, %.0f N slave), |m| <= M_max, no component faster than its `*_rate_max`, "
+               "Enable = 0 only with a zero wrench. The largest |f| seen is printed.\n"
+               "- **Safe**: from the detection cycle on, every command decoded is Enable = 0 with a zero "
+               "wrench, and the nodes' applied state after it is safe (master not applying and rendering "
+               "zero; slave not applying and in HOLD). `n` = cycles checked.\n\n",
+               static_cast<unsigned>(p.e2e.bad_max), p.limits.F_m_max_N, p.limits.F_s_max_N);
+  std::fprintf(f,
+               "| # | row | at | injection | expected | raised | latency (cycles) | max \\|f\\| cmd M / S (N) | "
+               "limits | safe (n) | result |\n");
+  std::fprintf(f, "|---|---|---|---|---|---|---|---|---|---|---|\n");
+  int i = 0;
+  for (const Result& r : res) {
+    ++i;
+    std::fprintf(f, "| %d | %s | %s | %s | %s | %s | %s | %.2f / %.2f | %s | %s (%zu) | %s |\n", i,
+                 md_escape(r.name).c_str(), md_escape(r.where).c_str(), md_escape(r.injection).c_str(),
+                 md_escape(r.expected).c_str(), md_escape(r.raised).c_str(), latency_text(r).c_str(), r.max_fm,
+                 r.max_fs, r.limits_ok ? "ok" : "**VIOLATED**", r.safe_ok ? "ok" : "**NO**", r.safe_checked,
+                 r.pass() ? "PASS" : "**FAIL**");
+  }
+  std::fprintf(f, "\nNotes:\n\n");
+  i = 0;
+  for (const Result& r : res) {
+    ++i;
+    if (!r.note.empty() || !r.failure.empty()) {
+      std::fprintf(f, "- %d %s: %s%s%s\n", i, md_escape(r.name).c_str(), md_escape(r.note).c_str(),
+                   (!r.note.empty() && !r.failure.empty()) ? "; " : "", md_escape(r.failure).c_str());
+    }
+  }
+  std::fprintf(f, "\nHazards and what mitigates them: [hazard_log.md](hazard_log.md).\n");
+  return std::fclose(f) == 0;
+}
+
+bool write_json(const std::string& path, const std::vector<Result>& res) {
+  FILE* f = std::fopen(path.c_str(), "w");
+  if (f == nullptr) {
+    return false;
+  }
+  std::fprintf(f, "{\"date\": \"%s\", \"source\": \"%s\", \"rows\": [\n", utc_now().c_str(),
+               json_escape(commit_text()).c_str());
+  for (std::size_t i = 0; i < res.size(); ++i) {
+    const Result& r = res[i];
+    std::fprintf(f,
+                 "  {\"name\": \"%s\", \"at\": \"%s\", \"injection\": \"%s\", \"expected\": \"%s\", "
+                 "\"raised\": \"%s\", \"latency_cycles\": %d, \"max_latency_cycles\": %d, \"max_master_force_N\": "
+                 "%.4f, \"max_slave_force_N\": %.4f, \"commands_checked\": %zu, \"limits_ok\": %s, "
+                 "\"safe_cycles_checked\": %zu, \"safe_ok\": %s, \"pass\": %s, \"note\": \"%s\", \"failure\": "
+                 "\"%s\"}%s\n",
+                 json_escape(r.name).c_str(), json_escape(r.where).c_str(), json_escape(r.injection).c_str(),
+                 json_escape(r.expected).c_str(), json_escape(r.raised).c_str(), r.latency, r.max_latency, r.max_fm,
+                 r.max_fs, r.commands, r.limits_ok ? "true" : "false", r.safe_checked, r.safe_ok ? "true" : "false",
+                 r.pass() ? "true" : "false", json_escape(r.note).c_str(), json_escape(r.failure).c_str(),
+                 i + 1 < res.size() ? "," : "");
+  }
+  std::fprintf(f, "]}\n");
+  return std::fclose(f) == 0;
+}
+
+/// The proofs must be able to fail: a master ignoring HOLD after a timeout,
+/// and a planted command above its limit, must both be caught.
+int self_check() {
+  int bad = 0;
+  {
+    Result r;
+    sim::NodeMisbehaviour ignore;
+    ignore.ignore_hold = true;
+    Bench b(default_params(), 0, ignore);
+    if (!to_active(b, Mode::kT, r)) {
+      std::printf("self-check: engage failed\n");
+      return 1;
+    }
+    const std::uint32_t inj = next_cycle(b);
+    b.to_box = [](CanFrame& f) { return f.id != proto::kIdSlaveState; };
+    b.run(100);
+    judge_bus(r, fault(FaultCode::kSlaveTimeout, sub::kTimeoutSilent, 11), b, inj);
+    const bool caught = r.outcome_ok && !r.safe_ok;
+    std::printf("self-check: a master ignoring HOLD after SLAVE_TIMEOUT: %s (%s)\n", caught ? "caught" : "NOT CAUGHT",
+                r.failure.c_str());
+    bad += caught ? 0 : 1;
+  }
+  {
+    Result r;
+    std::vector<CycleRecord> recs(2);
+    for (std::size_t i = 0; i < recs.size(); ++i) {
+      recs[i].have_master = recs[i].have_slave = true;
+      recs[i].dt_s = 1e-3;
+      recs[i].master.enable = recs[i].slave.enable = true;
+      recs[i].master.cycle = recs[i].slave.cycle = static_cast<std::uint32_t>(i + 1);
+    }
+    recs[1].slave.wrench = Vec4(default_params().limits.F_s_max_N * 1.01, 0.0, 0.0, 0.0);
+    const Params params = default_params();
+    Judge j{params, r, 0};
+    j.limits(recs);
+    std::printf("self-check: a SLAVE_CMD 1 %% above F_s_max: %s (%s)\n", r.limits_ok ? "NOT CAUGHT" : "caught",
+                r.failure.c_str());
+    bad += r.limits_ok ? 1 : 0;
+  }
+  return bad == 0 ? 0 : 1;
+}
+
+int usage() {
+  std::fprintf(stderr,
+               "usage: cutbox-faults [--markdown FILE] [--json FILE] [--only SUBSTRING] [--verbose]\n"
+               "       cutbox-faults --self-check | --list\n"
+               "  Runs the fault-injection matrix in simulated time; exit 1 if a row fails.\n"
+               "  --self-check: shows the proofs catch a node ignoring HOLD and a command above its limit.\n"
+               "  --list: prints the row names, in table order, without running them.\n");
+  return 2;
+}
+
+}  // namespace
+}  // namespace cutbox::faults
+
+int main(int argc, char** argv) {
+  using namespace cutbox::faults;
+  std::string md;
+  std::string json;
+  std::string only;
+  bool verbose = false;
+  bool list_only = false;
+  std::string cmdline = "cutbox-faults";
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if ((a == "--markdown" || a == "--json" || a == "--only") && i + 1 < argc) {
+      const std::string v = argv[++i];
+      (a == "--markdown" ? md : (a == "--json" ? json : only)) = v;
+      cmdline += " ";
+      cmdline += a;
+      cmdline += " ";
+      cmdline += v;
+    } else if (a == "--verbose") {
+      verbose = true;
+    } else if (a == "--self-check") {
+      return self_check();
+    } else if (a == "--list") {
+      list_only = true;
+    } else if (a == "-h" || a == "--help") {
+      usage();
+      return 0;
+    } else {
+      std::fprintf(stderr, "cutbox-faults: bad argument '%s'\n", a.c_str());
+      return usage();
+    }
+  }
+  std::vector<Result> res;
+  for (const Row& row : rows()) {
+    if (!only.empty() && row.name.find(only) == std::string::npos) {
+      continue;
+    }
+    if (list_only) {
+      std::printf("%s\n", row.name.c_str());
+      continue;
+    }
+    Result r;
+    r.name = row.name;
+    r.injection = row.injection;
+    row.run(r);
+    if (!row.note.empty()) {
+      r.note = r.note.empty() ? row.note : row.note + "; " + r.note;
+    }
+    if (r.expected.empty()) {
+      r.expected = describe(row.expect);
+    }
+    res.push_back(r);
+  }
+  using cutbox::Vec4;
+  const struct {
+    const char* name;
+    cutbox::Mode mode;
+    std::uint16_t sub;
+    std::function<void(cutbox::Inputs&)> poison;
+  } core_rows[] = {
+      {"NaN in the slave pose", cutbox::Mode::kC, cutbox::sub::kNanSlaveInput,
+       [](cutbox::Inputs& in) { in.slave.state.pose(0) = std::nan(""); }},
+      {"+Inf in the master velocity", cutbox::Mode::kT, cutbox::sub::kNanMasterInput,
+       [](cutbox::Inputs& in) { in.master.state.vel(1) = HUGE_VAL; }},
+      {"-Inf in the slave wrench", cutbox::Mode::kU, cutbox::sub::kNanSlaveInput,
+       [](cutbox::Inputs& in) { in.slave.state.wrench(3) = -HUGE_VAL; }},
+  };
+  for (const auto& c : core_rows) {
+    if (!only.empty() && std::string(c.name).find(only) == std::string::npos) {
+      continue;
+    }
+    if (list_only) {
+      std::printf("%s\n", c.name);
+      continue;
+    }
+    Result r = core_row(c.name, c.mode, c.poison, c.sub);
+    r.injection = std::string(c.name) + " at Core::step()'s input, held";
+    res.push_back(r);
+  }
+
+  if (list_only) {
+    return 0;
+  }
+  std::size_t failed = 0;
+  std::printf("%-3s %-38s %-13s %-26s %-34s %-9s %-6s %-5s %s\n", "#", "row", "at", "expected", "raised", "latency",
+              "limits", "safe", "result");
+  int i = 0;
+  for (const Result& r : res) {
+    ++i;
+    failed += r.pass() ? 0U : 1U;
+    std::printf("%-3d %-38s %-13s %-26s %-34s %-9s %-6s %-5s %s\n", i, r.name.c_str(), r.where.c_str(),
+                r.expected.c_str(), r.raised.c_str(), latency_text(r).c_str(), r.limits_ok ? "ok" : "VIOL",
+                r.safe_ok ? "ok" : "NO", r.pass() ? "PASS" : "FAIL");
+    if (!r.failure.empty() && (verbose || !r.pass())) {
+      std::printf("      %s\n", r.failure.c_str());
+    }
+    if (verbose) {
+      std::printf("      injection: %s\n", r.injection.c_str());
+    }
+    if (verbose && !r.note.empty()) {
+      std::printf("      note: %s\n", r.note.c_str());
+    }
+  }
+  std::printf("%zu rows, %zu pass, %zu fail\n", res.size(), res.size() - failed, failed);
+  if (!md.empty() && !write_markdown(md, res, cmdline)) {
+    std::fprintf(stderr, "cutbox-faults: cannot write %s\n", md.c_str());
+    return 1;
+  }
+  if (!json.empty() && !write_json(json, res)) {
+    std::fprintf(stderr, "cutbox-faults: cannot write %s\n", json.c_str());
+    return 1;
+  }
+  return failed == 0 ? 0 : 1;
+}
