@@ -56,6 +56,7 @@
 #include "param_store.h"
 #include "sim/device_node.h"
 #include "tools/bus_load.h"
+#include "tools/tool_support.h"
 
 #ifndef CUTBOX_SOURCE_DIR
 #define CUTBOX_SOURCE_DIR "."
@@ -72,43 +73,13 @@ const Vec4 kSlaveStart(-0.05, 0.0, 0.02, 0.0);  // 2 cm above the clay
 constexpr double kOperatorSpeed = 0.03;         // m/s along +x
 constexpr double kOperatorStart_s = 0.05;       // the hand starts moving at once (well below v_engage)
 
-const char* fault_name(FaultCode c) {
-  static const char* const kNames[] = {"NONE",       "PARAM_INVALID", "MASTER_TIMEOUT",    "SLAVE_TIMEOUT",
-                                       "MASTER_E2E", "SLAVE_E2E",     "MASTER_NODE_FAULT", "SLAVE_NODE_FAULT",
-                                       "BUS_ERROR",  "EXT_FORCE",     "OVERSPEED",         "WORKSPACE",
-                                       "TRACKING",   "OUTPUT_LIMIT",  "NON_FINITE",        "LOOP_OVERRUN"};
-  const auto i = static_cast<std::size_t>(c);
-  return i < sizeof(kNames) / sizeof(kNames[0]) ? kNames[i] : "?";
-}
+// Names from the protocol's value tables (the DBC's VAL_), as the console prints them.
+const char* fault_name(FaultCode c) { return tools::value_name("FaultCode", static_cast<std::int64_t>(c)); }
 
-const char* state_name(State s) {
-  switch (s) {
-    case State::kBoot:
-      return "BOOT";
-    case State::kIdle:
-      return "IDLE";
-    case State::kEngage:
-      return "ENGAGE";
-    case State::kActive:
-      return "ACTIVE";
-    case State::kFault:
-      return "FAULT";
-  }
-  return "?";
-}
+const char* state_name(State s) { return tools::value_name("State", static_cast<std::int64_t>(s)); }
 
 const char* mode_name(Mode m) {
-  switch (m) {
-    case Mode::kNone:
-      return "-";
-    case Mode::kT:
-      return "T";
-    case Mode::kU:
-      return "U";
-    case Mode::kC:
-      return "C";
-  }
-  return "?";
+  return m == Mode::kNone ? "-" : tools::value_name("Mode", static_cast<std::int64_t>(m));
 }
 
 const char* event_name(Event e) {
