@@ -105,6 +105,13 @@ target_compile_definitions(cutbox-faults PRIVATE CUTBOX_SOURCE_DIR="${PROJECT_SO
 add_executable(cutbox-soak tools/cutbox_soak.cc)
 target_link_libraries(cutbox-soak PRIVATE cutbox_sim cutbox_warnings)
 if(NOT CUTBOX_SANITIZE)
+  # The process-wide allocation counter (support/alloc_counter.h), shared with
+  # tests/unit/alloc_test.cc and loop_alloc_test.cc; an OBJECT library, so its
+  # malloc/new always replace the C library's.
+  add_library(cutbox_alloc_counter OBJECT support/alloc_counter.cc)
+  target_include_directories(cutbox_alloc_counter PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(cutbox_alloc_counter PRIVATE cutbox_warnings)
+  target_link_libraries(cutbox-soak PRIVATE cutbox_alloc_counter)
   target_compile_definitions(cutbox-soak PRIVATE CUTBOX_SOAK_COUNT_ALLOCS EIGEN_RUNTIME_NO_MALLOC)
 endif()
 

@@ -41,7 +41,7 @@ target_link_libraries(closed_loop_test PRIVATE cutbox_sim)
 # so this test only exists in non-sanitized builds.
 if(NOT CUTBOX_SANITIZE)
   cutbox_gtest(alloc_test unit unit/alloc_test.cc)
-  target_link_libraries(alloc_test PRIVATE cutbox_firmware)
+  target_link_libraries(alloc_test PRIVATE cutbox_firmware cutbox_alloc_counter)
 endif()
 
 add_test(NAME gen_params_py
@@ -130,7 +130,7 @@ cutbox_gtest(socketcan_port_test unit unit/socketcan_port_test.cc)
 target_link_libraries(socketcan_port_test PRIVATE cutbox_drivers)
 if(NOT CUTBOX_SANITIZE)
   cutbox_gtest(loop_alloc_test unit unit/loop_alloc_test.cc)
-  target_link_libraries(loop_alloc_test PRIVATE cutbox_rtos_shim)
+  target_link_libraries(loop_alloc_test PRIVATE cutbox_rtos_shim cutbox_alloc_counter)
 endif()
 # --- SocketCAN + loop (issue 3): the daemon's command line and life cycle (--null-port).
 add_test(NAME cutbox_daemon_py

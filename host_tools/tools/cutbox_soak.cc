@@ -47,50 +47,16 @@
 
 // ----------------------------------------------------------------- allocation counting
 #ifdef CUTBOX_SOAK_COUNT_ALLOCS
-#include <atomic>
-namespace {
-std::atomic<long> g_allocs{0};
-std::atomic<bool> g_counting{false};
-void note_alloc() {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-extern "C" void* __libc_malloc(std::size_t);               // NOLINT(bugprone-reserved-identifier)
-extern "C" void* __libc_calloc(std::size_t, std::size_t);  // NOLINT(bugprone-reserved-identifier)
-extern "C" void* __libc_realloc(void*, std::size_t);       // NOLINT(bugprone-reserved-identifier)
-extern "C" void __libc_free(void*);                        // NOLINT(bugprone-reserved-identifier)
-extern "C" void* malloc(std::size_t n) {                   // NOLINT
-  note_alloc();
-  return __libc_malloc(n);
-}
-extern "C" void* calloc(std::size_t a, std::size_t b) {  // NOLINT
-  note_alloc();
-  return __libc_calloc(a, b);
-}
-extern "C" void* realloc(void* p, std::size_t n) {  // NOLINT
-  note_alloc();
-  return __libc_realloc(p, n);
-}
-void* operator new(std::size_t n) {
-  note_alloc();
-  void* p = __libc_malloc(n == 0 ? 1 : n);
-  if (p == nullptr) throw std::bad_alloc();
-  return p;
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { __libc_free(p); }
-void operator delete[](void* p) noexcept { __libc_free(p); }
-void operator delete(void* p, std::size_t) noexcept { __libc_free(p); }
-void operator delete[](void* p, std::size_t) noexcept { __libc_free(p); }
+#include "support/alloc_counter.h"
 namespace {
 constexpr bool kCounting = true;
 void counting(bool on) {
-  g_counting = on;
+  cutbox::alloc_counter::set_counting(on);
 #ifdef EIGEN_RUNTIME_NO_MALLOC
   Eigen::internal::set_is_malloc_allowed(!on);
 #endif
 }
-long allocs() { return g_allocs.load(); }
+long allocs() { return cutbox::alloc_counter::count(); }
 }  // namespace
 #else
 namespace {

@@ -5,55 +5,11 @@
 // temporary would assert.
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cstdlib>
 #include <new>
 
 #include "core_rig.h"
-
-namespace {
-std::atomic<long> g_allocs{0};
-std::atomic<bool> g_counting{false};
-void note() {
-  if (g_counting.load(std::memory_order_relaxed)) {
-    g_allocs.fetch_add(1, std::memory_order_relaxed);
-  }
-}
-}  // namespace
-
-extern "C" void* __libc_malloc(std::size_t);  // NOLINT(bugprone-reserved-identifier)
-extern "C" void* __libc_calloc(std::size_t, std::size_t);  // NOLINT(bugprone-reserved-identifier)
-extern "C" void* __libc_realloc(void*, std::size_t);  // NOLINT(bugprone-reserved-identifier)
-extern "C" void __libc_free(void*);  // NOLINT(bugprone-reserved-identifier)
-
-// Interpose the C allocator: every malloc in the process goes through here.
-extern "C" void* malloc(std::size_t n) {  // NOLINT
-  note();
-  return __libc_malloc(n);
-}
-extern "C" void* calloc(std::size_t a, std::size_t b) {  // NOLINT
-  note();
-  return __libc_calloc(a, b);
-}
-extern "C" void* realloc(void* p, std::size_t n) {  // NOLINT
-  note();
-  return __libc_realloc(p, n);
-}
-void* operator new(std::size_t n) {
-  note();
-  void* p = __libc_malloc(n == 0 ? 1 : n);
-  if (p == nullptr) {
-    throw std::bad_alloc();
-  }
-  return p;
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-// Released with glibc's own free: the pairing new -> __libc_malloc, delete ->
-// __libc_free is exact (calling std::free here trips -Wmismatched-new-delete).
-void operator delete(void* p) noexcept { __libc_free(p); }
-void operator delete[](void* p) noexcept { __libc_free(p); }
-void operator delete(void* p, std::size_t) noexcept { __libc_free(p); }
-void operator delete[](void* p, std::size_t) noexcept { __libc_free(p); }
+#include "support/alloc_counter.h"
 
 namespace cutbox {
 namespace {
@@ -61,12 +17,12 @@ namespace {
 class Counting {
  public:
   Counting() {
-    g_allocs = 0;
+    alloc_counter::reset();
     Eigen::internal::set_is_malloc_allowed(false);
-    g_counting = true;
+    alloc_counter::set_counting(true);
   }
   ~Counting() {
-    g_counting = false;
+    alloc_counter::set_counting(false);
     Eigen::internal::set_is_malloc_allowed(true);
   }
   Counting(const Counting&) = delete;
@@ -79,7 +35,7 @@ TEST(Alloc, CounterCatchesADeliberateAllocation) {
     Counting c;
     int* volatile p = new int(3);
     void* volatile q = std::malloc(16);
-    seen = g_allocs.load();
+    seen = alloc_counter::count();
     delete p;
     std::free(q);
   }
@@ -121,7 +77,7 @@ TEST(Alloc, HundredThousandCyclesAcrossModesAndStatesAllocateNothing) {
       r.master.deadman = true;
       cycles += 22;
     }
-    allocs = g_allocs.load();
+    allocs = alloc_counter::count();
   }
   EXPECT_EQ(allocs, 0);
   // It really went through IDLE, ENGAGE, ACTIVE and FAULT.
