@@ -190,10 +190,8 @@ int parse_args(int argc, char** argv, Options* o) {
   if (o->ifname.empty()) {
     return usage_error("--if is required");
   }
-  const int sources = static_cast<int>(!o->params.params_path.empty()) +
-                      static_cast<int>(!o->params.image_path.empty()) + static_cast<int>(!o->params.store_path.empty());
-  if (sources > 1) {
-    return usage_error("--params, --image and --store exclude each other");
+  if (const char* conflict = cutbox::tools::params_choice_conflict(o->params)) {
+    return usage_error(conflict);
   }
   return -1;
 }

@@ -81,11 +81,15 @@ const proto::ValueTable* find_table(const char* table) noexcept {
 
 }  // namespace
 
-bool load_params(const ParamsChoice& choice, LoadedParams* out, std::string* error) {
+const char* params_choice_conflict(const ParamsChoice& choice) noexcept {
   const int given = static_cast<int>(!choice.params_path.empty()) + static_cast<int>(!choice.image_path.empty()) +
                     static_cast<int>(!choice.store_path.empty());
-  if (given > 1) {
-    *error = "--params, --image and --store exclude each other";
+  return given > 1 ? "--params, --image and --store exclude each other" : nullptr;
+}
+
+bool load_params(const ParamsChoice& choice, LoadedParams* out, std::string* error) {
+  if (const char* conflict = params_choice_conflict(choice)) {
+    *error = conflict;
     return false;
   }
   out->params = default_params();

@@ -27,6 +27,10 @@ struct ParamsChoice {
   std::string store_path;   ///< --store FILE: the A/B store the box boots from
 };
 
+/// nullptr when at most one of --params, --image, --store is given, else the
+/// message naming the conflict (a usage error: tools exit 2 on it).
+const char* params_choice_conflict(const ParamsChoice& choice) noexcept;
+
 struct LoadedParams {
   Params params = default_params();
   std::string note;  ///< one line: "schema defaults", "source FILE", "image FILE (sequence N)", ...
