@@ -149,6 +149,26 @@ void edit_state(CanFrame& f, const std::function<void(DeviceState&)>& edit) {
   f.timestamp_us = ts;
 }
 
+/// A to_box hook: every state frame with `id` carries `raw` in signal `sig`.
+std::function<bool(CanFrame&)> raw_on(std::uint32_t id, std::size_t sig, std::uint64_t raw) {
+  return [id, sig, raw](CanFrame& f) {
+    if (f.id == id) put_signal_raw(f, sig, raw);
+    return true;
+  };
+}
+
+/// A to_box hook: the first state frame with `id` is edited, the rest pass.
+std::function<bool(CanFrame&)> edit_first(std::uint32_t id, std::function<void(DeviceState&)> edit) {
+  auto done = std::make_shared<bool>(false);
+  return [id, done, edit = std::move(edit)](CanFrame& f) {
+    if (f.id == id && !*done) {
+      *done = true;
+      edit_state(f, edit);
+    }
+    return true;
+  };
+}
+
 // ------------------------------------------------------------------ the bench
 
 struct CycleRecord {
@@ -1028,47 +1048,24 @@ std::vector<Row> rows() {
                          }));
   v.push_back(active_row("slave position saturated", "SLAVE_STATE Px = INT32_MAX (214.7 m)", Mode::kT,
                          fault(FaultCode::kOverspeed, sub::kStepSlaveLinear, 0), [](Bench& b) {
-                           b.to_box = [](CanFrame& f) {
-                             if (f.id == proto::kIdSlaveState) put_signal_raw(f, proto::sig::state::kPx, 0x7FFFFFFFU);
-                             return true;
-                           };
+                           b.to_box = raw_on(proto::kIdSlaveState, proto::sig::state::kPx, 0x7FFFFFFFU);
                          }));
   v.push_back(active_row("master velocity saturated", "MASTER_STATE Vx = INT32_MAX (2147 m/s)", Mode::kC,
                          fault(FaultCode::kOverspeed, sub::kSpeedMasterLinear, 0), [](Bench& b) {
-                           b.to_box = [](CanFrame& f) {
-                             if (f.id == proto::kIdMasterState) put_signal_raw(f, proto::sig::state::kVx, 0x7FFFFFFFU);
-                             return true;
-                           };
+                           b.to_box = raw_on(proto::kIdMasterState, proto::sig::state::kVx, 0x7FFFFFFFU);
                          }));
   v.push_back(active_row("slave force saturated", "SLAVE_STATE Fex = INT32_MAX (214748 N)", Mode::kT,
                          fault(FaultCode::kOutputLimit, sub::kOutMasterForce, 0), [](Bench& b) {
-                           b.to_box = [](CanFrame& f) {
-                             if (f.id == proto::kIdSlaveState) put_signal_raw(f, proto::sig::state::kFx, 0x7FFFFFFFU);
-                             return true;
-                           };
+                           b.to_box = raw_on(proto::kIdSlaveState, proto::sig::state::kFx, 0x7FFFFFFFU);
                          }));
   // ---- motion and force faults
   v.push_back(active_row("slave pose jump", "one SLAVE_STATE with y + 1 cm", Mode::kT,
                          fault(FaultCode::kOverspeed, sub::kStepSlaveLinear, 0), [](Bench& b) {
-                           auto done = std::make_shared<bool>(false);
-                           b.to_box = [done](CanFrame& f) {
-                             if (f.id == proto::kIdSlaveState && !*done) {
-                               *done = true;
-                               edit_state(f, [](DeviceState& s) { s.pose(1) += 0.01; });
-                             }
-                             return true;
-                           };
+                           b.to_box = edit_first(proto::kIdSlaveState, [](DeviceState& s) { s.pose(1) += 0.01; });
                          }));
   v.push_back(active_row("master yaw jump", "one MASTER_STATE with yaw + 0.5 rad", Mode::kU,
                          fault(FaultCode::kOverspeed, sub::kStepMasterYaw, 0), [](Bench& b) {
-                           auto done = std::make_shared<bool>(false);
-                           b.to_box = [done](CanFrame& f) {
-                             if (f.id == proto::kIdMasterState && !*done) {
-                               *done = true;
-                               edit_state(f, [](DeviceState& s) { s.pose(3) += 0.5; });
-                             }
-                             return true;
-                           };
+                           b.to_box = edit_first(proto::kIdMasterState, [](DeviceState& s) { s.pose(3) += 0.5; });
                          }));
   v.push_back(active_row("slave overspeed", "SLAVE_STATE vx = 0.6 m/s (v_s_max 0.5)", Mode::kT,
                          fault(FaultCode::kOverspeed, sub::kSpeedSlaveLinear, 0), [](Bench& b) {
