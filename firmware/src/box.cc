@@ -1,9 +1,10 @@
 #include "cutbox/box.h"
 
-#include "cutbox/node_codec.h"
-
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+
+#include "cutbox/node_codec.h"
 
 namespace cutbox {
 namespace {
@@ -11,26 +12,64 @@ namespace {
 using proto::CanFrame;
 using proto::Msg;
 
-constexpr std::size_t kIdxMasterState = static_cast<std::size_t>(Msg::kMasterState);
-constexpr std::size_t kIdxSlaveState = static_cast<std::size_t>(Msg::kSlaveState);
-constexpr std::size_t kIdxOperator = static_cast<std::size_t>(Msg::kOperatorCmd);
+constexpr std::size_t idx(Msg m) noexcept { return static_cast<std::size_t>(m); }
+constexpr std::size_t kIdxMasterState = idx(Msg::kMasterState);
+constexpr std::size_t kIdxSlaveState = idx(Msg::kSlaveState);
+constexpr std::size_t kIdxOperator = idx(Msg::kOperatorCmd);
+
+/// Every 10th periodic BOX_STATUS is page 1 (DESIGN.md "Frames v2").
+constexpr std::uint32_t kPage1Every = 10;
 
 std::uint32_t sat_add(std::uint32_t a, std::uint32_t b) noexcept {
   return (a > 0xFFFFFFFFU - b) ? 0xFFFFFFFFU : a + b;
 }
 
+std::uint16_t sat16(std::uint32_t v) noexcept { return static_cast<std::uint16_t>(std::min<std::uint32_t>(v, 0xFFFFU)); }
+
 double us_to_s(std::uint32_t us) noexcept { return static_cast<double>(us) * 1e-6; }
+
+/// IDs only the box sends: received from a bus, they mean another sender.
+bool box_only(std::size_t msg) noexcept {
+  return msg == idx(Msg::kMasterCmd) || msg == idx(Msg::kSlaveCmd) || msg == idx(Msg::kBoxStatus) ||
+         msg == idx(Msg::kBoxTrace) || msg == idx(Msg::kKeySession);
+}
+
+bool key_hello(std::size_t msg) noexcept {
+  return msg == idx(Msg::kKeyHelloMaster) || msg == idx(Msg::kKeyHelloSlave) || msg == idx(Msg::kKeyHelloConsole);
+}
 
 }  // namespace
 
 Box::Box(const Params& params, std::uint16_t load_error, const BoxConfig& config) noexcept
-    : core_(params, load_error), config_(config) {
+    : core_(params, load_error, CoreBoot{config.session, config.cycle_origin}), config_(config) {
   // BOX_STATUS at 100 Hz whatever the period (at least every cycle).
   const std::uint32_t period = core_.params().loop.period_us;
   status_every_ = std::max<std::uint32_t>(1U, (10000U + period / 2U) / period);
 }
 
-E2eVerdict Box::judge(std::size_t msg, const CanFrame& f) noexcept {
+std::uint8_t Box::console_iface() const noexcept {
+  switch (core_.params().bus.console_bus) {
+    case 1:
+      return config_.shared_bus ? kBusMaster : kBusSlave;
+    case 2:
+      return kBusConsole;
+    default:
+      return kBusMaster;
+  }
+}
+
+std::uint8_t Box::own_iface(std::size_t msg) const noexcept {
+  const std::uint8_t slave_bus = config_.shared_bus ? kBusMaster : kBusSlave;
+  if (msg == kIdxSlaveState || msg == idx(Msg::kKeyHelloSlave)) {
+    return slave_bus;
+  }
+  if (msg == kIdxOperator || msg == idx(Msg::kKeyHelloConsole)) {
+    return console_iface();
+  }
+  return kBusMaster;
+}
+
+E2eVerdict Box::judge(std::size_t msg, const CanFrame& f, bool stalled) noexcept {
   const proto::MessageDef& def = proto::messages()[msg];
   switch (proto::check_integrity(def, f)) {
     case proto::Integrity::kOk:
@@ -42,93 +81,255 @@ E2eVerdict Box::judge(std::size_t msg, const CanFrame& f) noexcept {
   }
   RxE2e& st = rx_e2e_[msg];
   const std::uint8_t counter = f.data[2];
-  if (!st.seen) {
-    st.seen = true;
-    st.counter = counter;
-    return E2eVerdict::kValid;
+  const std::size_t len = def.len;
+  if (st.seen) {
+    const auto delta = static_cast<std::uint8_t>(counter - st.counter);
+    if (delta == 0) {
+      // The same counter again: a stale repeat, unless the payload differs (a
+      // second sender on the same ID: CONTROL_SPEC 7 "Bus"). State unchanged.
+      return std::memcmp(st.last.data(), f.data.data(), len) == 0 ? E2eVerdict::kStale : E2eVerdict::kBadTwin;
+    }
+    std::memcpy(st.last.data(), f.data.data(), len);
+    st.counter = counter;  // resynchronise after a jump: one jump is one bad frame
+    // After a stall the kernel may have dropped queued frames: the box's own
+    // fault, never the node's (LOOP_OVERRUN judges it).
+    return (delta <= core_.params().e2e.max_counter_step || stalled) ? E2eVerdict::kValid : E2eVerdict::kBadCounter;
   }
-  const auto delta = static_cast<std::uint8_t>(counter - st.counter);
-  if (delta == 0) {
-    return E2eVerdict::kStale;
-  }
-  st.counter = counter;  // resynchronise after a jump: one jump is one bad frame
-  return delta <= core_.params().e2e.max_counter_step ? E2eVerdict::kValid : E2eVerdict::kBadCounter;
+  st.seen = true;
+  st.counter = counter;
+  std::memcpy(st.last.data(), f.data.data(), len);
+  return E2eVerdict::kValid;
 }
 
-void Box::take_state(std::size_t msg, const CanFrame& f, NodeInput& n, std::uint64_t now_us) noexcept {
-  proto::StateView view;
-  if (proto::decode_state(f, static_cast<Msg>(msg), &view) != proto::Integrity::kOk) {
-    return;  // judged intact just before; cannot happen
+void Box::take_operator(const CanFrame& f, Inputs& in) noexcept {
+  // Requests: intact and on the console bus; Session, console and Seq are the
+  // core's to judge (a repeated alive counter is harmless: the Seq is the edge).
+  proto::OperatorView ov;
+  if (proto::decode_operator(f, &ov) != proto::Integrity::kOk) {
+    counters_.rx_bad[kIdxOperator] = sat_add(counters_.rx_bad[kIdxOperator], 1);
+    return;
   }
-  n.state = view.state;
-  n.has_new_state = true;
-  n.arrival_us = (f.timestamp_us != 0) ? f.timestamp_us : now_us;
-  echo_cycle_[msg == kIdxSlaveState ? 1 : 0] = view.echo_cycle;
+  if (in.op_count >= kMaxRequestsPerCycle) {
+    counters_.rx_dropped = sat_add(counters_.rx_dropped, 1);
+    return;
+  }
+  OperatorInput& op = in.ops[in.op_count++];
+  op.present = true;
+  op.console = ov.console;
+  op.seq = ov.seq;
+  op.session = ov.session;
+  op.kind = ov.request;
+  op.mode = ov.mode;
+  op.arg = ov.arg;
+}
+
+void Box::take_node_frame(std::size_t msg, const CanFrame& f, Inputs& in, std::uint64_t now_us, bool running,
+                          bool stalled) noexcept {
+  NodeInput& node = (msg == kIdxMasterState) ? in.master : in.slave;
+  E2eVerdict v = E2eVerdict::kBadBus;
+  proto::StateView view;
+  if (f.iface == own_iface(msg)) {
+    v = judge(msg, f, stalled);
+  } else {
+    counters_.rx_wrong_bus = sat_add(counters_.rx_wrong_bus, 1);  // no receiver state changes
+  }
+  if (v == E2eVerdict::kValid) {
+    (void)proto::decode_state(f, static_cast<Msg>(msg), &view);  // intact: judged just above
+    // Echo age (CONTROL_SPEC 7): in ENGAGE/ACTIVE a state must answer one of
+    // the last echo_max_age commands; in BOOT/IDLE/FAULT any age keeps the
+    // node present and the core judges freshness.
+    const std::int32_t age = serial_diff(core_.next_cycle(), view.echo_cycle);
+    if (running && age <= 0) {
+      v = E2eVerdict::kBadEcho;
+    } else if (running && age > static_cast<std::int32_t>(core_.params().e2e.echo_max_age)) {
+      v = E2eVerdict::kStaleEcho;
+    }
+  }
+  if (is_bad(v)) {
+    counters_.rx_bad[msg] = sat_add(counters_.rx_bad[msg], 1);
+  } else if (v == E2eVerdict::kStale || v == E2eVerdict::kStaleEcho) {
+    counters_.rx_stale[msg] = sat_add(counters_.rx_stale[msg], 1);
+  }
+  if (node.frame_count < kMaxFramesPerCycle) {
+    node.verdicts[node.frame_count++] = v;
+  } else if (stalled) {
+    // A stall's backlog: dropped unjudged, never bad; the newest valid state is still used.
+    node.dropped = static_cast<std::uint16_t>(std::min(0xFFFF, node.dropped + 1));
+    counters_.rx_dropped = sat_add(counters_.rx_dropped, 1);
+  } else {
+    node.frames_overflow = static_cast<std::uint16_t>(std::min(0xFFFF, node.frames_overflow + 1));
+  }
+  if (v == E2eVerdict::kValid) {
+    node.state = view.state;
+    node.has_new_state = true;
+    node.arrival_us = (f.timestamp_us != 0) ? f.timestamp_us : now_us;
+    node.echo_cycle = view.echo_cycle;
+    node.enabled = view.enabled;
+    node.limited = view.limited;
+  }
+}
+
+proto::CanFrame* Box::next_tx() noexcept {
+  if (tx_.count >= kMaxTxPerCycle) {
+    return nullptr;  // cannot happen: at most 2 commands + 3 status + 1 trace per cycle
+  }
+  return &tx_.frames[tx_.count++];
+}
+
+void Box::emit_status(const Status& st) noexcept {
+  proto::StatusView v;
+  const bool changed = st.state != last_state_ || st.fault != last_fault_;
+  last_state_ = st.state;
+  last_fault_ = st.fault;
+  if (!changed && cycles_ % status_every_ != 0) {
+    return;
+  }
+  if (!changed) {
+    ++status_periodic_;
+  }
+  // A change is reported on page 0 at once; every 10th periodic frame is page 1.
+  v.page = (!changed && status_periodic_ % kPage1Every == 0) ? 1U : 0U;
+  v.state = st.state;
+  v.mode = st.mode;
+  v.phase = st.phase;
+  v.fault = st.fault;
+  v.cycle = st.cycle;
+  v.event = st.event;
+  v.fault_sub = st.fault_sub;
+  v.absent_mask = st.absent_mask;
+  v.limit_flags = st.limit_flags;
+  v.fault_cycle = st.fault_cycle;
+  v.missed_deadlines = st.missed_deadlines;
+  v.master_age_s = us_to_s(st.master_age_us);
+  v.slave_age_s = us_to_s(st.slave_age_us);
+  v.e2e_bad_total = st.e2e_bad_total;
+  v.wake_latency_max_s = us_to_s(loop_.wake_latency_max_us);
+  v.wake_latency_avg_s = us_to_s(loop_.wake_latency_avg_us);
+  v.compute_max_s = us_to_s(loop_.compute_max_us);
+  v.mode_change_ignored = st.mode_change_ignored;
+  v.rx_unknown = sat16(counters_.rx_unknown);
+  v.tx_failed = sat16(tx_failed_total_);
+  v.master_age_cycles = st.master_echo_age;
+  v.slave_age_cycles = st.slave_echo_age;
+  v.master_enabled = st.master_enabled;
+  v.slave_enabled = st.slave_enabled;
+  v.chain_closed = st.chain_closed;
+  v.master_limited = st.master_limited;
+  v.slave_limited = st.slave_limited;
+  v.foreign_sender = st.foreign;
+  v.master_echo_fresh = st.master_fresh;
+  v.slave_echo_fresh = st.slave_fresh;
+  v.rx_dropped = sat16(counters_.rx_dropped);
+  v.foreign_id = st.foreign_id;
+  v.rx_wrong_bus = sat16(counters_.rx_wrong_bus);
+  v.blocked_by = st.blocked_by;
+  v.console_seq = st.console_seq;
+  v.console_seq_valid = st.console_seq_valid;
+  v.session = st.session;
+
+  const Msg m = Msg::kBoxStatus;
+  const auto send_on = [&](std::uint8_t iface) {
+    CanFrame* f = next_tx();
+    if (f == nullptr) {
+      return;
+    }
+    proto::encode_status(v, tx_counter_[idx(m)], f);
+    f->iface = iface;
+    f->timestamp_us = 0;
+    tx_counter_[idx(m)] = static_cast<std::uint8_t>(tx_counter_[idx(m)] + 1U);
+    counters_.tx[idx(m)] = sat_add(counters_.tx[idx(m)], 1);
+  };
+  // On the master, slave and console buses (CONTROL_SPEC 7 "Requests").
+  send_on(kBusMaster);
+  if (!config_.shared_bus) {
+    send_on(kBusSlave);
+  }
+  if (console_iface() == kBusConsole) {
+    send_on(kBusConsole);
+  }
+}
+
+void Box::emit_trace(const Status& st) noexcept {
+  const Params::Trace& tr = core_.params().trace;
+  if (!tr.enable || cycles_ % tr.decimation != 0) {
+    return;
+  }
+  CanFrame* f = next_tx();
+  if (f == nullptr) {
+    return;
+  }
+  proto::TraceView v;
+  v.cycle = st.cycle;
+  v.trace = out_.trace;
+  v.ramp = st.ramp_s;
+  v.master_cmd = out_.master.wrench;
+  v.tare_sel = static_cast<std::uint8_t>(st.cycle & 3U);
+  const Msg m = Msg::kBoxTrace;
+  proto::encode_trace(v, tx_counter_[idx(m)], f);
+  f->iface = config_.trace_own_iface ? kBusTrace : kBusMaster;
+  f->timestamp_us = 0;
+  tx_counter_[idx(m)] = static_cast<std::uint8_t>(tx_counter_[idx(m)] + 1U);
+  counters_.tx[idx(m)] = sat_add(counters_.tx[idx(m)], 1);
 }
 
 void Box::emit_command(Msg m, const proto::CommandView& c, std::uint8_t iface) noexcept {
-  const auto idx = static_cast<std::size_t>(m);
-  CanFrame& f = tx_.frames[tx_.count++];  // the two commands come first: always room
-  proto::encode_command(m, c, tx_counter_[idx], &f);
-  f.iface = iface;
-  f.timestamp_us = 0;
-  tx_counter_[idx] = static_cast<std::uint8_t>(tx_counter_[idx] + 1U);
-  counters_.tx[idx] = sat_add(counters_.tx[idx], 1);
-}
-
-void Box::emit(Msg m, const double* values, std::uint8_t iface) noexcept {
-  if (tx_.count >= kMaxTxPerCycle) {
-    return;  // cannot happen: at most 2 commands + 2 status + 1 trace per cycle
+  CanFrame* f = next_tx();  // the two commands come first: always room
+  if (f == nullptr) {
+    return;
   }
-  const auto idx = static_cast<std::size_t>(m);
-  CanFrame& f = tx_.frames[tx_.count++];
-  proto::encode(m, values, tx_counter_[idx], &f);
-  f.iface = iface;
-  f.timestamp_us = 0;
-  tx_counter_[idx] = static_cast<std::uint8_t>(tx_counter_[idx] + 1U);
-  counters_.tx[idx] = sat_add(counters_.tx[idx], 1);
+  proto::encode_command(m, c, tx_counter_[idx(m)], f);
+  f->iface = iface;
+  f->timestamp_us = 0;
+  tx_counter_[idx(m)] = static_cast<std::uint8_t>(tx_counter_[idx(m)] + 1U);
+  counters_.tx[idx(m)] = sat_add(counters_.tx[idx(m)], 1);
 }
 
 const Box::TxBatch& Box::step(std::uint64_t now_us, const CanFrame* rx, std::size_t rx_count) noexcept {
   Inputs in;
   in.bus = bus_;
   in.loop_overruns = loop_.overruns_total;
-  const std::size_t n = std::min(rx_count, kMaxRxPerCycle);
-  counters_.rx_dropped = sat_add(counters_.rx_dropped, static_cast<std::uint32_t>(rx_count - n));
-  for (std::size_t i = 0; i < n; ++i) {
+  const bool running = core_.running();
+  const bool stalled = core_.stalled_at(now_us);
+  std::array<std::size_t, kBusIndexCount> per_bus{};
+  for (std::size_t i = 0; i < rx_count; ++i) {
     const CanFrame& f = rx[i];
+    const std::size_t bus = std::min<std::size_t>(f.iface, kBusIndexCount - 1U);
+    if (++per_bus[bus] > kRxBudgetPerBus) {
+      // Each bus has its own budget: a flood on one cannot starve another.
+      counters_.rx_dropped = sat_add(counters_.rx_dropped, 1);
+      counters_.rx_dropped_bus[bus] = sat_add(counters_.rx_dropped_bus[bus], 1);
+      continue;
+    }
     const std::size_t msg = proto::message_index(f.id);
-    if (msg != kIdxMasterState && msg != kIdxSlaveState && msg != kIdxOperator) {
-      // Unknown IDs and the box's own messages echoed back: counted, ignored.
+    if (msg >= proto::kMessageCount) {
       counters_.rx_unknown = sat_add(counters_.rx_unknown, 1);
       continue;
     }
     counters_.rx[msg] = sat_add(counters_.rx[msg], 1);
-    const E2eVerdict v = judge(msg, f);
-    if (is_bad(v)) {
-      counters_.rx_bad[msg] = sat_add(counters_.rx_bad[msg], 1);
-    } else if (v == E2eVerdict::kStale) {
-      counters_.rx_stale[msg] = sat_add(counters_.rx_stale[msg], 1);
-    }
-    if (msg == kIdxOperator) {
-      proto::OperatorView ov;
-      if (v == E2eVerdict::kValid && proto::decode_operator(f, &ov) == proto::Integrity::kOk) {
-        in.op.present = true;
-        in.op.kind = ov.request;
-        in.op.mode = ov.mode;
-        in.op.seq = ov.seq;
-      }
+    if (box_only(msg)) {
+      // Only the box sends this ID (the box never receives its own frames):
+      // another sender is on the bus (CONTROL_SPEC 7).
+      counters_.rx_foreign = sat_add(counters_.rx_foreign, 1);
+      in.foreign_frames = static_cast<std::uint16_t>(std::min(0xFFFF, in.foreign_frames + 1));
+      in.foreign_id = static_cast<std::uint16_t>(f.id);
       continue;
     }
-    NodeInput& node = (msg == kIdxMasterState) ? in.master : in.slave;
-    if (node.frame_count < kMaxFramesPerCycle) {
-      node.verdicts[node.frame_count++] = v;
-    } else {
-      node.frames_overflow = static_cast<std::uint16_t>(std::min(0xFFFF, node.frames_overflow + 1));
+    if (key_hello(msg)) {
+      if (f.iface != own_iface(msg)) {
+        counters_.rx_wrong_bus = sat_add(counters_.rx_wrong_bus, 1);
+      }
+      continue;  // the key handshake is not implemented in this build
     }
-    if (v == E2eVerdict::kValid) {
-      take_state(msg, f, node, now_us);
+    if (msg == kIdxOperator) {
+      if (f.iface != own_iface(msg)) {
+        counters_.rx_wrong_bus = sat_add(counters_.rx_wrong_bus, 1);
+        counters_.rx_bad[msg] = sat_add(counters_.rx_bad[msg], 1);
+        continue;  // requests only from the console bus
+      }
+      take_operator(f, in);
+      continue;
     }
+    take_node_frame(msg, f, in, now_us, running, stalled);
   }
 
   out_ = core_.step(now_us, in);
@@ -144,65 +345,9 @@ const Box::TxBatch& Box::step(std::uint64_t now_us, const CanFrame* rx, std::siz
   emit_command(Msg::kMasterCmd, cmd, kBusMaster);
   cmd.enable = out_.slave.enable;
   cmd.wrench = out_.slave.wrench;
-  emit_command(Msg::kSlaveCmd, cmd, kBusSlave);
-
-  const bool changed = st.state != last_state_ || st.fault != last_fault_;
-  last_state_ = st.state;
-  last_fault_ = st.fault;
-  if (changed || cycles_ % status_every_ == 0) {
-    namespace s = proto::sig::status;
-    std::array<double, s::kCount> v{};
-    v[s::kState] = static_cast<double>(st.state);
-    v[s::kMode] = static_cast<double>(st.mode);
-    v[s::kPhase] = static_cast<double>(st.phase);
-    v[s::kFaultCode] = static_cast<double>(st.fault);
-    v[s::kEvent] = static_cast<double>(st.event);
-    v[s::kFaultSub] = static_cast<double>(st.fault_sub);
-    v[s::kAbsent] = static_cast<double>(st.absent_mask);
-    v[s::kLimitFlags] = static_cast<double>(st.limit_flags);
-    v[s::kCycle] = static_cast<double>(st.cycle);
-    v[s::kFaultCycle] = static_cast<double>(st.fault_cycle);
-    v[s::kMissed] = static_cast<double>(st.missed_deadlines);
-    v[s::kMasterAge] = us_to_s(st.master_age_us);
-    v[s::kSlaveAge] = us_to_s(st.slave_age_us);
-    v[s::kE2eBad] = static_cast<double>(st.e2e_bad_total);
-    v[s::kWakeMax] = us_to_s(loop_.wake_latency_max_us);
-    v[s::kWakeAvg] = us_to_s(loop_.wake_latency_avg_us);
-    v[s::kComputeMax] = us_to_s(loop_.compute_max_us);
-    v[s::kModeIgnored] = static_cast<double>(st.mode_change_ignored);
-    v[s::kRxUnknown] = static_cast<double>(counters_.rx_unknown);
-    v[s::kTxFailed] = static_cast<double>(tx_failed_total_);
-    v[s::kMasterAgeCycles] = static_cast<double>(st.cycle - echo_cycle_[0]);
-    v[s::kSlaveAgeCycles] = static_cast<double>(st.cycle - echo_cycle_[1]);
-    emit(Msg::kBoxStatus, v.data(), kBusMaster);
-    if (!config_.shared_bus) {
-      emit(Msg::kBoxStatus, v.data(), kBusSlave);
-    }
-  }
-
-  const Params::Trace& tr = core_.params().trace;
-  if (tr.enable && cycles_ % tr.decimation == 0) {
-    namespace t = proto::sig::trace;
-    std::array<double, t::kCount> v{};
-    const LawTrace& lt = out_.trace;
-    v[t::kCycle] = static_cast<double>(st.cycle);
-    v[t::kPx] = lt.p_sd(0);
-    v[t::kPy] = lt.p_sd(1);
-    v[t::kPz] = lt.p_sd(2);
-    v[t::kPa] = lt.p_sd(3);
-    v[t::kTcx] = lt.tau_c(0);
-    v[t::kTcy] = lt.tau_c(1);
-    v[t::kTcz] = lt.tau_c(2);
-    v[t::kTca] = lt.tau_c(3);
-    v[t::kDtot] = lt.d_tot;
-    v[t::kPivot] = lt.pivot;
-    v[t::kRamp] = st.ramp_s;
-    v[t::kFmx] = out_.master.wrench(0);
-    v[t::kFmy] = out_.master.wrench(1);
-    v[t::kFmz] = out_.master.wrench(2);
-    v[t::kMmz] = out_.master.wrench(3);
-    emit(Msg::kBoxTrace, v.data(), config_.trace_own_iface ? kBusTrace : kBusMaster);
-  }
+  emit_command(Msg::kSlaveCmd, cmd, kBusSlave);  // the daemon maps it to the one port when shared
+  emit_status(st);
+  emit_trace(st);
   return tx_;
 }
 

@@ -35,8 +35,8 @@ std::uint16_t workspace_violation(const Params::Workspace& w, const Vec4& pose) 
 
 }  // namespace
 
-Core::Core(const Params& params, std::uint16_t load_error) noexcept
-    : params_(params), load_error_(load_error) {
+Core::Core(const Params& params, std::uint16_t load_error, const CoreBoot& boot) noexcept
+    : params_(params), load_error_(load_error), cycle_(boot.cycle_origin), session_(boot.session) {
   const ParamErrors errors = validate(params);
   params_valid_ = (load_error == 0) && (errors.count == 0);
   if (!params_valid_) {
@@ -49,9 +49,18 @@ Core::Core(const Params& params, std::uint16_t load_error) noexcept
   slave_.e2e.configure(params_.e2e.window);
 }
 
+bool Core::stalled_at(std::uint64_t now_us) const noexcept {
+  if (!have_prev_now_ || now_us <= prev_now_us_) {
+    return false;
+  }
+  const double raw_s = static_cast<double>(now_us - prev_now_us_) * 1e-6;
+  return raw_s > params_.loop.dt_max_factor * static_cast<double>(params_.loop.period_us) * 1e-6;
+}
+
 void Core::enter(State to) noexcept {
   if (!is_legal(state_, to)) {
-    return;  // unreachable by construction; the transition table test proves every path used
+    ++illegal_transitions_;  // unreachable by construction; tests assert the count stays 0
+    return;
   }
   state_ = to;
   if (to != State::kEngage && to != State::kActive) {
@@ -81,11 +90,17 @@ void Core::ingest(NodeTrack& n, const NodeInput& in, std::uint64_t now_us, Node 
   const std::size_t count = std::min<std::size_t>(in.frame_count, kMaxFramesPerCycle);
   for (std::size_t i = 0; i < count; ++i) {
     const E2eVerdict v = in.verdicts[i];
+    if (v == E2eVerdict::kDropped) {
+      continue;  // a stall's backlog: not judged at all
+    }
     const bool bad = is_bad(v);
     n.e2e.push(bad ? 1U : 0U);
     if (bad) {
       ++e2e_bad_total_;
       n.last_bad = v;
+    }
+    if (v == E2eVerdict::kStaleEcho) {
+      n.stale_echo = true;  // the node talks but answers no recent command
     }
   }
   if (in.frames_overflow > 0) {
@@ -100,6 +115,7 @@ void Core::ingest(NodeTrack& n, const NodeInput& in, std::uint64_t now_us, Node 
   }
 
   n.step_violation = false;
+  n.new_state = false;
   if (!in.has_new_state) {
     return;  // reuse the last state as is: zero displacement this cycle
   }
@@ -135,6 +151,60 @@ void Core::ingest(NodeTrack& n, const NodeInput& in, std::uint64_t now_us, Node 
   n.state = st;
   n.armed = true;
   n.last_valid_us = arrival;
+  n.echo_cycle = in.echo_cycle;
+  n.enabled = in.enabled;
+  n.limited = in.limited;
+  n.new_state = true;
+  n.stale_echo = false;
+}
+
+bool Core::fresh_state(const NodeTrack& n) const noexcept {
+  if (!n.alive) {
+    return false;
+  }
+  const std::int32_t age = serial_diff(cycle_, n.echo_cycle);
+  return age >= 1 && age <= static_cast<std::int32_t>(params_.e2e.echo_max_age);
+}
+
+bool Core::within_hold(bool have, std::uint64_t last_us, std::uint64_t now_us) const noexcept {
+  return have && now_us - last_us <= static_cast<std::uint64_t>(params_.engage.block_hold_ms) * 1000U;
+}
+
+void Core::record_command(NodeTrack& n, bool enable, std::uint64_t now_us) noexcept {
+  const std::uint32_t bit = 1U << (cycle_ & 31U);
+  n.enable_hist = enable ? (n.enable_hist | bit) : (n.enable_hist & ~bit);
+  if (enable != n.cmd_enable) {
+    n.edge_us = now_us;
+    if (enable) {
+      n.acked = false;
+    }
+  }
+  n.cmd_enable = enable;
+}
+
+void Core::judge_enable(NodeTrack& n, Node which, std::uint64_t now_us) noexcept {
+  // CONTROL_SPEC 7 "Enable acknowledgement", judged on this cycle's valid
+  // state against the Enable of the command it answers.
+  n.disabled_sub = 0;
+  const std::uint64_t window_us = static_cast<std::uint64_t>(params_.engage.enable_ack_ms) * 1000U;
+  const bool past_window = now_us - n.edge_us > window_us;
+  if (n.new_state && n.fresh) {
+    const auto age = static_cast<std::uint32_t>(serial_diff(cycle_, n.echo_cycle));
+    const bool answered_enable = age < 32U && (n.enable_hist & (1U << (n.echo_cycle & 31U))) != 0;
+    if (answered_enable && n.enabled) {
+      n.acked = n.cmd_enable;  // acknowledges the current 0 -> 1 edge (cleared again at the next one)
+    } else if (answered_enable && !n.enabled && n.acked && n.cmd_enable) {
+      n.disabled_sub = sub::kDisabledDropped;
+    } else if (!answered_enable && n.enabled && !n.cmd_enable && past_window) {
+      n.disabled_sub = sub::kDisabledStillEnabled;
+      n.have_still_enabled = true;
+      n.still_enabled_us = now_us;
+    }
+  }
+  if (n.disabled_sub == 0 && n.cmd_enable && !n.acked && past_window) {
+    n.disabled_sub = sub::kDisabledNoAck;
+  }
+  (void)which;
 }
 
 void Core::update_alive(NodeTrack& n, std::uint64_t now_us, std::uint32_t timeout_ms) noexcept {
@@ -172,6 +242,12 @@ bool Core::bus_ok(const Inputs& in, std::uint16_t* sub_code) const noexcept {
 
 bool Core::check_global_faults(const Inputs& in) noexcept {
   (void)in;
+  // Missed deadlines first: after a stall, the frames that queued up during it
+  // must not be the diagnosis (CONTROL_SPEC 7 "Bus").
+  if (overruns_.sum() > params_.loop.overrun_max) {
+    latch(FaultCode::kLoopOverrun, static_cast<std::uint16_t>(std::min<std::uint32_t>(overruns_.sum(), 0xFFFFU)));
+    return true;
+  }
   if (master_.e2e.sum() > params_.e2e.bad_max) {
     latch(FaultCode::kMasterE2e, static_cast<std::uint16_t>(master_.last_bad));
     return true;
@@ -180,132 +256,198 @@ bool Core::check_global_faults(const Inputs& in) noexcept {
     latch(FaultCode::kSlaveE2e, static_cast<std::uint16_t>(slave_.last_bad));
     return true;
   }
-  if (overruns_.sum() > params_.loop.overrun_max) {
-    latch(FaultCode::kLoopOverrun, static_cast<std::uint16_t>(std::min<std::uint32_t>(overruns_.sum(), 0xFFFFU)));
-    return true;
-  }
   return false;
 }
 
-bool Core::check_motion_faults(double dt_s) noexcept {
+bool Core::cause_present(FaultCode code, const Inputs& in, std::uint16_t* sub_code) const noexcept {
+  // One predicate per fault: is its cause present now, and its sub-code. The
+  // detection in ENGAGE/ACTIVE, the engage guard and "cause gone" for RESET
+  // all ask this one function (CONTROL_SPEC 6, 7).
   const Params::Faults& f = params_.faults;
-  if (!master_.alive) {
-    latch(FaultCode::kMasterTimeout, master_.armed ? sub::kTimeoutSilent : sub::kTimeoutNeverSeen);
-    return true;
+  std::uint16_t s = 0;
+  bool present = false;
+  switch (code) {
+    case FaultCode::kNone:
+      break;
+    case FaultCode::kParamInvalid:
+      present = !params_valid_;
+      s = load_error_;
+      break;
+    case FaultCode::kMasterTimeout:
+    case FaultCode::kSlaveTimeout: {
+      const NodeTrack& n = (code == FaultCode::kMasterTimeout) ? master_ : slave_;
+      present = !n.alive;
+      s = !n.armed ? sub::kTimeoutNeverSeen : (n.stale_echo ? sub::kTimeoutStaleEcho : sub::kTimeoutSilent);
+      break;
+    }
+    case FaultCode::kMasterE2e:
+      present = master_.e2e.sum() > params_.e2e.bad_max;
+      s = static_cast<std::uint16_t>(master_.last_bad);
+      break;
+    case FaultCode::kSlaveE2e:
+      present = slave_.e2e.sum() > params_.e2e.bad_max;
+      s = static_cast<std::uint16_t>(slave_.last_bad);
+      break;
+    case FaultCode::kMasterNodeFault:
+      present = master_.state.node_fault;
+      s = master_.state.node_fault_code;
+      break;
+    case FaultCode::kSlaveNodeFault:
+      present = slave_.state.node_fault;
+      s = slave_.state.node_fault_code;
+      break;
+    case FaultCode::kBusError:
+      present = !bus_ok(in, &s);
+      break;
+    case FaultCode::kExtForce: {
+      // Instantaneous; the detection adds its duration (ext_fault_ms).
+      const double f_ext = slave_.state.wrench.head<3>().norm();
+      present = f_ext >= f.F_ext_fault_N;
+      s = static_cast<std::uint16_t>(std::min(f_ext * 10.0, 65535.0));
+      break;
+    }
+    case FaultCode::kOverspeed: {
+      const DeviceState& sl = slave_.state;
+      const DeviceState& m = master_.state;
+      if (sl.vel.head<3>().norm() > f.v_s_max_mps) {
+        s = sub::kSpeedSlaveLinear;
+      } else if (std::abs(sl.vel(3)) > f.w_s_max_radps) {
+        s = sub::kSpeedSlaveYaw;
+      } else if (m.vel.head<3>().norm() > f.v_m_max_mps) {
+        s = sub::kSpeedMasterLinear;
+      } else if (std::abs(m.vel(3)) > f.w_m_max_radps) {
+        s = sub::kSpeedMasterYaw;
+      } else if (slave_.step_violation) {
+        s = slave_.step_sub;
+      } else if (master_.step_violation) {
+        s = master_.step_sub;
+      }
+      present = s != 0;
+      break;
+    }
+    case FaultCode::kWorkspace:
+      s = workspace_violation(params_.workspace, slave_.state.pose);
+      present = s != 0;
+      break;
+    case FaultCode::kTracking:
+    case FaultCode::kOutputLimit:
+      break;  // judged inside the law step; not a standing condition (the next engage re-registers)
+    case FaultCode::kNonFinite:
+      present = master_.nonfinite || slave_.nonfinite;
+      s = master_.nonfinite ? sub::kNanMasterInput : sub::kNanSlaveInput;
+      break;
+    case FaultCode::kLoopOverrun:
+      present = overruns_.sum() > params_.loop.overrun_max;
+      s = static_cast<std::uint16_t>(std::min<std::uint32_t>(overruns_.sum(), 0xFFFFU));
+      break;
+    case FaultCode::kMasterDisabled:
+    case FaultCode::kSlaveDisabled: {
+      const NodeTrack& n = (code == FaultCode::kMasterDisabled) ? master_ : slave_;
+      const bool still = within_hold(n.have_still_enabled, n.still_enabled_us, now_us_);
+      present = n.disabled_sub != 0 || still;
+      s = n.disabled_sub != 0 ? n.disabled_sub : sub::kDisabledStillEnabled;
+      break;
+    }
+    case FaultCode::kForeignSender:
+      present = within_hold(have_foreign_, foreign_us_, now_us_);
+      s = foreign_id_;
+      break;
+    case FaultCode::kMasterAuth:
+    case FaultCode::kSlaveAuth:
+      break;  // no authentication in this build: no frame can fail a MAC
   }
-  if (!slave_.alive) {
-    latch(FaultCode::kSlaveTimeout, slave_.armed ? sub::kTimeoutSilent : sub::kTimeoutNeverSeen);
-    return true;
+  *sub_code = s;
+  return present;
+}
+
+bool Core::check_motion_faults(double dt_s) noexcept {
+  // Detection in ENGAGE/ACTIVE, in this order (the first cause is latched).
+  static constexpr FaultCode kOrder[] = {
+      FaultCode::kMasterTimeout,   FaultCode::kSlaveTimeout,   FaultCode::kNonFinite,
+      FaultCode::kMasterNodeFault, FaultCode::kSlaveNodeFault, FaultCode::kForeignSender,
+  };
+  const Inputs none{};
+  std::uint16_t s = 0;
+  for (const FaultCode c : kOrder) {
+    if (cause_present(c, none, &s)) {
+      latch(c, s);
+      return true;
+    }
   }
-  if (master_.nonfinite) {
-    latch(FaultCode::kNonFinite, sub::kNanMasterInput);
-    return true;
-  }
-  if (slave_.nonfinite) {
-    latch(FaultCode::kNonFinite, sub::kNanSlaveInput);
-    return true;
-  }
-  if (master_.state.node_fault) {
-    latch(FaultCode::kMasterNodeFault, master_.state.node_fault_code);
-    return true;
-  }
-  if (slave_.state.node_fault) {
-    latch(FaultCode::kSlaveNodeFault, slave_.state.node_fault_code);
-    return true;
-  }
-  const double f_ext = slave_.state.wrench.head<3>().norm();
-  if (f_ext > f.F_ext_fault_N) {
+  if (cause_present(FaultCode::kExtForce, none, &s) && slave_.state.wrench.head<3>().norm() > params_.faults.F_ext_fault_N) {
     ext_over_s_ += dt_s;
-    if (ext_over_s_ * 1000.0 > static_cast<double>(f.ext_fault_ms)) {
-      latch(FaultCode::kExtForce, static_cast<std::uint16_t>(std::min(f_ext * 10.0, 65535.0)));
+    if (ext_over_s_ * 1000.0 > static_cast<double>(params_.faults.ext_fault_ms)) {
+      latch(FaultCode::kExtForce, s);
       return true;
     }
   } else {
     ext_over_s_ = 0.0;
   }
-  const DeviceState& s = slave_.state;
-  const DeviceState& m = master_.state;
-  std::uint16_t speed_sub = 0;
-  if (s.vel.head<3>().norm() > f.v_s_max_mps) {
-    speed_sub = sub::kSpeedSlaveLinear;
-  } else if (std::abs(s.vel(3)) > f.w_s_max_radps) {
-    speed_sub = sub::kSpeedSlaveYaw;
-  } else if (m.vel.head<3>().norm() > f.v_m_max_mps) {
-    speed_sub = sub::kSpeedMasterLinear;
-  } else if (std::abs(m.vel(3)) > f.w_m_max_radps) {
-    speed_sub = sub::kSpeedMasterYaw;
-  } else if (slave_.step_violation) {
-    speed_sub = slave_.step_sub;
-  } else if (master_.step_violation) {
-    speed_sub = master_.step_sub;
-  }
-  if (speed_sub != 0) {
-    latch(FaultCode::kOverspeed, speed_sub);
-    return true;
-  }
-  const std::uint16_t ws = workspace_violation(params_.workspace, s.pose);
-  if (ws != 0) {
-    latch(FaultCode::kWorkspace, ws);
-    return true;
+  for (const FaultCode c : {FaultCode::kOverspeed, FaultCode::kWorkspace}) {
+    if (cause_present(c, none, &s)) {
+      latch(c, s);
+      return true;
+    }
   }
   return false;
 }
 
 bool Core::fault_cause_gone(const Inputs& in) const noexcept {
-  std::uint16_t bus_sub = 0;
+  std::uint16_t s = 0;
   switch (fault_) {
     case FaultCode::kNone:
       return true;
     case FaultCode::kParamInvalid:
       return false;  // only a reboot with a valid image clears it
-    case FaultCode::kMasterTimeout:
-      return master_.alive;
-    case FaultCode::kSlaveTimeout:
-      return slave_.alive;
-    case FaultCode::kMasterE2e:
-      return master_.e2e.sum() <= params_.e2e.bad_max;
-    case FaultCode::kSlaveE2e:
-      return slave_.e2e.sum() <= params_.e2e.bad_max;
-    case FaultCode::kMasterNodeFault:
-      return master_.alive && !master_.state.node_fault;
-    case FaultCode::kSlaveNodeFault:
-      return slave_.alive && !slave_.state.node_fault;
-    case FaultCode::kBusError:
-      return bus_ok(in, &bus_sub);
-    case FaultCode::kExtForce:
-      return slave_.alive && slave_.state.wrench.head<3>().norm() < params_.faults.F_ext_fault_N;
-    case FaultCode::kOverspeed:
-      return master_.alive && slave_.alive &&
-             slave_.state.vel.head<3>().norm() <= params_.faults.v_s_max_mps &&
-             std::abs(slave_.state.vel(3)) <= params_.faults.w_s_max_radps &&
-             master_.state.vel.head<3>().norm() <= params_.faults.v_m_max_mps &&
-             std::abs(master_.state.vel(3)) <= params_.faults.w_m_max_radps;
-    case FaultCode::kWorkspace:
-      return slave_.alive && workspace_violation(params_.workspace, slave_.state.pose) == 0;
     case FaultCode::kTracking:
     case FaultCode::kOutputLimit:
       return true;  // the law is not running in FAULT; the next engage re-registers
+    case FaultCode::kMasterTimeout:
+    case FaultCode::kMasterNodeFault:
+    case FaultCode::kMasterDisabled:
+    case FaultCode::kMasterAuth:
+      // v2: judged on a state that answers a recent command (CONTROL_SPEC 7).
+      return fresh_state(master_) && !cause_present(fault_, in, &s);
+    case FaultCode::kSlaveTimeout:
+    case FaultCode::kSlaveNodeFault:
+    case FaultCode::kSlaveDisabled:
+    case FaultCode::kSlaveAuth:
+    case FaultCode::kExtForce:
+    case FaultCode::kWorkspace:
+      return fresh_state(slave_) && !cause_present(fault_, in, &s);
+    case FaultCode::kOverspeed:
+      return fresh_state(master_) && fresh_state(slave_) && !cause_present(fault_, in, &s);
+    case FaultCode::kMasterE2e:
+    case FaultCode::kSlaveE2e:
+    case FaultCode::kBusError:
     case FaultCode::kNonFinite:
-      return !master_.nonfinite && !slave_.nonfinite;
     case FaultCode::kLoopOverrun:
-      return overruns_.sum() <= params_.loop.overrun_max;
+    case FaultCode::kForeignSender:
+      return !cause_present(fault_, in, &s);
   }
   return false;
 }
 
 Event Core::engage_guards(Mode mode, const Inputs& in) const noexcept {
   const Params::Engage& e = params_.engage;
+  std::uint16_t s = 0;
   if (mode != Mode::kT && mode != Mode::kU && mode != Mode::kC) return Event::kRefusedNoMode;
   if (!params_valid_) return Event::kRefusedParams;
-  if (!master_.alive) return Event::kRefusedMasterAbsent;
-  if (!slave_.alive) return Event::kRefusedSlaveAbsent;
-  if (master_.state.node_fault) return Event::kRefusedMasterNodeFault;
-  if (slave_.state.node_fault) return Event::kRefusedSlaveNodeFault;
+  if (cause_present(FaultCode::kMasterTimeout, in, &s)) return Event::kRefusedMasterAbsent;
+  if (cause_present(FaultCode::kSlaveTimeout, in, &s)) return Event::kRefusedSlaveAbsent;
+  // v2: every guard below is judged on states that answer a recent command.
+  if (!fresh_state(master_)) return Event::kRefusedMasterNoEcho;
+  if (!fresh_state(slave_)) return Event::kRefusedSlaveNoEcho;
+  if (cause_present(FaultCode::kMasterNodeFault, in, &s)) return Event::kRefusedMasterNodeFault;
+  if (cause_present(FaultCode::kSlaveNodeFault, in, &s)) return Event::kRefusedSlaveNodeFault;
   if (!master_.state.deadman) return Event::kRefusedDeadman;
-  std::uint16_t bus_sub = 0;
-  if (!bus_ok(in, &bus_sub)) return Event::kRefusedBusError;
-  if (workspace_violation(params_.workspace, slave_.state.pose) != 0) return Event::kRefusedWorkspace;
-  if (slave_.state.wrench.head<3>().norm() >= params_.faults.F_ext_fault_N) return Event::kRefusedExtForce;
+  if (!slave_.state.chain_closed) return Event::kRefusedChainOpen;
+  if (cause_present(FaultCode::kMasterDisabled, in, &s)) return Event::kRefusedMasterEnabled;
+  if (cause_present(FaultCode::kSlaveDisabled, in, &s)) return Event::kRefusedSlaveEnabled;
+  if (cause_present(FaultCode::kForeignSender, in, &s)) return Event::kRefusedForeignSender;
+  if (cause_present(FaultCode::kBusError, in, &s)) return Event::kRefusedBusError;
+  if (cause_present(FaultCode::kWorkspace, in, &s)) return Event::kRefusedWorkspace;
+  if (cause_present(FaultCode::kExtForce, in, &s)) return Event::kRefusedExtForce;
   if (master_.state.vel.head<3>().norm() > e.v_engage_mps || std::abs(master_.state.vel(3)) > e.w_engage_radps) {
     return Event::kRefusedMasterMoving;
   }
@@ -315,25 +457,54 @@ Event Core::engage_guards(Mode mode, const Inputs& in) const noexcept {
   return Event::kEngageAccepted;
 }
 
-void Core::handle_request(const Inputs& in) noexcept {
-  if (!in.op.present) {
+void Core::handle_one(const OperatorInput& op, const Inputs& in) noexcept {
+  const std::uint8_t console = static_cast<std::uint8_t>(op.console % kConsoleCount);
+  const auto bit = static_cast<std::uint8_t>(1U << console);
+  const bool have_seq = (console_seq_valid_ & bit) != 0;
+  const auto advance = static_cast<std::uint16_t>(op.seq - console_seq_[console]);
+  const bool repeat = have_seq && advance == 0;
+  const bool in_window = !have_seq || (advance >= 1 && advance <= params_.engage.seq_window);
+  const bool for_us = op.session == session_;
+  if (op.kind == RequestKind::kDisengage) {
+    // Honoured whatever its Session and Seq: it can only make the box safer.
+    // Only a DISENGAGE that passes every rule moves the consumed Seq.
+    if (for_us && in_window && !repeat) {
+      console_seq_[console] = op.seq;
+      console_seq_valid_ = static_cast<std::uint8_t>(console_seq_valid_ | bit);
+    }
+    if (running()) {
+      to_idle(Event::kDisengaged);
+    }
     return;
   }
-  if (have_op_seq_ && in.op.seq == op_seq_) {
+  if (!for_us) {
+    event_ = Event::kRefusedSession;  // not consumed
+    return;
+  }
+  if (repeat) {
     return;  // the same request repeated: already consumed
   }
-  have_op_seq_ = true;
-  op_seq_ = in.op.seq;
-  switch (in.op.kind) {
+  if (!in_window) {
+    event_ = Event::kRefusedSeq;  // not consumed
+    return;
+  }
+  console_seq_[console] = op.seq;
+  console_seq_valid_ = static_cast<std::uint8_t>(console_seq_valid_ | bit);
+  switch (op.kind) {
     case RequestKind::kNone:
+    case RequestKind::kDisengage:
+      return;
+    case RequestKind::kTare:
+    case RequestKind::kProfile:
+      event_ = Event::kRefusedUnsupported;
       return;
     case RequestKind::kEngage:
       if (state_ == State::kIdle) {
-        const Event ev = engage_guards(in.op.mode, in);
+        const Event ev = engage_guards(op.mode, in);
         event_ = ev;
         if (ev == Event::kEngageAccepted) {
           enter(State::kEngage);
-          mode_ = in.op.mode;
+          mode_ = op.mode;
           phase_ = EngagePhase::kAlign;
           align_elapsed_s_ = 0.0;
           align_ok_s_ = 0.0;
@@ -347,17 +518,12 @@ void Core::handle_request(const Inputs& in) noexcept {
         event_ = Event::kRefusedNotIdle;
       }
       return;
-    case RequestKind::kDisengage:
-      if (state_ == State::kEngage || state_ == State::kActive) {
-        to_idle(Event::kDisengaged);
-      }
-      return;
     case RequestKind::kReset:
       if (state_ == State::kFault) {
         if (!fault_cause_gone(in)) {
           event_ = Event::kResetRefusedCause;
-        } else if (master_.alive && master_.state.deadman) {
-          event_ = Event::kResetRefusedDeadman;
+        } else if (!fresh_state(master_) || master_.state.deadman) {
+          event_ = Event::kResetRefusedDeadman;  // the deadman is judged on a fresh state only
         } else {
           enter(State::kIdle);
           fault_ = FaultCode::kNone;
@@ -366,6 +532,15 @@ void Core::handle_request(const Inputs& in) noexcept {
         }
       }
       return;
+  }
+}
+
+void Core::handle_request(const Inputs& in) noexcept {
+  const std::size_t n = std::min<std::size_t>(in.op_count, kMaxRequestsPerCycle);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (in.ops[i].present) {
+      handle_one(in.ops[i], in);
+    }
   }
 }
 
@@ -390,19 +565,33 @@ void Core::run_engage_active(double dt_s, Outputs& out) noexcept {
   Vec4 slave_target = Vec4::Zero();
   bool slave_enable = false;
 
-  if (phase_ == EngagePhase::kAlign) {
-    // (1) align: only a yaw spring on the master toward the slave's yaw; slave on HOLD.
+  if (phase_ == EngagePhase::kAck && slave_.acked) {
+    // (2) the slave acknowledged Enable = 1 (CONTROL_SPEC 7): capture the
+    // registration offset and reset the law from the current poses; the ramp
+    // starts in this cycle.
+    const LawInput li = law_input();
+    law_.reset(mode_, li, registration_offset(li.p_m, li.p_s));
+    phase_ = EngagePhase::kRamp;
+    ramp_s_ = 0.0;
+  } else if (phase_ == EngagePhase::kAlign || phase_ == EngagePhase::kAck) {
+    // (1) align: only a yaw spring on the master toward the slave's yaw; slave
+    // on HOLD. Once aligned, ACK: the slave is commanded Enable = 1 with zero
+    // wrench until its state acknowledges it (NO_ACK after enable_ack_ms), the
+    // master keeps the alignment spring.
     const Params::Engage& e = params_.engage;
     align_elapsed_s_ += dt_s;
     const double err = wrap(master_.state.pose(3) - slave_.state.pose(3));
     align_ok_s_ = (std::abs(err) < e.align_tol_rad) ? align_ok_s_ + dt_s : 0.0;
     const bool held = std::abs(err) < e.align_tol_rad &&
                       align_ok_s_ * 1000.0 + 1e-9 >= static_cast<double>(e.align_hold_ms);
-    if (!held) {
-      if (align_elapsed_s_ * 1000.0 > static_cast<double>(e.align_timeout_ms)) {
-        to_idle(Event::kAlignTimeout);
-        return;
-      }
+    if (phase_ == EngagePhase::kAlign && held) {
+      phase_ = EngagePhase::kAck;
+    }
+    if (phase_ == EngagePhase::kAlign && align_elapsed_s_ * 1000.0 > static_cast<double>(e.align_timeout_ms)) {
+      to_idle(Event::kAlignTimeout);
+      return;
+    }
+    {
       master_target(3) = -e.K_align * err - e.B_align * master_.state.vel(3);
       Vec4 raw = master_target;
       int which = 0;
@@ -416,14 +605,9 @@ void Core::run_engage_active(double dt_s, Outputs& out) noexcept {
       if (limited) limit_flags_ |= kLimitMasterRate;
       out.master.enable = true;
       out.slave.wrench = Vec4::Zero();
-      out.slave.enable = false;
+      out.slave.enable = (phase_ == EngagePhase::kAck);
       return;
     }
-    // (2) capture the registration offset and reset the law from the current poses.
-    const LawInput li = law_input();
-    law_.reset(mode_, li, registration_offset(li.p_m, li.p_s));
-    phase_ = EngagePhase::kRamp;
-    ramp_s_ = 0.0;
   } else if (phase_ == EngagePhase::kRamp) {
     // (3) release HOLD and ramp s from 0 to 1 over ramp_ms.
     ramp_s_ = std::min(1.0, ramp_s_ + dt_s * 1000.0 / static_cast<double>(params_.engage.ramp_ms));
@@ -511,6 +695,8 @@ void Core::finish_outputs(double dt_s, Outputs& out) noexcept {
     prev_slave_cmd_ = Vec4::Zero();
     trace_ = LawTrace{};
   }
+  record_command(master_, out.master.enable, now_us_);
+  record_command(slave_, out.slave.enable, now_us_);
   Status& st = out.status;
   st.state = state_;
   st.mode = mode_;
@@ -529,6 +715,25 @@ void Core::finish_outputs(double dt_s, Outputs& out) noexcept {
   st.e2e_bad_total = e2e_bad_total_;
   st.mode_change_ignored = mode_change_ignored_;
   st.ramp_s = (state_ == State::kActive) ? 1.0 : ((state_ == State::kEngage) ? ramp_s_ : 0.0);
+  st.session = session_;
+  st.console_seq = console_seq_;
+  st.console_seq_valid = console_seq_valid_;
+  st.master_enabled = master_.enabled;
+  st.slave_enabled = slave_.enabled;
+  st.master_limited = master_.limited;
+  st.slave_limited = slave_.limited;
+  st.chain_closed = slave_.state.chain_closed && slave_.alive;
+  st.master_fresh = fresh_state(master_);
+  st.slave_fresh = fresh_state(slave_);
+  const auto age8 = [this](const NodeTrack& n) {
+    const std::int32_t a = n.armed ? serial_diff(cycle_, n.echo_cycle) : 255;
+    return static_cast<std::uint8_t>(a < 0 ? 0 : (a > 255 ? 255 : a));
+  };
+  st.master_echo_age = age8(master_);
+  st.slave_echo_age = age8(slave_);
+  st.foreign = within_hold(have_foreign_, foreign_us_, now_us_);
+  st.foreign_id = foreign_id_;
+  st.blocked_by = blocked_by_;
   out.trace = trace_;
 }
 
@@ -545,10 +750,15 @@ Outputs Core::step(std::uint64_t now_us, const Inputs& in) noexcept {
     const double raw_s = now_us > prev_now_us_ ? static_cast<double>(now_us - prev_now_us_) * 1e-6 : 0.0;
     dt_s = std::clamp(raw_s, params_.loop.dt_min_factor * nominal_s, params_.loop.dt_max_factor * nominal_s);
     if (dt_s != raw_s) {
-      missed = 1;
+      // v2: the core counts the periods it missed from its own clock (a 50 ms
+      // stall at 1 kHz is 49 missed deadlines), so LOOP_OVERRUN is judged
+      // before the frames that queued up during the stall (CONTROL_SPEC 7).
+      const double periods = std::floor(raw_s / nominal_s + 0.5);
+      missed = raw_s > nominal_s ? static_cast<std::uint32_t>(std::clamp(periods - 1.0, 1.0, 1e6)) : 1U;
       limit_flags_ |= kLimitDtClamped;
     }
-    missed += in.loop_overruns - prev_loop_overruns_;  // unsigned: wraps correctly
+    // The loop counts the same missed ticks: take the larger, never the sum.
+    missed = std::max(missed, in.loop_overruns - prev_loop_overruns_);  // unsigned: wraps correctly
   }
   have_prev_now_ = true;
   prev_now_us_ = now_us;
@@ -556,10 +766,26 @@ Outputs Core::step(std::uint64_t now_us, const Inputs& in) noexcept {
   missed_total_ += missed;
   overruns_.push(missed);
 
+  now_us_ = now_us;
+  if (!have_prev_now_for_edges_) {
+    // The box commands Enable = 0 from boot on: that is the first falling edge.
+    master_.edge_us = now_us;
+    slave_.edge_us = now_us;
+    have_prev_now_for_edges_ = true;
+  }
   ingest(master_, in.master, now_us, Node::kMaster);
   ingest(slave_, in.slave, now_us, Node::kSlave);
   update_alive(master_, now_us, params_.watchdog.master_timeout_ms);
   update_alive(slave_, now_us, params_.watchdog.slave_timeout_ms);
+  master_.fresh = fresh_state(master_);
+  slave_.fresh = fresh_state(slave_);
+  judge_enable(master_, Node::kMaster, now_us);
+  judge_enable(slave_, Node::kSlave, now_us);
+  if (in.foreign_frames > 0) {
+    have_foreign_ = true;
+    foreign_us_ = now_us;
+    foreign_id_ = in.foreign_id;
+  }
   for (std::size_t i = 0; i < kBusCount; ++i) {
     tx_fail_cycles_[i] = in.bus[i].tx_failed > 0 ? tx_fail_cycles_[i] + 1 : 0;
   }
@@ -570,10 +796,8 @@ Outputs Core::step(std::uint64_t now_us, const Inputs& in) noexcept {
     } else {
       latch(FaultCode::kParamInvalid, load_error_);
     }
-    if (in.op.present) {
-      have_op_seq_ = true;  // a request that predates boot is a baseline, never an edge
-      op_seq_ = in.op.seq;
-    }
+    // Requests in BOOT are not consumed; a request made before this boot
+    // carries another Session and is refused from IDLE on (CONTROL_SPEC 7).
     finish_outputs(dt_s, out);
     return out;
   }
@@ -590,11 +814,28 @@ Outputs Core::step(std::uint64_t now_us, const Inputs& in) noexcept {
     }
   }
   handle_request(in);
-  if ((state_ == State::kEngage || state_ == State::kActive) && !master_.state.deadman) {
-    to_idle(Event::kDeadmanReleased);
+  if (running()) {
+    // The deadman and the enabling chain are judged before the Enabled bit: a
+    // node that drops its force because the operator let go (or the robot's
+    // own safety controller stopped it) is IDLE, not a fault (CONTROL_SPEC 7).
+    if (!master_.state.deadman) {
+      to_idle(Event::kDeadmanReleased);
+    } else if (!slave_.state.chain_closed) {
+      to_idle(Event::kEnablingChainOpen);
+    } else if (master_.disabled_sub != 0) {
+      latch(FaultCode::kMasterDisabled, master_.disabled_sub);
+    } else if (slave_.disabled_sub != 0) {
+      latch(FaultCode::kSlaveDisabled, slave_.disabled_sub);
+    }
   }
-  if (state_ == State::kEngage || state_ == State::kActive) {
+  if (running()) {
     run_engage_active(dt_s, out);
+  }
+  if (state_ == State::kIdle) {
+    const Event b = engage_guards(Mode::kT, in);
+    blocked_by_ = (b == Event::kEngageAccepted) ? Event::kNone : b;
+  } else {
+    blocked_by_ = Event::kNone;
   }
   finish_outputs(dt_s, out);
   return out;

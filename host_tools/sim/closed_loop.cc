@@ -55,12 +55,20 @@ const Sample& ClosedLoop::step() noexcept {
   in.slave.arrival_us = now_us_;
   in.slave.state = report(slave_.pose(), slave_.vel());
   in.slave.state.wrench = tau_e;
+  // Conforming nodes: they answer the previous cycle's command, reporting the
+  // Enable it carried (CONTROL_SPEC 7).
+  in.master.echo_cycle = core_.next_cycle() - 1U;
+  in.master.enabled = prev_out_.master.enable;
+  in.slave.echo_cycle = core_.next_cycle() - 1U;
+  in.slave.enabled = prev_out_.slave.enable;
   if (op_pending_) {
-    in.op = op_in_;
+    in.ops[0] = op_in_;
+    in.op_count = 1;
   }
   op_pending_ = false;
 
   const Outputs out = core_.step(now_us_, in);
+  prev_out_ = out;
 
   sample_.t_s = t_s;
   sample_.p_m = master_.pose();

@@ -87,7 +87,8 @@ class ClosedLoop {
   plant::Clay clay_;
   plant::ScriptedOperator op_;
   std::uint64_t now_us_ = 0;
-  std::uint8_t op_seq_ = 0;
+  std::uint16_t op_seq_ = 0;
+  Outputs prev_out_;  // the commands of the previous cycle, which the simulated nodes answer
   bool op_pending_ = false;
   OperatorInput op_in_;
   Sample sample_;

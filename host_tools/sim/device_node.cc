@@ -93,6 +93,13 @@ void DeviceNode::go_safe() noexcept {
   wrench_ = Vec4::Zero();
 }
 
+void DeviceNode::set_chain_closed(bool closed) noexcept {
+  chain_closed_ = closed;
+  if (!closed) {
+    go_safe();  // the robot's own safety controller stops it
+  }
+}
+
 void DeviceNode::set_node_fault(bool fault, std::uint8_t code) noexcept {
   node_fault_ = fault;
   node_fault_code_ = fault ? code : 0;
@@ -128,7 +135,12 @@ void DeviceNode::on_frame(const proto::CanFrame& f, std::uint64_t now_us) noexce
     case E2eVerdict::kBadCrc:
     case E2eVerdict::kBadLength:
     case E2eVerdict::kBadCounter:
-      ++counters_.rx_bad;
+    case E2eVerdict::kBadEcho:
+    case E2eVerdict::kBadBus:
+    case E2eVerdict::kBadTwin:
+    case E2eVerdict::kStaleEcho:
+    case E2eVerdict::kDropped:
+      ++counters_.rx_bad;  // CounterCheck returns none of the box-side kinds
       return;
   }
   const std::uint64_t at = std::max(now_us, t_us_);
@@ -147,7 +159,7 @@ void DeviceNode::on_frame(const proto::CanFrame& f, std::uint64_t now_us) noexce
   have_cmd_ = true;
   last_cmd_us_ = at;
   watchdog_expired_ = false;
-  if (!node_fault_ && (v.enable || cfg_.bad.ignore_hold)) {
+  if (!node_fault_ && chain_closed_ && (v.enable || cfg_.bad.ignore_hold)) {
     applying_ = true;
     wrench_ = v.wrench;
   } else {
@@ -166,11 +178,12 @@ void DeviceNode::send_state(std::uint32_t echo, std::uint64_t stamp_us, bool ans
   }
   s.node_fault = node_fault_;
   s.node_fault_code = node_fault_code_;
+  s.chain_closed = chain_closed_;
 
   proto::StateView view;
   view.state = s;
-  // A node ignoring HOLD still claims what the box asked for.
-  view.enabled = applying_ && (!cfg_.bad.ignore_hold || cmd_.enable);
+  // A node reports what it applies; one that lies claims what the box asked for.
+  view.enabled = cfg_.bad.lie_enabled ? (applying_ && cmd_.enable) : applying_;
   view.echo_cycle = cfg_.bad.wrong_echo ? echo - 1U : echo;
 
   proto::CanFrame f;

@@ -67,9 +67,12 @@ enum class NodeRole : std::uint8_t { kMaster = 0, kSlave = 1 };
 /// Deliberate contract violations (all off: a conforming node).
 struct NodeMisbehaviour {
   /// Enable = 0 is not safe: the node keeps applying the wrench of the latest
-  /// command (master: renders it; slave: no HOLD) and still reports the
-  /// Enabled the box asked for. Detectable only through the motion.
+  /// command (master: renders it; slave: no HOLD). It reports Enabled = 1 (what
+  /// it does) unless lie_enabled is set too.
   bool ignore_hold = false;
+  /// Enabled reports what the box asked for, not what the node applies (with
+  /// ignore_hold: detectable only through the motion).
+  bool lie_enabled = false;
   /// The node watchdog never trips: the last command stays applied forever.
   bool ignore_watchdog = false;
   /// Every state frame is sent with a corrupted CRC.
@@ -141,6 +144,11 @@ class DeviceNode {
   /// Injects (or clears) a fault of the node's own: NodeFault = 1 with `code`;
   /// a faulted node is safe whatever the box commands.
   void set_node_fault(bool fault, std::uint8_t code = 0) noexcept;
+  /// Slave: the enabling chain (hard-wired e-stop, enabling device) opens or
+  /// closes. Open: the node goes safe at once and applies nothing; it reports
+  /// the bit in every state frame (CONTROL_SPEC 7).
+  void set_chain_closed(bool closed) noexcept;
+  bool chain_closed() const noexcept { return chain_closed_; }
 
   NodeRole role() const noexcept { return role_; }
   const NodeConfig& config() const noexcept { return cfg_; }
@@ -201,6 +209,7 @@ class DeviceNode {
   proto::StatusView status_;
   bool have_status_ = false;
   bool node_fault_ = false;
+  bool chain_closed_ = true;
   std::uint8_t node_fault_code_ = 0;
   bool started_ = false;
   std::uint64_t origin_us_ = 0;

@@ -73,6 +73,13 @@ double message_rate_hz(proto::Msg m, const LoadConfig& cfg) noexcept {
     }
     case proto::Msg::kBoxTrace:
       return cycle_hz / static_cast<double>(std::max<std::uint32_t>(1U, cfg.trace_decimation));
+    case proto::Msg::kKeyHelloMaster:
+    case proto::Msg::kKeyHelloSlave:
+    case proto::Msg::kKeyHelloConsole:
+    case proto::Msg::kKeySession:
+      // The key handshake runs outside ENGAGE/ACTIVE only (DESIGN.md "Security
+      // profile"): no load in the control phase this budget is about.
+      return 0.0;
   }
   return 0.0;
 }

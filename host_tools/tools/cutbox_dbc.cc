@@ -76,6 +76,10 @@ std::uint32_t cycle_time_ms(proto::Msg m) {
     }
     case proto::Msg::kOperatorCmd:
     case proto::Msg::kBoxTrace:
+    case proto::Msg::kKeyHelloMaster:
+    case proto::Msg::kKeyHelloSlave:
+    case proto::Msg::kKeyHelloConsole:
+    case proto::Msg::kKeySession:
       return 0;
   }
   return 0;

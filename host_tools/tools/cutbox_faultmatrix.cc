@@ -738,10 +738,16 @@ Result core_row(const std::string& name, Mode mode, const std::function<void(Inp
   in.slave.state.pose = kSlaveStart;
   std::uint64_t t = 1'000'000;
   std::vector<CycleRecord> recs;
+  Outputs prev;
   auto step = [&]() {
     in.master.arrival_us = t;
     in.slave.arrival_us = t;
+    in.master.echo_cycle = core.next_cycle() - 1U;  // conforming nodes: age 1, Enabled as commanded
+    in.slave.echo_cycle = core.next_cycle() - 1U;
+    in.master.enabled = prev.master.enable;
+    in.slave.enabled = prev.slave.enable;
     Outputs o = core.step(t, in);
+    prev = o;
     t += p.loop.period_us;
     CycleRecord c;
     c.t_us = t;
@@ -760,14 +766,15 @@ Result core_row(const std::string& name, Mode mode, const std::function<void(Inp
     c.slave_applying = o.slave.enable;
     c.slave_holding = !o.slave.enable;
     recs.push_back(c);
-    in.op.present = false;
+    in.op_count = 0;
     return o;
   };
   step();
-  in.op.present = true;
-  in.op.seq = 1;
-  in.op.kind = RequestKind::kEngage;
-  in.op.mode = mode;
+  in.ops[0].present = true;
+  in.ops[0].seq = 1;
+  in.ops[0].kind = RequestKind::kEngage;
+  in.ops[0].mode = mode;
+  in.op_count = 1;
   Outputs o = step();
   for (int i = 0; i < 2000 && o.status.state == State::kEngage; ++i) {
     o = step();

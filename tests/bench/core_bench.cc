@@ -306,19 +306,26 @@ class CoreDriver {
   Outputs step() noexcept {
     in_.master.arrival_us = now_us_;
     in_.slave.arrival_us = now_us_;
+    // Conforming nodes: answering the previous command with its Enable.
+    in_.master.echo_cycle = core_.next_cycle() - 1U;
+    in_.slave.echo_cycle = core_.next_cycle() - 1U;
+    in_.master.enabled = prev_.master.enable;
+    in_.slave.enabled = prev_.slave.enable;
     Outputs out = core_.step(now_us_, in_);
+    prev_ = out;
     now_us_ += period_us_;
     return out;
   }
 
   /// One cycle carrying a new operator request (an edge), then no request.
   Outputs step_with_request(RequestKind kind, Mode mode) noexcept {
-    in_.op.present = true;
-    in_.op.seq = ++seq_;
-    in_.op.kind = kind;
-    in_.op.mode = mode;
+    in_.ops[0].present = true;
+    in_.ops[0].seq = ++seq_;
+    in_.ops[0].kind = kind;
+    in_.ops[0].mode = mode;
+    in_.op_count = 1;
     Outputs out = step();
-    in_.op.present = false;
+    in_.op_count = 0;
     return out;
   }
 
@@ -327,6 +334,7 @@ class CoreDriver {
   std::uint32_t period_us() const noexcept { return period_us_; }
 
  private:
+  Outputs prev_;
   Core core_;
   Inputs in_;
   std::uint64_t now_us_ = 1'000'000;

@@ -413,7 +413,6 @@ TEST(NodeCodec, OperatorStatusAndTraceRoundTrip) {
   tv[t::kPa] = 7.5;  // continuous yaw, beyond pi
   tv[t::kTcx] = 1.0;
   tv[t::kTcy] = -2.0;
-  tv[t::kTcz] = 0.5;
   tv[t::kTca] = 0.25;
   tv[t::kDtot] = 0.004;
   tv[t::kPivot] = -0.3;
@@ -629,9 +628,16 @@ TEST_P(BoxE2eFault, BeyondBadMaxInTheWindowLatchesWithTheSubCode) {
         }
         f = c.slave ? r.nodes.slave_frame() : r.nodes.master_frame();
         break;
+      case E2eVerdict::kBadBus:
+        f.iface = c.slave ? kBusMaster : kBusSlave;  // the node's ID on the other bus
+        break;
+      case E2eVerdict::kBadTwin:
+      case E2eVerdict::kBadEcho:
       case E2eVerdict::kValid:
       case E2eVerdict::kStale:
-        break;
+      case E2eVerdict::kStaleEcho:
+      case E2eVerdict::kDropped:
+        break;  // not parameters of this test (tests of their own below)
     }
     return f;
   };

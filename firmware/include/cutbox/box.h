@@ -23,30 +23,48 @@ struct LoopStats {
 };
 
 struct BoxConfig {
-  /// Master and slave on one interface: BOX_STATUS is sent once (bus 0).
+  /// Master and slave on one interface (bus 0): BOX_STATUS is sent once there,
+  /// and MASTER_* and SLAVE_* are both accepted on it.
   bool shared_bus = false;
   /// BOX_TRACE goes to bus index 2 (its own interface) instead of bus 0.
   bool trace_own_iface = false;
+  /// This boot's Session (CONTROL_SPEC 7): the daemon draws it from the OS
+  /// random source; simulated-time rigs pass any fixed value.
+  std::uint64_t session = 0;
+  /// Tests only: the cycle number before the first (crossing the 32-bit wrap).
+  std::uint32_t cycle_origin = 0;
 };
 
 /// Bus indices of CanFrame::iface.
 inline constexpr std::uint8_t kBusMaster = 0;
 inline constexpr std::uint8_t kBusSlave = 1;
 inline constexpr std::uint8_t kBusTrace = 2;
+/// The console's own interface (bus.console_bus = 2).
+inline constexpr std::uint8_t kBusConsole = 3;
+inline constexpr std::size_t kBusIndexCount = 4;
 
 /// Counters kept by the box for diagnostics (since boot, saturating at 2^32-1).
 struct BoxCounters {
   std::array<std::uint32_t, proto::kMessageCount> rx{};       ///< frames received per message
-  std::array<std::uint32_t, proto::kMessageCount> rx_bad{};   ///< bad (length, CRC, counter jump)
-  std::array<std::uint32_t, proto::kMessageCount> rx_stale{};  ///< repeated counter
+  std::array<std::uint32_t, proto::kMessageCount> rx_bad{};   ///< bad (length, CRC, counter, echo, bus, twin)
+  std::array<std::uint32_t, proto::kMessageCount> rx_stale{};  ///< repeated counter, or an old echo while running
   std::array<std::uint32_t, proto::kMessageCount> tx{};       ///< frames produced per message
   std::uint32_t rx_unknown = 0;                               ///< unknown IDs
-  std::uint32_t rx_dropped = 0;                               ///< beyond kMaxRxPerCycle
+  std::uint32_t rx_dropped = 0;                               ///< beyond a bus's budget, or a stall's capacity
+  std::array<std::uint32_t, kBusIndexCount> rx_dropped_bus{};  ///< of which beyond each bus's drain budget
+  std::uint32_t rx_foreign = 0;    ///< frames with an ID only the box sends (another sender)
+  std::uint32_t rx_wrong_bus = 0;  ///< frames on an interface that is not their own
 };
 
 class Box {
  public:
-  static constexpr std::size_t kMaxRxPerCycle = 64;
+  /// Frames looked at per cycle and bus (CONTROL_SPEC 7: a flood on one bus
+  /// cannot starve another). 64 holds a 50 ms stall's backlog of one node at
+  /// 1 kHz; more are counted in rx_dropped_bus (the daemon reads at most this
+  /// many per port and cycle, the rest stays queued in the kernel).
+  static constexpr std::size_t kRxBudgetPerBus = 64;
+  /// Master, slave and console buses (the trace interface is never read).
+  static constexpr std::size_t kMaxRxPerCycle = 3 * kRxBudgetPerBus;
   static constexpr std::size_t kMaxTxPerCycle = 8;
 
   struct TxBatch {
@@ -70,6 +88,9 @@ class Box {
   const TxBatch& step(std::uint64_t now_us, const proto::CanFrame* rx, std::size_t rx_count) noexcept;
 
   const Outputs& outputs() const noexcept { return out_; }
+  std::uint64_t session() const noexcept { return config_.session; }
+  /// The interface index OPERATOR_CMD is accepted on (bus.console_bus).
+  std::uint8_t console_iface() const noexcept;
   const Core& core() const noexcept { return core_; }
   const BoxCounters& counters() const noexcept { return counters_; }
   std::uint32_t tx_failed_total() const noexcept { return tx_failed_total_; }
@@ -80,10 +101,16 @@ class Box {
   struct RxE2e {
     bool seen = false;
     std::uint8_t counter = 0;
+    std::array<std::uint8_t, 64> last{};  ///< the last intact frame, for the twin check
   };
-  E2eVerdict judge(std::size_t msg, const proto::CanFrame& f) noexcept;
-  void take_state(std::size_t msg, const proto::CanFrame& f, NodeInput& n, std::uint64_t now_us) noexcept;
-  void emit(proto::Msg m, const double* values, std::uint8_t iface) noexcept;
+  E2eVerdict judge(std::size_t msg, const proto::CanFrame& f, bool stalled) noexcept;
+  std::uint8_t own_iface(std::size_t msg) const noexcept;
+  void take_operator(const proto::CanFrame& f, Inputs& in) noexcept;
+  void take_node_frame(std::size_t msg, const proto::CanFrame& f, Inputs& in, std::uint64_t now_us,
+                       bool running, bool stalled) noexcept;
+  proto::CanFrame* next_tx() noexcept;
+  void emit_status(const Status& st) noexcept;
+  void emit_trace(const Status& st) noexcept;
   void emit_command(proto::Msg m, const proto::CommandView& c, std::uint8_t iface) noexcept;
 
   Core core_;
@@ -97,7 +124,7 @@ class Box {
   TxBatch tx_;
   std::uint32_t status_every_ = 10;
   std::uint32_t cycles_ = 0;
-  std::array<std::uint32_t, kNodeCount> echo_cycle_{};
+  std::uint32_t status_periodic_ = 0;  ///< periodic status frames sent (every 10th is page 1)
   State last_state_ = State::kBoot;
   FaultCode last_fault_ = FaultCode::kNone;
   std::uint32_t tx_failed_total_ = 0;

@@ -16,6 +16,16 @@
 
 namespace cutbox {
 
+/// What a boot hands the core besides the parameters (CONTROL_SPEC 7).
+struct CoreBoot {
+  /// This boot's Session: 64 bits from the OS random source (the daemon), or
+  /// any fixed value in simulated time. Requests must carry it.
+  std::uint64_t session = 0;
+  /// Number of the cycle before the first one (0: the first cycle is 1). Only
+  /// tests set it, to cross the 32-bit wrap of `Cycle` without 49.7 days.
+  std::uint32_t cycle_origin = 0;
+};
+
 class Core {
  public:
   /// Capacity of the E2E and overrun windows (the parameters' maxima).
@@ -26,13 +36,25 @@ class Core {
   /// (0 = loaded; else a PARAM_INVALID sub-code, see fault_subcodes.h). The
   /// parameters are validated again on the first step(); invalid ones (or a load
   /// error) leave the core in FAULT(PARAM_INVALID) for good.
-  explicit Core(const Params& params = default_params(), std::uint16_t load_error = 0) noexcept;
+  explicit Core(const Params& params = default_params(), std::uint16_t load_error = 0,
+                const CoreBoot& boot = CoreBoot{}) noexcept;
 
   /// One control cycle at time now_us (monotonic, microseconds).
   Outputs step(std::uint64_t now_us, const Inputs& in) noexcept;
 
   const Params& params() const noexcept { return params_; }
   State state() const noexcept { return state_; }
+  /// The number the next step() will give its cycle (what its commands carry).
+  std::uint32_t next_cycle() const noexcept { return cycle_ + 1U; }
+  std::uint64_t session() const noexcept { return session_; }
+  /// True in ENGAGE and ACTIVE (the laws run; states must answer recent commands).
+  bool running() const noexcept { return state_ == State::kEngage || state_ == State::kActive; }
+  /// True when a step at now_us would clamp its dt from above: the loop stalled
+  /// (frames beyond capacity are then dropped, not judged; CONTROL_SPEC 7 "Bus").
+  bool stalled_at(std::uint64_t now_us) const noexcept;
+  /// Number of illegal transitions attempted since boot (0 by construction; a
+  /// test asserts it stays 0 over every path).
+  std::uint32_t illegal_transitions() const noexcept { return illegal_transitions_; }
 
  private:
   struct NodeTrack {
@@ -49,9 +71,28 @@ class Core {
     E2eVerdict last_bad = E2eVerdict::kValid;
     bool alive = false;              // armed and within its timeout this cycle
     std::uint32_t age_us = 0;
+    // v2 (CONTROL_SPEC 7)
+    std::uint32_t echo_cycle = 0;    // of the last valid state
+    bool fresh = false;              // alive and the last state's echo age is in 1..echo_max_age
+    bool enabled = false;            // the last valid state's Enabled / Limited
+    bool limited = false;
+    bool new_state = false;          // a valid state was ingested this cycle
+    bool stale_echo = false;         // frames answering old commands since the last valid one
+    std::uint32_t enable_hist = 0;   // bit (cycle & 31): the Enable commanded in that cycle
+    bool cmd_enable = false;         // the Enable commanded in the previous cycle
+    std::uint64_t edge_us = 0;       // time of the last commanded Enable edge
+    bool acked = false;              // Enabled = 1 seen answering Enable = 1 since the last 0 -> 1 edge
+    bool have_still_enabled = false;
+    std::uint64_t still_enabled_us = 0;  // last time it reported Enabled = 1 while commanded 0 (past the window)
+    std::uint16_t disabled_sub = 0;  // this cycle: a *_DISABLED cause (NO_ACK, STILL_ENABLED, DROPPED)
   };
 
   void ingest(NodeTrack& n, const NodeInput& in, std::uint64_t now_us, Node which) noexcept;
+  void judge_enable(NodeTrack& n, Node which, std::uint64_t now_us) noexcept;
+  void record_command(NodeTrack& n, bool enable, std::uint64_t now_us) noexcept;
+  bool within_hold(bool have, std::uint64_t last_us, std::uint64_t now_us) const noexcept;
+  bool cause_present(FaultCode code, const Inputs& in, std::uint16_t* sub) const noexcept;
+  void handle_one(const OperatorInput& op, const Inputs& in) noexcept;
   void update_alive(NodeTrack& n, std::uint64_t now_us, std::uint32_t timeout_ms) noexcept;
   void latch(FaultCode code, std::uint16_t sub) noexcept;
   void enter(State to) noexcept;
@@ -59,6 +100,7 @@ class Core {
   bool check_global_faults(const Inputs& in) noexcept;
   bool check_motion_faults(double dt_s) noexcept;
   bool fault_cause_gone(const Inputs& in) const noexcept;
+  bool fresh_state(const NodeTrack& n) const noexcept;
   bool bus_ok(const Inputs& in, std::uint16_t* sub) const noexcept;
   Event engage_guards(Mode mode, const Inputs& in) const noexcept;
   void handle_request(const Inputs& in) noexcept;
@@ -84,8 +126,16 @@ class Core {
   SlidingCount<kOverrunWindowCapacity> overruns_;
   std::uint32_t e2e_bad_total_ = 0;
   std::uint16_t mode_change_ignored_ = 0;
-  bool have_op_seq_ = false;
-  std::uint8_t op_seq_ = 0;
+  std::uint64_t session_ = 0;
+  std::array<std::uint16_t, kConsoleCount> console_seq_{};
+  std::uint8_t console_seq_valid_ = 0;
+  bool have_foreign_ = false;
+  std::uint64_t foreign_us_ = 0;
+  std::uint16_t foreign_id_ = 0;
+  std::uint64_t now_us_ = 0;
+  std::uint32_t illegal_transitions_ = 0;
+  bool have_prev_now_for_edges_ = false;
+  Event blocked_by_ = Event::kNone;
   std::array<std::uint32_t, kBusCount> tx_fail_cycles_{};
   NodeTrack master_;
   NodeTrack slave_;

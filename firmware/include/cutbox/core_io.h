@@ -18,7 +18,9 @@ enum class State : std::uint8_t { kBoot = 0, kIdle = 1, kEngage = 2, kActive = 3
 enum class Mode : std::uint8_t { kNone = 0, kT = 1, kU = 2, kC = 3 };
 
 /// Sub-phase of ENGAGE (CONTROL_SPEC 5).
-enum class EngagePhase : std::uint8_t { kNone = 0, kAlign = 1, kRamp = 2 };
+/// v2: kAck, the slave commanded Enable = 1 with zero wrench until it
+/// acknowledges (CONTROL_SPEC 7); kClutch/kClutchWait belong to ACTIVE (section 8).
+enum class EngagePhase : std::uint8_t { kNone = 0, kAlign = 1, kRamp = 2, kAck = 3, kClutch = 4, kClutchWait = 5 };
 
 /// Fault codes (CONTROL_SPEC 6). Stable API.
 enum class FaultCode : std::uint8_t {
@@ -38,8 +40,14 @@ enum class FaultCode : std::uint8_t {
   kOutputLimit = 13,
   kNonFinite = 14,
   kLoopOverrun = 15,
+  // v2 (CONTROL_SPEC 7)
+  kMasterDisabled = 16,
+  kSlaveDisabled = 17,
+  kForeignSender = 18,
+  kMasterAuth = 19,
+  kSlaveAuth = 20,
 };
-inline constexpr std::size_t kFaultCodeCount = 16;
+inline constexpr std::size_t kFaultCodeCount = 21;
 
 /// Why the last engage request was refused or an engage ended without a fault.
 /// Reported on BOX_STATUS as `event`; not a fault, never latched.
@@ -66,6 +74,18 @@ enum class Event : std::uint8_t {
   kResetRefusedDeadman = 19,  // reset while the deadman is pressed
   kRefusedFault = 20,       // engage while in FAULT
   kRefusedBusError = 21,    // engage while a bus reports an error
+  // v2 (CONTROL_SPEC 7)
+  kRefusedSession = 22,        // a request made for another Session (not consumed)
+  kRefusedSeq = 23,            // a Seq beyond seq_window of the console's last consumed one
+  kRefusedMasterNoEcho = 24,   // engage: the master's state answers no recent command
+  kRefusedSlaveNoEcho = 25,
+  kRefusedMasterEnabled = 26,  // engage: the master still reports Enabled while commanded 0
+  kRefusedSlaveEnabled = 27,
+  kRefusedChainOpen = 28,      // engage: the slave's enabling chain is open
+  kEnablingChainOpen = 29,     // ENGAGE/ACTIVE -> IDLE: the chain opened (the robot stopped itself)
+  kRefusedForeignSender = 30,  // engage within block_hold_ms of a foreign sender's frame
+  kRefusedUnsupported = 31,    // a request kind this firmware does not implement yet
+  kRefusedAuth = 32,           // a request with a wrong MAC
 };
 
 /// Node indices for arrays and bit masks.
@@ -84,9 +104,23 @@ enum class E2eVerdict : std::uint8_t {
   kBadCrc = 2,
   kBadLength = 3,
   kBadCounter = 4,  // counter jumped by more than max_counter_step
+  // v2 (CONTROL_SPEC 7). Sub-code 5 of *_E2E is "babbling" (core.cc).
+  kBadEcho = 6,      // in ENGAGE/ACTIVE: echo age 0 or ahead (answers a command not yet sent)
+  kBadBus = 7,       // the node's ID received on an interface that is not its own
+  kBadTwin = 8,      // the counter of the last intact frame repeated with another payload
+  kStaleEcho = 9,    // in ENGAGE/ACTIVE: echo age above echo_max_age: not data, not bad
+  kDropped = 10,     // beyond the fixed capacity in a cycle whose dt was clamped: not judged
 };
 inline constexpr bool is_bad(E2eVerdict v) noexcept {
-  return v == E2eVerdict::kBadCrc || v == E2eVerdict::kBadLength || v == E2eVerdict::kBadCounter;
+  return v == E2eVerdict::kBadCrc || v == E2eVerdict::kBadLength || v == E2eVerdict::kBadCounter ||
+         v == E2eVerdict::kBadEcho || v == E2eVerdict::kBadBus || v == E2eVerdict::kBadTwin;
+}
+
+/// Serial-number arithmetic (RFC 1982) on 32-bit cycles: a - b as a signed
+/// distance, correct across the wrap (|a - b| < 2^31).
+constexpr std::int32_t serial_diff(std::uint32_t a, std::uint32_t b) noexcept {
+  const std::uint32_t d = a - b;
+  return d <= 0x7FFFFFFFU ? static_cast<std::int32_t>(d) : -static_cast<std::int32_t>(~d) - 1;
 }
 
 /// Decoded state of one device node (MASTER_STATE / SLAVE_STATE). SI units, F_b.
@@ -99,6 +133,7 @@ struct DeviceState {
   std::uint8_t buttons = 0;      ///< master: other buttons, bit field (reported only)
   bool node_fault = false;       ///< the node reports a fault of its own
   std::uint8_t node_fault_code = 0;  ///< the node's own code (carried as the fault sub-code)
+  bool chain_closed = true;      ///< slave: the enabling chain (e-stop, enabling device) is closed
 };
 
 /// Up to this many frames of one node are judged per cycle; more are counted
@@ -116,17 +151,38 @@ struct NodeInput {
   bool has_new_state = false;
   std::uint64_t arrival_us = 0;
   DeviceState state;
+  /// Of that state: the Cycle it echoes, and the node's Enabled / Limited bits.
+  std::uint32_t echo_cycle = 0;
+  bool enabled = false;
+  bool limited = false;
+  /// Frames of this node dropped unjudged this cycle (kDropped: a stall's backlog).
+  std::uint16_t dropped = 0;
 };
 
 /// Operator request (OPERATOR_CMD). A request is an edge: it is consumed once,
-/// when `seq` differs from the last consumed one.
-enum class RequestKind : std::uint8_t { kNone = 0, kEngage = 1, kDisengage = 2, kReset = 3 };
+/// when its 16-bit `seq` advances over the last one consumed from its console by
+/// 1..seq_window, and only when made for this boot's Session (CONTROL_SPEC 7).
+/// TARE and PROFILE belong to CONTROL_SPEC 8.
+enum class RequestKind : std::uint8_t {
+  kNone = 0,
+  kEngage = 1,
+  kDisengage = 2,
+  kReset = 3,
+  kTare = 4,
+  kProfile = 5,
+};
+inline constexpr std::size_t kConsoleCount = 4;
 struct OperatorInput {
-  bool present = false;  ///< an OPERATOR_CMD with a valid E2E arrived this cycle
-  std::uint8_t seq = 0;
+  bool present = false;  ///< an intact OPERATOR_CMD (good length and CRC) on the console bus
+  std::uint8_t console = 0;  ///< console ID, 0..kConsoleCount-1
+  std::uint16_t seq = 0;
+  std::uint64_t session = 0;  ///< the Session the request was made for
   RequestKind kind = RequestKind::kNone;
   Mode mode = Mode::kNone;  ///< for kEngage
+  std::uint8_t arg = 0;     ///< for kProfile
 };
+/// Requests looked at per cycle (one per console is the nominal most).
+inline constexpr std::size_t kMaxRequestsPerCycle = 4;
 
 /// Health of one CAN interface, as the driver sees it.
 struct BusHealth {
@@ -140,7 +196,12 @@ inline constexpr std::size_t kBusCount = 2;  ///< master bus, slave bus (may be 
 struct Inputs {
   NodeInput master;
   NodeInput slave;
-  OperatorInput op;
+  std::array<OperatorInput, kMaxRequestsPerCycle> ops{};
+  std::uint8_t op_count = 0;
+  /// Frames received this cycle with an ID only the box sends (another sender
+  /// on the bus), and the ID of the last one.
+  std::uint16_t foreign_frames = 0;
+  std::uint16_t foreign_id = 0;
   std::array<BusHealth, kBusCount> bus{};
   /// Total missed deadlines seen by the loop since start (monotonic); the core
   /// takes the difference to the previous cycle.
@@ -183,6 +244,22 @@ struct Status {
   std::uint32_t e2e_bad_total = 0;   ///< bad frames since boot, both nodes
   std::uint16_t mode_change_ignored = 0;  ///< requests ignored outside IDLE, since boot
   double ramp_s = 0.0;               ///< engage ramp factor s in [0, 1]
+  // v2 (CONTROL_SPEC 7)
+  std::uint64_t session = 0;         ///< this boot's Session
+  std::array<std::uint16_t, kConsoleCount> console_seq{};  ///< last Seq consumed per console
+  std::uint8_t console_seq_valid = 0;  ///< bit n: console n has a consumed Seq
+  bool master_enabled = false;       ///< newest state's Enabled / Limited bits
+  bool slave_enabled = false;
+  bool master_limited = false;
+  bool slave_limited = false;
+  bool chain_closed = false;         ///< the slave reports its enabling chain closed
+  bool master_fresh = false;         ///< the newest state answers a recent command
+  bool slave_fresh = false;
+  std::uint8_t master_echo_age = 0;  ///< echo age of the newest state (saturating at 255)
+  std::uint8_t slave_echo_age = 0;
+  bool foreign = false;              ///< a foreign sender within block_hold_ms
+  std::uint16_t foreign_id = 0;      ///< its last ID
+  Event blocked_by = Event::kNone;   ///< in IDLE: what would refuse an engage now
 };
 
 /// Law internals for BOX_TRACE and tests (zero outside ENGAGE/ACTIVE).

@@ -18,7 +18,8 @@ inline constexpr std::uint16_t kParamImageMagic = 0x0106;
 inline constexpr std::uint16_t kParamImageBadBool = 0x0107;     // a bool byte other than 0 or 1
 inline constexpr std::uint16_t kParamStoreUnreadable = 0x0108;  // the store exists but cannot be read / is not a store
 
-// *_E2E: the E2eVerdict of the frame that crossed the bound (2 CRC, 3 length, 4 counter).
+// *_E2E: the E2eVerdict of the frame that crossed the bound (2 CRC, 3 length, 4 counter,
+// 5 babbling, and from v2: 6 echo age 0 or ahead, 7 wrong interface, 8 same-counter twin).
 
 // OVERSPEED
 inline constexpr std::uint16_t kSpeedSlaveLinear = 1;
@@ -65,6 +66,16 @@ inline constexpr std::uint16_t kBusTxOverflow = 4;
 // MASTER_TIMEOUT / SLAVE_TIMEOUT: 1 (silent while armed) or 2 (never armed).
 inline constexpr std::uint16_t kTimeoutSilent = 1;
 inline constexpr std::uint16_t kTimeoutNeverSeen = 2;
+// v2: the node kept sending, but no state answered a recent command (echo age
+// outside 1..echo_max_age) for the timeout.
+inline constexpr std::uint16_t kTimeoutStaleEcho = 3;
+
+// MASTER_DISABLED / SLAVE_DISABLED (v2, CONTROL_SPEC 7 "Enable acknowledgement")
+inline constexpr std::uint16_t kDisabledNoAck = 1;         // no Enabled = 1 within enable_ack_ms of the 0 -> 1 edge
+inline constexpr std::uint16_t kDisabledStillEnabled = 2;  // Enabled = 1 enable_ack_ms after the box commanded 0
+inline constexpr std::uint16_t kDisabledDropped = 3;       // Enabled = 0 answering Enable = 1 after the acknowledgement
+
+// FOREIGN_SENDER (v2): the CAN ID of the frame (an ID only the box sends).
 // LOOP_OVERRUN: missed deadlines in the window (saturated to 0xFFFF).
 // EXT_FORCE: |f_e| in 0.1 N units (saturated).
 

@@ -20,19 +20,28 @@ struct CommandView {
 
 /// A state frame as a node sends it.
 struct StateView {
-  DeviceState state;
+  DeviceState state;             ///< state.chain_closed travels in SLAVE_STATE only (master: true)
   bool enabled = false;          ///< the node applies the box's wrench
+  bool limited = false;          ///< the node bounded the wrench (or its rate) by its own limits
   std::uint32_t echo_cycle = 0;  ///< Cycle of the command this state answers
 };
 
 struct OperatorView {
   RequestKind request = RequestKind::kNone;
   Mode mode = Mode::kNone;
-  std::uint8_t seq = 0;
+  std::uint8_t console = 0;   ///< 0..kConsoleCount-1
+  std::uint8_t arg = 0;       ///< PROFILE: the profile index
+  std::uint16_t seq = 0;      ///< this console's request sequence
+  std::uint64_t session = 0;  ///< the box Session the request is made for
 };
 
 /// BOX_STATUS as a console or node reads it.
+/// BOX_STATUS as a console or node reads it. `page` says which fields the
+/// frame carried: page 0 the supervisor and diagnostics, page 1 (every 10th
+/// status frame) the Session, the consoles' Seq, keys and the tare bias; the
+/// fields of the other page keep the values given (decode_status leaves them).
 struct StatusView {
+  std::uint8_t page = 0;
   State state = State::kBoot;
   Mode mode = Mode::kNone;
   EngagePhase phase = EngagePhase::kNone;
@@ -55,26 +64,59 @@ struct StatusView {
   std::uint16_t tx_failed = 0;
   std::uint8_t master_age_cycles = 0;
   std::uint8_t slave_age_cycles = 0;
+  bool master_enabled = false;
+  bool slave_enabled = false;
+  bool chain_closed = false;
+  bool master_limited = false;
+  bool slave_limited = false;
+  bool foreign_sender = false;
+  bool master_echo_fresh = false;
+  bool slave_echo_fresh = false;
+  std::uint16_t rx_dropped = 0;
+  std::uint16_t foreign_id = 0;
+  std::uint16_t rx_wrong_bus = 0;
+  Event blocked_by = Event::kNone;
+  // page 1
+  std::array<std::uint16_t, kConsoleCount> console_seq{};
+  std::uint8_t console_seq_valid = 0;
+  std::uint8_t profile = 0;
+  std::uint64_t session = 0;
+  std::uint8_t master_key_id = 0;
+  std::uint8_t slave_key_id = 0;
+  std::uint8_t console_key_id = 0;
+  std::uint16_t auth_bad_master = 0;
+  std::uint16_t auth_bad_slave = 0;
+  std::uint16_t auth_bad_console = 0;
+  std::uint16_t not_keyed = 0;
+  Vec4 tare_bias = Vec4::Zero();
 };
 
 /// BOX_TRACE.
 struct TraceView {
   std::uint32_t cycle = 0;
-  LawTrace trace;
+  LawTrace trace;  ///< tau_c(2) is not carried (zero in every mode)
   double ramp = 0.0;
   Vec4 master_cmd = Vec4::Zero();
+  /// The tare bias component this frame carries (tare_sel = cycle mod 4 when
+  /// the box sends it); the decoder fills only tare_bias(tare_sel).
+  std::uint8_t tare_sel = 0;
+  Vec4 tare_bias = Vec4::Zero();
 };
 
 // Encoders set id, len, FD/BRS, the counter and the CRC.
 void encode_command(Msg which, const CommandView& c, std::uint8_t counter, CanFrame* out) noexcept;
 void encode_state(Msg which, const StateView& s, std::uint8_t counter, CanFrame* out) noexcept;
 void encode_operator(const OperatorView& o, std::uint8_t counter, CanFrame* out) noexcept;
+/// BOX_STATUS page s.page (0 or 1) and BOX_TRACE (its tare component t.tare_sel).
+void encode_status(const StatusView& s, std::uint8_t counter, CanFrame* out) noexcept;
+void encode_trace(const TraceView& t, std::uint8_t counter, CanFrame* out) noexcept;
 
 // Decoders check length and CRC first (not the counter: that is the receiver's
 // E2E state) and return kOk only when the frame is intact and of that message.
 Integrity decode_command(const CanFrame& f, Msg which, CommandView* out) noexcept;
 Integrity decode_state(const CanFrame& f, Msg which, StateView* out) noexcept;
 Integrity decode_operator(const CanFrame& f, OperatorView* out) noexcept;
+/// Fills the fields of the frame's page (out->page says which); the others keep their values.
 Integrity decode_status(const CanFrame& f, StatusView* out) noexcept;
 Integrity decode_trace(const CanFrame& f, TraceView* out) noexcept;
 

@@ -56,6 +56,13 @@ enum MessageId : std::uint32_t {
   kIdOperatorCmd = 0x120,
   kIdBoxStatus = 0x130,
   kIdBoxTrace = 0x140,
+  // v2: the per-link key handshake (DESIGN.md "Security profile"), low rate,
+  // outside ENGAGE/ACTIVE. One KEY_HELLO ID per link so that two links never
+  // contend with the same ID on a shared bus.
+  kIdKeyHelloMaster = 0x150,
+  kIdKeyHelloSlave = 0x151,
+  kIdKeyHelloConsole = 0x152,
+  kIdKeySession = 0x158,
 };
 
 /// Index of each message in kMessages.
@@ -67,8 +74,17 @@ enum class Msg : std::uint8_t {
   kOperatorCmd = 4,
   kBoxStatus = 5,
   kBoxTrace = 6,
+  kKeyHelloMaster = 7,
+  kKeyHelloSlave = 8,
+  kKeyHelloConsole = 9,
+  kKeySession = 10,
 };
-inline constexpr std::size_t kMessageCount = 7;
+inline constexpr std::size_t kMessageCount = 11;
+
+/// SignalDef::mux: a signal present in every frame of its message, the
+/// multiplexor (page selector) itself, or a page number (DBC "m<n>").
+inline constexpr std::int8_t kMuxAlways = -1;
+inline constexpr std::int8_t kMuxSelector = -2;
 
 struct SignalDef {
   const char* name;
@@ -83,6 +99,9 @@ struct SignalDef {
   bool has_na;             ///< the raw value `na_raw` means "not available" (decodes to NaN)
   const char* value_table;  ///< name of a value table (VAL_) or nullptr
   const char* comment;
+  /// kMuxAlways, kMuxSelector (the page signal, DBC "M") or the page this
+  /// signal belongs to (DBC "m<page>"): BOX_STATUS and BOX_TRACE are multiplexed.
+  std::int8_t mux = kMuxAlways;
 };
 
 struct MessageDef {
@@ -108,36 +127,58 @@ inline constexpr std::size_t kCrc = 0;
 inline constexpr std::size_t kCounter = 1;
 // MASTER_CMD / SLAVE_CMD
 namespace cmd {
-inline constexpr std::size_t kEnable = 2, kBoxState = 3, kCycle = 4, kFx = 5, kFy = 6, kFz = 7, kMz = 8;
-inline constexpr std::size_t kCount = 9;
+inline constexpr std::size_t kEnable = 2, kBoxState = 3, kCycle = 4, kFx = 5, kFy = 6, kFz = 7, kMz = 8, kMacLo = 9,
+                             kMacHi = 10;
+inline constexpr std::size_t kCount = 11;
 }  // namespace cmd
-// MASTER_STATE / SLAVE_STATE
+// MASTER_STATE / SLAVE_STATE (the slave's velocities are int24, at other bits)
 namespace state {
-inline constexpr std::size_t kDeadman = 2, kNodeFault = 3, kEnabled = 4, kButtons = 5, kNodeFaultCode = 6,
-                             kEchoCycle = 7, kPx = 8, kPy = 9, kPz = 10, kPa = 11, kVx = 12, kVy = 13, kVz = 14,
-                             kVa = 15;
-inline constexpr std::size_t kMasterCount = 16;
-inline constexpr std::size_t kFx = 16, kFy = 17, kFz = 18, kMz = 19;
-inline constexpr std::size_t kSlaveCount = 20;
+inline constexpr std::size_t kDeadman = 2, kNodeFault = 3, kEnabled = 4, kLimited = 5, kButtons = 6,
+                             kNodeFaultCode = 7, kEchoCycle = 8, kPx = 9, kPy = 10, kPz = 11, kPa = 12, kVx = 13,
+                             kVy = 14, kVz = 15, kVa = 16, kMacLo = 17, kMacHi = 18;
+inline constexpr std::size_t kMasterCount = 19;
+inline constexpr std::size_t kFx = 19, kFy = 20, kFz = 21, kMz = 22, kChainClosed = 23;
+inline constexpr std::size_t kSlaveCount = 24;
 }  // namespace state
 namespace op {
-inline constexpr std::size_t kRequest = 2, kMode = 3, kSeq = 4;
-inline constexpr std::size_t kCount = 5;
+inline constexpr std::size_t kRequest = 2, kMode = 3, kConsole = 4, kArg = 5, kSeq = 6, kSessionLo = 7,
+                             kSessionHi = 8, kMacLo = 9, kMacHi = 10;
+inline constexpr std::size_t kCount = 11;
 }  // namespace op
+// BOX_STATUS: two pages (kPage); page 0 every frame but every 10th, page 1 the 10th.
 namespace status {
-inline constexpr std::size_t kState = 2, kMode = 3, kPhase = 4, kFaultCode = 5, kEvent = 6, kFaultSub = 7,
-                             kAbsent = 8, kLimitFlags = 9, kCycle = 10, kFaultCycle = 11, kMissed = 12,
-                             kMasterAge = 13, kSlaveAge = 14, kE2eBad = 15, kWakeMax = 16, kWakeAvg = 17,
-                             kComputeMax = 18, kModeIgnored = 19, kRxUnknown = 20, kTxFailed = 21,
-                             kMasterAgeCycles = 22, kSlaveAgeCycles = 23;
-inline constexpr std::size_t kCount = 24;
+// in both pages
+inline constexpr std::size_t kState = 2, kMode = 3, kPhase = 4, kPage = 5, kFaultCode = 6, kCycle = 7, kMacLo = 8,
+                             kMacHi = 9;
+// page 0
+inline constexpr std::size_t kEvent = 10, kFaultSub = 11, kAbsent = 12, kLimitFlags = 13, kFaultCycle = 14,
+                             kMissed = 15, kMasterAge = 16, kSlaveAge = 17, kE2eBad = 18, kWakeMax = 19,
+                             kWakeAvg = 20, kComputeMax = 21, kModeIgnored = 22, kRxUnknown = 23, kTxFailed = 24,
+                             kMasterAgeCycles = 25, kSlaveAgeCycles = 26, kMasterEnabled = 27, kSlaveEnabled = 28,
+                             kChainClosed = 29, kMasterLimited = 30, kSlaveLimited = 31, kForeign = 32,
+                             kMasterFresh = 33, kSlaveFresh = 34, kRxDropped = 35, kForeignId = 36,
+                             kRxWrongBus = 37, kBlockedBy = 38;
+// page 1
+inline constexpr std::size_t kSeq0 = 39, kSeq1 = 40, kSeq2 = 41, kSeq3 = 42, kSeqValid = 43, kProfile = 44,
+                             kSessionLo = 45, kSessionHi = 46, kMasterKeyId = 47, kSlaveKeyId = 48,
+                             kConsoleKeyId = 49, kAuthBadMaster = 50, kAuthBadSlave = 51, kAuthBadConsole = 52,
+                             kNotKeyed = 53, kTareFx = 54, kTareFy = 55, kTareFz = 56, kTareMz = 57;
+inline constexpr std::size_t kCount = 58;
 }  // namespace status
+// BOX_TRACE: the tare bias rides in one multiplexed slot, a component per frame (kTareSel = cycle % 4).
 namespace trace {
-inline constexpr std::size_t kCycle = 2, kPx = 3, kPy = 4, kPz = 5, kPa = 6, kTcx = 7, kTcy = 8, kTcz = 9,
+inline constexpr std::size_t kCycle = 2, kPx = 3, kPy = 4, kPz = 5, kPa = 6, kTcx = 7, kTcy = 8, kTareSel = 9,
                              kTca = 10, kDtot = 11, kPivot = 12, kRamp = 13, kFmx = 14, kFmy = 15, kFmz = 16,
-                             kMmz = 17;
-inline constexpr std::size_t kCount = 18;
+                             kMmz = 17, kTareFx = 18, kTareFy = 19, kTareFz = 20, kTareMz = 21;
+inline constexpr std::size_t kCount = 22;
 }  // namespace trace
+// KEY_HELLO_* (one per link) and KEY_SESSION
+namespace key {
+inline constexpr std::size_t kLink = 2, kKeyId = 3, kNonceLo = 4, kNonceHi = 5;
+inline constexpr std::size_t kHelloMacLo = 6, kHelloMacHi = 7, kHelloCount = 8;
+inline constexpr std::size_t kSessionLo = 6, kSessionHi = 7, kSessionMacLo = 8, kSessionMacHi = 9;
+inline constexpr std::size_t kSessionCount = 10;
+}  // namespace key
 }  // namespace sig
 
 const std::array<MessageDef, kMessageCount>& messages() noexcept;
@@ -176,11 +217,17 @@ double to_physical(const SignalDef& s, std::uint64_t raw) noexcept;
 
 /// Encodes `values` (one physical value per signal, indices as in sig::) into a
 /// frame of message `m` with alive counter `counter`; the CRC and counter
-/// entries of `values` are ignored. Sets id, len, fd, brs.
+/// entries of `values` are ignored. Sets id, len, fd, brs. In a multiplexed
+/// message the page is values[selector]; only that page's signals are written.
+/// MAC signals are written like any other (zero until authentication fills them).
 void encode(Msg m, const double* values, std::uint8_t counter, CanFrame* out) noexcept;
 
-/// Decodes every signal of message `m` into `values` (size >= signal_count).
+/// Decodes every signal of message `m` into `values` (size >= signal_count);
+/// signals of another page than the frame's decode to NaN.
 void decode(Msg m, const CanFrame& f, double* values) noexcept;
+
+/// Index of the page selector signal of `m`, or signal_count when not multiplexed.
+std::size_t mux_selector(const MessageDef& m) noexcept;
 
 /// Integrity of a received frame of message `m`: length, then CRC.
 enum class Integrity : std::uint8_t { kOk = 0, kBadLength = 1, kBadCrc = 2 };
