@@ -110,9 +110,10 @@ class BusSim {
 
   /// Runs until a BOX_STATUS sent after this call arrives (it goes out at
   /// 100 Hz and on state changes, so `status` may be up to 10 cycles old).
+  /// A page-0 frame: page 1 (every 10th) does not carry the supervisor's fields.
   void fresh_status() {
     const std::size_t before = statuses.size();
-    for (int i = 0; i < 20 && statuses.size() == before; ++i) {
+    for (int i = 0; i < 40 && (statuses.size() == before || statuses.back().page != 0); ++i) {
       cycle();
     }
   }
@@ -166,7 +167,7 @@ class BusSim {
     } else if (proto::decode_command(f, Msg::kSlaveCmd, &c) == proto::Integrity::kOk) {
       slave_cmds.push_back(c);
     }
-    proto::StatusView s;
+    proto::StatusView s = status;  // a page-1 frame leaves the page-0 fields as they were
     if (f.iface == kBusMaster && proto::decode_status(f, &s) == proto::Integrity::kOk) {
       status = s;
       statuses.push_back(s);
@@ -479,8 +480,14 @@ TEST(BoxBus, NodeIgnoringHoldIsDetectableByItsMotion) {
   EXPECT_FALSE(enabled);
   EXPECT_LT(ok_drift, 1e-4) << "HOLD: the wrench of an Enable = 0 command is ignored";
   const double bad_drift = hold_probe(slave_bad, push, 200, &enabled);
-  EXPECT_FALSE(enabled) << "a bad node may still claim Enabled = 0: only the motion shows it";
+  EXPECT_TRUE(enabled) << "it reports what it applies: the box judges STILL_ENABLED on it";
   EXPECT_GT(bad_drift, 1e-2);
+  NodeConfig liar = bad;
+  liar.bad.lie_enabled = true;
+  SlaveNode slave_liar(liar, plant::SlaveParams{}, plant::ClayParams{}, false, kSlaveStart);
+  const double liar_drift = hold_probe(slave_liar, push, 200, &enabled);
+  EXPECT_FALSE(enabled) << "a lying node claims Enabled = 0: only the motion shows it";
+  EXPECT_GT(liar_drift, 1e-2);
 
   MasterNode master_ok(good, plant::MasterParams{}, plant::OperatorParams{}, hold_still(kMasterStart), kMasterStart);
   MasterNode master_bad(bad, plant::MasterParams{}, plant::OperatorParams{}, hold_still(kMasterStart), kMasterStart);
@@ -613,7 +620,8 @@ TEST(DeviceNode, BadFrameOptionsAreJudgedBadByTheBox) {
   cases.back().bad.classic_frames = true;
   cases.push_back({"short", {}, FaultCode::kMasterE2e});
   cases.back().bad.short_frames = true;
-  cases.push_back({"frozen_counter", {}, FaultCode::kNone});
+  // v2: a repeated counter with another payload is a twin (bad), not stale.
+  cases.push_back({"frozen_counter", {}, FaultCode::kMasterE2e});
   cases.back().bad.frozen_counter = true;
   for (const Case& k : cases) {
     SCOPED_TRACE(k.name);

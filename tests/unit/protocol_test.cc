@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <iterator>
 #include <limits>
 #include <random>
 #include <set>
@@ -92,22 +93,53 @@ TEST(ProtocolTable, MessagesAreUniqueValidFdAndCarryTheE2eHeader) {
   EXPECT_EQ(proto::message(Msg::kBoxTrace).signal_count, proto::sig::trace::kCount);
 }
 
+/// The pages of a message: {0} when it is not multiplexed, else every page a signal names.
+std::set<int> pages_of(const MessageDef& m) {
+  std::set<int> pages;
+  for (std::size_t i = 0; i < m.signal_count; ++i) {
+    if (m.signals[i].mux >= 0) {
+      pages.insert(m.signals[i].mux);
+    }
+  }
+  if (pages.empty()) {
+    pages.insert(0);
+  }
+  return pages;
+}
+
+bool on_page(const SignalDef& s, int page) { return s.mux < 0 || s.mux == page; }
+
 TEST(ProtocolTable, SignalsDoNotOverlapAndFitTheMessage) {
   for (const MessageDef& m : proto::messages()) {
-    std::array<int, 512> owner{};
-    owner.fill(-1);
     std::set<std::string> names;
+    int selectors = 0;
+    for (std::size_t i = 0; i < m.signal_count; ++i) {
+      EXPECT_TRUE(names.insert(m.signals[i].name).second) << m.name << "." << m.signals[i].name << " twice";
+      selectors += m.signals[i].mux == proto::kMuxSelector ? 1 : 0;
+    }
+    EXPECT_LE(selectors, 1) << m.name;
+    EXPECT_EQ(selectors == 1, pages_of(m).size() > 1) << m.name << ": a selector exactly when there are pages";
+    for (const int page : pages_of(m)) {
+      std::array<int, 512> owner{};
+      owner.fill(-1);
+      for (std::size_t i = 0; i < m.signal_count; ++i) {
+        const SignalDef& s = m.signals[i];
+        if (!on_page(s, page)) {
+          continue;
+        }
+        SCOPED_TRACE(std::string(m.name) + "." + s.name + " page " + std::to_string(page));
+        ASSERT_GE(s.length, 1);
+        ASSERT_LE(s.length, 32);
+        ASSERT_LE(s.start_bit + s.length, 8U * m.len) << "does not fit " << static_cast<int>(m.len) << " bytes";
+        for (unsigned b = s.start_bit; b < s.start_bit + s.length; ++b) {
+          EXPECT_EQ(owner[b], -1) << "bit " << b << " also belongs to " << m.signals[owner[b]].name;
+          owner[b] = static_cast<int>(i);
+        }
+      }
+    }
     for (std::size_t i = 0; i < m.signal_count; ++i) {
       const SignalDef& s = m.signals[i];
       SCOPED_TRACE(std::string(m.name) + "." + s.name);
-      EXPECT_TRUE(names.insert(s.name).second) << "duplicate signal name";
-      ASSERT_GE(s.length, 1);
-      ASSERT_LE(s.length, 32);
-      ASSERT_LE(s.start_bit + s.length, 8U * m.len) << "does not fit " << static_cast<int>(m.len) << " bytes";
-      for (unsigned b = s.start_bit; b < s.start_bit + s.length; ++b) {
-        EXPECT_EQ(owner[b], -1) << "bit " << b << " also belongs to " << m.signals[owner[b]].name;
-        owner[b] = static_cast<int>(i);
-      }
       EXPECT_GT(s.scale, 0.0);
       // The documented range lies inside the raw range.
       const double lo = s.is_signed ? -std::ldexp(1.0, s.length - 1) + (s.has_na ? 1.0 : 0.0) : 0.0;
@@ -168,10 +200,16 @@ TEST(Codec, EverySignalRoundTripsWithinOneStep) {
   for (std::size_t k = 0; k < proto::kMessageCount; ++k) {
     const auto m = static_cast<Msg>(k);
     const MessageDef& def = proto::message(m);
+    const std::set<int> pages = pages_of(def);
+    const std::size_t sel = proto::mux_selector(def);
     for (int trial = 0; trial < 400; ++trial) {
+      const int page = *std::next(pages.begin(), trial % static_cast<int>(pages.size()));
       std::array<double, 64> in{};
       for (std::size_t i = 2; i < def.signal_count; ++i) {
         in[i] = draw(def.signals[i], rng);
+      }
+      if (sel < def.signal_count) {
+        in[sel] = page;
       }
       CanFrame f;
       proto::encode(m, in.data(), static_cast<std::uint8_t>(trial), &f);
@@ -180,6 +218,10 @@ TEST(Codec, EverySignalRoundTripsWithinOneStep) {
       proto::decode(m, f, out.data());
       for (std::size_t i = 2; i < def.signal_count; ++i) {
         const SignalDef& s = def.signals[i];
+        if (!on_page(s, page)) {
+          EXPECT_TRUE(std::isnan(out[i])) << def.name << "." << s.name << " is not on page " << page;
+          continue;
+        }
         ASSERT_TRUE(std::isfinite(out[i])) << def.name << "." << s.name;
         EXPECT_LE(std::abs(out[i] - in[i]), 0.5 * s.scale * (1.0 + 1e-9) + 1e-15 * std::abs(in[i]))
             << def.name << "." << s.name << " in " << in[i] << " out " << out[i];
@@ -208,7 +250,7 @@ TEST(Codec, SaturatesAtTheRawRangeAndKeepsNaForNaN) {
       const double nan_back = proto::to_physical(s, proto::to_raw(s, std::nan("")));
       if (s.has_na) {
         EXPECT_TRUE(std::isnan(nan_back));
-        EXPECT_EQ(proto::to_raw(s, std::nan("")), std::uint64_t{0x80000000U});
+        EXPECT_EQ(proto::to_raw(s, std::nan("")), std::uint64_t{1} << (s.length - 1U)) << "the most negative raw";
       } else {
         EXPECT_EQ(nan_back, s.offset) << "no NA: NaN encodes as raw 0";
       }
@@ -457,9 +499,19 @@ struct Nodes {
   std::uint8_t master_counter = 0;
   std::uint8_t slave_counter = 0;
   std::uint8_t op_counter = 0;
-  std::uint8_t op_seq = 0;
+  std::uint16_t op_seq = 0;
   proto::StateView master;
   proto::StateView slave;
+  /// The box they talk to: conforming nodes answer its previous command (echo
+  /// age 1) with the Enabled it asked for; requests carry its Session.
+  const Box* box = nullptr;
+
+  void answer(proto::StateView& v, bool master_node) const {
+    if (box != nullptr) {
+      v.echo_cycle = box->core().next_cycle() - 1U;
+      v.enabled = master_node ? box->outputs().master.enable : box->outputs().slave.enable;
+    }
+  }
 
   Nodes() {
     master.state.pose = Vec4(0.0, 0.0, 0.05, 0.0);
@@ -468,12 +520,14 @@ struct Nodes {
   }
   CanFrame master_frame() {
     CanFrame f;
+    answer(master, true);
     proto::encode_state(Msg::kMasterState, master, master_counter++, &f);
     f.iface = kBusMaster;
     return f;
   }
   CanFrame slave_frame() {
     CanFrame f;
+    answer(slave, false);
     proto::encode_state(Msg::kSlaveState, slave, slave_counter++, &f);
     f.iface = kBusSlave;
     return f;
@@ -483,13 +537,25 @@ struct Nodes {
     o.request = kind;
     o.mode = mode;
     o.seq = ++op_seq;
+    o.session = box != nullptr ? box->session() : 0U;
     CanFrame f;
     proto::encode_operator(o, op_counter++, &f);
+    f.iface = kBusMaster;  // the console bus by default
     return f;
   }
 };
 
+/// A Box with a known Session, as a boot would give it.
+BoxConfig rig_config() {
+  BoxConfig c;
+  c.session = 0x5E5510A1B2C3D4E5ULL;
+  return c;
+}
+
 struct BoxRig {
+  explicit BoxRig(const Params& p = default_params(), const BoxConfig& cfg = rig_config()) : box(p, 0, cfg) {
+    nodes.box = &box;
+  }
   Box box;
   Nodes nodes;
   std::uint64_t now_us = 1000000;
@@ -554,14 +620,18 @@ TEST(BoxBadFrames, EachKindIsCountedAndNeverValid) {
   EXPECT_EQ(r.bad(Msg::kSlaveState), 2U);
   EXPECT_EQ(r.status().e2e_bad_total, 4U);
 
-  // Unknown IDs and the box's own messages echoed back: counted, ignored.
+  // Unknown IDs: counted, ignored. An ID only the box sends (its own MASTER_CMD
+  // received from the bus): another sender, counted apart, never a node's bad frame.
   CanFrame unknown;
   unknown.id = 0x7FF;
   unknown.len = 8;
   const Box::TxBatch& tx = r.step_good({unknown});
   const CanFrame echo = tx.frames[0];  // MASTER_CMD
   r.step_good({echo});
-  EXPECT_EQ(r.box.counters().rx_unknown, 2U);
+  EXPECT_EQ(r.box.counters().rx_unknown, 1U);
+  EXPECT_EQ(r.box.counters().rx_foreign, 1U);
+  EXPECT_TRUE(r.status().foreign);
+  EXPECT_EQ(r.status().foreign_id, proto::kIdMasterCmd);
   EXPECT_EQ(r.status().e2e_bad_total, 4U);
   EXPECT_EQ(r.status().state, State::kIdle) << "4 bad frames are within e2e.bad_max";
   EXPECT_EQ(r.status().absent_mask, 0);

@@ -220,6 +220,19 @@ const std::vector<FaultCase>& fault_cases() {
       {"NaN in the slave pose", FaultCode::kNonFinite, sub::kNanSlaveInput, Mode::kC, nothing,
        [](Rig& r) { r.slave.pose(0) = std::numeric_limits<double>::quiet_NaN(); }, 1},
       {"loop overruns", FaultCode::kLoopOverrun, 11, Mode::kT, nothing, [](Rig& r) { r.loop_overruns += 11; }, 1},
+      // v2 (CONTROL_SPEC 7)
+      {"master drops Enabled while active", FaultCode::kMasterDisabled, sub::kDisabledDropped, Mode::kT, nothing,
+       [](Rig& r) { r.master_enabled = 0; }, 1},
+      {"slave drops Enabled while active", FaultCode::kSlaveDisabled, sub::kDisabledDropped, Mode::kU, nothing,
+       [](Rig& r) { r.slave_enabled = 0; }, 1},
+      {"a frame with MASTER_CMD's ID from the bus", FaultCode::kForeignSender, 0x100, Mode::kC, nothing,
+       [](Rig& r) {
+         r.extra.foreign_frames = 1;
+         r.extra.foreign_id = 0x100;
+       },
+       1},
+      {"slave answers only old commands", FaultCode::kSlaveTimeout, sub::kTimeoutStaleEcho, Mode::kT, nothing,
+       [](Rig& r) { r.slave_verdict = E2eVerdict::kStaleEcho; }, 10 + 1},
   };
   return kCases;
 }
@@ -264,8 +277,12 @@ TEST(SupervisorFaults, EachFaultLatchesWithSubCodeAndSafeOutputsInTheSameCycle) 
     EXPECT_EQ(later.status.fault_sub, fc.sub);
     EXPECT_TRUE(is_safe(later));
   }
-  // Every code of CONTROL_SPEC 6 but PARAM_INVALID (its own test below).
+  // Every code of CONTROL_SPEC 6 but PARAM_INVALID (its own test below) and
+  // MASTER_AUTH / SLAVE_AUTH (no frame can fail a MAC before authentication exists).
   for (std::size_t c = 2; c < kFaultCodeCount; ++c) {
+    if (c == static_cast<std::size_t>(FaultCode::kMasterAuth) || c == static_cast<std::size_t>(FaultCode::kSlaveAuth)) {
+      continue;
+    }
     EXPECT_EQ(raised.count(static_cast<FaultCode>(c)), 1U) << "fault code " << c << " raised by no test";
   }
 }
@@ -371,14 +388,20 @@ TEST(Supervisor, RequestsAreEdgesConsumedOnce) {
   EXPECT_EQ(o.status.state, State::kIdle) << "a repeated request re-engaged";
 }
 
-TEST(Supervisor, RequestPendingAtBootIsNotAnEdge) {
-  // Restart into control: an engage frame already on the bus when the box boots
-  // is a baseline, never acted on.
-  Rig r;
+TEST(Supervisor, RequestFromBeforeTheBootIsRefused) {
+  // Restart into control: an engage frame still on the bus when the box boots
+  // was made for the previous boot's Session: refused however long it repeats
+  // (v2; the v1 baseline lasted one cycle).
+  CoreBoot boot;
+  boot.session = 0x1111222233334444ULL;
+  Rig r(default_params(), 0, boot);
+  r.session = 0x9999888877776666ULL;  // the previous boot's
   r.repeat_op_ = true;
   r.request(RequestKind::kEngage, Mode::kT);
   const Outputs o = r.run(20);
   EXPECT_EQ(o.status.state, State::kIdle);
+  EXPECT_EQ(o.status.event, Event::kRefusedSession);
+  EXPECT_EQ(o.status.console_seq_valid, 0) << "a refused request is not consumed";
 }
 
 TEST(Supervisor, StaleFramesDoNotFeedTheWatchdog) {
@@ -402,13 +425,21 @@ TEST(Supervisor, BadFramesBelowTheBoundAreTolerated) {
   EXPECT_EQ(r.last.status.e2e_bad_total, 5U);
 }
 
-TEST(Supervisor, ClampedDtCountsAsMissedDeadline) {
+TEST(Supervisor, ClampedDtCountsTheMissedPeriodsFromTheCoreClock) {
   Rig r;
   r.step();
-  r.now_us += 5000;  // a 6 ms cycle, clamped to 2 ms
-  const Outputs o = r.step();
-  EXPECT_EQ(o.status.missed_deadlines, 1U);
+  r.now_us += 5000;  // a 6 ms cycle, clamped to 2 ms: the periods of 2..6 ms were missed
+  Outputs o = r.step();
+  EXPECT_EQ(o.status.missed_deadlines, 5U);
   EXPECT_TRUE(o.status.limit_flags & kLimitDtClamped);
+  r.now_us -= 800;  // a 0.2 ms cycle, clamped to 0.5 ms: one missed deadline
+  o = r.step();
+  EXPECT_EQ(o.status.missed_deadlines, 6U);
+  // The loop reports the same ticks: the larger of the two counts, never the sum.
+  r.now_us += 3000;  // 4 ms: 3 missed by the core's clock
+  r.loop_overruns += 3;
+  o = r.step();
+  EXPECT_EQ(o.status.missed_deadlines, 9U);
 }
 
 TEST(Supervisor, RampReachesOneThenActive) {
