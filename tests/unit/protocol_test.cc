@@ -888,5 +888,220 @@ TEST(BoxFuzz, HundredThousandRandomFramesKeepTheOutputsSafe) {
   RecordProperty("active_cycles", static_cast<int>(state_cycles[3]));
 }
 
+// ----------------------------------------------------------------- v2: the Box's frame rules (CONTROL_SPEC 7)
+
+/// Runs a BoxRig into ACTIVE(T) with conforming nodes and a console request.
+void rig_active(BoxRig& r) {
+  r.step_good();
+  r.step_good({r.nodes.op_frame(RequestKind::kEngage, Mode::kT)});
+  for (int i = 0; i < 3000 && r.status().state != State::kActive; ++i) {
+    r.step_good();
+  }
+  ASSERT_EQ(r.status().state, State::kActive);
+}
+
+TEST(BoxV2, StatesAreTakenOnlyOnTheirOwnBus) {
+  BoxRig r;
+  r.step_good();
+  const std::uint32_t bad_max = r.box.core().params().e2e.bad_max;
+  for (std::uint32_t i = 0; i <= bad_max; ++i) {
+    CanFrame m = r.nodes.master_frame();
+    m.iface = kBusSlave;  // a master state on the slave bus
+    r.step({m, r.nodes.slave_frame()});
+  }
+  EXPECT_EQ(r.box.counters().rx_wrong_bus, bad_max + 1);
+  EXPECT_EQ(r.status().state, State::kFault);
+  EXPECT_EQ(r.status().fault, FaultCode::kMasterE2e);
+  EXPECT_EQ(r.status().fault_sub, static_cast<std::uint16_t>(E2eVerdict::kBadBus));
+}
+
+TEST(BoxV2, RequestsAreTakenOnlyOnTheConsoleBus) {
+  BoxRig r;
+  r.step_good();
+  r.step_good();
+  CanFrame op = r.nodes.op_frame(RequestKind::kEngage, Mode::kT);
+  op.iface = kBusSlave;  // bus.console_bus = 0: the master bus
+  r.step_good({op});
+  r.step_good();
+  EXPECT_EQ(r.status().state, State::kIdle);
+  EXPECT_EQ(r.box.counters().rx_wrong_bus, 1U);
+  // The same request on the console bus engages.
+  op.iface = kBusMaster;
+  r.step_good({op});
+  EXPECT_EQ(r.status().state, State::kEngage);
+  // With bus.console_bus = 2 requests come from the console's own interface only,
+  // and BOX_STATUS goes out there too.
+  Params p = default_params();
+  p.bus.console_bus = 2;
+  BoxRig c(p);
+  c.step_good();
+  CanFrame op2 = c.nodes.op_frame(RequestKind::kEngage, Mode::kT);
+  c.step_good({op2});
+  EXPECT_EQ(c.status().state, State::kIdle);
+  op2.iface = kBusConsole;
+  bool status_on_console = false;
+  const Box::TxBatch& tx = c.step_good({op2});
+  for (std::size_t i = 0; i < tx.count; ++i) {
+    status_on_console = status_on_console || (tx.frames[i].id == proto::kIdBoxStatus && tx.frames[i].iface == kBusConsole);
+  }
+  EXPECT_EQ(c.status().state, State::kEngage);
+  EXPECT_TRUE(status_on_console) << "the state change is reported on the console bus in the same cycle";
+}
+
+TEST(BoxV2, ASecondSenderWithTheSameCounterIsBadNotStale) {
+  BoxRig r;
+  r.step_good();
+  r.step_good();
+  CanFrame real = r.nodes.master_frame();
+  CanFrame twin = real;  // same ID and counter, another payload (a second sender)
+  proto::StateView other = r.nodes.master;
+  other.state.pose(0) += 0.01;
+  proto::encode_state(Msg::kMasterState, other, real.data[2], &twin);
+  twin.iface = kBusMaster;
+  r.step({real, r.nodes.slave_frame()});
+  r.step({twin, r.nodes.slave_frame()});
+  EXPECT_EQ(r.bad(Msg::kMasterState), 1U);
+  EXPECT_EQ(r.stale(Msg::kMasterState), 0U);
+  // An exact repeat is stale, as before.
+  r.step({real, r.nodes.slave_frame()});
+  EXPECT_EQ(r.stale(Msg::kMasterState), 1U);
+  EXPECT_EQ(r.bad(Msg::kMasterState), 1U);
+}
+
+TEST(BoxV2, IdsOnlyTheBoxSendsMeanAForeignSender) {
+  const std::array<std::uint32_t, 5> box_ids = {proto::kIdMasterCmd, proto::kIdSlaveCmd, proto::kIdBoxStatus,
+                                               proto::kIdBoxTrace, proto::kIdKeySession};
+  for (const std::uint32_t id : box_ids) {
+    BoxRig r;
+    rig_active(r);
+    CanFrame f;
+    f.id = id;
+    f.len = proto::messages()[proto::message_index(id)].len;
+    f.iface = kBusSlave;
+    r.step_good({f});
+    EXPECT_EQ(r.status().state, State::kFault) << std::hex << id;
+    EXPECT_EQ(r.status().fault, FaultCode::kForeignSender);
+    EXPECT_EQ(r.status().fault_sub, id);
+  }
+}
+
+TEST(BoxV2, InEngageAndActiveAStateMustAnswerARecentCommand) {
+  BoxRig r;
+  rig_active(r);
+  const std::uint32_t c = r.box.core().next_cycle();
+  // Ahead: it answers a command not yet sent.
+  proto::StateView ahead = r.nodes.master;
+  ahead.echo_cycle = c;
+  CanFrame f;
+  proto::encode_state(Msg::kMasterState, ahead, r.nodes.master_counter++, &f);
+  f.iface = kBusMaster;
+  r.step({f, r.nodes.slave_frame()});
+  EXPECT_EQ(r.bad(Msg::kMasterState), 1U);
+  // Old: it answers the command of 4 cycles ago (echo_max_age 3): not data, not bad.
+  const std::uint32_t max_age = r.box.core().params().e2e.echo_max_age;
+  const std::uint32_t timeout = r.box.core().params().watchdog.slave_timeout_ms;
+  std::uint32_t first = 0;
+  for (int i = 0; i < 40 && r.status().state == State::kActive; ++i) {
+    proto::StateView old = r.nodes.slave;
+    old.echo_cycle = r.box.core().next_cycle() - (max_age + 1U);
+    old.enabled = true;
+    proto::encode_state(Msg::kSlaveState, old, r.nodes.slave_counter++, &f);
+    f.iface = kBusSlave;
+    if (first == 0) first = r.box.core().next_cycle();
+    r.step({r.nodes.master_frame(), f});
+  }
+  EXPECT_EQ(r.status().fault, FaultCode::kSlaveTimeout);
+  EXPECT_EQ(r.status().fault_sub, sub::kTimeoutStaleEcho);
+  EXPECT_LE(r.status().fault_cycle - first, timeout + 1U) << "within the timeout plus one cycle";
+  EXPECT_EQ(r.bad(Msg::kSlaveState), 0U);
+  EXPECT_GT(r.stale(Msg::kSlaveState), 5U);
+}
+
+TEST(BoxV2, AFloodOnOneBusDoesNotStarveTheOther) {
+  BoxRig r;
+  r.step_good();
+  std::vector<CanFrame> rx;
+  for (int i = 0; i < 1000; ++i) {
+    CanFrame u;
+    u.id = 0x7F0;
+    u.len = 8;
+    u.iface = kBusMaster;
+    rx.push_back(u);
+  }
+  rx.push_back(r.nodes.master_frame());  // both behind the flood in arrival order
+  rx.push_back(r.nodes.slave_frame());
+  for (int k = 0; k < 30; ++k) {
+    rx[rx.size() - 2] = r.nodes.master_frame();
+    rx.back() = r.nodes.slave_frame();
+    r.step(rx);
+  }
+  EXPECT_EQ(r.status().absent_mask & node_bit(Node::kSlave), 0) << "the slave bus has its own budget";
+  EXPECT_NE(r.status().absent_mask & node_bit(Node::kMaster), 0) << "the flooded bus names its node";
+  EXPECT_EQ(r.box.counters().rx_dropped_bus[kBusMaster], 30U * (1001U - Box::kRxBudgetPerBus));
+  EXPECT_EQ(r.box.counters().rx_dropped_bus[kBusSlave], 0U);
+}
+
+TEST(BoxV2, StallBacklogIsDroppedNotBad) {
+  Params p = default_params();
+  p.loop.overrun_max = 100;  // a stall within the bound: no fault at all
+  BoxRig r(p);
+  rig_active(r);
+  // 50 ms without a cycle: 50 queued free-running states of each node.
+  std::vector<CanFrame> backlog;
+  const std::uint32_t echo = r.box.core().next_cycle() - 1U;
+  for (int i = 0; i < 50; ++i) {
+    r.nodes.master.echo_cycle = echo;
+    r.nodes.slave.echo_cycle = echo;
+    CanFrame m;
+    CanFrame s;
+    r.nodes.master.enabled = true;
+    r.nodes.slave.enabled = true;
+    proto::encode_state(Msg::kMasterState, r.nodes.master, r.nodes.master_counter++, &m);
+    proto::encode_state(Msg::kSlaveState, r.nodes.slave, r.nodes.slave_counter++, &s);
+    m.iface = kBusMaster;
+    s.iface = kBusSlave;
+    backlog.push_back(m);
+    backlog.push_back(s);
+  }
+  r.now_us += 49'000;
+  r.step(backlog);
+  EXPECT_EQ(r.status().state, State::kActive);
+  EXPECT_EQ(r.status().e2e_bad_total, 0U);
+  EXPECT_EQ(r.box.counters().rx_dropped, 2U * (50U - kMaxFramesPerCycle));
+  // At the default bound the first cause is LOOP_OVERRUN, never *_E2E.
+  BoxRig d;
+  rig_active(d);
+  for (CanFrame& f : backlog) {
+    f = (f.id == proto::kIdMasterState) ? d.nodes.master_frame() : d.nodes.slave_frame();
+  }
+  d.now_us += 49'000;
+  d.step(backlog);
+  EXPECT_EQ(d.status().fault, FaultCode::kLoopOverrun);
+}
+
+TEST(BoxV2, StatusPageOneCarriesTheSessionAndTheConsolesSeq) {
+  BoxRig r;
+  r.step_good();
+  r.step_good({r.nodes.op_frame(RequestKind::kNone, Mode::kNone)});  // consumes Seq 1 of console 0
+  int page0 = 0;
+  int page1 = 0;
+  proto::StatusView v;
+  for (int i = 0; i < 400; ++i) {
+    const Box::TxBatch& tx = r.step_good();
+    for (std::size_t k = 0; k < tx.count; ++k) {
+      if (tx.frames[k].id == proto::kIdBoxStatus && tx.frames[k].iface == kBusMaster) {
+        ASSERT_EQ(proto::decode_status(tx.frames[k], &v), proto::Integrity::kOk);
+        (v.page == 0 ? page0 : page1) += 1;
+      }
+    }
+  }
+  EXPECT_EQ(page0 + page1, 40);
+  EXPECT_EQ(page1, 4) << "every 10th periodic status frame";
+  EXPECT_EQ(v.session, r.box.session());
+  EXPECT_EQ(v.console_seq[0], 1);
+  EXPECT_EQ(v.console_seq_valid, 1);
+  EXPECT_EQ(v.state, State::kIdle);
+}
+
 }  // namespace
 }  // namespace cutbox

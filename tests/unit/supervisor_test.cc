@@ -12,6 +12,7 @@
 
 #include "core_rig.h"
 #include "cutbox/fault_subcodes.h"
+#include "cutbox/protocol.h"
 #include "cutbox/supervisor_table.h"
 
 namespace cutbox {
@@ -495,6 +496,318 @@ TEST(Supervisor, YawIsUnwrappedAcrossPi) {
   }
   EXPECT_EQ(r.last.status.state, State::kActive) << static_cast<int>(r.last.status.fault);
   EXPECT_NEAR(r.last.trace.p_sd(3), 3.1 + 0.002 * 99, 1e-9);
+}
+
+// ------------------------------------------------------------------ v2: CONTROL_SPEC 7, the box's side
+// Each test below fails on the v1 core (which dropped Enabled, took any echo,
+// any Session and any changed Seq, and judged a stall's frames first).
+
+/// Steps until the phase is `ph` (true) or `max` cycles ran.
+bool run_until_phase(Rig& r, EngagePhase ph, int max = 2000) {
+  for (int i = 0; i < max; ++i) {
+    if (r.step().status.phase == ph) {
+      return true;
+    }
+  }
+  return false;
+}
+
+TEST(SupervisorV2, EngageGuardUsesOnlyStatesThatAnswerARecentCommand) {
+  const std::int32_t max_age = static_cast<std::int32_t>(default_params().e2e.echo_max_age);
+  for (const bool master : {true, false}) {
+    for (const std::int32_t age : {0, 1, max_age, max_age + 1, 200}) {
+      SCOPED_TRACE(std::string(master ? "master" : "slave") + " echo age " + std::to_string(age));
+      Rig r;
+      (master ? r.master_echo_age : r.slave_echo_age) = age;
+      r.run(3);
+      EXPECT_EQ(r.last.status.absent_mask, 0) << "any age keeps a node present in IDLE";
+      r.request(RequestKind::kEngage, Mode::kT);
+      const Outputs o = r.step();
+      const bool fresh = age >= 1 && age <= max_age;
+      EXPECT_EQ(o.status.state, fresh ? State::kEngage : State::kIdle);
+      if (!fresh) {
+        EXPECT_EQ(o.status.event, master ? Event::kRefusedMasterNoEcho : Event::kRefusedSlaveNoEcho);
+      }
+      EXPECT_EQ(master ? o.status.master_fresh : o.status.slave_fresh, fresh);
+    }
+  }
+}
+
+TEST(SupervisorV2, ResetJudgesTheDeadmanOnAFreshState) {
+  Rig r;
+  reach(r, State::kFault);
+  r.master_echo_age = 9;  // a replay of an old "deadman released" state
+  r.step();
+  r.request(RequestKind::kReset);
+  EXPECT_EQ(r.step().status.event, Event::kResetRefusedDeadman);
+  EXPECT_EQ(r.last.status.state, State::kFault);
+  r.master_echo_age = 1;
+  r.step();
+  r.request(RequestKind::kReset);
+  EXPECT_EQ(r.step().status.event, Event::kResetAccepted);
+}
+
+TEST(SupervisorV2, CaptureAndRampWaitForTheSlavesAcknowledgement) {
+  Rig r;
+  r.step();
+  r.request(RequestKind::kEngage, Mode::kT);
+  ASSERT_TRUE(run_until_phase(r, EngagePhase::kAck));
+  // ACK: the slave is commanded Enable = 1 with zero wrench, the master keeps
+  // the alignment spring (no law output yet).
+  EXPECT_TRUE(r.last.slave.enable);
+  EXPECT_EQ(r.last.slave.wrench, Vec4::Zero());
+  EXPECT_TRUE(r.last.master.enable);
+  EXPECT_EQ(r.last.master.wrench.head<3>().norm(), 0.0);
+  // The conforming slave answers that command with Enabled = 1; the box judges
+  // it in the next cycle, captures and starts the ramp there.
+  const Outputs o = r.step();
+  EXPECT_EQ(o.status.phase, EngagePhase::kRamp);
+  EXPECT_DOUBLE_EQ(o.status.ramp_s, 0.0);
+}
+
+TEST(SupervisorV2, NoAcknowledgementWithinTheWindowIsDisabledFault) {
+  const Params p = default_params();
+  const auto window_cycles = static_cast<std::uint32_t>(p.engage.enable_ack_ms * 1000U / p.loop.period_us);
+  for (const bool master : {true, false}) {
+    SCOPED_TRACE(master ? "master" : "slave");
+    Rig r;
+    r.step();
+    (master ? r.master_enabled : r.slave_enabled) = 0;  // never acknowledges
+    r.request(RequestKind::kEngage, Mode::kU);
+    std::uint32_t edge = 0;
+    bool slave_pushed = false;
+    for (int i = 0; i < 3000 && r.last.status.state != State::kFault; ++i) {
+      const Outputs o = r.step();
+      const bool commanded = master ? o.master.enable : o.slave.enable;
+      if (commanded && edge == 0) {
+        edge = o.status.cycle;
+      }
+      slave_pushed = slave_pushed || o.slave.wrench != Vec4::Zero();
+    }
+    ASSERT_EQ(r.last.status.state, State::kFault);
+    EXPECT_EQ(r.last.status.fault, master ? FaultCode::kMasterDisabled : FaultCode::kSlaveDisabled);
+    EXPECT_EQ(r.last.status.fault_sub, sub::kDisabledNoAck);
+    ASSERT_NE(edge, 0U);
+    EXPECT_EQ(r.last.status.fault_cycle - edge, window_cycles + 1U) << "the first cycle past the window";
+    EXPECT_FALSE(slave_pushed) << "without the acknowledgement nothing is ramped";
+    EXPECT_TRUE(is_safe(r.last));
+  }
+}
+
+TEST(SupervisorV2, ANodeStillEnabledWhileCommandedZeroBlocksEngageThenFaults) {
+  const Params p = default_params();
+  const auto hold_cycles = static_cast<int>(p.engage.block_hold_ms * 1000U / p.loop.period_us);
+  Rig r;
+  r.run(30);              // past enable_ack_ms since boot's Enable = 0
+  r.slave_enabled = 1;    // ignores HOLD and says so
+  r.step();
+  r.request(RequestKind::kEngage, Mode::kT);
+  EXPECT_EQ(r.step().status.event, Event::kRefusedSlaveEnabled);
+  EXPECT_EQ(r.last.status.blocked_by, Event::kRefusedSlaveEnabled);
+  r.slave_enabled = -1;   // behaves again: still blocked for block_hold_ms after the last such state
+  r.run(hold_cycles - 5);
+  r.request(RequestKind::kEngage, Mode::kT);
+  EXPECT_EQ(r.step().status.event, Event::kRefusedSlaveEnabled);
+  r.run(10);
+  EXPECT_EQ(r.last.status.blocked_by, Event::kNone);
+  r.request(RequestKind::kEngage, Mode::kT);
+  EXPECT_EQ(r.step().status.state, State::kEngage);
+  // In ENGAGE the slave is commanded 0 during alignment: Enabled = 1 now is a fault.
+  r.slave_enabled = 1;
+  const Outputs o = r.step();
+  EXPECT_EQ(o.status.state, State::kFault);
+  EXPECT_EQ(o.status.fault, FaultCode::kSlaveDisabled);
+  EXPECT_EQ(o.status.fault_sub, sub::kDisabledStillEnabled);
+  // Cause gone only when it reports Enabled = 0 again, for block_hold_ms.
+  r.master.deadman = false;
+  r.request(RequestKind::kReset);
+  EXPECT_EQ(r.step().status.event, Event::kResetRefusedCause);
+  r.slave_enabled = -1;
+  r.run(hold_cycles + 2);
+  r.request(RequestKind::kReset);
+  EXPECT_EQ(r.step().status.event, Event::kResetAccepted);
+}
+
+TEST(SupervisorV2, DeadmanAndEnablingChainAreJudgedBeforeTheEnabledBit) {
+  {
+    Rig r;  // the operator lets go: the master drops its force in the same frame
+    ASSERT_TRUE(r.go_active(Mode::kU));
+    r.master.deadman = false;
+    r.master_enabled = 0;
+    const Outputs o = r.step();
+    EXPECT_EQ(o.status.state, State::kIdle);
+    EXPECT_EQ(o.status.event, Event::kDeadmanReleased);
+    EXPECT_TRUE(is_safe(o));
+  }
+  {
+    Rig r;  // the robot's e-stop: its safety controller stops it and reports the chain open
+    ASSERT_TRUE(r.go_active(Mode::kC));
+    r.slave.chain_closed = false;
+    r.slave_enabled = 0;
+    const Outputs o = r.step();
+    EXPECT_EQ(o.status.state, State::kIdle);
+    EXPECT_EQ(o.status.event, Event::kEnablingChainOpen);
+    EXPECT_EQ(o.status.fault, FaultCode::kNone);
+    EXPECT_TRUE(is_safe(o));
+    EXPECT_FALSE(o.status.chain_closed);
+    r.request(RequestKind::kEngage, Mode::kC);
+    EXPECT_EQ(r.step().status.event, Event::kRefusedChainOpen) << "engage needs the chain closed";
+    r.slave.chain_closed = true;
+    r.slave_enabled = -1;
+    r.step();
+    r.request(RequestKind::kEngage, Mode::kC);
+    EXPECT_EQ(r.step().status.state, State::kEngage);
+  }
+}
+
+TEST(SupervisorV2, RequestsAreSessionBoundAndTheirSeqMustAdvanceWithinTheWindow) {
+  CoreBoot boot;
+  boot.session = 0xC0FFEE0012345678ULL;
+  Rig r(default_params(), 0, boot);
+  r.step();
+  OperatorInput& op = r.pending_request();
+  const auto send = [&](RequestKind k, std::uint16_t seq, std::uint64_t session, std::uint8_t console) {
+    r.request(k, Mode::kT);
+    op.seq = seq;
+    op.session = session;
+    op.console = console;
+    return r.step();
+  };
+  // Another Session: refused, not consumed.
+  Outputs o = send(RequestKind::kEngage, 7, 0x1ULL, 0);
+  EXPECT_EQ(o.status.event, Event::kRefusedSession);
+  EXPECT_EQ(o.status.console_seq_valid, 0);
+  // The first request of a console in this session: new whatever its Seq.
+  o = send(RequestKind::kEngage, 7, boot.session, 0);
+  EXPECT_EQ(o.status.state, State::kEngage);
+  EXPECT_EQ(o.status.console_seq[0], 7);
+  EXPECT_EQ(o.status.console_seq_valid, 1);
+  // DISENGAGE reusing Seq 7: honoured, the consumed Seq unchanged.
+  o = send(RequestKind::kDisengage, 7, boot.session, 0);
+  EXPECT_EQ(o.status.state, State::kIdle);
+  EXPECT_EQ(o.status.event, Event::kDisengaged);
+  EXPECT_EQ(o.status.console_seq[0], 7);
+  // The engage of Seq 7 again: the same request, ignored (no re-engage).
+  o = send(RequestKind::kEngage, 7, boot.session, 0);
+  EXPECT_EQ(o.status.state, State::kIdle);
+  // A Seq that does not advance (6) or jumps beyond seq_window: refused, not consumed.
+  o = send(RequestKind::kEngage, 6, boot.session, 0);
+  EXPECT_EQ(o.status.event, Event::kRefusedSeq);
+  const auto window = static_cast<std::uint16_t>(default_params().engage.seq_window);
+  o = send(RequestKind::kEngage, static_cast<std::uint16_t>(7 + window + 1), boot.session, 0);
+  EXPECT_EQ(o.status.event, Event::kRefusedSeq);
+  EXPECT_EQ(o.status.console_seq[0], 7);
+  // Another console has its own Seq: its 7 is new.
+  o = send(RequestKind::kEngage, 7, boot.session, 2);
+  EXPECT_EQ(o.status.state, State::kEngage);
+  EXPECT_EQ(o.status.console_seq[2], 7);
+  EXPECT_EQ(o.status.console_seq_valid, 0x5);
+  // DISENGAGE for another session and an old Seq: still honoured, Seq unchanged.
+  o = send(RequestKind::kDisengage, 3, 0x2ULL, 2);
+  EXPECT_EQ(o.status.state, State::kIdle);
+  EXPECT_EQ(o.status.console_seq[2], 7);
+  // A valid DISENGAGE moves the Seq.
+  o = send(RequestKind::kDisengage, 8, boot.session, 2);
+  EXPECT_EQ(o.status.console_seq[2], 8);
+  // The 16-bit Seq wraps in serial arithmetic.
+  o = send(RequestKind::kNone, 0xFFFF, boot.session, 3);
+  EXPECT_EQ(o.status.console_seq[3], 0xFFFF);
+  o = send(RequestKind::kEngage, 0x0000, boot.session, 3);
+  EXPECT_EQ(o.status.state, State::kEngage) << "0xFFFF -> 0x0000 advances by one";
+  // Requests this build does not implement are consumed and reported.
+  o = send(RequestKind::kDisengage, 9, boot.session, 2);
+  o = send(RequestKind::kTare, 10, boot.session, 2);
+  EXPECT_EQ(o.status.event, Event::kRefusedUnsupported);
+  EXPECT_EQ(o.status.console_seq[2], 10);
+}
+
+TEST(SupervisorV2, AForeignSenderBlocksEngageForTheHoldAndFaultsWhileRunning) {
+  const Params p = default_params();
+  const auto hold_cycles = static_cast<int>(p.engage.block_hold_ms * 1000U / p.loop.period_us);
+  Rig r;
+  r.step();
+  r.extra.foreign_frames = 1;
+  r.extra.foreign_id = proto::kIdSlaveCmd;
+  r.step();
+  r.extra.foreign_frames = 0;
+  EXPECT_TRUE(r.last.status.foreign);
+  r.run(hold_cycles - 3);
+  r.request(RequestKind::kEngage, Mode::kT);
+  EXPECT_EQ(r.step().status.event, Event::kRefusedForeignSender);
+  r.run(5);
+  EXPECT_FALSE(r.last.status.foreign);
+  ASSERT_TRUE(r.go_active(Mode::kT));
+  r.extra.foreign_frames = 1;
+  r.extra.foreign_id = proto::kIdBoxStatus;
+  const Outputs o = r.step();
+  EXPECT_EQ(o.status.fault, FaultCode::kForeignSender);
+  EXPECT_EQ(o.status.fault_sub, proto::kIdBoxStatus);
+  EXPECT_TRUE(is_safe(o));
+  r.extra.foreign_frames = 0;
+  r.master.deadman = false;
+  r.run(hold_cycles - 3);
+  r.request(RequestKind::kReset);
+  EXPECT_EQ(r.step().status.event, Event::kResetRefusedCause) << "cause gone: block_hold_ms without one";
+  r.run(5);
+  r.request(RequestKind::kReset);
+  EXPECT_EQ(r.step().status.event, Event::kResetAccepted);
+}
+
+TEST(SupervisorV2, AfterAStallLoopOverrunIsJudgedFirst) {
+  Rig r;
+  ASSERT_TRUE(r.go_active(Mode::kT));
+  // 50 ms without a cycle; the frames queued during it arrive as bad-looking
+  // babble (more than a cycle judges): the stall is the cause, not the node.
+  r.now_us += 49'000;
+  r.extra.master.frames_overflow = 40;
+  const Outputs o = r.step();
+  r.extra.master.frames_overflow = 0;
+  EXPECT_EQ(o.status.fault, FaultCode::kLoopOverrun);
+  EXPECT_EQ(o.status.fault_sub, 49) << "missed deadlines counted from the core's own clock";
+  // With an overrun bound above 49 the stall is no fault at all (the backlog is
+  // the Box's to drop: see BoxV2.StallBacklogIsDroppedNotBad).
+  Params lenient = default_params();
+  lenient.loop.overrun_max = 100;
+  lenient.loop.overrun_window = 1000;
+  Rig q(lenient);
+  ASSERT_TRUE(q.go_active(Mode::kT));
+  q.now_us += 49'000;
+  EXPECT_EQ(q.step().status.state, State::kActive);
+  EXPECT_EQ(q.last.status.missed_deadlines, 49U);
+}
+
+TEST(SupervisorV2, TheCycleCounterWrapsWithoutAFault) {
+  CoreBoot boot;
+  boot.cycle_origin = 0xFFFFFFFFU - 1500U;  // the wrap falls in ACTIVE, after the engage (~700 cycles)
+  Rig r(default_params(), 0, boot);
+  ASSERT_TRUE(r.go_active(Mode::kU));
+  ASSERT_LT(r.last.status.cycle, 0xFFFFFFFFU);
+  bool crossed = false;
+  std::uint32_t prev = r.last.status.cycle;
+  for (int i = 0; i < 2000; ++i) {
+    const Outputs o = r.step();
+    crossed = crossed || o.status.cycle < prev;
+    prev = o.status.cycle;
+    ASSERT_EQ(o.status.state, State::kActive) << "cycle " << o.status.cycle << " fault "
+                                               << static_cast<int>(o.status.fault);
+    ASSERT_TRUE(o.status.master_fresh && o.status.slave_fresh);
+    ASSERT_EQ(o.status.master_echo_age, 1);
+  }
+  EXPECT_TRUE(crossed);
+  r.request(RequestKind::kDisengage);
+  EXPECT_EQ(r.step().status.state, State::kIdle);
+  EXPECT_EQ(serial_diff(0x00000002U, 0xFFFFFFFEU), 4);
+  EXPECT_EQ(serial_diff(0xFFFFFFFEU, 0x00000002U), -4);
+}
+
+TEST(SupervisorV2, NoPathTakesAnIllegalTransition) {
+  for (const Row& row : rows()) {
+    Rig r;
+    reach(r, row.from);
+    row.guards(r);
+    row.event(r);
+    EXPECT_EQ(r.core().illegal_transitions(), 0U) << row.name;
+  }
 }
 
 }  // namespace
