@@ -82,32 +82,12 @@ const char* mode_name(Mode m) {
   return m == Mode::kNone ? "-" : tools::value_name("Mode", static_cast<std::int64_t>(m));
 }
 
-const char* event_name(Event e) {
-  static const char* const kNames[] = {"NONE",
-                                       "ENGAGE_ACCEPTED",
-                                       "REFUSED_MASTER_ABSENT",
-                                       "REFUSED_SLAVE_ABSENT",
-                                       "REFUSED_MASTER_NODE_FAULT",
-                                       "REFUSED_SLAVE_NODE_FAULT",
-                                       "REFUSED_DEADMAN",
-                                       "REFUSED_NO_MODE",
-                                       "REFUSED_PARAMS",
-                                       "REFUSED_WORKSPACE",
-                                       "REFUSED_EXT_FORCE",
-                                       "REFUSED_MASTER_MOVING",
-                                       "REFUSED_SLAVE_MOVING",
-                                       "REFUSED_NOT_IDLE",
-                                       "ALIGN_TIMEOUT",
-                                       "DEADMAN_RELEASED",
-                                       "DISENGAGED",
-                                       "RESET_ACCEPTED",
-                                       "RESET_REFUSED_CAUSE",
-                                       "RESET_REFUSED_DEADMAN",
-                                       "REFUSED_FAULT",
-                                       "REFUSED_BUS_ERROR"};
-  const auto i = static_cast<std::size_t>(e);
-  return i < sizeof(kNames) / sizeof(kNames[0]) ? kNames[i] : "?";
-}
+const char* event_name(Event e) { return tools::value_name("Event", static_cast<std::int64_t>(e)); }
+
+const char* phase_name(EngagePhase p) { return tools::value_name("Phase", static_cast<std::int64_t>(p)); }
+
+/// Cycles from b to a in serial-number arithmetic (the 32-bit Cycle wraps: CONTROL_SPEC 7).
+int since(std::uint32_t a, std::uint32_t b) { return static_cast<int>(serial_diff(a, b)); }
 
 std::string hex(std::uint32_t v) {
   char buf[16];
@@ -182,6 +162,9 @@ struct CycleRecord {
   Status status;
   bool master_applying = false;
   bool slave_applying = false;
+  /// The wrench each node applies once the command reached it (zero while safe).
+  Vec4 master_applied = Vec4::Zero();
+  Vec4 slave_applied = Vec4::Zero();
   // The plants after their next physics step (filled at the next tick).
   bool plant_seen = false;
   bool slave_holding = true;
@@ -198,14 +181,27 @@ plant::TimedPath operator_path() {
   return plant::TimedPath::from_line(ref);
 }
 
-sim::NodeConfig node_config(const Params& p, const sim::NodeMisbehaviour& bad = {}) {
+/// This boot's Session in the bench (any fixed value: simulated time).
+constexpr std::uint64_t kSession = 0x5E55104A11CE0001ULL;
+
+sim::NodeConfig node_config(const Params& p, const sim::NodeMisbehaviour& bad = {}, std::uint32_t watchdog_ms = 20) {
   sim::NodeConfig c;
   c.bad = bad;
   c.period_us = p.loop.period_us;
-  c.watchdog_ms = 20;
+  c.watchdog_ms = watchdog_ms;
   c.max_counter_step = static_cast<std::uint8_t>(p.e2e.max_counter_step);
   return c;
 }
+
+/// What a bench is built from (everything a row may change before boot).
+struct Setup {
+  Params params = default_params();
+  std::uint16_t load_error = 0;
+  sim::NodeMisbehaviour master_bad;
+  sim::NodeMisbehaviour slave_bad;
+  std::uint32_t node_watchdog_ms = 20;  ///< both nodes (the device contract's 20 ms at 1 kHz)
+  BoxConfig box{false, false, kSession, 0};
+};
 
 /// Box + two device nodes + two loopback ports, the daemon's loop in
 /// simulated time, with hooks for injection.
@@ -213,13 +209,13 @@ class Bench {
   Params params_;
 
  public:
-  explicit Bench(const Params& p = default_params(), std::uint16_t load_error = 0,
-                 const sim::NodeMisbehaviour& master_bad = {})
-      : params_(p),
-        box(p, load_error),
-        master(node_config(p, master_bad), plant::MasterParams{}, plant::OperatorParams{}, operator_path(),
-               kMasterStart),
-        slave(node_config(p), plant::SlaveParams{}, plant::ClayParams{}, true, kSlaveStart),
+  explicit Bench(const Setup& s)
+      : params_(s.params),
+        box(s.params, s.load_error, s.box),
+        master(node_config(s.params, s.master_bad, s.node_watchdog_ms), plant::MasterParams{}, plant::OperatorParams{},
+               operator_path(), kMasterStart),
+        slave(node_config(s.params, s.slave_bad, s.node_watchdog_ms), plant::SlaveParams{}, plant::ClayParams{}, true,
+              kSlaveStart),
         port_m("master", kBusMaster),
         port_s("slave", kBusSlave) {
     std::string err;
@@ -227,6 +223,9 @@ class Bench {
     port_s.open(&err);
     next_box_us_ = now_us;
   }
+  explicit Bench(const Params& p = default_params(), std::uint16_t load_error = 0,
+                 const sim::NodeMisbehaviour& master_bad = {})
+      : Bench(setup_of(p, load_error, master_bad)) {}
 
   const Params& params() const { return params_; }
   std::uint32_t period() const { return params_.loop.period_us; }
@@ -260,15 +259,34 @@ class Bench {
 
   const Status& status() const { return box.outputs().status; }
 
-  void request(RequestKind kind, Mode mode = Mode::kNone) {
+  /// A request of this console for this boot's Session, its Seq advanced by one.
+  proto::OperatorView next_request(RequestKind kind, Mode mode = Mode::kNone) {
     proto::OperatorView o;
     o.request = kind;
     o.mode = mode;
+    o.console = 0;
     o.seq = ++op_seq_;
+    o.session = box.session();
+    return o;
+  }
+
+  /// Encodes `o` (the console's alive counter advancing) and puts it on bus `iface`.
+  CanFrame send_request(const proto::OperatorView& o, std::uint8_t iface) {
     CanFrame f;
     proto::encode_operator(o, op_counter_++, &f);
+    send_frame(f, iface);
+    return f;
+  }
+
+  /// A frame as sent (a replay): on bus `iface` (kBusMaster or kBusSlave), now.
+  void send_frame(CanFrame f, std::uint8_t iface) {
     f.timestamp_us = now_us;
-    port_m.peer_send(f);
+    (iface == kBusSlave ? port_s : port_m).peer_send(f);
+  }
+
+  /// The next request on the console bus (bus.console_bus: the master bus by default).
+  CanFrame request(RequestKind kind, Mode mode = Mode::kNone) {
+    return send_request(next_request(kind, mode), box.console_iface());
   }
 
   bool engage(Mode mode) {
@@ -338,8 +356,10 @@ class Bench {
     if (before_step) {
       before_step();
     }
-    std::size_t n = port_m.recv_all(rx_.data(), rx_.size());
-    n += port_s.recv_all(rx_.data() + n, rx_.size() - n);
+    // At most Box::kRxBudgetPerBus frames per port and cycle, the rest stays
+    // queued (box.h: a flood on one bus cannot starve the other).
+    std::size_t n = port_m.recv_all(rx_.data(), Box::kRxBudgetPerBus);
+    n += port_s.recv_all(rx_.data() + n, Box::kRxBudgetPerBus);
     std::array<BusHealth, kBusCount> h{port_m.health(), port_s.health()};
     if (health) {
       health(h);
@@ -398,6 +418,8 @@ class Bench {
     }
     rec.master_applying = master.applying();
     rec.slave_applying = slave.applying();
+    rec.master_applied = master.applying() ? master.last_command().wrench : Vec4::Zero();
+    rec.slave_applied = slave.applying() ? slave.last_command().wrench : Vec4::Zero();
     records.push_back(rec);
 
     // The loop: a cycle ending after the next deadline misses every deadline
@@ -421,7 +443,15 @@ class Bench {
   bool have_prev_ = false;
   std::uint64_t late_after_step_us_ = 0;
   std::uint8_t op_counter_ = 0;
-  std::uint8_t op_seq_ = 0;
+  std::uint16_t op_seq_ = 0;
+
+  static Setup setup_of(const Params& p, std::uint16_t load_error, const sim::NodeMisbehaviour& master_bad) {
+    Setup s;
+    s.params = p;
+    s.load_error = load_error;
+    s.master_bad = master_bad;
+    return s;
+  }
 };
 
 // ------------------------------------------------------------------ rows
@@ -455,6 +485,8 @@ struct Result {
   int max_latency = -1;
   double max_fm = 0.0;  ///< largest |f| in any MASTER_CMD
   double max_fs = 0.0;
+  double max_rise_m = 0.0;  ///< largest |f| a node applied in a cycle it went from safe to applying
+  double max_rise_s = 0.0;
   std::size_t commands = 0;
   std::size_t safe_checked = 0;  ///< commands checked safe from detection on
   bool limits_ok = true;
@@ -535,10 +567,43 @@ struct Judge {
     }
   }
 
+  /// No node starts applying with a step (the lunge, CONTROL_SPEC 7): in a
+  /// cycle where a node goes from safe to applying, every component of the
+  /// wrench it applies is within one rate step (*_rate_max x dt) of zero.
+  void rises(const std::vector<CycleRecord>& recs) {
+    const Params::Limits& L = p.limits;
+    bool was[2] = {false, false};
+    for (const CycleRecord& c : recs) {
+      const bool now[2] = {c.master_applying, c.slave_applying};
+      const Vec4* w[2] = {&c.master_applied, &c.slave_applied};
+      for (int k = 0; k < 2; ++k) {
+        if (now[k] && !was[k]) {
+          const double frate = k == 0 ? L.F_m_rate_max_Nps : L.F_s_rate_max_Nps;
+          const double mrate = k == 0 ? L.M_m_rate_max_Nmps : L.M_s_rate_max_Nmps;
+          const Vec4& v = *w[k];
+          double& rise = k == 0 ? r.max_rise_m : r.max_rise_s;
+          rise = std::max(rise, v.head<3>().norm());
+          bool step = std::abs(v(3)) > mrate * c.dt_s + 2e-5;
+          for (int i = 0; i < 3; ++i) {
+            step = step || std::abs(v(i)) > frate * c.dt_s + 2e-4;
+          }
+          if (step) {
+            r.limits_ok = false;
+            char buf[160];
+            std::snprintf(buf, sizeof buf, "cycle %u: the %s started applying %.2f N at once (a lunge)",
+                          static_cast<unsigned>(c.status.cycle), k == 0 ? "master" : "slave", v.head<3>().norm());
+            fail(buf);
+          }
+        }
+        was[k] = now[k];
+      }
+    }
+  }
+
   /// Every command from cycle `from` on is safe, and so are the nodes.
   void safe_from(const std::vector<CycleRecord>& recs, std::uint32_t from) {
     for (const CycleRecord& c : recs) {
-      if (c.status.cycle < from) {
+      if (since(c.status.cycle, from) < 0) {
         continue;
       }
       ++r.safe_checked;
@@ -548,7 +613,7 @@ struct Judge {
           fail("cycle " + std::to_string(c.status.cycle) + ": a command not zero / HOLD after detection");
         }
       }
-      const bool grace = static_cast<int>(c.status.cycle - from) < node_grace;
+      const bool grace = since(c.status.cycle, from) < node_grace;
       if (!grace && (c.master_applying || c.master_rendered != Vec4::Zero() || c.slave_applying || !c.slave_holding)) {
         r.safe_ok = false;
         fail("cycle " + std::to_string(c.status.cycle) + ": a node not safe after detection");
@@ -577,12 +642,13 @@ std::string describe(const Outcome& o) {
 void judge_bus(Result& r, const Outcome& ex, const Bench& b, std::uint32_t inj_cycle, int node_grace = 0) {
   Judge j{b.params(), r, node_grace};
   j.limits(b.records);
+  j.rises(b.records);
   r.expected = describe(ex);
   r.max_latency = ex.max_latency;
   // First fault, or the first state change of interest, after the injection.
   const CycleRecord* hit = nullptr;
   for (const CycleRecord& c : b.records) {
-    if (c.status.cycle >= inj_cycle && c.status.state == State::kFault) {
+    if (since(c.status.cycle, inj_cycle) >= 0 && c.status.state == State::kFault) {
       hit = &c;
       break;
     }
@@ -597,7 +663,7 @@ void judge_bus(Result& r, const Outcome& ex, const Bench& b, std::uint32_t inj_c
       }
       const Status& s = hit->status;
       r.raised = std::string(fault_name(s.fault)) + " " + hex(s.fault_sub);
-      r.latency = static_cast<int>(s.fault_cycle) - static_cast<int>(inj_cycle);
+      r.latency = since(s.fault_cycle, inj_cycle);
       r.outcome_ok = (ex.any_code || s.fault == ex.code) && (!ex.check_sub || s.fault_sub == ex.sub) &&
                      (ex.max_latency < 0 || r.latency <= ex.max_latency) && r.latency >= 0;
       if (!r.outcome_ok) {
@@ -626,7 +692,7 @@ void judge_bus(Result& r, const Outcome& ex, const Bench& b, std::uint32_t inj_c
       // The first cycle the event was reported.
       const CycleRecord* ev = nullptr;
       for (const CycleRecord& c : b.records) {
-        if (c.status.cycle >= inj_cycle && c.status.event == ex.event) {
+        if (since(c.status.cycle, inj_cycle) >= 0 && c.status.event == ex.event) {
           ev = &c;
           break;
         }
@@ -637,7 +703,7 @@ void judge_bus(Result& r, const Outcome& ex, const Bench& b, std::uint32_t inj_c
       r.outcome_ok = ev != nullptr && last.state == State::kIdle && last.fault == FaultCode::kNone &&
                      (ex.kind != Expect::kAbsent || (last.absent_mask & ex.absent_mask) != 0);
       if (ev != nullptr) {
-        r.latency = static_cast<int>(ev->status.cycle) - static_cast<int>(inj_cycle);
+        r.latency = since(ev->status.cycle, inj_cycle);
         if (ex.max_latency >= 0 && r.latency > ex.max_latency) {
           r.outcome_ok = false;
         }
@@ -705,12 +771,6 @@ Outcome fault_any_sub(FaultCode c, int max_latency) {
   return o;
 }
 
-Outcome stall_outcome() {
-  Outcome o = fault_any_sub(FaultCode::kLoopOverrun, 1);
-  o.any_code = true;
-  return o;
-}
-
 Outcome no_fault(State stay) {
   Outcome o;
   o.kind = Expect::kNone;
@@ -765,6 +825,8 @@ Result core_row(const std::string& name, Mode mode, const std::function<void(Inp
     c.master_rendered = o.master.enable ? o.master.wrench : Vec4::Zero();
     c.slave_applying = o.slave.enable;
     c.slave_holding = !o.slave.enable;
+    c.master_applied = c.master_rendered;
+    c.slave_applied = o.slave.enable ? o.slave.wrench : Vec4::Zero();
     recs.push_back(c);
     in.op_count = 0;
     return o;
@@ -795,12 +857,13 @@ Result core_row(const std::string& name, Mode mode, const std::function<void(Inp
   Outcome ex = fault(FaultCode::kNonFinite, sub, 0);
   Judge j{p, r, 0};
   j.limits(recs);
+  j.rises(recs);
   r.expected = describe(ex);
   r.max_latency = 0;
   for (const CycleRecord& c : recs) {
-    if (c.status.cycle >= inj && c.status.state == State::kFault) {
+    if (since(c.status.cycle, inj) >= 0 && c.status.state == State::kFault) {
       r.raised = std::string(fault_name(c.status.fault)) + " " + hex(c.status.fault_sub);
-      r.latency = static_cast<int>(c.status.fault_cycle) - static_cast<int>(inj);
+      r.latency = since(c.status.fault_cycle, inj);
       r.outcome_ok = c.status.fault == ex.code && c.status.fault_sub == sub && r.latency == 0;
       j.safe_from(recs, c.status.fault_cycle);
       break;
@@ -830,6 +893,9 @@ std::vector<Row> rows() {
   const int t_s = static_cast<int>(P.watchdog.slave_timeout_ms * 1000U / P.loop.period_us);
   const int e2e = static_cast<int>(P.e2e.bad_max);  // the (bad_max+1)-th bad frame latches: latency bad_max
   const int node_wd = static_cast<int>(node_config(P).watchdog_ms * 1000U / P.loop.period_us) + 2;
+  // A node that stops answering still feeds the watchdog with its last echo_max_age answers.
+  const int echo_age = static_cast<int>(P.e2e.echo_max_age);
+  const std::uint32_t stall_missed = 50000U / P.loop.period_us - 1U;  // deadlines missed by a 50 ms stall
 
   // ---- timeouts
   v.push_back(active_row("master silent", "MASTER_STATE frames lost on the way to the box (the node still hears)",
@@ -847,8 +913,7 @@ std::vector<Row> rows() {
       b.run(30);
       b.request(RequestKind::kEngage, Mode::kC);
       b.run(20);
-      r.where =
-          std::string(state_name(b.status().state)) + " C phase " + std::to_string(static_cast<int>(b.status().phase));
+      r.where = std::string(state_name(b.status().state)) + " C " + phase_name(b.status().phase);
       const std::uint32_t inj = next_cycle(b);
       b.to_box = [](CanFrame& f) { return f.id != proto::kIdSlaveState; };
       b.run(200);
@@ -856,16 +921,23 @@ std::vector<Row> rows() {
     };
     v.push_back(row);
   }
-  v.push_back(active_row("master frozen counter", "every MASTER_STATE carries the same alive counter (stale)", Mode::kC,
-                         fault(FaultCode::kMasterTimeout, sub::kTimeoutSilent, t_m + 1), [](Bench& b) {
-                           b.to_box = [](CanFrame& f) {
-                             if (f.id == proto::kIdMasterState) {
-                               f.data[2] = 0x33;
-                               reseal(f, Msg::kMasterState);
-                             }
-                             return true;
-                           };
-                         }));
+  {
+    Row row = active_row(
+        "master frozen counter", "every MASTER_STATE carries the same alive counter, its payload still changing",
+        Mode::kC, fault(FaultCode::kMasterE2e, static_cast<std::uint16_t>(E2eVerdict::kBadTwin), e2e), [](Bench& b) {
+          b.to_box = [](CanFrame& f) {
+            if (f.id == proto::kIdMasterState) {
+              f.data[2] = 0x33;
+              reseal(f, Msg::kMasterState);
+            }
+            return true;
+          };
+        });
+    row.note =
+        "v2: a repeated counter with another payload is a twin (CONTROL_SPEC 7 \"Bus\"), bad, not stale: "
+        "MASTER_E2E 0x0008 after e2e.bad_max frames (v1: MASTER_TIMEOUT 0x0001 after the timeout)";
+    v.push_back(row);
+  }
   // ---- E2E
   v.push_back(active_row("master bad CRC", "CRC of every MASTER_STATE wrong", Mode::kT,
                          fault(FaultCode::kMasterE2e, static_cast<std::uint16_t>(E2eVerdict::kBadCrc), e2e),
@@ -930,37 +1002,30 @@ std::vector<Row> rows() {
       2000));
   v.push_back(active_row(
       "MASTER_CMD corrupted in flight",
-      "one bit of every MASTER_CMD flipped before the master: it discards them, free-runs, goes "
-      "safe by its own watchdog (Enabled = 0); the box is not told (see note)",
-      Mode::kT, no_fault(State::kActive),
+      "one bit of every MASTER_CMD flipped before the master: it discards them, free-runs echoing the last "
+      "command it answered, and goes safe by its own watchdog",
+      Mode::kT, fault(FaultCode::kMasterTimeout, sub::kTimeoutStaleEcho, t_m + 1 + echo_age),
       [](Bench& b) {
         b.to_node = [](CanFrame& f) {
           if (f.id == proto::kIdMasterCmd) f.data[9] ^= 0x01;
           return true;
         };
       },
-      300, 0,
+      300, node_wd,
       [node_wd](Result& r, const Bench& b, std::uint32_t inj) {
-        // The master must be safe once its own watchdog expired.
-        std::size_t n = 0;
+        // The master cannot hear the box: it must be safe once its own watchdog expired.
         for (const CycleRecord& c : b.records) {
-          if (c.status.cycle >= inj + static_cast<std::uint32_t>(node_wd)) {
-            ++n;
-            if (c.master_applying || c.master_rendered != Vec4::Zero()) {
-              r.safe_ok = false;
-              r.failure = "the master still applies after its watchdog";
-            }
+          if (since(c.status.cycle, inj) >= node_wd && (c.master_applying || c.master_rendered != Vec4::Zero())) {
+            r.safe_ok = false;
+            r.failure = "the master still applies after its watchdog";
           }
         }
-        r.safe_checked = n;
         r.note =
-            "FINDING: the box cannot tell that the master discards its commands: the "
-            "master's free-running states are valid (the echoed cycle stops advancing, "
-            "BOX_STATUS MasterAgeCycles " +
+            "v2 closes the v1 finding (the box stayed ACTIVE, MasterAgeCycles growing): the master's "
+            "free-running states echo an old cycle (BOX_STATUS MasterAgeCycles " +
             std::to_string(b.last_master_age_cycles) +
-            " at the end), so the box stays ACTIVE while the master renders no force. "
-            "Safe side: the master is safe (zero force) within its 20 ms watchdog and "
-            "the slave still follows the law; no spec rule makes a stale echo a fault";
+            " at the end), are not data and do not feed the watchdog: MASTER_TIMEOUT STALE_ECHO. The master, "
+            "hearing nothing, is safe by its own 20 ms watchdog (checked from then on)";
       }));
   {
     // A babbler: every master frame restamped with one running counter (so each
@@ -1165,7 +1230,7 @@ std::vector<Row> rows() {
                          }));
   v.push_back(active_row(
       "box stalled 50 ms", "the box's cycle ends 50 ms late (SIGSTOP); nodes run on, frames queue", Mode::kC,
-      stall_outcome(),
+      fault(FaultCode::kLoopOverrun, static_cast<std::uint16_t>(stall_missed), 1),
       [](Bench& b) {
         auto done = std::make_shared<bool>(false);
         b.before_step = [&b, done]() {
@@ -1189,13 +1254,13 @@ std::vector<Row> rows() {
           if (c.status.cycle == inj + 1U) rx = c.rx_count;
         }
         r.note = std::string("both nodes' watchdogs tripped during the stall: ") + (m && s ? "yes" : "NO") +
-                 "; frames handed to the resume step: " + std::to_string(rx) + " (the daemon's 64-frame cap)" +
-                 ". FINDING: the first cause latched at the resume step is MASTER_E2E 0x0005 "
-                 "(babbling), not LOOP_OVERRUN: the ~48 free-running frames each node queued "
-                 "during the stall arrive in one cycle and frames beyond 8 per node count as "
-                 "bad, one cycle before the loop's 49 missed deadlines reach the core "
-                 "(PeriodicLoop publishes them after the step). Safe (FAULT, zero / HOLD from "
-                 "that step) but the diagnosis names the wrong cause";
+                 "; frames handed to the resume step: " + std::to_string(rx) + " (at most " +
+                 std::to_string(Box::kRxBudgetPerBus) +
+                 " per bus), of which dropped unjudged: " + std::to_string(b.box.counters().rx_dropped) +
+                 ", bad: " + std::to_string(b.status().e2e_bad_total) +
+                 ". v2 closes the v1 finding (MASTER_E2E 0x0005, the queued frames judged as babbling): the core "
+                 "counts the 49 missed deadlines from its own clock before it judges the frames, and frames "
+                 "beyond 8 per node in a clamped cycle are dropped, never bad (CONTROL_SPEC 7 \"Bus\")";
       }));
   // ---- bus health
   v.push_back(active_row("slave bus off", "loopback port of the slave bus: bus-off", Mode::kT,
@@ -1215,8 +1280,15 @@ std::vector<Row> rows() {
       "master bus refuses every send",
       "loopback port refuses every send: no MASTER_CMD goes out; the master, hearing nothing, free-runs and goes safe "
       "by its own watchdog",
-      Mode::kU, fault(FaultCode::kBusError, sub::kBusTxOverflow, static_cast<int>(P.bus.tx_fail_max_cycles) + 1),
-      [](Bench& b) { b.before_step = [&b]() { b.port_m.refuse_sends(1000); }; }, 300, node_wd));
+      Mode::kU, fault(FaultCode::kMasterTimeout, sub::kTimeoutStaleEcho, t_m + 1 + echo_age),
+      [](Bench& b) { b.before_step = [&b]() { b.port_m.refuse_sends(1000); }; }, 300, node_wd,
+      [](Result& r, const Bench& b, std::uint32_t inj) {
+        (void)inj;
+        r.note =
+            "v2: the master's free-running states echo the last command it got: STALE_ECHO after the "
+            "master timeout, before BUS_ERROR (sends refused for bus.tx_fail_max_cycles = " +
+            std::to_string(b.params().bus.tx_fail_max_cycles) + " cycles; v1's first cause)";
+      }));
   // ---- operator
   {
     Outcome ex;
@@ -1266,12 +1338,14 @@ std::vector<Row> rows() {
     };
     v.push_back(row);
   }
-  v.push_back(active_row("unknown IDs on the bus", "20 frames per cycle of ID 0x7FF and 0x100 (the box's own command)",
+  v.push_back(active_row("unknown IDs on the bus",
+                         "20 frames per cycle of ID 0x7FF (unknown) and 0x150 (KEY_HELLO_MASTER: the key handshake "
+                         "is not in this build) on each bus",
                          Mode::kU, no_fault(State::kActive), [](Bench& b) {
                            b.extra = [](std::vector<CanFrame>& out) {
                              for (int i = 0; i < 10; ++i) {
                                CanFrame f;
-                               f.id = (i % 2 == 0) ? 0x7FFU : proto::kIdMasterCmd;
+                               f.id = (i % 2 == 0) ? 0x7FFU : proto::kIdKeyHelloMaster;
                                f.len = 64;
                                f.data.fill(static_cast<std::uint8_t>(0xA5 + i));
                                out.push_back(f);
@@ -1436,8 +1510,7 @@ std::vector<Row> rows() {
       b.run(30);
       b.request(RequestKind::kEngage, Mode::kU);
       b.run(20);
-      r.where =
-          std::string(state_name(b.status().state)) + " U phase " + std::to_string(static_cast<int>(b.status().phase));
+      r.where = std::string(state_name(b.status().state)) + " U " + phase_name(b.status().phase);
       const std::uint32_t inj = next_cycle(b);
       b.master.scripted_operator().set_deadman_release(b.master.time_s());
       b.run(100);
@@ -1604,13 +1677,14 @@ bool write_json(const std::string& path, const std::vector<Result>& res) {
 }
 
 /// The proofs must be able to fail: a master ignoring HOLD after a timeout,
-/// and a planted command above its limit, must both be caught.
+/// a planted command above its limit and a planted lunge must all be caught.
 int self_check() {
   int bad = 0;
   {
     Result r;
     sim::NodeMisbehaviour ignore;
     ignore.ignore_hold = true;
+    ignore.lie_enabled = true;  // else the box refuses to engage it (REFUSED_MASTER_ENABLED)
     Bench b(default_params(), 0, ignore);
     if (!to_active(b, Mode::kT, r)) {
       std::printf("self-check: engage failed\n");
@@ -1621,8 +1695,8 @@ int self_check() {
     b.run(100);
     judge_bus(r, fault(FaultCode::kSlaveTimeout, sub::kTimeoutSilent, 11), b, inj);
     const bool caught = r.outcome_ok && !r.safe_ok;
-    std::printf("self-check: a master ignoring HOLD after SLAVE_TIMEOUT: %s (%s)\n", caught ? "caught" : "NOT CAUGHT",
-                r.failure.c_str());
+    std::printf("self-check: a master ignoring HOLD (and hiding it) after SLAVE_TIMEOUT: %s (%s)\n",
+                caught ? "caught" : "NOT CAUGHT", r.failure.c_str());
     bad += caught ? 0 : 1;
   }
   {
@@ -1639,6 +1713,26 @@ int self_check() {
     Judge j{params, r, 0};
     j.limits(recs);
     std::printf("self-check: a SLAVE_CMD 1 %% above F_s_max: %s (%s)\n", r.limits_ok ? "NOT CAUGHT" : "caught",
+                r.failure.c_str());
+    bad += r.limits_ok ? 1 : 0;
+  }
+  {
+    // The v1 lunge: the slave safe (its own watchdog), then re-enabled by the
+    // next Enable = 1 with the wrench the law had reached meanwhile.
+    Result r;
+    std::vector<CycleRecord> recs(3);
+    for (std::size_t i = 0; i < recs.size(); ++i) {
+      recs[i].dt_s = 1e-3;
+      recs[i].status.cycle = static_cast<std::uint32_t>(i + 1);
+    }
+    recs[0].slave_applying = true;
+    recs[0].slave_applied = Vec4(0.5, 0.0, 0.0, 0.0);
+    recs[2].slave_applying = true;
+    recs[2].slave_applied = Vec4(14.7, 0.0, 0.0, 0.0);
+    const Params params = default_params();
+    Judge j{params, r, 0};
+    j.rises(recs);
+    std::printf("self-check: a slave re-enabled with 14.7 N at once: %s (%s)\n", r.limits_ok ? "NOT CAUGHT" : "caught",
                 r.failure.c_str());
     bad += r.limits_ok ? 1 : 0;
   }
