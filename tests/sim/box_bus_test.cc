@@ -62,6 +62,8 @@ class BusSim {
   void cycle() {
     collect(master, master_on);
     collect(slave, slave_on);
+    to_box_.insert(to_box_.end(), inject.begin(), inject.end());
+    inject.clear();
     if (box_on) {
       const Box::TxBatch& tx = box.step(now_us, to_box_.data(), to_box_.size());
       to_box_.clear();
@@ -129,7 +131,12 @@ class BusSim {
   bool master_on = true;
   bool slave_on = true;
   bool box_on = true;
+  bool slave_cmd_lost = false;  ///< SLAVE_CMD lost in flight: the slave's frames keep coming
+  /// Every frame the box received from the master, as sent (for replay tests).
+  std::vector<CanFrame> master_sent;
   std::uint64_t now_us = 1000000;  // a clock that does not start at 0
+  /// Frames injected on the bus this cycle (an attacker, a replay).
+  std::vector<CanFrame> inject;
 
   proto::StatusView status;  ///< the newest BOX_STATUS (master bus)
   std::vector<proto::StatusView> statuses;
@@ -156,6 +163,9 @@ class BusSim {
           (node.role() == sim::NodeRole::kMaster ? master_free_run : slave_free_run).push_back(v);
         }
       }
+      if (node.role() == sim::NodeRole::kMaster) {
+        master_sent.push_back(buf[i]);
+      }
       to_box_.push_back(buf[i]);
     }
   }
@@ -176,7 +186,7 @@ class BusSim {
       master.on_frame(f, now_us);
       if (f.id == proto::kIdMasterCmd) master_last_cycle = c.cycle;
     }
-    if (f.iface == kBusSlave && slave_on) {
+    if (f.iface == kBusSlave && slave_on && !(slave_cmd_lost && f.id == proto::kIdSlaveCmd)) {
       slave.on_frame(f, now_us);
       if (f.id == proto::kIdSlaveCmd) slave_last_cycle = c.cycle;
     }
@@ -640,6 +650,122 @@ TEST(DeviceNode, BadFrameOptionsAreJudgedBadByTheBox) {
   EXPECT_EQ(bus.status.absent_mask, 0);
   EXPECT_EQ(bus.status.master_age_cycles, 2);
   EXPECT_EQ(bus.status.slave_age_cycles, 1);
+}
+
+// ----------------------------------------------------------------- v2: what the box checks of its nodes
+
+TEST(BoxBusV2, ASlaveThatWentSafeByItsOwnWatchdogNeverLungesOnReEnable) {
+  // SLAVE_CMD lost in flight for 500 ms while ACTIVE: the slave's own watchdog
+  // makes it safe, and it keeps sending free-running states that answer no
+  // recent command. v1 stayed ACTIVE on them and the next Enable = 1 applied a
+  // step of the accumulated command (14.7 N at defaults).
+  BusSim bus;
+  bus.run(20);
+  ASSERT_TRUE(bus.engage(Mode::kT));
+  bus.run(50);
+  bus.slave_cmd_lost = true;
+  const std::uint32_t lost_at = bus.slave_cmds.back().cycle;
+  ASSERT_TRUE(bus.run_until_state(State::kFault, 100));
+  EXPECT_EQ(bus.status.fault, FaultCode::kSlaveTimeout);
+  EXPECT_EQ(bus.status.fault_sub, sub::kTimeoutStaleEcho);
+  const Params p = default_params();
+  // Its free-running states echo the last command it got: fresh (data, fed to
+  // the watchdog) for echo_max_age cycles, then stale until the timeout.
+  EXPECT_LE(bus.status.fault_cycle - lost_at, timeout_cycles(p.watchdog.slave_timeout_ms, p) + p.e2e.echo_max_age + 1U);
+  bus.run(500);
+  bus.slave_cmd_lost = false;
+  bus.run(100);
+  EXPECT_FALSE(bus.slave.applying()) << "in FAULT the box commands Enable = 0: the node stays safe";
+  EXPECT_EQ(bus.status.state, State::kFault);
+  for (const proto::CommandView& c : bus.slave_cmds) {
+    if (c.cycle >= bus.status.fault_cycle) {
+      EXPECT_FALSE(c.enable);
+    }
+  }
+}
+
+TEST(BoxBusV2, ANodeIgnoringHoldIsSeenAndRefusedInIdle) {
+  const Params p = default_params();
+  NodeConfig bad = node_config(p);
+  bad.bad.ignore_hold = true;
+  BusSim bus(p, nullptr, &bad);
+  bus.run(40);
+  bus.fresh_status();
+  EXPECT_TRUE(bus.status.slave_enabled) << "it applies its last wrench and says so";
+  EXPECT_EQ(bus.status.blocked_by, Event::kRefusedSlaveEnabled);
+  bus.request(RequestKind::kEngage, Mode::kT);
+  bus.fresh_status();
+  EXPECT_EQ(bus.status.state, State::kIdle);
+  EXPECT_EQ(bus.status.event, Event::kRefusedSlaveEnabled);
+}
+
+TEST(BoxBusV2, TheEnablingChainOpeningIsIdleNotAFault) {
+  BusSim bus;
+  bus.run(20);
+  ASSERT_TRUE(bus.engage(Mode::kU));
+  bus.run(50);
+  bus.slave.set_chain_closed(false);  // the robot's e-stop
+  ASSERT_TRUE(bus.run_until_state(State::kIdle, 5)) << "within echo_max_age cycles";
+  bus.fresh_status();
+  EXPECT_EQ(bus.status.event, Event::kEnablingChainOpen);
+  EXPECT_EQ(bus.status.fault, FaultCode::kNone);
+  EXPECT_FALSE(bus.status.chain_closed);
+  EXPECT_EQ(bus.status.blocked_by, Event::kRefusedChainOpen);
+  EXPECT_FALSE(bus.slave.applying());
+}
+
+/// Re-sends recorded MASTER_STATE frames as they were (EchoCycle, payload)
+/// with the alive counter continued from `counter` and the CRC recomputed:
+/// what anyone who sniffed the bus can do without a key.
+CanFrame replayed(CanFrame f, std::uint8_t counter) {
+  f.timestamp_us = 0;  // received now
+  f.data[2] = counter;
+  const std::uint16_t crc = proto::e2e_crc(proto::message(Msg::kMasterState), f.data.data());
+  f.data[0] = static_cast<std::uint8_t>(crc & 0xFFU);
+  f.data[1] = static_cast<std::uint8_t>(crc >> 8U);
+  return f;
+}
+
+TEST(BoxBusV2, AKeylessReplayOfRecordedStatesNeitherEngagesNorKeepsTheBoxActive) {
+  const Params p = default_params();
+  {
+    // ACTIVE: the real master stops, the replay continues its counters.
+    BusSim bus;
+    bus.run(20);
+    ASSERT_TRUE(bus.engage(Mode::kT));
+    bus.run(300);
+    const std::vector<CanFrame> rec(bus.master_sent.end() - 256, bus.master_sent.end());
+    std::uint8_t counter = static_cast<std::uint8_t>(rec.back().data[2] + 1U);
+    bus.master_on = false;
+    const std::uint32_t stop = bus.master_last_cycle;
+    for (std::size_t i = 0; i < rec.size() && bus.status.state == State::kActive; ++i) {
+      bus.inject.push_back(replayed(rec[i], counter++));
+      bus.cycle();
+    }
+    EXPECT_EQ(bus.status.state, State::kFault) << "v1 stayed ACTIVE for the whole replay";
+    EXPECT_EQ(bus.status.fault, FaultCode::kMasterTimeout);
+    EXPECT_EQ(bus.status.fault_sub, sub::kTimeoutStaleEcho);
+    EXPECT_LE(bus.status.fault_cycle - stop, timeout_cycles(p.watchdog.master_timeout_ms, p) + 2U);
+  }
+  {
+    // IDLE: the master stopped, a replay and an engage request: refused.
+    BusSim bus;
+    bus.run(300);
+    const std::vector<CanFrame> rec(bus.master_sent.end() - 256, bus.master_sent.end());
+    std::uint8_t counter = static_cast<std::uint8_t>(rec.back().data[2] + 1U);
+    bus.master_on = false;
+    for (std::size_t i = 0; i < 60; ++i) {
+      bus.inject.push_back(replayed(rec[i], counter++));
+      if (i == 30) {
+        bus.request(RequestKind::kEngage, Mode::kT);
+      }
+      bus.cycle();
+    }
+    bus.fresh_status();
+    EXPECT_EQ(bus.status.state, State::kIdle);
+    EXPECT_EQ(bus.status.event, Event::kRefusedMasterNoEcho);
+    EXPECT_EQ(bus.status.absent_mask & node_bit(Node::kMaster), 0) << "a replay keeps it present, nothing more";
+  }
 }
 
 }  // namespace
