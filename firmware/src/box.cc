@@ -20,11 +20,11 @@ constexpr std::size_t kIdxOperator = idx(Msg::kOperatorCmd);
 /// Every 10th periodic BOX_STATUS is page 1 (DESIGN.md "Frames v2").
 constexpr std::uint32_t kPage1Every = 10;
 
-std::uint32_t sat_add(std::uint32_t a, std::uint32_t b) noexcept {
-  return (a > 0xFFFFFFFFU - b) ? 0xFFFFFFFFU : a + b;
-}
+std::uint32_t sat_add(std::uint32_t a, std::uint32_t b) noexcept { return (a > 0xFFFFFFFFU - b) ? 0xFFFFFFFFU : a + b; }
 
-std::uint16_t sat16(std::uint32_t v) noexcept { return static_cast<std::uint16_t>(std::min<std::uint32_t>(v, 0xFFFFU)); }
+std::uint16_t sat16(std::uint32_t v) noexcept {
+  return static_cast<std::uint16_t>(std::min<std::uint32_t>(v, 0xFFFFU));
+}
 
 double us_to_s(std::uint32_t us) noexcept { return static_cast<double>(us) * 1e-6; }
 

@@ -132,8 +132,7 @@ void Core::ingest(NodeTrack& n, const NodeInput& in, std::uint64_t now_us, Node 
   const std::uint64_t arrival = std::min(in.arrival_us, now_us);
   if (n.armed) {
     const double nominal_s = static_cast<double>(params_.loop.period_us) * 1e-6;
-    const double since_s =
-        arrival > n.prev_arrival_us ? static_cast<double>(arrival - n.prev_arrival_us) * 1e-6 : 0.0;
+    const double since_s = arrival > n.prev_arrival_us ? static_cast<double>(arrival - n.prev_arrival_us) * 1e-6 : 0.0;
     const double elapsed_s = std::max(since_s, nominal_s) * params_.faults.step_factor;
     const bool is_slave = (which == Node::kSlave);
     const double v_max = is_slave ? params_.faults.v_s_max_mps : params_.faults.v_m_max_mps;
@@ -374,7 +373,8 @@ bool Core::check_motion_faults(double dt_s) noexcept {
       return true;
     }
   }
-  if (cause_present(FaultCode::kExtForce, none, &s) && slave_.state.wrench.head<3>().norm() > params_.faults.F_ext_fault_N) {
+  if (cause_present(FaultCode::kExtForce, none, &s) &&
+      slave_.state.wrench.head<3>().norm() > params_.faults.F_ext_fault_N) {
     ext_over_s_ += dt_s;
     if (ext_over_s_ * 1000.0 > static_cast<double>(params_.faults.ext_fault_ms)) {
       latch(FaultCode::kExtForce, s);
@@ -582,8 +582,8 @@ void Core::run_engage_active(double dt_s, Outputs& out) noexcept {
     align_elapsed_s_ += dt_s;
     const double err = wrap(master_.state.pose(3) - slave_.state.pose(3));
     align_ok_s_ = (std::abs(err) < e.align_tol_rad) ? align_ok_s_ + dt_s : 0.0;
-    const bool held = std::abs(err) < e.align_tol_rad &&
-                      align_ok_s_ * 1000.0 + 1e-9 >= static_cast<double>(e.align_hold_ms);
+    const bool held =
+        std::abs(err) < e.align_tol_rad && align_ok_s_ * 1000.0 + 1e-9 >= static_cast<double>(e.align_hold_ms);
     if (phase_ == EngagePhase::kAlign && held) {
       phase_ = EngagePhase::kAck;
     }

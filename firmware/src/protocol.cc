@@ -30,29 +30,29 @@ constexpr double kI32Max = 2147483647.0;
 constexpr double kI24Max = 8388607.0;
 constexpr double kI16Max = 32767.0;
 
-#define CUTBOX_E2E_HEADER                                                                              \
-  {"E2E_CRC", 0, 16, false, 1.0, 0.0, 0.0, 65535.0, "", false, nullptr,                               \
-   "CRC-16/CCITT-FALSE over bytes 2..len-1 then the data ID (low byte first)"},                       \
-  {                                                                                                    \
-    "E2E_Counter", 16, 8, false, 1.0, 0.0, 0.0, 255.0, "", false, nullptr, "alive counter, +1 per frame" \
+#define CUTBOX_E2E_HEADER                                                                                     \
+  {                                                                                                           \
+      "E2E_CRC", 0,     16,      false,                                                                       \
+      1.0,       0.0,   0.0,     65535.0,                                                                     \
+      "",        false, nullptr, "CRC-16/CCITT-FALSE over bytes 2..len-1 then the data ID (low byte first)"}, \
+  {                                                                                                           \
+    "E2E_Counter", 16, 8, false, 1.0, 0.0, 0.0, 255.0, "", false, nullptr, "alive counter, +1 per frame"      \
   }
 
 #define CUTBOX_I32(name, start, scale, unit, comment) \
-  { name, start, 32, true, scale, 0.0, -kI32Max * (scale), kI32Max * (scale), unit, true, nullptr, comment }
+  { name, start, 32, true, scale, 0.0, -kI32Max*(scale), kI32Max*(scale), unit, true, nullptr, comment }
 #define CUTBOX_I24(name, start, scale, unit, comment) \
-  { name, start, 24, true, scale, 0.0, -kI24Max * (scale), kI24Max * (scale), unit, true, nullptr, comment }
-#define CUTBOX_I16_MUX(name, start, scale, unit, comment, page)                                             \
-  {                                                                                                          \
-    name, start, 16, true, scale, 0.0, -kI16Max * (scale), kI16Max * (scale), unit, true, nullptr, comment, page \
-  }
+  { name, start, 24, true, scale, 0.0, -kI24Max*(scale), kI24Max*(scale), unit, true, nullptr, comment }
+#define CUTBOX_I16_MUX(name, start, scale, unit, comment, page) \
+  { name, start, 16, true, scale, 0.0, -kI16Max*(scale), kI16Max*(scale), unit, true, nullptr, comment, page }
 #define CUTBOX_U(name, start, len, comment) \
   { name, start, len, false, 1.0, 0.0, 0.0, static_cast<double>((1ULL << (len)) - 1ULL), "", false, nullptr, comment }
-#define CUTBOX_U_MUX(name, start, len, comment, page)                                                              \
-  {                                                                                                                \
+#define CUTBOX_U_MUX(name, start, len, comment, page)                                                                 \
+  {                                                                                                                   \
     name, start, len, false, 1.0, 0.0, 0.0, static_cast<double>((1ULL << (len)) - 1ULL), "", false, nullptr, comment, \
-        page                                                                                                       \
+        page                                                                                                          \
   }
-#define CUTBOX_MAC(start, page)                                                                       \
+#define CUTBOX_MAC(start, page)                                                                                 \
   CUTBOX_U_MUX("MacLo", start, 32, "AES-128-CMAC truncated to 64 bits, low word (0: not authenticated)", page), \
       CUTBOX_U_MUX("MacHi", (start) + 32, 32, "AES-128-CMAC truncated to 64 bits, high word", page)
 
@@ -70,22 +70,22 @@ constexpr SignalDef kCmdSignals[] = {
     CUTBOX_MAC(192, kMuxAlways),
 };
 
-#define CUTBOX_STATE_HEAD                                                                                \
-  CUTBOX_E2E_HEADER,                                                                                     \
-      {"Deadman", 24, 1, false, 1.0, 0.0, 0.0, 1.0, "", false, nullptr, "master: enabling button pressed"}, \
-      {"NodeFault", 25, 1, false, 1.0, 0.0, 0.0, 1.0, "", false, nullptr, "the node reports a fault"},      \
-      {"Enabled", 26, 1, false, 1.0, 0.0, 0.0, 1.0, "", false, nullptr,                                   \
-       "the node applies the box's wrench (0: safe: zero force / HOLD)"},                                  \
-      {"Limited", 27, 1, false, 1.0, 0.0, 0.0, 1.0, "", false, nullptr,                                   \
-       "the node bounded the applied wrench or its rate by its own limits"},                               \
-      {"Buttons", 32, 8, false, 1.0, 0.0, 0.0, 255.0, "", false, nullptr,                                 \
-       "master buttons, bit field (device contract: bit 0 clutch)"},                                       \
-      {"NodeFaultCode", 40, 8, false, 1.0, 0.0, 0.0, 255.0, "", false, nullptr, "the node's own fault code"}, \
-      {"EchoCycle", 64, 32, false, 1.0, 0.0, 0.0, 4294967295.0, "", false, nullptr,                       \
-       "Cycle of the command frame this state answers"},                                                   \
-      CUTBOX_I32("Px", 96, kPos, "m", "tool position x, F_b"),                                             \
-      CUTBOX_I32("Py", 128, kPos, "m", "tool position y, F_b"),                                            \
-      CUTBOX_I32("Pz", 160, kPos, "m", "tool position z, F_b (z_b up)"),                                   \
+#define CUTBOX_STATE_HEAD                                                                                        \
+  CUTBOX_E2E_HEADER,                                                                                             \
+      {"Deadman", 24, 1, false, 1.0, 0.0, 0.0, 1.0, "", false, nullptr, "master: enabling button pressed"},      \
+      {"NodeFault", 25, 1, false, 1.0, 0.0, 0.0, 1.0, "", false, nullptr, "the node reports a fault"},           \
+      {"Enabled", 26,  1,  false, 1.0,     0.0,                                                                  \
+       0.0,       1.0, "", false, nullptr, "the node applies the box's wrench (0: safe: zero force / HOLD)"},    \
+      {"Limited", 27,  1,  false, 1.0,     0.0,                                                                  \
+       0.0,       1.0, "", false, nullptr, "the node bounded the applied wrench or its rate by its own limits"}, \
+      {"Buttons", 32,    8,  false, 1.0,     0.0,                                                                \
+       0.0,       255.0, "", false, nullptr, "master buttons, bit field (device contract: bit 0 clutch)"},       \
+      {"NodeFaultCode", 40, 8, false, 1.0, 0.0, 0.0, 255.0, "", false, nullptr, "the node's own fault code"},    \
+      {"EchoCycle", 64,           32, false, 1.0,     0.0,                                                       \
+       0.0,         4294967295.0, "", false, nullptr, "Cycle of the command frame this state answers"},          \
+      CUTBOX_I32("Px", 96, kPos, "m", "tool position x, F_b"),                                                   \
+      CUTBOX_I32("Py", 128, kPos, "m", "tool position y, F_b"),                                                  \
+      CUTBOX_I32("Pz", 160, kPos, "m", "tool position z, F_b (z_b up)"),                                         \
       CUTBOX_I32("Yaw", 192, kPos, "rad", "yaw about +z_b from x_b to the cutting direction, (-pi, pi]")
 
 constexpr SignalDef kMasterStateSignals[] = {
@@ -140,8 +140,7 @@ constexpr SignalDef kStatusSignals[] = {
     {"Event", 48, 8, false, 1.0, 0.0, 0.0, 255.0, "", false, "Event", "last supervisor event", kP0},
     {"FaultSub", 56, 16, false, 1.0, 0.0, 0.0, 65535.0, "", false, nullptr, "first cause of the fault", kP0},
     {"AbsentNodes", 72, 8, false, 1.0, 0.0, 0.0, 255.0, "", false, nullptr, "bit 0 master, bit 1 slave", kP0},
-    {"LimitFlags", 80, 16, false, 1.0, 0.0, 0.0, 65535.0, "", false, nullptr, "limiters that acted this cycle",
-     kP0},
+    {"LimitFlags", 80, 16, false, 1.0, 0.0, 0.0, 65535.0, "", false, nullptr, "limiters that acted this cycle", kP0},
     {"FaultCycle", 128, 32, false, 1.0, 0.0, 0.0, 4294967295.0, "", false, nullptr, "cycle the fault latched", kP0},
     {"MissedDeadlines", 160, 32, false, 1.0, 0.0, 0.0, 4294967295.0, "", false, nullptr, "since boot", kP0},
     {"MasterAge", 192, 16, false, 1e-6, 0.0, 0.0, 0.065535, "s", false, nullptr,
@@ -155,8 +154,8 @@ constexpr SignalDef kStatusSignals[] = {
      "loop wake-up latency, mean over the last status period", kP0},
     {"ComputeMax", 288, 16, false, 1e-6, 0.0, 0.0, 0.065535, "s", false, nullptr,
      "cycle compute time, max over the last status period", kP0},
-    {"ModeChangeIgnored", 304, 16, false, 1.0, 0.0, 0.0, 65535.0, "", false, nullptr,
-     "requests ignored outside IDLE", kP0},
+    {"ModeChangeIgnored", 304, 16, false, 1.0, 0.0, 0.0, 65535.0, "", false, nullptr, "requests ignored outside IDLE",
+     kP0},
     {"RxUnknown", 320, 16, false, 1.0, 0.0, 0.0, 65535.0, "", false, nullptr, "frames with unknown IDs", kP0},
     {"TxFailed", 336, 16, false, 1.0, 0.0, 0.0, 65535.0, "", false, nullptr, "sends refused since boot", kP0},
     {"MasterAgeCycles", 352, 8, false, 1.0, 0.0, 0.0, 255.0, "", false, nullptr,
@@ -168,10 +167,8 @@ constexpr SignalDef kStatusSignals[] = {
     CUTBOX_U_MUX("ChainClosed", 370, 1, "the slave reports its enabling chain closed", kP0),
     CUTBOX_U_MUX("MasterLimited", 371, 1, "the master reports Limited", kP0),
     CUTBOX_U_MUX("SlaveLimited", 372, 1, "the slave reports Limited", kP0),
-    CUTBOX_U_MUX("ForeignSender", 373, 1, "a frame with an ID only the box sends was received (block_hold_ms)",
-                 kP0),
-    CUTBOX_U_MUX("MasterEchoFresh", 374, 1, "the master's state answers a recent command (age 1..echo_max_age)",
-                 kP0),
+    CUTBOX_U_MUX("ForeignSender", 373, 1, "a frame with an ID only the box sends was received (block_hold_ms)", kP0),
+    CUTBOX_U_MUX("MasterEchoFresh", 374, 1, "the master's state answers a recent command (age 1..echo_max_age)", kP0),
     CUTBOX_U_MUX("SlaveEchoFresh", 375, 1, "the slave's state answers a recent command (age 1..echo_max_age)", kP0),
     CUTBOX_U_MUX("RxDropped", 376, 16, "frames dropped beyond a bus's drain budget or a stall's capacity", kP0),
     CUTBOX_U_MUX("ForeignId", 392, 16, "CAN ID of the last foreign sender's frame", kP0),
@@ -225,8 +222,7 @@ constexpr SignalDef kTraceSignals[] = {
      "tare bias b_e x (tool frame)", 0},
     {"TareBiasFy", 264, 24, true, 1e-3, 0.0, -kI24Max * 1e-3, kI24Max * 1e-3, "N", true, nullptr,
      "tare bias b_e y (tool frame)", 1},
-    {"TareBiasFz", 264, 24, true, 1e-3, 0.0, -kI24Max * 1e-3, kI24Max * 1e-3, "N", true, nullptr,
-     "tare bias b_e z", 2},
+    {"TareBiasFz", 264, 24, true, 1e-3, 0.0, -kI24Max * 1e-3, kI24Max * 1e-3, "N", true, nullptr, "tare bias b_e z", 2},
     {"TareBiasMz", 264, 24, true, 1e-4, 0.0, -kI24Max * 1e-4, kI24Max * 1e-4, "Nm", true, nullptr,
      "tare bias b_e torque", 3},
 };
@@ -270,18 +266,18 @@ constexpr std::array<MessageDef, kMessageCount> kMessages{{
      "box to master, every cycle: wrench to render and enable"},
     {"SLAVE_CMD", kIdSlaveCmd, 32, 0xCB01, "BOX", "SLAVE", kCmdSignals, count_of(kCmdSignals),
      "box to slave, every cycle: wrench to apply or HOLD"},
-    {"MASTER_STATE", kIdMasterState, 64, 0xCB02, "MASTER", "BOX", kMasterStateSignals,
-     count_of(kMasterStateSignals), "master to box, answering each MASTER_CMD"},
+    {"MASTER_STATE", kIdMasterState, 64, 0xCB02, "MASTER", "BOX", kMasterStateSignals, count_of(kMasterStateSignals),
+     "master to box, answering each MASTER_CMD"},
     {"SLAVE_STATE", kIdSlaveState, 64, 0xCB03, "SLAVE", "BOX", kSlaveStateSignals, count_of(kSlaveStateSignals),
      "slave to box, answering each SLAVE_CMD"},
     {"OPERATOR_CMD", kIdOperatorCmd, 24, 0xCB04, "CONSOLE", "BOX", kOperatorSignals, count_of(kOperatorSignals),
      "operator request, sent on demand on the console bus"},
-    {"BOX_STATUS", kIdBoxStatus, 64, 0xCB05, "BOX", "MASTER,SLAVE,CONSOLE", kStatusSignals,
-     count_of(kStatusSignals), "box status, 100 Hz, on the master, slave and console buses"},
+    {"BOX_STATUS", kIdBoxStatus, 64, 0xCB05, "BOX", "MASTER,SLAVE,CONSOLE", kStatusSignals, count_of(kStatusSignals),
+     "box status, 100 Hz, on the master, slave and console buses"},
     {"BOX_TRACE", kIdBoxTrace, 64, 0xCB06, "BOX", "CONSOLE", kTraceSignals, count_of(kTraceSignals),
      "law internals, on parameter, outside the control budget"},
-    {"KEY_HELLO_MASTER", kIdKeyHelloMaster, 24, 0xCB07, "MASTER", "BOX", kKeyHelloSignals,
-     count_of(kKeyHelloSignals), "key handshake: the master link asks for a session key"},
+    {"KEY_HELLO_MASTER", kIdKeyHelloMaster, 24, 0xCB07, "MASTER", "BOX", kKeyHelloSignals, count_of(kKeyHelloSignals),
+     "key handshake: the master link asks for a session key"},
     {"KEY_HELLO_SLAVE", kIdKeyHelloSlave, 24, 0xCB08, "SLAVE", "BOX", kKeyHelloSignals, count_of(kKeyHelloSignals),
      "key handshake: the slave link asks for a session key"},
     {"KEY_HELLO_CONSOLE", kIdKeyHelloConsole, 24, 0xCB09, "CONSOLE", "BOX", kKeyHelloSignals,
@@ -301,16 +297,31 @@ static_assert(count_of(kKeySessionSignals) == sig::key::kSessionCount);
 
 constexpr ValueName kStateValues[] = {{0, "BOOT"}, {1, "IDLE"}, {2, "ENGAGE"}, {3, "ACTIVE"}, {4, "FAULT"}};
 constexpr ValueName kModeValues[] = {{0, "NONE"}, {1, "T"}, {2, "U"}, {3, "C"}};
-constexpr ValueName kPhaseValues[] = {{0, "NONE"},  {1, "ALIGN"},  {2, "RAMP"},
-                                      {3, "ACK"},   {4, "CLUTCH"}, {5, "CLUTCH_WAIT"}};
-constexpr ValueName kRequestValues[] = {{0, "NONE"}, {1, "ENGAGE"}, {2, "DISENGAGE"},
-                                        {3, "RESET"}, {4, "TARE"},  {5, "PROFILE"}};
+constexpr ValueName kPhaseValues[] = {{0, "NONE"}, {1, "ALIGN"},  {2, "RAMP"},
+                                      {3, "ACK"},  {4, "CLUTCH"}, {5, "CLUTCH_WAIT"}};
+constexpr ValueName kRequestValues[] = {{0, "NONE"},  {1, "ENGAGE"}, {2, "DISENGAGE"},
+                                        {3, "RESET"}, {4, "TARE"},   {5, "PROFILE"}};
 constexpr ValueName kFaultValues[] = {
-    {0, "NONE"},          {1, "PARAM_INVALID"},     {2, "MASTER_TIMEOUT"},   {3, "SLAVE_TIMEOUT"},
-    {4, "MASTER_E2E"},    {5, "SLAVE_E2E"},         {6, "MASTER_NODE_FAULT"}, {7, "SLAVE_NODE_FAULT"},
-    {8, "BUS_ERROR"},     {9, "EXT_FORCE"},         {10, "OVERSPEED"},       {11, "WORKSPACE"},
-    {12, "TRACKING"},     {13, "OUTPUT_LIMIT"},     {14, "NON_FINITE"},      {15, "LOOP_OVERRUN"},
-    {16, "MASTER_DISABLED"}, {17, "SLAVE_DISABLED"}, {18, "FOREIGN_SENDER"}, {19, "MASTER_AUTH"},
+    {0, "NONE"},
+    {1, "PARAM_INVALID"},
+    {2, "MASTER_TIMEOUT"},
+    {3, "SLAVE_TIMEOUT"},
+    {4, "MASTER_E2E"},
+    {5, "SLAVE_E2E"},
+    {6, "MASTER_NODE_FAULT"},
+    {7, "SLAVE_NODE_FAULT"},
+    {8, "BUS_ERROR"},
+    {9, "EXT_FORCE"},
+    {10, "OVERSPEED"},
+    {11, "WORKSPACE"},
+    {12, "TRACKING"},
+    {13, "OUTPUT_LIMIT"},
+    {14, "NON_FINITE"},
+    {15, "LOOP_OVERRUN"},
+    {16, "MASTER_DISABLED"},
+    {17, "SLAVE_DISABLED"},
+    {18, "FOREIGN_SENDER"},
+    {19, "MASTER_AUTH"},
     {20, "SLAVE_AUTH"},
 };
 constexpr ValueName kEventValues[] = {
@@ -355,12 +366,9 @@ constexpr std::uint8_t values_of(const ValueName (&)[N]) {
 }
 
 constexpr ValueTable kValueTables[] = {
-    {"State", kStateValues, values_of(kStateValues)},
-    {"Mode", kModeValues, values_of(kModeValues)},
-    {"Phase", kPhaseValues, values_of(kPhaseValues)},
-    {"Request", kRequestValues, values_of(kRequestValues)},
-    {"FaultCode", kFaultValues, values_of(kFaultValues)},
-    {"Event", kEventValues, values_of(kEventValues)},
+    {"State", kStateValues, values_of(kStateValues)},     {"Mode", kModeValues, values_of(kModeValues)},
+    {"Phase", kPhaseValues, values_of(kPhaseValues)},     {"Request", kRequestValues, values_of(kRequestValues)},
+    {"FaultCode", kFaultValues, values_of(kFaultValues)}, {"Event", kEventValues, values_of(kEventValues)},
 };
 
 std::uint64_t mask_of(std::uint8_t length) noexcept {
@@ -467,8 +475,8 @@ double to_physical(const SignalDef& s, std::uint64_t raw) noexcept {
   }
   if (s.is_signed) {
     const std::uint64_t sign = std::uint64_t{1} << (s.length - 1U);
-    const std::int64_t v = (raw & sign) != 0 ? static_cast<std::int64_t>(raw | ~mask_of(s.length))
-                                             : static_cast<std::int64_t>(raw);
+    const std::int64_t v =
+        (raw & sign) != 0 ? static_cast<std::int64_t>(raw | ~mask_of(s.length)) : static_cast<std::int64_t>(raw);
     if (s.has_na && v == -static_cast<std::int64_t>(sign)) {
       return std::numeric_limits<double>::quiet_NaN();
     }

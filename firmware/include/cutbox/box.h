@@ -45,12 +45,12 @@ inline constexpr std::size_t kBusIndexCount = 4;
 
 /// Counters kept by the box for diagnostics (since boot, saturating at 2^32-1).
 struct BoxCounters {
-  std::array<std::uint32_t, proto::kMessageCount> rx{};       ///< frames received per message
-  std::array<std::uint32_t, proto::kMessageCount> rx_bad{};   ///< bad (length, CRC, counter, echo, bus, twin)
+  std::array<std::uint32_t, proto::kMessageCount> rx{};        ///< frames received per message
+  std::array<std::uint32_t, proto::kMessageCount> rx_bad{};    ///< bad (length, CRC, counter, echo, bus, twin)
   std::array<std::uint32_t, proto::kMessageCount> rx_stale{};  ///< repeated counter, or an old echo while running
-  std::array<std::uint32_t, proto::kMessageCount> tx{};       ///< frames produced per message
-  std::uint32_t rx_unknown = 0;                               ///< unknown IDs
-  std::uint32_t rx_dropped = 0;                               ///< beyond a bus's budget, or a stall's capacity
+  std::array<std::uint32_t, proto::kMessageCount> tx{};        ///< frames produced per message
+  std::uint32_t rx_unknown = 0;                                ///< unknown IDs
+  std::uint32_t rx_dropped = 0;                                ///< beyond a bus's budget, or a stall's capacity
   std::array<std::uint32_t, kBusIndexCount> rx_dropped_bus{};  ///< of which beyond each bus's drain budget
   std::uint32_t rx_foreign = 0;    ///< frames with an ID only the box sends (another sender)
   std::uint32_t rx_wrong_bus = 0;  ///< frames on an interface that is not their own
@@ -106,8 +106,8 @@ class Box {
   E2eVerdict judge(std::size_t msg, const proto::CanFrame& f, bool stalled) noexcept;
   std::uint8_t own_iface(std::size_t msg) const noexcept;
   void take_operator(const proto::CanFrame& f, Inputs& in) noexcept;
-  void take_node_frame(std::size_t msg, const proto::CanFrame& f, Inputs& in, std::uint64_t now_us,
-                       bool running, bool stalled) noexcept;
+  void take_node_frame(std::size_t msg, const proto::CanFrame& f, Inputs& in, std::uint64_t now_us, bool running,
+                       bool stalled) noexcept;
   proto::CanFrame* next_tx() noexcept;
   void emit_status(const Status& st) noexcept;
   void emit_trace(const Status& st) noexcept;

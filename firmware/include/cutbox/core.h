@@ -58,33 +58,33 @@ class Core {
 
  private:
   struct NodeTrack {
-    bool armed = false;              // a valid frame has been seen
+    bool armed = false;  // a valid frame has been seen
     std::uint64_t last_valid_us = 0;
-    DeviceState state;               // last valid state, yaw unwrapped
-    double raw_yaw = 0.0;            // last reported yaw, for unwrapping
-    Vec4 prev_pose = Vec4::Zero();   // for the pose step check
+    DeviceState state;              // last valid state, yaw unwrapped
+    double raw_yaw = 0.0;           // last reported yaw, for unwrapping
+    Vec4 prev_pose = Vec4::Zero();  // for the pose step check
     std::uint64_t prev_arrival_us = 0;
-    bool step_violation = false;     // latest frame jumped more than speeds allow
+    bool step_violation = false;  // latest frame jumped more than speeds allow
     std::uint16_t step_sub = 0;
-    bool nonfinite = false;          // latest frame carried NaN/Inf
+    bool nonfinite = false;  // latest frame carried NaN/Inf
     SlidingCount<kE2eWindowCapacity> e2e;
     E2eVerdict last_bad = E2eVerdict::kValid;
-    bool alive = false;              // armed and within its timeout this cycle
+    bool alive = false;  // armed and within its timeout this cycle
     std::uint32_t age_us = 0;
     // v2 (CONTROL_SPEC 7)
-    std::uint32_t echo_cycle = 0;    // of the last valid state
-    bool fresh = false;              // alive and the last state's echo age is in 1..echo_max_age
-    bool enabled = false;            // the last valid state's Enabled / Limited
+    std::uint32_t echo_cycle = 0;  // of the last valid state
+    bool fresh = false;            // alive and the last state's echo age is in 1..echo_max_age
+    bool enabled = false;          // the last valid state's Enabled / Limited
     bool limited = false;
-    bool new_state = false;          // a valid state was ingested this cycle
-    bool stale_echo = false;         // frames answering old commands since the last valid one
-    std::uint32_t enable_hist = 0;   // bit (cycle & 31): the Enable commanded in that cycle
-    bool cmd_enable = false;         // the Enable commanded in the previous cycle
-    std::uint64_t edge_us = 0;       // time of the last commanded Enable edge
-    bool acked = false;              // Enabled = 1 seen answering Enable = 1 since the last 0 -> 1 edge
+    bool new_state = false;         // a valid state was ingested this cycle
+    bool stale_echo = false;        // frames answering old commands since the last valid one
+    std::uint32_t enable_hist = 0;  // bit (cycle & 31): the Enable commanded in that cycle
+    bool cmd_enable = false;        // the Enable commanded in the previous cycle
+    std::uint64_t edge_us = 0;      // time of the last commanded Enable edge
+    bool acked = false;             // Enabled = 1 seen answering Enable = 1 since the last 0 -> 1 edge
     bool have_still_enabled = false;
     std::uint64_t still_enabled_us = 0;  // last time it reported Enabled = 1 while commanded 0 (past the window)
-    std::uint16_t disabled_sub = 0;  // this cycle: a *_DISABLED cause (NO_ACK, STILL_ENABLED, DROPPED)
+    std::uint16_t disabled_sub = 0;      // this cycle: a *_DISABLED cause (NO_ACK, STILL_ENABLED, DROPPED)
   };
 
   void ingest(NodeTrack& n, const NodeInput& in, std::uint64_t now_us, Node which) noexcept;

@@ -65,19 +65,19 @@ enum class Event : std::uint8_t {
   kRefusedExtForce = 10,
   kRefusedMasterMoving = 11,
   kRefusedSlaveMoving = 12,
-  kRefusedNotIdle = 13,     // engage or mode change outside IDLE: ignored and reported
-  kAlignTimeout = 14,       // ENGAGE -> IDLE, not a fault
-  kDeadmanReleased = 15,    // ENGAGE/ACTIVE -> IDLE
-  kDisengaged = 16,         // operator disengage -> IDLE
-  kResetAccepted = 17,      // FAULT -> IDLE
-  kResetRefusedCause = 18,  // reset while the fault cause is still present
+  kRefusedNotIdle = 13,       // engage or mode change outside IDLE: ignored and reported
+  kAlignTimeout = 14,         // ENGAGE -> IDLE, not a fault
+  kDeadmanReleased = 15,      // ENGAGE/ACTIVE -> IDLE
+  kDisengaged = 16,           // operator disengage -> IDLE
+  kResetAccepted = 17,        // FAULT -> IDLE
+  kResetRefusedCause = 18,    // reset while the fault cause is still present
   kResetRefusedDeadman = 19,  // reset while the deadman is pressed
-  kRefusedFault = 20,       // engage while in FAULT
-  kRefusedBusError = 21,    // engage while a bus reports an error
+  kRefusedFault = 20,         // engage while in FAULT
+  kRefusedBusError = 21,      // engage while a bus reports an error
   // v2 (CONTROL_SPEC 7)
-  kRefusedSession = 22,        // a request made for another Session (not consumed)
-  kRefusedSeq = 23,            // a Seq beyond seq_window of the console's last consumed one
-  kRefusedMasterNoEcho = 24,   // engage: the master's state answers no recent command
+  kRefusedSession = 22,       // a request made for another Session (not consumed)
+  kRefusedSeq = 23,           // a Seq beyond seq_window of the console's last consumed one
+  kRefusedMasterNoEcho = 24,  // engage: the master's state answers no recent command
   kRefusedSlaveNoEcho = 25,
   kRefusedMasterEnabled = 26,  // engage: the master still reports Enabled while commanded 0
   kRefusedSlaveEnabled = 27,
@@ -105,11 +105,11 @@ enum class E2eVerdict : std::uint8_t {
   kBadLength = 3,
   kBadCounter = 4,  // counter jumped by more than max_counter_step
   // v2 (CONTROL_SPEC 7). Sub-code 5 of *_E2E is "babbling" (core.cc).
-  kBadEcho = 6,      // in ENGAGE/ACTIVE: echo age 0 or ahead (answers a command not yet sent)
-  kBadBus = 7,       // the node's ID received on an interface that is not its own
-  kBadTwin = 8,      // the counter of the last intact frame repeated with another payload
-  kStaleEcho = 9,    // in ENGAGE/ACTIVE: echo age above echo_max_age: not data, not bad
-  kDropped = 10,     // beyond the fixed capacity in a cycle whose dt was clamped: not judged
+  kBadEcho = 6,    // in ENGAGE/ACTIVE: echo age 0 or ahead (answers a command not yet sent)
+  kBadBus = 7,     // the node's ID received on an interface that is not its own
+  kBadTwin = 8,    // the counter of the last intact frame repeated with another payload
+  kStaleEcho = 9,  // in ENGAGE/ACTIVE: echo age above echo_max_age: not data, not bad
+  kDropped = 10,   // beyond the fixed capacity in a cycle whose dt was clamped: not judged
 };
 inline constexpr bool is_bad(E2eVerdict v) noexcept {
   return v == E2eVerdict::kBadCrc || v == E2eVerdict::kBadLength || v == E2eVerdict::kBadCounter ||
@@ -126,14 +126,14 @@ constexpr std::int32_t serial_diff(std::uint32_t a, std::uint32_t b) noexcept {
 /// Decoded state of one device node (MASTER_STATE / SLAVE_STATE). SI units, F_b.
 /// Yaw as the device reports it, in (-pi, pi]: the core unwraps it.
 struct DeviceState {
-  Vec4 pose = Vec4::Zero();      ///< [m, m, m, rad]
-  Vec4 vel = Vec4::Zero();       ///< [m/s, m/s, m/s, rad/s], from the device, never differentiated
-  Vec4 wrench = Vec4::Zero();    ///< slave: tau_e, wrench of the environment ON the blade [N, N, N, Nm]
-  bool deadman = false;          ///< master: enabling button pressed
-  std::uint8_t buttons = 0;      ///< master: other buttons, bit field (reported only)
-  bool node_fault = false;       ///< the node reports a fault of its own
+  Vec4 pose = Vec4::Zero();          ///< [m, m, m, rad]
+  Vec4 vel = Vec4::Zero();           ///< [m/s, m/s, m/s, rad/s], from the device, never differentiated
+  Vec4 wrench = Vec4::Zero();        ///< slave: tau_e, wrench of the environment ON the blade [N, N, N, Nm]
+  bool deadman = false;              ///< master: enabling button pressed
+  std::uint8_t buttons = 0;          ///< master: other buttons, bit field (reported only)
+  bool node_fault = false;           ///< the node reports a fault of its own
   std::uint8_t node_fault_code = 0;  ///< the node's own code (carried as the fault sub-code)
-  bool chain_closed = true;      ///< slave: the enabling chain (e-stop, enabling device) is closed
+  bool chain_closed = true;          ///< slave: the enabling chain (e-stop, enabling device) is closed
 };
 
 /// Up to this many frames of one node are judged per cycle; more are counted
@@ -173,7 +173,7 @@ enum class RequestKind : std::uint8_t {
 };
 inline constexpr std::size_t kConsoleCount = 4;
 struct OperatorInput {
-  bool present = false;  ///< an intact OPERATOR_CMD (good length and CRC) on the console bus
+  bool present = false;      ///< an intact OPERATOR_CMD (good length and CRC) on the console bus
   std::uint8_t console = 0;  ///< console ID, 0..kConsoleCount-1
   std::uint16_t seq = 0;
   std::uint64_t session = 0;  ///< the Session the request was made for
@@ -217,7 +217,7 @@ enum LimitFlag : std::uint16_t {
   kLimitSlaveTorqueSat = 1U << 4,
   kLimitMasterRate = 1U << 5,
   kLimitSlaveRate = 1U << 6,
-  kLimitRamp = 1U << 7,               ///< engage ramp s < 1
+  kLimitRamp = 1U << 7,  ///< engage ramp s < 1
   kLimitDtClamped = 1U << 8,
 };
 
@@ -232,34 +232,34 @@ struct Status {
   Mode mode = Mode::kNone;
   EngagePhase phase = EngagePhase::kNone;
   FaultCode fault = FaultCode::kNone;
-  std::uint16_t fault_sub = 0;       ///< first cause of the latched fault
-  std::uint32_t fault_cycle = 0;     ///< cycle counter when the fault latched
-  Event event = Event::kNone;        ///< last supervisor event
-  std::uint8_t absent_mask = 0;      ///< node_bit() of ABSENT nodes
-  std::uint16_t limit_flags = 0;     ///< LimitFlag bits of this cycle
-  std::uint32_t cycle = 0;           ///< cycles since boot (this cycle's number)
+  std::uint16_t fault_sub = 0;         ///< first cause of the latched fault
+  std::uint32_t fault_cycle = 0;       ///< cycle counter when the fault latched
+  Event event = Event::kNone;          ///< last supervisor event
+  std::uint8_t absent_mask = 0;        ///< node_bit() of ABSENT nodes
+  std::uint16_t limit_flags = 0;       ///< LimitFlag bits of this cycle
+  std::uint32_t cycle = 0;             ///< cycles since boot (this cycle's number)
   std::uint32_t missed_deadlines = 0;  ///< total since boot (loop overruns + clamped dt)
-  std::uint32_t master_age_us = 0;   ///< age of the master state used this cycle (saturating)
+  std::uint32_t master_age_us = 0;     ///< age of the master state used this cycle (saturating)
   std::uint32_t slave_age_us = 0;
-  std::uint32_t e2e_bad_total = 0;   ///< bad frames since boot, both nodes
+  std::uint32_t e2e_bad_total = 0;        ///< bad frames since boot, both nodes
   std::uint16_t mode_change_ignored = 0;  ///< requests ignored outside IDLE, since boot
-  double ramp_s = 0.0;               ///< engage ramp factor s in [0, 1]
+  double ramp_s = 0.0;                    ///< engage ramp factor s in [0, 1]
   // v2 (CONTROL_SPEC 7)
-  std::uint64_t session = 0;         ///< this boot's Session
+  std::uint64_t session = 0;                               ///< this boot's Session
   std::array<std::uint16_t, kConsoleCount> console_seq{};  ///< last Seq consumed per console
-  std::uint8_t console_seq_valid = 0;  ///< bit n: console n has a consumed Seq
-  bool master_enabled = false;       ///< newest state's Enabled / Limited bits
+  std::uint8_t console_seq_valid = 0;                      ///< bit n: console n has a consumed Seq
+  bool master_enabled = false;                             ///< newest state's Enabled / Limited bits
   bool slave_enabled = false;
   bool master_limited = false;
   bool slave_limited = false;
-  bool chain_closed = false;         ///< the slave reports its enabling chain closed
-  bool master_fresh = false;         ///< the newest state answers a recent command
+  bool chain_closed = false;  ///< the slave reports its enabling chain closed
+  bool master_fresh = false;  ///< the newest state answers a recent command
   bool slave_fresh = false;
   std::uint8_t master_echo_age = 0;  ///< echo age of the newest state (saturating at 255)
   std::uint8_t slave_echo_age = 0;
-  bool foreign = false;              ///< a foreign sender within block_hold_ms
-  std::uint16_t foreign_id = 0;      ///< its last ID
-  Event blocked_by = Event::kNone;   ///< in IDLE: what would refuse an engage now
+  bool foreign = false;             ///< a foreign sender within block_hold_ms
+  std::uint16_t foreign_id = 0;     ///< its last ID
+  Event blocked_by = Event::kNone;  ///< in IDLE: what would refuse an engage now
 };
 
 /// Law internals for BOX_TRACE and tests (zero outside ENGAGE/ACTIVE).

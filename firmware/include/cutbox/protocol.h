@@ -89,14 +89,14 @@ inline constexpr std::int8_t kMuxSelector = -2;
 struct SignalDef {
   const char* name;
   std::uint16_t start_bit;  ///< Intel (little-endian) start bit
-  std::uint8_t length;     ///< bits
+  std::uint8_t length;      ///< bits
   bool is_signed;
-  double scale;            ///< physical = raw * scale + offset
+  double scale;  ///< physical = raw * scale + offset
   double offset;
-  double min;              ///< physical range (DBC), for documentation and saturation
+  double min;  ///< physical range (DBC), for documentation and saturation
   double max;
   const char* unit;
-  bool has_na;             ///< the raw value `na_raw` means "not available" (decodes to NaN)
+  bool has_na;              ///< the raw value `na_raw` means "not available" (decodes to NaN)
   const char* value_table;  ///< name of a value table (VAL_) or nullptr
   const char* comment;
   /// kMuxAlways, kMuxSelector (the page signal, DBC "M") or the page this
@@ -107,9 +107,9 @@ struct SignalDef {
 struct MessageDef {
   const char* name;
   std::uint32_t id;
-  std::uint8_t len;         ///< exact payload length (a valid CAN FD DLC length)
-  std::uint16_t data_id;    ///< E2E data ID
-  const char* sender;       ///< DBC node
+  std::uint8_t len;       ///< exact payload length (a valid CAN FD DLC length)
+  std::uint16_t data_id;  ///< E2E data ID
+  const char* sender;     ///< DBC node
   const char* receivers;
   const SignalDef* signals;
   std::uint8_t signal_count;
@@ -133,16 +133,16 @@ inline constexpr std::size_t kCount = 11;
 }  // namespace cmd
 // MASTER_STATE / SLAVE_STATE (the slave's velocities are int24, at other bits)
 namespace state {
-inline constexpr std::size_t kDeadman = 2, kNodeFault = 3, kEnabled = 4, kLimited = 5, kButtons = 6,
-                             kNodeFaultCode = 7, kEchoCycle = 8, kPx = 9, kPy = 10, kPz = 11, kPa = 12, kVx = 13,
-                             kVy = 14, kVz = 15, kVa = 16, kMacLo = 17, kMacHi = 18;
+inline constexpr std::size_t kDeadman = 2, kNodeFault = 3, kEnabled = 4, kLimited = 5, kButtons = 6, kNodeFaultCode = 7,
+                             kEchoCycle = 8, kPx = 9, kPy = 10, kPz = 11, kPa = 12, kVx = 13, kVy = 14, kVz = 15,
+                             kVa = 16, kMacLo = 17, kMacHi = 18;
 inline constexpr std::size_t kMasterCount = 19;
 inline constexpr std::size_t kFx = 19, kFy = 20, kFz = 21, kMz = 22, kChainClosed = 23;
 inline constexpr std::size_t kSlaveCount = 24;
 }  // namespace state
 namespace op {
-inline constexpr std::size_t kRequest = 2, kMode = 3, kConsole = 4, kArg = 5, kSeq = 6, kSessionLo = 7,
-                             kSessionHi = 8, kMacLo = 9, kMacHi = 10;
+inline constexpr std::size_t kRequest = 2, kMode = 3, kConsole = 4, kArg = 5, kSeq = 6, kSessionLo = 7, kSessionHi = 8,
+                             kMacLo = 9, kMacHi = 10;
 inline constexpr std::size_t kCount = 11;
 }  // namespace op
 // BOX_STATUS: two pages (kPage); page 0 every frame but every 10th, page 1 the 10th.
@@ -152,24 +152,24 @@ inline constexpr std::size_t kState = 2, kMode = 3, kPhase = 4, kPage = 5, kFaul
                              kMacHi = 9;
 // page 0
 inline constexpr std::size_t kEvent = 10, kFaultSub = 11, kAbsent = 12, kLimitFlags = 13, kFaultCycle = 14,
-                             kMissed = 15, kMasterAge = 16, kSlaveAge = 17, kE2eBad = 18, kWakeMax = 19,
-                             kWakeAvg = 20, kComputeMax = 21, kModeIgnored = 22, kRxUnknown = 23, kTxFailed = 24,
+                             kMissed = 15, kMasterAge = 16, kSlaveAge = 17, kE2eBad = 18, kWakeMax = 19, kWakeAvg = 20,
+                             kComputeMax = 21, kModeIgnored = 22, kRxUnknown = 23, kTxFailed = 24,
                              kMasterAgeCycles = 25, kSlaveAgeCycles = 26, kMasterEnabled = 27, kSlaveEnabled = 28,
                              kChainClosed = 29, kMasterLimited = 30, kSlaveLimited = 31, kForeign = 32,
-                             kMasterFresh = 33, kSlaveFresh = 34, kRxDropped = 35, kForeignId = 36,
-                             kRxWrongBus = 37, kBlockedBy = 38;
+                             kMasterFresh = 33, kSlaveFresh = 34, kRxDropped = 35, kForeignId = 36, kRxWrongBus = 37,
+                             kBlockedBy = 38;
 // page 1
 inline constexpr std::size_t kSeq0 = 39, kSeq1 = 40, kSeq2 = 41, kSeq3 = 42, kSeqValid = 43, kProfile = 44,
-                             kSessionLo = 45, kSessionHi = 46, kMasterKeyId = 47, kSlaveKeyId = 48,
-                             kConsoleKeyId = 49, kAuthBadMaster = 50, kAuthBadSlave = 51, kAuthBadConsole = 52,
-                             kNotKeyed = 53, kTareFx = 54, kTareFy = 55, kTareFz = 56, kTareMz = 57;
+                             kSessionLo = 45, kSessionHi = 46, kMasterKeyId = 47, kSlaveKeyId = 48, kConsoleKeyId = 49,
+                             kAuthBadMaster = 50, kAuthBadSlave = 51, kAuthBadConsole = 52, kNotKeyed = 53,
+                             kTareFx = 54, kTareFy = 55, kTareFz = 56, kTareMz = 57;
 inline constexpr std::size_t kCount = 58;
 }  // namespace status
 // BOX_TRACE: the tare bias rides in one multiplexed slot, a component per frame (kTareSel = cycle % 4).
 namespace trace {
 inline constexpr std::size_t kCycle = 2, kPx = 3, kPy = 4, kPz = 5, kPa = 6, kTcx = 7, kTcy = 8, kTareSel = 9,
-                             kTca = 10, kDtot = 11, kPivot = 12, kRamp = 13, kFmx = 14, kFmy = 15, kFmz = 16,
-                             kMmz = 17, kTareFx = 18, kTareFy = 19, kTareFz = 20, kTareMz = 21;
+                             kTca = 10, kDtot = 11, kPivot = 12, kRamp = 13, kFmx = 14, kFmy = 15, kFmz = 16, kMmz = 17,
+                             kTareFx = 18, kTareFy = 19, kTareFz = 20, kTareMz = 21;
 inline constexpr std::size_t kCount = 22;
 }  // namespace trace
 // KEY_HELLO_* (one per link) and KEY_SESSION
