@@ -8,6 +8,13 @@
 // demand or optional), the E2E data ID of each message (E2EDataId), the value
 // tables, and "NA" for the raw value reserved as not available.
 //
+// Multiplexed messages (SignalDef::mux; BOX_STATUS by Page, BOX_TRACE by
+// TareSel) use the DBC's simple multiplexing: the selector is "SG_ Page M :",
+// a page's signals "SG_ Name m<page> :", the signals of every frame plain.
+// Signals of different pages may share bits; the table is checked for one
+// selector per message, pages within the selector's raw range and no overlap
+// within a page (a DBC reader would decode such a frame ambiguously).
+//
 // Exit: 0 printed / up to date; 1 --check found a difference (or the table
 // holds text a DBC cannot carry); 2 usage.
 #include <algorithm>
@@ -85,8 +92,73 @@ std::uint32_t cycle_time_ms(proto::Msg m) {
   return 0;
 }
 
+/// The multiplex indicator of a signal: "" (in every frame), " M" (the page
+/// selector) or " m<page>" (only in frames whose selector is <page>).
+std::string mux_text(const proto::SignalDef& s) {
+  if (s.mux == proto::kMuxSelector) {
+    return " M";
+  }
+  if (s.mux >= 0) {
+    return " m" + std::to_string(static_cast<int>(s.mux));
+  }
+  return "";
+}
+
 /// Raw value of a signal's "not available" marker (the most negative raw).
 long long na_raw(const proto::SignalDef& s) { return -(1LL << (s.length - 1U)); }
+
+/// Whether two signals of one message can be in the same frame: both in every
+/// frame, or one of them in every frame, or both on the same page.
+bool same_frame(const proto::SignalDef& a, const proto::SignalDef& b) {
+  return a.mux < 0 || b.mux < 0 || a.mux == b.mux;
+}
+
+/// The multiplexing rules a DBC reader relies on (see the header comment).
+bool check_layout(const proto::MessageDef& m, std::string* error) {
+  const std::size_t sel = proto::mux_selector(m);
+  std::size_t selectors = 0;
+  for (std::size_t i = 0; i < m.signal_count; ++i) {
+    const proto::SignalDef& s = m.signals[i];
+    const std::string name = std::string(m.name) + "." + s.name;
+    if (s.length == 0 || s.length > 64 || s.start_bit + s.length > 8U * m.len) {
+      *error = name + " does not fit in the frame";
+      return false;
+    }
+    if (s.mux == proto::kMuxSelector) {
+      ++selectors;
+    } else if (s.mux >= 0) {
+      if (sel >= m.signal_count) {
+        *error = name + " belongs to page " + std::to_string(static_cast<int>(s.mux)) +
+                 " but the message has no page selector";
+        return false;
+      }
+      if (m.signals[sel].length < 64 && static_cast<std::uint64_t>(s.mux) >> m.signals[sel].length != 0) {
+        *error = name + " is on a page its selector cannot carry";
+        return false;
+      }
+    } else if (s.mux != proto::kMuxAlways) {
+      *error = name + " has an unknown multiplex value";
+      return false;
+    }
+    for (std::size_t j = 0; j < i; ++j) {
+      const proto::SignalDef& t = m.signals[j];
+      const bool disjoint = s.start_bit + s.length <= t.start_bit || t.start_bit + t.length <= s.start_bit;
+      if (!disjoint && same_frame(s, t)) {
+        *error = name + " overlaps " + t.name + " in the same frame";
+        return false;
+      }
+      if (std::string(s.name) == t.name) {
+        *error = name + " is defined twice";
+        return false;
+      }
+    }
+  }
+  if (selectors > 1) {
+    *error = std::string(m.name) + " has more than one page selector";
+    return false;
+  }
+  return true;
+}
 
 bool make_dbc(std::string* out, std::string* error) {
   std::ostringstream o;
@@ -105,6 +177,12 @@ bool make_dbc(std::string* out, std::string* error) {
         *error = std::string("non-ASCII or control character in ") + m.name + "." + m.signals[i].name;
         return false;
       }
+    }
+  }
+
+  for (const proto::MessageDef& m : msgs) {
+    if (!check_layout(m, error)) {
+      return false;
     }
   }
 
@@ -142,7 +220,7 @@ bool make_dbc(std::string* out, std::string* error) {
     o << "\nBO_ " << m.id << " " << m.name << ": " << static_cast<unsigned>(m.len) << " " << m.sender << "\n";
     for (std::size_t i = 0; i < m.signal_count; ++i) {
       const proto::SignalDef& s = m.signals[i];
-      o << " SG_ " << s.name << " : " << s.start_bit << "|" << static_cast<unsigned>(s.length) << "@1"
+      o << " SG_ " << s.name << mux_text(s) << " : " << s.start_bit << "|" << static_cast<unsigned>(s.length) << "@1"
         << (s.is_signed ? "-" : "+") << " (" << num(s.scale) << "," << num(s.offset) << ") [" << num(s.min) << "|"
         << num(s.max) << "] " << quoted(s.unit) << " " << m.receivers << "\n";
     }
