@@ -181,7 +181,7 @@ void Core::record_command(NodeTrack& n, bool enable, std::uint64_t now_us) noexc
   n.cmd_enable = enable;
 }
 
-void Core::judge_enable(NodeTrack& n, Node which, std::uint64_t now_us) noexcept {
+void Core::judge_enable(NodeTrack& n, std::uint64_t now_us) noexcept {
   // CONTROL_SPEC 7 "Enable acknowledgement", judged on this cycle's valid
   // state against the Enable of the command it answers.
   n.disabled_sub = 0;
@@ -203,7 +203,6 @@ void Core::judge_enable(NodeTrack& n, Node which, std::uint64_t now_us) noexcept
   if (n.disabled_sub == 0 && n.cmd_enable && !n.acked && past_window) {
     n.disabled_sub = sub::kDisabledNoAck;
   }
-  (void)which;
 }
 
 void Core::update_alive(NodeTrack& n, std::uint64_t now_us, std::uint32_t timeout_ms) noexcept {
@@ -591,23 +590,21 @@ void Core::run_engage_active(double dt_s, Outputs& out) noexcept {
       to_idle(Event::kAlignTimeout);
       return;
     }
-    {
-      master_target(3) = -e.K_align * err - e.B_align * master_.state.vel(3);
-      Vec4 raw = master_target;
-      int which = 0;
-      if (exceeds(raw, m_lim, lim.fault_factor, &which)) {
-        latch(FaultCode::kOutputLimit, which == 1 ? sub::kOutMasterForce : sub::kOutMasterTorque);
-        return;
-      }
-      master_target = saturate_master(raw, Vec4::Zero(), m_lim, &limit_flags_);
-      bool limited = false;
-      out.master.wrench = rate_limit(prev_master_cmd_, master_target, m_rate, dt_s, &limited);
-      if (limited) limit_flags_ |= kLimitMasterRate;
-      out.master.enable = true;
-      out.slave.wrench = Vec4::Zero();
-      out.slave.enable = (phase_ == EngagePhase::kAck);
+    master_target(3) = -e.K_align * err - e.B_align * master_.state.vel(3);
+    Vec4 raw = master_target;
+    int which = 0;
+    if (exceeds(raw, m_lim, lim.fault_factor, &which)) {
+      latch(FaultCode::kOutputLimit, which == 1 ? sub::kOutMasterForce : sub::kOutMasterTorque);
       return;
     }
+    master_target = saturate_master(raw, Vec4::Zero(), m_lim, &limit_flags_);
+    bool limited = false;
+    out.master.wrench = rate_limit(prev_master_cmd_, master_target, m_rate, dt_s, &limited);
+    if (limited) limit_flags_ |= kLimitMasterRate;
+    out.master.enable = true;
+    out.slave.wrench = Vec4::Zero();
+    out.slave.enable = (phase_ == EngagePhase::kAck);
+    return;
   } else if (phase_ == EngagePhase::kRamp) {
     // (3) release HOLD and ramp s from 0 to 1 over ramp_ms.
     ramp_s_ = std::min(1.0, ramp_s_ + dt_s * 1000.0 / static_cast<double>(params_.engage.ramp_ms));
@@ -779,8 +776,8 @@ Outputs Core::step(std::uint64_t now_us, const Inputs& in) noexcept {
   update_alive(slave_, now_us, params_.watchdog.slave_timeout_ms);
   master_.fresh = fresh_state(master_);
   slave_.fresh = fresh_state(slave_);
-  judge_enable(master_, Node::kMaster, now_us);
-  judge_enable(slave_, Node::kSlave, now_us);
+  judge_enable(master_, now_us);
+  judge_enable(slave_, now_us);
   if (in.foreign_frames > 0) {
     have_foreign_ = true;
     foreign_us_ = now_us;

@@ -88,7 +88,7 @@ class Core {
   };
 
   void ingest(NodeTrack& n, const NodeInput& in, std::uint64_t now_us, Node which) noexcept;
-  void judge_enable(NodeTrack& n, Node which, std::uint64_t now_us) noexcept;
+  void judge_enable(NodeTrack& n, std::uint64_t now_us) noexcept;
   void record_command(NodeTrack& n, bool enable, std::uint64_t now_us) noexcept;
   bool within_hold(bool have, std::uint64_t last_us, std::uint64_t now_us) const noexcept;
   bool cause_present(FaultCode code, const Inputs& in, std::uint16_t* sub) const noexcept;
