@@ -45,30 +45,53 @@ class AgreesWithProtocolSource(unittest.TestCase):
         with open(PROTOCOL_CC) as f:
             text = f.read()
         rows = re.findall(r'\{"(\w+)",\s*(kId\w+),\s*(\d+),\s*(0x[0-9A-Fa-f]+)', text)
-        self.assertEqual(len(rows), 7)
+        self.assertEqual(len(rows), 11)  # frames v2: the 7 of v1, KEY_HELLO_* and KEY_SESSION
+        self.assertEqual(set(canlog.KNOWN_DATA_IDS), {ids[kid] for _, kid, _, _ in rows})
         for _, kid, _, data_id in rows:
             self.assertEqual(canlog.KNOWN_DATA_IDS[ids[kid]], int(data_id, 16), kid)
 
     def test_test_dbc_slave_state_matches_protocol_table(self):
+        # The SLAVE_STATE rows of protocol.cc (the common head macro, then the
+        # slave's own list): int32 pose and wrench, int24 velocities (v2).
         with open(PROTOCOL_CC) as f:
             text = f.read()
         scales = {k: float(v) for k, v in re.findall(r"constexpr double (k\w+) = ([0-9.e-]+);", text)}
-        i32 = {n: (int(sb), scales[sc]) for n, sb, sc in re.findall(r'CUTBOX_I32\("(\w+)",\s*(\d+),\s*(k\w+)', text)}
+        head = text[text.index("#define CUTBOX_STATE_HEAD"):text.index("constexpr SignalDef kMasterStateSignals")]
+        start = text.index("constexpr SignalDef kSlaveStateSignals")
+        own = text[start:text.index("};", start)]
+        rows = re.findall(r'CUTBOX_I(32|24)\("(\w+)",\s*(\d+),\s*(k\w+)', head + own)
+        table = {n: (int(sb), int(bits), scales[sc]) for bits, n, sb, sc in rows}
+        self.assertEqual(set(table), {"Px", "Py", "Pz", "Yaw", "Vx", "Vy", "Vz", "YawRate", "Fex", "Fey", "Fez", "Mez"})
+        self.assertEqual({n for n, v in table.items() if v[1] == 24}, {"Vx", "Vy", "Vz", "YawRate"})
         db = canlog.Database(S.TEST_DBC)
         m = db.message("SLAVE_STATE")
         self.assertEqual((m.can_id, m.length, m.data_id), (SLAVE, 64, 0xCB03))
-        for name in ("Px", "Py", "Pz", "Yaw", "Vx", "Vy", "Vz", "YawRate", "Fex", "Fey", "Fez", "Mez"):
+        for name, (start_bit, bits, scale) in table.items():
             s = m.signal(name)
-            self.assertEqual((s.start_bit, s.length, s.signed, s.little_endian), (i32[name][0], 32, True, True), name)
-            self.assertAlmostEqual(s.factor, i32[name][1], places=15)
+            self.assertEqual((s.start_bit, s.length, s.signed, s.little_endian), (start_bit, bits, True, True), name)
+            self.assertAlmostEqual(s.factor, scale, places=15)
 
     @unittest.skipUnless(os.path.isfile(PROJECT_DBC), "config/cutbox.dbc not present")
-    def test_project_dbc_slave_state_equals_test_dbc(self):
-        mine = canlog.Database(S.TEST_DBC).message("SLAVE_STATE")
-        theirs = canlog.Database(PROJECT_DBC).message("SLAVE_STATE")
-        self.assertEqual((theirs.can_id, theirs.length, theirs.data_id), (mine.can_id, mine.length, mine.data_id))
-        key = lambda s: (s.name, s.start_bit, s.length, s.signed, s.little_endian, round(s.factor, 15), s.offset)
-        self.assertEqual(sorted(map(key, theirs.signals)), sorted(map(key, mine.signals)))
+    def test_project_dbc_and_test_dbc_agree(self):
+        # The states whole; BOX_STATUS and BOX_TRACE: every signal of the test
+        # subset as in the project DBC, page (multiplex) included.
+        mine_db = canlog.Database(S.TEST_DBC)
+        theirs_db = canlog.Database(PROJECT_DBC)
+        key = lambda s: (s.name, s.start_bit, s.length, s.signed, s.little_endian, round(s.factor, 15), s.offset,
+                         s.mux)
+        for name in ("MASTER_STATE", "SLAVE_STATE", "BOX_STATUS", "BOX_TRACE"):
+            with self.subTest(name):
+                mine, theirs = mine_db.message(name), theirs_db.message(name)
+                self.assertEqual((theirs.can_id, theirs.length, theirs.data_id), (mine.can_id, mine.length, mine.data_id))
+                if name.endswith("_STATE"):
+                    self.assertEqual(sorted(map(key, theirs.signals)), sorted(map(key, mine.signals)))
+                else:
+                    self.assertLessEqual(set(map(key, mine.signals)), set(map(key, theirs.signals)))
+        self.assertEqual(theirs_db.message("BOX_STATUS").pages(), (0, 1))
+        self.assertEqual(theirs_db.message("BOX_TRACE").pages(), (0, 1, 2, 3))
+        self.assertNotIn("TauCz", {s.name for s in theirs_db.message("BOX_TRACE").signals})
+        for can_id, data_id in canlog.KNOWN_DATA_IDS.items():
+            self.assertEqual(theirs_db.messages[can_id].data_id, data_id, hex(can_id))
 
 
 class ParseLines(unittest.TestCase):
@@ -247,8 +270,12 @@ class Decode(unittest.TestCase):
                 "Px": rng.uniform(-0.2, 0.2), "Py": rng.uniform(-0.2, 0.2), "Pz": rng.uniform(-0.05, 0.05),
                 "Yaw": rng.uniform(-math.pi, math.pi), "Fex": rng.uniform(-30, 30), "Fey": rng.uniform(-30, 30),
                 "Fez": rng.uniform(-30, 30), "Mez": rng.uniform(-2, 2), "Vx": rng.uniform(-1, 1),
+                "Vy": rng.uniform(-8.3, 8.3), "YawRate": rng.uniform(-16.7, 16.7),
                 "EchoCycle": int(rng.integers(0, 2**32)), "Deadman": int(rng.integers(0, 2)), "Buttons": int(rng.integers(0, 256)),
+                "ChainClosed": int(rng.integers(0, 2)), "Limited": int(rng.integers(0, 2)),
             }
+            if i % 23 == 5:
+                v["Vz"] = math.nan  # int24 "not available": raw -2^23
             if i % 17 == 3:
                 v["Px"] = math.nan
             vals.append(v)
@@ -272,7 +299,8 @@ class Decode(unittest.TestCase):
                 if isinstance(x, float) and math.isnan(x):
                     self.assertTrue(math.isnan(got) and math.isnan(ref[name]))
                     continue
-                step = {"Fex": 1e-4, "Fey": 1e-4, "Fez": 1e-4, "Mez": 1e-5, "Vx": 1e-6}.get(name, 1e-7 if name[0] in "PY" else 1.0)
+                step = {"Fex": 1e-4, "Fey": 1e-4, "Fez": 1e-4, "Mez": 1e-5, "Vx": 1e-6, "Vy": 1e-6, "YawRate": 2e-6,
+                        "Yaw": 1e-7}.get(name, 1e-7 if name[0] == "P" else 1.0)
                 self.assertLessEqual(abs(got - x), step / 2 + 1e-12, name)
                 self.assertEqual(got, ref[name], name)
 
@@ -310,6 +338,22 @@ class Decode(unittest.TestCase):
         self.assertEqual(len(s["t_s"]), 30)
         self.assertAlmostEqual(s["t_s"][-1], 0.029)
 
+    def test_slave_velocities_are_int24(self):
+        # v2: Vx..YawRate are 24 bits at 224, 248, 272, 296; what a 32-bit
+        # reading would take for Vx's upper byte is Vy's low byte.
+        fr = self.fr
+        d = S.encode_frame(fr, {"Vx": -1e-6, "Vy": 0.0, "YawRate": 16.777214}, 1, 0xCB03)
+        self.assertEqual(d[28:31], bytes([0xFF, 0xFF, 0xFF]))
+        self.assertEqual(d[31], 0)
+        path = write([S.candump_line(1_000_000, "vcan1", SLAVE, d)])
+        try:
+            dec = self.db.decode_series(canlog.read_candump(path).series[SLAVE])
+        finally:
+            os.unlink(path)
+        self.assertEqual(dec.values["Vx"][0], -1e-6)
+        self.assertEqual(dec.values["Vy"][0], 0.0)
+        self.assertAlmostEqual(dec.values["YawRate"][0], 16.777214, places=9)
+
     def test_missing_dbc_names_the_path(self):
         with self.assertRaises(canlog.DbcError) as cm:
             canlog.Database("/nonexistent/cutbox.dbc")
@@ -323,6 +367,135 @@ class Decode(unittest.TestCase):
             self.assertIn(path, str(cm.exception))
         finally:
             os.unlink(path)
+
+
+STATUS = 0x130
+TRACE = 0x140
+PAGE0 = {"Event", "FaultSub", "E2eBadTotal", "BlockedBy"}
+PAGE1 = {"Seq0", "Seq1", "SessionLo", "SessionHi", "TareFx"}
+
+
+class Multiplexed(unittest.TestCase):
+    """BOX_STATUS pages and BOX_TRACE tare selectors (frames v2)."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.db = canlog.Database(S.TEST_DBC)
+        cls.status = S.load_canmatrix_frame(S.TEST_DBC, "BOX_STATUS")
+        cls.trace = S.load_canmatrix_frame(S.TEST_DBC, "BOX_TRACE")
+
+    def status_log(self, sessions=(0x0123456789ABCDEF,), n=40, mirror=0):
+        """Every 10th frame page 1, as the box sends them; the Session of page 1
+        frames from `sessions` in turn (one per boot)."""
+        lines, want = [], []
+        for i in range(n):
+            page = 1 if i % 10 == 9 else 0
+            session = sessions[(i // 10) % len(sessions)]
+            v = {"Page": page, "State": i % 5, "Mode": 1, "Phase": i % 6, "FaultCode": 0, "Cycle": 10 * i,
+                 "Event": 22 + i % 11, "FaultSub": 3 * i, "E2eBadTotal": i, "BlockedBy": 30,
+                 "Seq0": 1000 + i, "Seq1": 7, "SessionLo": session & 0xFFFFFFFF, "SessionHi": session >> 32,
+                 "TareFx": -1.25}
+            want.append(v)
+            d = S.encode_frame(self.status, v, i, 0xCB05)
+            lines.append(S.candump_line(1_000_000 + 10_000 * i, "vcan0", STATUS, d))
+            if i < mirror:
+                lines.append(S.candump_line(1_000_100 + 10_000 * i, "vcan1", STATUS, d))
+        return lines, want
+
+    def decode(self, lines, can_id):
+        path = write(lines)
+        try:
+            log = canlog.read_candump(path)
+        finally:
+            os.unlink(path)
+        return log, self.db.decode_series(log.series[can_id])
+
+    def test_layout_reports_the_pages(self):
+        m = self.db.message("BOX_STATUS")
+        self.assertEqual((m.selector.name, m.pages()), ("Page", (0, 1)))
+        self.assertEqual({s.name for s in m.signals if s.mux == 0}, PAGE0)
+        self.assertEqual({s.name for s in m.signals if s.mux == 1}, PAGE1)
+        self.assertIsNone(m.signal("Cycle").mux)
+        t = self.db.message("BOX_TRACE")
+        self.assertEqual((t.selector.name, t.pages()), ("TareSel", (0, 1, 2, 3)))
+        self.assertIsNone(self.db.message("SLAVE_STATE").selector)
+        self.assertEqual(self.db.message("SLAVE_STATE").pages(), ())
+
+    def test_status_pages_decode_apart_and_equal_canmatrix(self):
+        lines, want = self.status_log()
+        log, dec = self.decode(lines, STATUS)
+        self.assertEqual(dec.stats["n_out"], 40)
+        self.assertEqual(dec.stats["pages"], {0: 36, 1: 4})
+        for i, v in enumerate(want):
+            ref = self.db.decode_frame(STATUS, bytes(log.series[STATUS].data[i]))
+            self.assertEqual(set(ref), set(dec.values))
+            mine, other = (PAGE1, PAGE0) if v["Page"] == 1 else (PAGE0, PAGE1)
+            for name in other:
+                # Page 1 frames carry no page-0 field (their bits are page 1's), and the other way round.
+                self.assertTrue(math.isnan(dec.values[name][i]) and math.isnan(ref[name]), (i, name))
+            for name in mine | {"Page", "State", "Phase", "Cycle"}:
+                self.assertAlmostEqual(dec.values[name][i], v[name], places=9, msg=(i, name))
+                self.assertEqual(dec.values[name][i], ref[name], (i, name))
+
+    def test_status_samples_give_the_session_of_page_1(self):
+        s1, s2 = 0x0123456789ABCDEF, 0xFEDCBA9876543210  # two boots: the high bit set too
+        lines, _ = self.status_log(sessions=(s1, s2), mirror=5)
+        path = write(lines)
+        try:
+            st = canlog.box_status_samples(canlog.read_candump(path), self.db)
+        finally:
+            os.unlink(path)
+        self.assertEqual(st["iface"], "vcan0")
+        self.assertEqual(st["ifaces_seen"], {"vcan0": 40, "vcan1": 5})
+        self.assertEqual(list(np.flatnonzero(st["page1"])), [9, 19, 29, 39])
+        self.assertEqual(int(st["page0"].sum()), 36)
+        self.assertEqual(st["session"].dtype, np.uint64)
+        self.assertEqual([int(x) for x in st["session"][st["page1"]]], [s1, s2, s1, s2])
+        self.assertTrue(np.all(st["session"][st["page0"]] == 0))
+        self.assertEqual(st["sessions"], sorted([s1, s2]))
+        self.assertTrue(np.all(np.isnan(st["values"]["Event"][st["page1"]])))
+        self.assertEqual(list(st["values"]["Seq0"][st["page1"]]), [1009.0, 1019.0, 1029.0, 1039.0])
+        self.assertEqual(list(st["values"]["Event"][:3]), [22.0, 23.0, 24.0])
+
+    def test_status_samples_need_the_v2_status(self):
+        with self.assertRaises(canlog.DbcError):
+            canlog.box_status_samples(canlog.CanLog("x", {}, canlog.LogStats()), _v1_status_db())
+
+    def test_trace_tare_bias_one_component_per_frame(self):
+        lines, want = [], []
+        for i in range(12):
+            v = {"TareSel": i % 4, "Cycle": i, "Ramp": 1.0, "TauCx": 0.5, "TauCy": -0.5, "TauCMz": 0.01,
+                 "TareBiasFx": 1.5, "TareBiasFy": -2.25, "TareBiasFz": 3.125, "TareBiasMz": -0.0125}
+            want.append(v)
+            lines.append(S.candump_line(1_000_000 + 1000 * i, "vcan2", TRACE, S.encode_frame(self.trace, v, i, 0xCB06)))
+        log, dec = self.decode(lines, TRACE)
+        self.assertEqual(dec.stats["pages"], {0: 3, 1: 3, 2: 3, 3: 3})
+        names = ("TareBiasFx", "TareBiasFy", "TareBiasFz", "TareBiasMz")
+        for i, v in enumerate(want):
+            for k, name in enumerate(names):
+                got = dec.values[name][i]
+                if k == v["TareSel"]:
+                    self.assertAlmostEqual(got, v[name], places=9)
+                else:
+                    self.assertTrue(math.isnan(got), (i, name))
+            self.assertAlmostEqual(dec.values["TauCx"][i], 0.5)
+        self.assertNotIn("TauCz", dec.values)
+
+
+def _v1_status_db():
+    """A DBC whose BOX_STATUS is not multiplexed (frames v1)."""
+    path = write([
+        'VERSION ""', "", "NS_ :", "", "BS_:", "", "BU_: BOX", "",
+        "BO_ 304 BOX_STATUS: 48 BOX",
+        ' SG_ E2E_CRC : 0|16@1+ (1,0) [0|65535] "" BOX',
+        ' SG_ E2E_Counter : 16|8@1+ (1,0) [0|255] "" BOX',
+        ' SG_ State : 24|4@1+ (1,0) [0|15] "" BOX',
+        ' SG_ Event : 48|8@1+ (1,0) [0|255] "" BOX',
+    ])
+    try:
+        return canlog.Database(path)
+    finally:
+        os.unlink(path)
 
 
 if __name__ == "__main__":

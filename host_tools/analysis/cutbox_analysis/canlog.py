@@ -34,6 +34,16 @@ Protocol rules applied (firmware/include/cutbox/protocol.h):
 - byte 2 is the alive counter: a frame repeating the previous accepted
   counter of that message on that interface is stale (the same sample sent
   again) and dropped (counted).
+
+Multiplexed messages (frames v2: BOX_STATUS by Page, BOX_TRACE by TareSel).
+The DBC marks the selector "M" and a page's signals "m<page>" (canmatrix:
+signal.multiplex == 'Multiplexor', or the page number). A page's signals share
+bits with other pages' signals, so a frame only carries the signals of its own
+page: in the bulk path every page signal is NaN in the frames of another page
+(as canmatrix's Frame.decode, which leaves them out), and DecodedSeries.stats
+counts the frames per page. BOX_STATUS page 1 (every 10th status frame)
+carries the box's Session and the consoles' Seq, page 0 the rest of the
+diagnostics: box_status_samples() keeps both apart.
 """
 
 from __future__ import annotations
@@ -59,6 +69,8 @@ __all__ = [
     "KNOWN_DATA_IDS",
     "CAN_FD_LENGTHS",
     "slave_state_samples",
+    "box_status_samples",
+    "join_u64",
 ]
 
 CAN_FD_LENGTHS = frozenset((0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64))
@@ -75,6 +87,10 @@ KNOWN_DATA_IDS = {
     0x120: 0xCB04,  # OPERATOR_CMD
     0x130: 0xCB05,  # BOX_STATUS
     0x140: 0xCB06,  # BOX_TRACE
+    0x150: 0xCB07,  # KEY_HELLO_MASTER
+    0x151: 0xCB08,  # KEY_HELLO_SLAVE
+    0x152: 0xCB09,  # KEY_HELLO_CONSOLE
+    0x158: 0xCB0A,  # KEY_SESSION
 }
 
 _MAX_LINE = 512
@@ -541,6 +557,7 @@ class SignalLayout:
     factor: float
     offset: float
     unit: str
+    mux: object = None  # None: in every frame; "M": the page selector; int: only in frames of that page
 
 
 @dataclass(frozen=True)
@@ -558,6 +575,18 @@ class MessageLayout:
             if s.name == name:
                 return s
         raise DbcError(f"message {self.name} has no signal {name}")
+
+    @property
+    def selector(self) -> SignalLayout | None:
+        """The page selector of a multiplexed message, else None."""
+        for s in self.signals:
+            if s.mux == "M":
+                return s
+        return None
+
+    def pages(self) -> tuple:
+        """The pages that have signals of their own, sorted (empty: not multiplexed)."""
+        return tuple(sorted({s.mux for s in self.signals if isinstance(s.mux, int)}))
 
 
 @dataclass
@@ -627,9 +656,14 @@ class Database:
                     float(s.factor),
                     float(s.offset),
                     str(s.unit or ""),
+                    _mux_of(s),
                 )
                 for s in fr.signals
             )
+            layout_sel = [x for x in sigs if x.mux == "M"]
+            if len(layout_sel) > 1 or (not layout_sel and any(isinstance(x.mux, int) for x in sigs)):
+                raise DbcError(f"CAN database {path}: message {fr.name} has page signals but "
+                               f"{len(layout_sel)} page selectors (simple multiplexing needs one)")
             attrs = {str(k).lower(): v for k, v in getattr(fr, "attributes", {}).items()}
             attr = attrs.get("e2edataid")
             if attr not in (None, ""):
@@ -655,8 +689,9 @@ class Database:
         fr = self._frames.get(can_id)
         if fr is None:
             raise DbcError(f"CAN database {self.path} has no message with id 0x{can_id:X}")
-        out = {}
+        # canmatrix leaves out the signals of the other pages: NaN here, as in decode_series.
         layouts = {s.name: s for s in self.messages[can_id].signals}
+        out = {name: float("nan") for name in layouts}
         for name, dec in fr.decode(bytes(data)).items():
             lay = layouts[name]
             raw = int(dec.raw_value)
@@ -713,6 +748,15 @@ class Database:
             "n_out": len(s),
             "e2e": e2e,
         }
+        sel = m.selector
+        if sel is not None:
+            # A page's signals are in its own frames only (they share bits with other pages).
+            page = values[sel.name]
+            for sig in m.signals:
+                if isinstance(sig.mux, int):
+                    values[sig.name] = np.where(page == sig.mux, values[sig.name], np.nan)
+            pages, counts = np.unique(page.astype(np.int64), return_counts=True) if len(page) else ([], [])
+            stats["pages"] = {int(p): int(c) for p, c in zip(pages, counts)}
         return DecodedSeries(m.name, m.can_id, s.t_us, s.iface, values, stats)
 
     def _extract(self, sig: SignalLayout, data: np.ndarray, m: MessageLayout) -> np.ndarray:
@@ -737,6 +781,24 @@ class Database:
             phys[na] = np.nan
             return phys
         return _scale(raw.astype(np.float64), sig)
+
+
+def _mux_of(sig):
+    """canmatrix's multiplex attribute as SignalLayout.mux: None, "M" or the page."""
+    if getattr(sig, "is_multiplexer", False) or getattr(sig, "multiplex", None) == "Multiplexor":
+        return "M"
+    val = getattr(sig, "mux_val", None)
+    return None if val is None else int(val)
+
+
+def join_u64(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Two decoded 32-bit words (float64, exact) as one uint64 array; NaN rows give 0."""
+    lo = np.asarray(lo, dtype=np.float64)
+    hi = np.asarray(hi, dtype=np.float64)
+    ok = np.isfinite(lo) & np.isfinite(hi)
+    out = np.zeros(lo.shape, dtype=np.uint64)
+    out[ok] = (hi[ok].astype(np.uint64) << np.uint64(32)) | lo[ok].astype(np.uint64)
+    return out
 
 
 def _scale(raw: np.ndarray, sig: SignalLayout) -> np.ndarray:
@@ -795,5 +857,58 @@ def slave_state_samples(log: CanLog, db: Database, iface: str | None = None, che
         "iface": iface,
         "ifaces_seen": seen,
         "t0_us": t0,
+        "decode": dec.stats,
+    }
+
+
+BOX_STATUS = "BOX_STATUS"
+_STATUS_COMMON = ("State", "Mode", "Phase", "FaultCode", "Cycle")
+
+
+def box_status_samples(log: CanLog, db: Database, iface: str | None = None, check_e2e: bool = True) -> dict:
+    """BOX_STATUS decoded and split by page, sorted by time.
+
+    The box sends the same status frame on each bus it serves; `iface` None
+    takes the interface with the most BOX_STATUS frames. Returns a dict with
+    "t_us" (int64), "page" (int64), "values" (signal name -> float64, NaN where
+    the frame's page does not carry the signal), "page0" / "page1" (boolean
+    masks), "session" (uint64: the box's Session on page-1 frames, 0 on the
+    others), "sessions" (the distinct Sessions seen, sorted: more than one in
+    a log means the box rebooted), "iface", "ifaces_seen" and "decode".
+    Raises DbcError when the DBC lacks BOX_STATUS, its Page selector or the
+    signals used here.
+    """
+    m = db.message(BOX_STATUS)
+    if m.selector is None or m.selector.name != "Page":
+        raise DbcError(f"CAN database {db.path}: {BOX_STATUS} is not multiplexed by Page (frames v2)")
+    for name in _STATUS_COMMON + ("SessionLo", "SessionHi"):
+        m.signal(name)
+    series = log.series.get(m.can_id)
+    empty_i = np.zeros(0, dtype=np.int64)
+    if series is None or len(series) == 0:
+        return {"t_us": empty_i, "page": empty_i, "values": {s.name: np.zeros(0) for s in m.signals},
+                "page0": np.zeros(0, dtype=bool), "page1": np.zeros(0, dtype=bool),
+                "session": np.zeros(0, dtype=np.uint64), "sessions": [], "iface": iface, "ifaces_seen": {},
+                "decode": {"n_in": 0, "n_out": 0}}
+    names, counts = np.unique(series.iface, return_counts=True)
+    seen = {str(k): int(v) for k, v in zip(names, counts)}
+    if iface is None:
+        iface = str(names[np.argmax(counts)])
+    dec = db.decode_series(series.select(series.iface == iface), check_e2e=check_e2e)
+    order = np.argsort(dec.t_us, kind="stable")
+    values = {k: a[order] for k, a in dec.values.items()}
+    page = values["Page"].astype(np.int64)
+    session = join_u64(values["SessionLo"], values["SessionHi"])
+    session[page != 1] = 0
+    return {
+        "t_us": dec.t_us[order],
+        "page": page,
+        "values": values,
+        "page0": page == 0,
+        "page1": page == 1,
+        "session": session,
+        "sessions": sorted({int(x) for x in session[page == 1]}),
+        "iface": iface,
+        "ifaces_seen": seen,
         "decode": dec.stats,
     }
