@@ -28,7 +28,8 @@ constexpr const char* kHelp =
     "  --shared    all of them on one bus (BOX_STATUS once)\n"
     "OPERATOR_CMD is sent on demand; it is counted at a worst-case 10 Hz (--operator-hz) on\n"
     "every control bus. BOX_TRACE (--trace) is outside the control budget: it is shown on\n"
-    "its own interface and never changes the verdict.\n"
+    "its own interface and never changes the verdict. KEY_HELLO_* and KEY_SESSION (the key\n"
+    "handshake) run outside ENGAGE/ACTIVE only: listed with rate 0, not in the control budget.\n"
     "\n"
     "Frames: CAN FD base format with bit-rate switch; the arbitration phase (SOF..BRS, CRC\n"
     "delimiter..IFS) at the arbitration rate, the data phase (ESI, DLC, data, stuff count,\n"
@@ -74,14 +75,14 @@ void print_report(const busload::LoadConfig& cfg, const busload::LoadReport& r) 
   std::printf("CAN FD, ISO 11898-1:2015 base format, BRS, worst-case stuffing\n");
   std::printf("arbitration %u bit/s, data %u bit/s, box period %u us, %s\n\n", cfg.arb_bps, cfg.data_bps, cfg.period_us,
               cfg.shared ? "one shared bus" : "separate master and slave buses");
-  std::printf("%-13s %4s %8s %9s %10s %10s\n", "message", "len", "arb bits", "data bits", "frame us", "rate Hz");
+  std::printf("%-17s %4s %8s %9s %10s %10s\n", "message", "len", "arb bits", "data bits", "frame us", "rate Hz");
   for (std::size_t i = 0; i < proto::kMessageCount; ++i) {
     const auto m = static_cast<proto::Msg>(i);
     if (m == proto::Msg::kBoxTrace && !cfg.trace) {
       continue;
     }
     const busload::FdBitCount b = busload::fd_frame_bits(proto::message(m).len);
-    std::printf("%-13s %4u %8u %9u %10.2f %10.1f\n", proto::message(m).name, b.payload_bytes, b.arb_bits(),
+    std::printf("%-17s %4u %8u %9u %10.2f %10.1f\n", proto::message(m).name, b.payload_bytes, b.arb_bits(),
                 b.data_bits(), busload::frame_time_us(b, cfg.arb_bps, cfg.data_bps), busload::message_rate_hz(m, cfg));
   }
   std::printf("\n");

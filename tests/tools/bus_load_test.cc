@@ -61,9 +61,44 @@ TEST(FdBits, CrcLengthSwitchesAboveSixteenBytes) {
   // 20 bytes: 165 + floor(181/4) - 4 = 41 stuff + 4 + 21 + 7 = 238.
   EXPECT_EQ(fd_frame_bits(20).crc, 21U);
   EXPECT_EQ(fd_frame_bits(20).data_bits(), 238U);
-  // 24 bytes (the commands): 197 + 49 + 4 + 21 + 7 = 278 -> 34 + 55.6 = 89.6 us.
+  // 24 bytes (OPERATOR_CMD, KEY_HELLO_*): 197 + 49 + 4 + 21 + 7 = 278 -> 34 + 55.6 = 89.6 us.
   EXPECT_EQ(fd_frame_bits(24).data_bits(), 278U);
   EXPECT_NEAR(frame_time_us(fd_frame_bits(24), 1000000, 5000000), 89.6, 1e-9);
+}
+
+TEST(FdBits, ThirtyTwoBytePayloadByHand) {
+  // The v2 commands (MASTER_CMD, SLAVE_CMD) and KEY_SESSION:
+  //   ESI 1 + DLC 4 + 32 x 8 data                                     = 261
+  //   stuffed region SOF..data = 17 + 261 = 278 bits: floor(277 / 4) = 69,
+  //   4 of them in the arbitration phase                              -> 65
+  //   stuff count 4 + CRC-21 (> 16 bytes)                             = 25
+  //   fixed stuff bits: 1 + (25 - 1) / 4                              =  7
+  //                                         data = 261 + 65 + 25 + 7 = 358
+  // At 1 Mbit/s and 5 Mbit/s: 34 us + 358 / 5 us = 105.6 us.
+  const FdBitCount b = fd_frame_bits(32);
+  EXPECT_EQ(b.payload_bytes, 32U);
+  EXPECT_EQ(b.data_fields, 261U);
+  EXPECT_EQ(b.data_stuff, 65U);
+  EXPECT_EQ(b.crc, 21U);
+  EXPECT_EQ(b.crc_fixed_stuff, 7U);
+  EXPECT_EQ(b.data_bits(), 358U);
+  EXPECT_EQ(b.arb_bits(), 34U);
+  EXPECT_NEAR(frame_time_us(b, 1000000, 5000000), 105.6, 1e-9);
+}
+
+TEST(FdBits, FrameSetLengthsAreTheV2Table) {
+  // The bus load below is computed for these lengths (DESIGN.md "Frames v2"):
+  // a change of the table must show up here and in the figures.
+  EXPECT_EQ(proto::message(proto::Msg::kMasterCmd).len, 32U);
+  EXPECT_EQ(proto::message(proto::Msg::kSlaveCmd).len, 32U);
+  EXPECT_EQ(proto::message(proto::Msg::kMasterState).len, 64U);
+  EXPECT_EQ(proto::message(proto::Msg::kSlaveState).len, 64U);
+  EXPECT_EQ(proto::message(proto::Msg::kOperatorCmd).len, 24U);
+  EXPECT_EQ(proto::message(proto::Msg::kBoxStatus).len, 64U);
+  EXPECT_EQ(proto::message(proto::Msg::kBoxTrace).len, 64U);
+  for (std::size_t i = 0; i < proto::kMessageCount; ++i) {
+    EXPECT_TRUE(is_fd_length(proto::messages()[i].len)) << proto::messages()[i].name;
+  }
 }
 
 TEST(FdBits, LengthsBetweenDlcStepsArePadded) {
@@ -85,6 +120,25 @@ TEST(BusLoad, StatusRateFollowsTheBoxPeriod) {
   EXPECT_DOUBLE_EQ(message_rate_hz(proto::Msg::kBoxStatus, cfg), 50.0);
 }
 
+TEST(BusLoad, KeyHandshakeIsOutsideTheControlPhase) {
+  // KEY_HELLO_* and KEY_SESSION run outside ENGAGE/ACTIVE only: no load in
+  // the budget, and no frame of theirs on any bus of the report.
+  const LoadConfig cfg;
+  for (const proto::Msg m : {proto::Msg::kKeyHelloMaster, proto::Msg::kKeyHelloSlave, proto::Msg::kKeyHelloConsole,
+                             proto::Msg::kKeySession}) {
+    EXPECT_EQ(message_rate_hz(m, cfg), 0.0) << proto::message(m).name;
+  }
+  for (const bool shared : {false, true}) {
+    LoadConfig c;
+    c.shared = shared;
+    for (const BusLoad& bus : compute_load(c).buses) {
+      for (const FrameLoad& f : bus.frames) {
+        EXPECT_GT(f.rate_hz, 0.0) << bus.name << " " << proto::message(f.msg).name;
+      }
+    }
+  }
+}
+
 TEST(BusLoad, DefaultParametersAreWithinBudget) {
   const SourceResult src = load_param_source(std::string(CUTBOX_SOURCE_DIR) + "/config/params.toml");
   ASSERT_TRUE(src.ok());
@@ -95,25 +149,37 @@ TEST(BusLoad, DefaultParametersAreWithinBudget) {
   cfg.arb_bps = p.bus.arb_bitrate_bps;
   cfg.data_bps = p.bus.data_bitrate_bps;
   cfg.period_us = p.loop.period_us;
+  cfg.trace_decimation = p.trace.decimation;  // as cutbox-busload --params
 
   const LoadReport sep = compute_load(cfg);
   ASSERT_EQ(sep.buses.size(), 2U);
   EXPECT_TRUE(sep.ok());
-  // master: 89.6 + 137.6 us per ms + 137.6 us at 100 Hz + 56.6 us at 10 Hz
-  //       = 0.0896 + 0.1376 + 0.01376 + 0.000566 = 24.15 %
-  EXPECT_NEAR(sep.buses[0].load, 0.0896 + 0.1376 + 0.01376 + 0.000566, 1e-9);
-  // slave: 89.6 + 169.6 + 13.76 + 0.566 = 27.35 %
-  EXPECT_NEAR(sep.buses[1].load, 0.0896 + 0.1696 + 0.01376 + 0.000566, 1e-9);
+  // Frames v2 at 1 Mbit/s / 5 Mbit/s, 1 kHz (frame times from the tests above):
+  //   MASTER_CMD / SLAVE_CMD      32 bytes  105.6 us x 1000 Hz = 0.1056
+  //   MASTER_STATE / SLAVE_STATE  64 bytes  169.6 us x 1000 Hz = 0.1696
+  //   BOX_STATUS                  64 bytes  169.6 us x  100 Hz = 0.01696
+  //   OPERATOR_CMD                24 bytes   89.6 us x   10 Hz = 0.000896
+  // master: 0.1056 + 0.1696 + 0.01696 + 0.000896 = 0.293056 = 29.31 % (budget 30 %)
+  EXPECT_NEAR(sep.buses[0].load, 0.1056 + 0.1696 + 0.01696 + 0.000896, 1e-9);
+  EXPECT_NEAR(sep.buses[0].load, 0.293056, 1e-9);
+  // slave: the same frame sizes and rates: 29.31 %
+  EXPECT_NEAR(sep.buses[1].load, 0.1056 + 0.1696 + 0.01696 + 0.000896, 1e-9);
+  EXPECT_LE(sep.buses[0].load, kBudgetSeparate);
   EXPECT_LE(sep.buses[1].load, kBudgetSeparate);
 
   cfg.shared = true;
   cfg.trace = true;
   const LoadReport shared = compute_load(cfg);
   ASSERT_EQ(shared.buses.size(), 2U);  // shared + trace
-  EXPECT_NEAR(shared.buses[0].load, 2 * 0.0896 + 0.1376 + 0.1696 + 0.01376 + 0.000566, 1e-9);
+  // shared: both commands and both states, BOX_STATUS once, OPERATOR_CMD:
+  //   2 x 0.1056 + 2 x 0.1696 + 0.01696 + 0.000896 = 0.568256 = 56.83 % (budget 60 %)
+  EXPECT_NEAR(shared.buses[0].load, 2 * 0.1056 + 2 * 0.1696 + 0.01696 + 0.000896, 1e-9);
+  EXPECT_NEAR(shared.buses[0].load, 0.568256, 1e-9);
   EXPECT_TRUE(shared.ok());
   EXPECT_EQ(shared.buses[1].name, "trace");
   EXPECT_EQ(shared.buses[1].budget, 0.0);  // outside the control budget: no verdict
+  // trace: BOX_TRACE 64 bytes, 169.6 us every trace.decimation cycles
+  EXPECT_NEAR(shared.buses[1].load, 0.1696 / static_cast<double>(p.trace.decimation), 1e-9);
 }
 
 TEST(BusLoad, SlowDataPhaseIsOverBudget) {
