@@ -20,7 +20,8 @@ namespace cutbox {
 /// A fixed-capacity FIFO of frames.
 class FrameRing {
  public:
-  static constexpr std::size_t kCapacity = 256;
+  /// Room for a flood test's 1000 frames queued for the box in one cycle.
+  static constexpr std::size_t kCapacity = 1024;
   bool push(const proto::CanFrame& f) noexcept {
     if (count_ == kCapacity) {
       return false;

@@ -101,8 +101,8 @@ struct SocketCanConfig {
   std::string ifname;          ///< e.g. "can0", "vcan0"
   std::uint8_t bus_index = 0;  ///< stamped into received frames (CanFrame::iface)
   /// 11-bit IDs to receive; empty: receive no data frames (a transmit-only
-  /// port, e.g. the trace interface).
-  std::array<std::uint32_t, 8> rx_ids{};
+  /// port, e.g. the trace interface). Room for every ID of the protocol table.
+  std::array<std::uint32_t, 16> rx_ids{};
   std::size_t rx_id_count = 0;
   bool error_frames = true;  ///< subscribe error frames (socketcan_error_mask())
 };

@@ -1,5 +1,7 @@
 #include "box_loop.h"
 
+#include <algorithm>
+
 #include "cutbox/node_codec.h"
 
 namespace cutbox {
@@ -15,18 +17,36 @@ Port* BoxLoop::port_for(std::uint8_t iface) const noexcept {
       return ports_.slave;
     case kBusTrace:
       return ports_.trace;
+    case kBusConsole:
+      return ports_.console;
     default:
       return nullptr;
   }
 }
 
-void BoxLoop::cycle() noexcept {
-  std::size_t n = 0;
-  if (ports_.master != nullptr) {
-    n += ports_.master->recv_all(rx_.data(), rx_.size());
+std::size_t BoxLoop::drain(Port* p, std::uint8_t bus, std::size_t at) noexcept {
+  if (p == nullptr || at >= rx_.size()) {
+    return 0;
   }
-  if (ports_.slave != nullptr && ports_.slave != ports_.master) {
-    n += ports_.slave->recv_all(rx_.data() + n, rx_.size() - n);
+  const std::size_t budget = std::min(Box::kRxBudgetPerBus, rx_.size() - at);
+  const std::size_t n = p->recv_all(rx_.data() + at, budget);
+  if (n >= budget) {
+    ++counters_.rx_budget_hits[bus];
+  }
+  return n;
+}
+
+void BoxLoop::cycle() noexcept {
+  // Each port its own budget and its own part of rx_ (3 x kRxBudgetPerBus =
+  // kMaxRxPerCycle): a flood on one bus leaves the others' frames to be read
+  // in this cycle; the flood's surplus waits in its kernel queue.
+  static_assert(Box::kMaxRxPerCycle >= 3 * Box::kRxBudgetPerBus, "one budget per read bus");
+  std::size_t n = drain(ports_.master, kBusMaster, 0);
+  if (ports_.slave != ports_.master) {
+    n += drain(ports_.slave, kBusSlave, n);
+  }
+  if (ports_.console != ports_.master && ports_.console != ports_.slave) {
+    n += drain(ports_.console, kBusConsole, n);
   }
   counters_.rx_frames += n;
 

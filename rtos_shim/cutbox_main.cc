@@ -4,22 +4,42 @@
 //
 // Usage:
 //   cutbox --master-if IF --slave-if IF [--params FILE | --store FILE]
-//          [--trace-if IF] [--priority N] [--cpu N] [--cycles N]
-//          [--stats-json FILE] [--null-port]
+//          [--trace-if IF] [--console-if IF] [--priority N] [--cpu N]
+//          [--cycles N] [--stats-json FILE] [--null-port]
 //
 // Start: parameters (a TOML source through load_param_source(), or the A/B
-// store through load_boot_params(), read once) -> ports (SocketCAN, or
+// store through load_boot_params(), read once) -> the boot's Session (64 bits
+// from getrandom(2), see below) -> the Box -> ports (SocketCAN, or
 // LoopbackPort with --null-port) -> signal handlers -> sd_notify -> RT setup
 // and its report -> the loop (BoxLoop) -> at the end, safe commands, the
 // statistics, exit 0. The period is the parameters' loop.period_us.
 //
+// The Session (CONTROL_SPEC 7 "Requests"): every request but DISENGAGE must
+// carry it, so a request recorded in an earlier boot is refused
+// (REFUSED_SESSION). It comes from getrandom(2) without GRND_NONBLOCK: at boot
+// the call waits until the kernel's pool is initialised (on any modern system
+// it already is), never a predictable value; if the call fails the daemon
+// refuses to start. 0 is drawn again (it is what a console that knows no
+// Session sends). The Session is printed at start: it is no secret (BOX_STATUS
+// page 1 carries it); keys are.
+//
+// Buses: MASTER_* on --master-if, SLAVE_* on --slave-if (the same name: one
+// shared bus), OPERATOR_CMD on the bus named by bus.console_bus (0 master, 1
+// slave, 2 --console-if, an interface of its own: required then, refused
+// otherwise). Every read interface receives every ID of the protocol table, so
+// a frame on the wrong interface or with an ID only the box sends (another
+// sender) is judged, not filtered away; unknown IDs are filtered by the kernel.
+//
 // After any start the box is in IDLE (or in FAULT, e.g. PARAM_INVALID from a bad
-// store): the core guarantees it (an engage request already on the bus at boot
-// is a baseline, never an edge), and the daemon never sends a request itself.
+// store): the core guarantees it (requests in BOOT are not consumed, and one
+// made for an earlier boot carries another Session), and the daemon never
+// sends a request itself.
 //
 // Exit status: 0 after a stop request or --cycles; 2 bad flags (usage on
-// stderr); 1 bad parameter source (every error printed), an interface that is
-// missing, down or not CAN FD, or another start-up failure.
+// stderr), including --console-if missing or given against the image's
+// bus.console_bus; 1 bad parameter source (every error printed), no Session
+// from the OS random source, an interface that is missing, down or not CAN FD,
+// or another start-up failure.
 #include <cerrno>
 #include <cinttypes>
 #include <cstdio>
@@ -28,6 +48,7 @@
 #include <fstream>
 #include <memory>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "box_loop.h"
@@ -42,6 +63,7 @@
 #include "periodic_loop.h"
 #include "rt_setup.h"
 #include "sd_notify.h"
+#include "session.h"
 #include "socketcan_port.h"
 #include "stop_signal.h"
 
@@ -55,6 +77,7 @@ struct Options {
   std::string master_if;
   std::string slave_if;
   std::string trace_if;
+  std::string console_if;
   std::string params_path;
   std::string store_path;
   std::string stats_json;
@@ -67,13 +90,16 @@ struct Options {
 void print_usage(std::FILE* out) {
   std::fprintf(out,
                "usage: cutbox --master-if IF --slave-if IF [--params FILE | --store FILE] [--trace-if IF]\n"
-               "              [--priority N] [--cpu N] [--cycles N] [--stats-json FILE] [--null-port]\n"
+               "              [--console-if IF] [--priority N] [--cpu N] [--cycles N] [--stats-json FILE]\n"
+               "              [--null-port]\n"
                "  --master-if IF     CAN FD interface of the haptic master (e.g. can0, vcan0)\n"
                "  --slave-if IF      CAN FD interface of the slave robot; the same as --master-if: one shared bus\n"
                "  --params FILE      parameter source (TOML values over config/params.toml defaults)\n"
                "  --store FILE       boot from the A/B parameter store (read once at start)\n"
                "                     (neither: the schema defaults)\n"
                "  --trace-if IF      send BOX_TRACE on its own interface (default: on the master bus)\n"
+               "  --console-if IF    the console's own interface: required when the image's bus.console_bus\n"
+               "                     is 2, refused otherwise (0: the console on the master bus, 1: the slave bus)\n"
                "  --priority N       SCHED_FIFO priority 1..98 (default 80; 99 is the kernel's);\n"
                "                     0: stay SCHED_OTHER\n"
                "  --cpu N            pin the loop to CPU N\n"
@@ -82,7 +108,7 @@ void print_usage(std::FILE* out) {
                "  --null-port        in-process ports instead of SocketCAN (no bus): measures the loop on a\n"
                "                     kernel without CAN; the interface flags are then optional names\n"
                "The period is the parameters' loop.period_us. The box starts in IDLE (or FAULT) and never\n"
-               "engages by itself.\n");
+               "engages by itself. Its Session (64 bits from getrandom(2)) is printed at start.\n");
 }
 
 int usage_error(const std::string& msg) {
@@ -117,8 +143,8 @@ int parse_args(int argc, char** argv, Options* o) {
       o->null_port = true;
       continue;
     }
-    const char* flags_with_value[] = {"--master-if", "--slave-if", "--trace-if", "--params",    "--store",
-                                      "--priority",  "--cpu",      "--cycles",   "--stats-json"};
+    const char* flags_with_value[] = {"--master-if", "--slave-if", "--trace-if", "--console-if", "--params",
+                                      "--store",     "--priority", "--cpu",      "--cycles",     "--stats-json"};
     bool known = false;
     for (const char* f : flags_with_value) {
       known = known || a == f;
@@ -137,6 +163,11 @@ int parse_args(int argc, char** argv, Options* o) {
       o->slave_if = v;
     } else if (a == "--trace-if") {
       o->trace_if = v;
+    } else if (a == "--console-if") {
+      o->console_if = v;
+      if (o->console_if.empty()) {
+        return usage_error("--console-if needs an interface name");
+      }
     } else if (a == "--params") {
       o->params_path = v;
     } else if (a == "--store") {
@@ -169,6 +200,12 @@ int parse_args(int argc, char** argv, Options* o) {
   if (!o->null_port && (o->master_if.empty() || o->slave_if.empty())) {
     return usage_error("--master-if and --slave-if are required (or --null-port)");
   }
+  if (!o->console_if.empty() &&
+      (o->console_if == o->master_if || o->console_if == o->slave_if || o->console_if == o->trace_if)) {
+    return usage_error("--console-if " + o->console_if +
+                       " must be an interface of its own, not the master's, the slave's or the trace's (a console "
+                       "on the master or the slave bus is bus.console_bus = 0 or 1, without --console-if)");
+  }
   if (o->null_port) {
     if (o->master_if.empty()) {
       o->master_if = "null-master";
@@ -188,9 +225,16 @@ std::unique_ptr<cutbox::Port> make_port(const Options& o, const std::string& ifn
   cfg.ifname = ifname;
   cfg.bus_index = bus;
   if (receives) {
-    // What the box receives: the two device states and the operator's request.
-    cfg.rx_ids = {cutbox::proto::kIdMasterState, cutbox::proto::kIdSlaveState, cutbox::proto::kIdOperatorCmd};
-    cfg.rx_id_count = 3;
+    // Every ID of the protocol table: the box judges where each may come from
+    // (a state on the wrong bus, a request off the console bus) and notices a
+    // second sender of its own IDs (CONTROL_SPEC 7 "Bus"). Unknown IDs stay out.
+    static_assert(cutbox::proto::kMessageCount <= std::tuple_size<decltype(cfg.rx_ids)>::value,
+                  "a filter for every ID of the protocol table");
+    for (const cutbox::proto::MessageDef& m : cutbox::proto::messages()) {
+      if (cfg.rx_id_count < cfg.rx_ids.size()) {
+        cfg.rx_ids[cfg.rx_id_count++] = m.id;
+      }
+    }
   }
   cfg.error_frames = receives;
   return std::make_unique<cutbox::SocketCanPort>(cfg);
@@ -236,9 +280,55 @@ int main(int argc, char** argv) {
     }
   }
 
-  // ---- the box and its ports
+  // ---- the console's bus (flags first: a bad one exits 2 before anything is drawn or opened)
+  // An image that does not validate runs on the defaults (FAULT(PARAM_INVALID)
+  // reported on the master bus): the console is then on the master bus.
+  const bool params_ok = load_error == 0 && cutbox::validate(params).count == 0;
+  const unsigned console_bus = params_ok ? params.bus.console_bus : 0U;
+  const bool console_own = console_bus == 2U;
+  if (console_own && opt.console_if.empty()) {
+    if (!opt.null_port) {
+      return usage_error(
+          "the image's bus.console_bus is 2 (the console on an interface of its own): --console-if "
+          "IF is required");
+    }
+    opt.console_if = "null-console";
+  }
+  if (!console_own && !opt.console_if.empty()) {
+    if (params.bus.console_bus == 2U) {
+      std::fprintf(stderr,
+                   "cutbox: warning: --console-if %s ignored: the image does not validate, the box runs on the "
+                   "defaults (console on the master bus) in FAULT(PARAM_INVALID)\n",
+                   opt.console_if.c_str());
+      opt.console_if.clear();
+    } else {
+      return usage_error("--console-if " + opt.console_if + " is only for bus.console_bus = 2; the image's is " +
+                         std::to_string(console_bus) + " (the console on the " +
+                         (console_bus == 1U ? "slave" : "master") + " bus)");
+    }
+  }
+
+  // ---- the boot's Session, the box and its ports
   BoxConfig box_cfg;
+  {
+    std::string why;
+    if (!cutbox::draw_session(&box_cfg.session, &why)) {
+      std::fprintf(stderr,
+                   "cutbox: cannot draw this boot's Session from the OS random source (%s): not starting (a "
+                   "predictable Session would let a request recorded in an earlier boot act)\n",
+                   why.c_str());
+      return 1;
+    }
+  }
   box_cfg.shared_bus = (opt.master_if == opt.slave_if);
+  box_cfg.trace_own_iface = !opt.trace_if.empty() && opt.trace_if != opt.master_if;
+  auto box = std::make_unique<Box>(params, load_error, box_cfg);
+  const std::uint32_t period_us = box->core().params().loop.period_us;  // what the core runs on
+  if ((box->console_iface() == cutbox::kBusConsole) != console_own) {
+    std::fprintf(stderr, "cutbox: internal error: the box's console bus differs from the image's\n");
+    return 1;
+  }
+
   std::unique_ptr<cutbox::Port> master = make_port(opt, opt.master_if, cutbox::kBusMaster, true);
   std::unique_ptr<cutbox::Port> slave;
   if (!box_cfg.shared_bus) {
@@ -247,27 +337,25 @@ int main(int argc, char** argv) {
   cutbox::Port* slave_port = box_cfg.shared_bus ? master.get() : slave.get();
   std::unique_ptr<cutbox::Port> trace;
   cutbox::Port* trace_port = nullptr;
-  if (!opt.trace_if.empty()) {
-    if (opt.trace_if == opt.master_if) {
-      box_cfg.trace_own_iface = false;  // on the master bus: that is the default route
-    } else if (opt.trace_if == opt.slave_if) {
-      box_cfg.trace_own_iface = true;
+  if (box_cfg.trace_own_iface) {
+    if (opt.trace_if == opt.slave_if) {
       trace_port = slave_port;
     } else {
-      box_cfg.trace_own_iface = true;
       trace = make_port(opt, opt.trace_if, cutbox::kBusTrace, false);
       trace_port = trace.get();
     }
   }
-  for (cutbox::Port* p : {master.get(), slave.get(), trace.get()}) {
+  std::unique_ptr<cutbox::Port> console;
+  if (console_own) {
+    console = make_port(opt, opt.console_if, cutbox::kBusConsole, true);
+  }
+  for (cutbox::Port* p : {master.get(), slave.get(), trace.get(), console.get()}) {
     std::string err;
     if (p != nullptr && !p->open(&err)) {
       std::fprintf(stderr, "cutbox: %s\n", err.c_str());
       return 1;
     }
   }
-  auto box = std::make_unique<Box>(params, load_error, box_cfg);
-  const std::uint32_t period_us = box->core().params().loop.period_us;  // what the core runs on
 
   // ---- loop, clock, notifications, signals
   cutbox::MonotonicClock clock;
@@ -294,6 +382,7 @@ int main(int argc, char** argv) {
   ports.master = master.get();
   ports.slave = slave_port;
   ports.trace = trace_port;
+  ports.console = console.get();
   auto box_loop = std::make_unique<cutbox::BoxLoop>(*box, *loop, ports, &notifier);
 
   // ---- real time (last: mlockall(MCL_CURRENT) then covers everything built above)
@@ -308,6 +397,9 @@ int main(int argc, char** argv) {
               opt.master_if.c_str(), opt.slave_if.c_str(), box_cfg.shared_bus ? " (one shared bus)" : "",
               opt.trace_if.empty() ? "on the master bus when enabled" : opt.trace_if.c_str(),
               opt.null_port ? "in-process null ports (no bus)" : "SocketCAN FD", params_note.c_str());
+  std::printf("cutbox: session 0x%016" PRIx64 " (this boot's, from getrandom); console on %s\n", box->session(),
+              console_own ? (opt.console_if + " (its own interface)").c_str()
+                          : (console_bus == 1 ? "the slave bus" : "the master bus"));
   std::printf("cutbox: watchdog %s; running%s\n",
               notifier.watchdog_interval_us() > 0
                   ? ("WATCHDOG=1 every " + std::to_string(notifier.watchdog_interval_us() / 1000U) + " ms").c_str()
@@ -324,7 +416,7 @@ int main(int argc, char** argv) {
   report.box = box.get();
   report.box_loop = box_loop.get();
   report.rt = &rt_report;
-  for (cutbox::Port* p : {master.get(), slave.get(), trace.get()}) {
+  for (cutbox::Port* p : {master.get(), slave.get(), trace.get(), console.get()}) {
     if (p != nullptr) {
       report.ports.push_back(p);
     }

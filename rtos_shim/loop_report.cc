@@ -26,6 +26,12 @@ std::string json_string(const std::string& s) {
 
 std::string num(std::uint64_t v) { return std::to_string(v); }
 
+std::string hex64(std::uint64_t v) {
+  char buf[24];
+  std::snprintf(buf, sizeof buf, "0x%016" PRIx64, v);
+  return buf;
+}
+
 std::string num(double v) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.3f", v);
@@ -136,6 +142,8 @@ std::string run_report_json(const RunReport& r) {
          ", \"missed_deadlines\": " + std::to_string(st.missed_deadlines) + ", \"rx\": " + num(rx) +
          ", \"rx_bad\": " + num(bad) + ", \"rx_stale\": " + num(stale) +
          ", \"rx_unknown\": " + std::to_string(c.rx_unknown) + ", \"rx_dropped\": " + std::to_string(c.rx_dropped) +
+         ", \"rx_foreign\": " + std::to_string(c.rx_foreign) + ", \"rx_wrong_bus\": " + std::to_string(c.rx_wrong_bus) +
+         ", \"session\": \"" + hex64(r.box->session()) + "\"" +
          ", \"tx_failed_total\": " + std::to_string(r.box->tx_failed_total()) + "},\n";
   }
   if (r.box_loop != nullptr) {
@@ -143,7 +151,9 @@ std::string run_report_json(const RunReport& r) {
     s += "  \"loop\": {\"cycles\": " + num(c.cycles) + ", \"rx_frames\": " + num(c.rx_frames) +
          ", \"tx_frames\": " + num(c.tx_frames) + ", \"tx_failed\": " + num(c.tx_failed) +
          ", \"no_port\": " + num(c.no_port) + ", \"final_sent\": " + (c.final_sent ? "true" : "false") +
-         ", \"final_failed\": " + std::to_string(c.final_failed) + "},\n";
+         ", \"final_failed\": " + std::to_string(c.final_failed) + ", \"rx_budget_hits\": [" +
+         num(c.rx_budget_hits[kBusMaster]) + ", " + num(c.rx_budget_hits[kBusSlave]) + ", " +
+         num(c.rx_budget_hits[kBusTrace]) + ", " + num(c.rx_budget_hits[kBusConsole]) + "]},\n";
   }
   s += "  \"ports\": [";
   for (std::size_t i = 0; i < r.ports.size(); ++i) {
@@ -172,9 +182,9 @@ void print_run_report(std::FILE* out, const RunReport& r) {
     }
     std::fprintf(out,
                  "cutbox: box %s (fault %u, sub-code 0x%04X) at cycle %u; frames judged %" PRIu64 ", bad %" PRIu64
-                 ", unknown %u, dropped %u; sends failed %u\n",
+                 ", unknown %u, dropped %u, foreign sender %u, wrong bus %u; sends failed %u\n",
                  state_text(st.state), static_cast<unsigned>(st.fault), static_cast<unsigned>(st.fault_sub), st.cycle,
-                 rx, bad, c.rx_unknown, c.rx_dropped, r.box->tx_failed_total());
+                 rx, bad, c.rx_unknown, c.rx_dropped, c.rx_foreign, c.rx_wrong_bus, r.box->tx_failed_total());
   }
   if (r.box_loop != nullptr) {
     const BoxLoopCounters& c = r.box_loop->counters();

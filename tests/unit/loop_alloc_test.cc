@@ -1,7 +1,9 @@
-// Zero allocations in the daemon's loop: BoxLoop cycles (drain, bus health,
-// loop statistics, Box::step, send, watchdog ping) over LoopbackPorts on a fake
-// clock, with a peer answering every command and faults injected, allocate
-// nothing; a deliberate allocation is counted (positive control). Built only
+// Zero allocations in the daemon's loop: BoxLoop cycles (drain of the master,
+// slave and console ports each with its budget, bus health, loop statistics,
+// Box::step, send, watchdog ping) over LoopbackPorts on a fake clock, with a
+// peer answering every command, floods beyond a port's budget, requests on the
+// console port and faults injected, allocate nothing; a deliberate allocation
+// is counted (positive control). Built only
 // without sanitizers (they replace the allocator too).
 #include <gtest/gtest.h>
 #include <sys/socket.h>
@@ -65,7 +67,12 @@ TEST(LoopAlloc, TwentyThousandDaemonCyclesAllocateNothing) {
   PeriodicLoop loop(clock, cfg);
   LoopbackPort master("m", kBusMaster);
   LoopbackPort slave("s", kBusSlave);
-  Box box;
+  LoopbackPort console("c", kBusConsole);
+  Params params = default_params();
+  params.bus.console_bus = 2;
+  BoxConfig box_cfg;
+  box_cfg.session = 0x5EED5EED5EED5EEDULL;
+  Box box(params, 0, box_cfg);
   // A notifier with a watchdog, pinging a socket of this test.
   const std::string addr = "@cutbox-loop-alloc-" + std::to_string(::getpid());
   const int sink = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
@@ -78,7 +85,7 @@ TEST(LoopAlloc, TwentyThousandDaemonCyclesAllocateNothing) {
   SdNotifier notifier;
   std::string err;
   ASSERT_TRUE(notifier.open(addr, 20000, &err)) << err;
-  BoxLoop bl(box, loop, BoxPorts{&master, &slave, nullptr}, &notifier);
+  BoxLoop bl(box, loop, BoxPorts{&master, &slave, nullptr, &console}, &notifier);
 
   long allocs = 0;
   std::uint8_t counter = 0;
@@ -95,6 +102,8 @@ TEST(LoopAlloc, TwentyThousandDaemonCyclesAllocateNothing) {
       }
       while (slave.peer_recv(&f)) {
       }
+      while (console.peer_recv(&f)) {
+      }
       proto::StateView sv;
       sv.echo_cycle = box.outputs().status.cycle;
       sv.state.pose(0) = 0.001 * static_cast<double>(k % 10);
@@ -106,6 +115,18 @@ TEST(LoopAlloc, TwentyThousandDaemonCyclesAllocateNothing) {
       if (k % 500 == 0) {
         slave.inject_controller_problem();
         master.refuse_sends(1);
+        // A flood beyond the master port's budget, and a request on the console port.
+        f.id = 0x7F0;
+        f.len = 8;
+        for (int i = 0; i < 200; ++i) {
+          master.peer_send(f);
+        }
+        proto::OperatorView ov;
+        ov.request = RequestKind::kDisengage;
+        ov.seq = static_cast<std::uint16_t>(k / 500 + 1);
+        ov.session = box_cfg.session;
+        proto::encode_operator(ov, static_cast<std::uint8_t>(k / 500), &f);
+        console.peer_send(f);
       }
       master.set_error_passive(k % 2000 < 10);
     }
@@ -120,6 +141,9 @@ TEST(LoopAlloc, TwentyThousandDaemonCyclesAllocateNothing) {
   EXPECT_GT(notifier.watchdog_pings() + notifier.send_failures(), 1000U);
   EXPECT_GT(notifier.send_failures(), 0U);
   EXPECT_GT(box.counters().rx[static_cast<std::size_t>(proto::Msg::kSlaveState)], 19000U);
+  EXPECT_EQ(box.counters().rx_unknown, 40U * 200U);
+  EXPECT_GT(bl.counters().rx_budget_hits[kBusMaster], 0U);
+  EXPECT_EQ(console.stats().rx_frames, 40U);
 }
 
 }  // namespace

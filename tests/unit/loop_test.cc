@@ -1,6 +1,8 @@
 // The daemon's loop (issue 3), in simulated time: histogram math, overrun
 // accounting on a fake clock, LoopStats windows, the LoopbackPort, the
-// sd_notify datagrams, and the stop path that sends the safe final commands.
+// sd_notify datagrams, and the stop path that sends the safe final commands;
+// v2 (CONTROL_SPEC 7): each port drained with its own budget, the console's own
+// port, the boot's Session from the OS random source onto BOX_STATUS page 1.
 // No test here reads the wall clock or asserts a real duration.
 #include <gtest/gtest.h>
 #include <sys/socket.h>
@@ -22,6 +24,7 @@
 #include "loopback_port.h"
 #include "periodic_loop.h"
 #include "sd_notify.h"
+#include "session.h"
 #include "stop_signal.h"
 
 namespace cutbox {
@@ -399,6 +402,177 @@ TEST(BoxLoop, SharedInterfaceDrainsOnceAndSendsBothCommandsOnIt) {
   const auto frames = Rig::drain(bus);
   EXPECT_EQ(Rig::commands(frames, proto::kIdMasterCmd).size(), 4U);
   EXPECT_EQ(Rig::commands(frames, proto::kIdSlaveCmd).size(), 4U);
+}
+
+// ------------------------------------------------------------------ v2: budgets, console port, Session
+
+proto::CanFrame unknown_id_frame(std::size_t i) {
+  proto::CanFrame f;
+  f.id = 0x7F0;  // no message of the table
+  f.len = 8;
+  f.data[0] = static_cast<std::uint8_t>(i);
+  return f;
+}
+
+proto::CanFrame slave_state_frame(std::uint8_t counter, std::uint32_t echo) {
+  proto::StateView s;
+  s.echo_cycle = echo;
+  proto::CanFrame f;
+  proto::encode_state(proto::Msg::kSlaveState, s, counter, &f);
+  return f;
+}
+
+constexpr std::size_t kIdxSlaveState = static_cast<std::size_t>(proto::Msg::kSlaveState);
+
+// CONTROL_SPEC 7 "Bus": each bus is drained with its own budget. 1000 frames
+// queued on the master port (a babbling node, a flood) and one slave state: the
+// slave's frame is read in that same cycle; the master port gives up its budget
+// per cycle and the rest waits in its queue (the kernel's, on SocketCAN).
+TEST(BoxLoop, AFloodOnTheMasterPortDoesNotKeepTheSlavesFrameFromBeingRead) {
+  Rig r;
+  ASSERT_EQ(r.box_loop.run(nullptr, 3), BoxLoop::End::kCycleLimit);
+  for (std::size_t i = 0; i < 1000; ++i) {
+    ASSERT_TRUE(r.master.peer_send(unknown_id_frame(i)));
+  }
+  ASSERT_TRUE(r.slave.peer_send(slave_state_frame(0, r.box.outputs().status.cycle)));
+  const std::uint32_t slave_before = r.box.counters().rx[kIdxSlaveState];
+  r.clock.work(1000);
+  r.box_loop.cycle();
+  EXPECT_EQ(r.box.counters().rx[kIdxSlaveState] - slave_before, 1U)
+      << "the slave's state is read in the cycle of the flood";
+  EXPECT_EQ(r.box.counters().rx_unknown, Box::kRxBudgetPerBus) << "the master port: one budget per cycle";
+  EXPECT_EQ(r.box.counters().rx_dropped, 0U) << "the box is never handed more than a bus's budget";
+  EXPECT_EQ(r.box_loop.counters().rx_budget_hits[kBusMaster], 1U);
+  EXPECT_EQ(r.box_loop.counters().rx_budget_hits[kBusSlave], 0U);
+
+  // The flood drains at one budget per cycle, and the slave is read in every one of them.
+  std::size_t cycles = 1;
+  std::uint8_t counter = 1;
+  while (r.box.counters().rx_unknown < 1000U && cycles < 100) {
+    ASSERT_TRUE(r.slave.peer_send(slave_state_frame(counter++, r.box.outputs().status.cycle)));
+    r.clock.work(1000);
+    r.box_loop.cycle();
+    ++cycles;
+    EXPECT_EQ(r.box.counters().rx[kIdxSlaveState] - slave_before, cycles);
+  }
+  EXPECT_EQ(r.box.counters().rx_unknown, 1000U);
+  EXPECT_EQ(cycles, (1000 + Box::kRxBudgetPerBus - 1) / Box::kRxBudgetPerBus);
+  EXPECT_EQ(r.master.stats().rx_frames, 1000U);
+}
+
+// Status frames of the box on one port, decoded; page 1 ones into *page1 (the last).
+std::size_t statuses(const std::vector<proto::CanFrame>& frames, proto::StatusView* page1, std::size_t* pages1) {
+  std::size_t n = 0;
+  *pages1 = 0;
+  for (const proto::CanFrame& f : frames) {
+    if (f.id != proto::kIdBoxStatus) {
+      continue;
+    }
+    proto::StatusView v;
+    EXPECT_EQ(proto::decode_status(f, &v), proto::Integrity::kOk);
+    ++n;
+    if (v.page == 1) {
+      *page1 = v;
+      ++*pages1;
+    }
+  }
+  return n;
+}
+
+// bus.console_bus = 2: the console port is drained like the others (bus index
+// kBusConsole), requests are taken only from it, and BOX_STATUS for the console
+// goes out on it, page 1 carrying the Session given to the Box.
+TEST(BoxLoop, TheConsolePortIsReadAndCarriesTheConsolesStatus) {
+  FakeClock clock(1000000);
+  PeriodicLoop loop(clock, config(1000));
+  LoopbackPort master("m", kBusMaster);
+  LoopbackPort slave("s", kBusSlave);
+  LoopbackPort console("c", kBusConsole);
+  Params params = default_params();
+  params.bus.console_bus = 2;
+  BoxConfig cfg;
+  cfg.session = 0x0123456789ABCDEFULL;
+  Box box(params, 0, cfg);
+  ASSERT_EQ(box.console_iface(), kBusConsole);
+  BoxLoop bl(box, loop, BoxPorts{&master, &slave, nullptr, &console}, nullptr);
+  ASSERT_EQ(bl.run(nullptr, 120), BoxLoop::End::kCycleLimit);  // 12 status frames: page 1 at the 10th
+  ASSERT_EQ(box.outputs().status.state, State::kIdle);
+
+  const auto on_console = Rig::drain(console);
+  proto::StatusView p1;
+  std::size_t pages1 = 0;
+  EXPECT_GE(statuses(on_console, &p1, &pages1), 10U);
+  ASSERT_GE(pages1, 1U);
+  EXPECT_EQ(p1.session, cfg.session);
+  EXPECT_EQ(Rig::commands(on_console, proto::kIdMasterCmd).size(), 0U);
+  EXPECT_EQ(Rig::commands(on_console, proto::kIdSlaveCmd).size(), 0U);
+  EXPECT_EQ(bl.counters().no_port, 0U);
+
+  // An engage request with the right Session and a first Seq: on the master
+  // port it is on the wrong bus (counted, not taken); on the console port it is
+  // taken and judged (no nodes: refused, the master absent) and its Seq consumed.
+  proto::OperatorView ov;
+  ov.request = RequestKind::kEngage;
+  ov.mode = Mode::kT;
+  ov.console = 1;
+  ov.seq = 7;
+  ov.session = cfg.session;
+  proto::CanFrame f;
+  proto::encode_operator(ov, 0, &f);
+  ASSERT_TRUE(master.peer_send(f));
+  clock.work(1000);
+  bl.cycle();
+  EXPECT_EQ(box.counters().rx_wrong_bus, 1U);
+  EXPECT_EQ(box.outputs().status.console_seq_valid, 0U) << "a request off the console bus consumes nothing";
+  proto::encode_operator(ov, 1, &f);
+  ASSERT_TRUE(console.peer_send(f));
+  clock.work(1000);
+  bl.cycle();
+  EXPECT_EQ(box.counters().rx_wrong_bus, 1U);
+  EXPECT_EQ(box.outputs().status.event, Event::kRefusedMasterAbsent);
+  EXPECT_EQ(box.outputs().status.console_seq_valid, 1U << 1U);
+  EXPECT_EQ(box.outputs().status.console_seq[1], 7U);
+  EXPECT_EQ(console.stats().rx_frames, 1U);
+
+  // Without a console port the console's status frames have nowhere to go: counted.
+  BoxLoop no_console(box, loop, BoxPorts{&master, &slave, nullptr, nullptr}, nullptr);
+  clock.work(1000);
+  for (int k = 0; k < 10; ++k) {
+    clock.work(1000);
+    no_console.cycle();
+  }
+  EXPECT_GE(no_console.counters().no_port, 1U);
+}
+
+// The daemon's Session: from getrandom(2), never 0, a new one each draw; the
+// Box given it reports it on BOX_STATUS page 1 on both buses.
+TEST(Session, DrawnFromTheOsRandomSourceAndPassedToBoxStatus) {
+  std::uint64_t a = 0;
+  std::uint64_t b = 0;
+  std::string why;
+  ASSERT_TRUE(draw_session(&a, &why)) << why;
+  ASSERT_TRUE(draw_session(&b, &why)) << why;
+  EXPECT_NE(a, 0U);
+  EXPECT_NE(b, 0U);
+  EXPECT_NE(a, b) << "two 64-bit draws";
+
+  FakeClock clock(1000000);
+  PeriodicLoop loop(clock, config(1000));
+  LoopbackPort master("m", kBusMaster);
+  LoopbackPort slave("s", kBusSlave);
+  BoxConfig cfg;
+  cfg.session = a;
+  Box box(default_params(), 0, cfg);
+  EXPECT_EQ(box.session(), a);
+  BoxLoop bl(box, loop, BoxPorts{&master, &slave, nullptr, nullptr}, nullptr);
+  bl.run(nullptr, 120);
+  for (LoopbackPort* p : {&master, &slave}) {
+    proto::StatusView p1;
+    std::size_t pages1 = 0;
+    statuses(Rig::drain(*p), &p1, &pages1);
+    ASSERT_GE(pages1, 1U) << p->name();
+    EXPECT_EQ(p1.session, a) << p->name();
+  }
 }
 
 // The stop path: SIGTERM, raised by the process itself during the 4th sleep,
