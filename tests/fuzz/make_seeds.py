@@ -26,20 +26,43 @@ def write(out, target, name, data):
         f.write(bytes(data))
 
 
+# Payload lengths of the protocol table (firmware/src/protocol.cc), by message index.
+LENS = [32, 32, 64, 64, 24, 64, 64, 24, 24, 24, 32]
+BOX_STATUS, BOX_TRACE = 5, 6
+
+
 def frame_seeds(out):
-    lens = [24, 24, 48, 64, 8, 48, 64]
+    # fuzz_frame.cc flags: bits 0-3 message, 0x10 fix the CRC, 0x20 the
+    # message's length, 0x40 classic CAN, 0x80 a page selector byte follows.
+    CRC, LEN, CLASSIC, PAGE = 0x10, 0x20, 0x40, 0x80
     rng = random.Random(6)
-    for sel, n in enumerate(lens):
-        write(out, "frame", f"msg{sel}_fixed_crc", [sel | 0x08 | 0x10] + [0] * n + [3, 1, 2, 2, 9, 0])
-        write(out, "frame", f"msg{sel}_random", [sel | 0x08 | 0x10] + [rng.randrange(256) for _ in range(n)])
-        write(out, "frame", f"msg{sel}_bad_crc", [sel | 0x10] + [rng.randrange(256) for _ in range(n)])
-    # NA raw values in the state's signed signals, valid CRC.
-    na = [0] * 48
-    for off in range(12, 48, 4):
+    for sel, n in enumerate(LENS):
+        write(out, "frame", f"msg{sel}_fixed_crc", [sel | CRC | LEN] + [0] * n + [3, 1, 2, 2, 9, 0])
+        write(out, "frame", f"msg{sel}_random", [sel | CRC | LEN] + [rng.randrange(256) for _ in range(n)])
+        write(out, "frame", f"msg{sel}_bad_crc", [sel | LEN] + [rng.randrange(256) for _ in range(n)])
+    # Both status pages and a page without signals; every trace tare selector.
+    for page in (0, 1, 2):
+        write(out, "frame", f"status_page{page}", [BOX_STATUS | CRC | LEN | PAGE, page] +
+              [rng.randrange(256) for _ in range(64)])
+    for sel in range(4):
+        write(out, "frame", f"trace_tare_sel{sel}", [BOX_TRACE | CRC | LEN | PAGE, sel] +
+              [rng.randrange(256) for _ in range(64)])
+    # NA raw values in the states' signed signals, valid CRC: MASTER_STATE
+    # int32 Px..YawRate at bytes 12..43; SLAVE_STATE int32 pose at 12..27,
+    # int24 velocities at 28, 31, 34, 37, int32 wrench at 40..55.
+    na = [0] * 64
+    for off in range(12, 44, 4):
         na[off:off + 4] = [0, 0, 0, 0x80]
-    write(out, "frame", "master_state_na", [2 | 0x08 | 0x10] + na)
-    write(out, "frame", "raw_id_classic", [7 | 0x20, 0x10, 0x01, 8] + list(range(8)))
-    write(out, "frame", "wrong_length", [3 | 0x08, 48] + [0] * 48)
+    write(out, "frame", "master_state_na", [2 | CRC | LEN] + na)
+    na = [0] * 64
+    for off in list(range(12, 28, 4)) + list(range(40, 56, 4)):
+        na[off:off + 4] = [0, 0, 0, 0x80]
+    for off in (28, 31, 34, 37):
+        na[off:off + 3] = [0, 0, 0x80]
+    write(out, "frame", "slave_state_na", [3 | CRC | LEN] + na)
+    # A raw 11-bit ID (0x110) as a classic frame of 8 bytes; a 48-byte SLAVE_STATE.
+    write(out, "frame", "raw_id_classic", [15 | CLASSIC, 0x10, 0x01, 8] + list(range(8)))
+    write(out, "frame", "wrong_length", [3 | CRC, 48] + [0] * 48)
 
 
 def image_seeds(out, image):
@@ -58,52 +81,143 @@ def image_seeds(out, image):
 
 
 def box_seeds(out):
+    # fuzz_box.cc: a configuration byte, then chunks [ctl, rep, ...].
     NODES = 0x07  # master + slave frames, deadman pressed
+    SHARED, TRACE, TRACE_OWN = 0x01, 0x02, 0x04
+    CONSOLE_SLAVE_BUS, CONSOLE_OWN = 1 << 3, 2 << 3
 
-    def idle(n):
+    def idle(n, ctl=NODES):
         b = []
         while n > 0:
             k = min(n, 64)
-            b += [NODES, k - 1]
+            b += [ctl, k - 1]
             n -= k
         return b
 
-    def op(request, mode=0, ctl=NODES):
-        return [ctl | (1 << 5), 0, 0, request | (mode << 2) | 0x10]
+    def op_frame(request, mode=0, console=0, step=1, wrong_session=False, iface=None, stale=False, seq=None):
+        # step 0 the same Seq, 1..4 +step, 5 +seq_window, 6 +seq_window+1, 7 `seq` (16 bits)
+        kind = 0 | (console << 3) | (0x20 if wrong_session else 0) | (0x40 if stale else 0)
+        kind |= 0x80 if iface is not None else 0
+        step = 7 if seq is not None else step
+        b = [kind] + ([iface] if iface is not None else []) + [request | (mode << 3) | (step << 5)]
+        return b + (list(struct.pack("<H", seq)) if seq is not None else [])
+
+    def op(request, mode=0, ctl=NODES, **kw):
+        return [ctl | (1 << 5), 0] + op_frame(request, mode, **kw)
+
+    def extras(frames, ctl=NODES, rep=0):
+        assert 1 <= len(frames) <= 7
+        return [ctl | (len(frames) << 5), rep] + [b for f in frames for b in f]
+
+    def raw(index, iface=0, data=None, fix_crc=True, length=None):
+        # Raw frame: ID kIds[index], on `iface`, the message's length (or `length`).
+        s_ = index | (iface << 4) | (0x40 if length is None else 0)
+        n = LENS[index] if length is None else length
+        payload = list(data) if data is not None else [0] * n
+        return [1 | (0x08 if fix_crc else 0), s_] + ([] if length is None else [length]) + payload
+
+    def perturb(sel, value, ctl=NODES, rep=0):
+        return [ctl, 0x40 | rep, sel] + list(struct.pack("<I", value & 0xFFFFFFFF))
+
+    def flags(slave, enabled=0, chain_open=False, limited=False, echo=0, fault=False):
+        sel = (1 if slave else 0) | (3 << 1)
+        v = (1 if fault else 0) | (enabled << 1) | (8 if chain_open else 0) | (16 if limited else 0)
+        v |= (echo & 0xFF) << 16
+        return sel, v
+
+    def engage(mode=1, **kw):
+        return idle(30) + op(1, mode, **kw) + idle(800)
 
     for mode, name in ((1, "T"), (2, "U"), (3, "C")):
-        b = idle(30) + op(1, mode) + idle(800) + op(2) + idle(20)
-        write(out, "box", f"engage_{name}_disengage", b)
+        write(out, "box", f"engage_{name}_disengage", [0] + engage(mode) + op(2, step=2) + idle(20))
+    # Shared bus, the console on its own interface, the trace on its own: engage, disengage.
+    write(out, "box", "shared_console_own_trace",
+          [SHARED | CONSOLE_OWN | TRACE | TRACE_OWN] + engage(2) + op(2, step=2) + idle(20))
+    # The console on the slave bus; a request on the master bus is not taken.
+    write(out, "box", "console_slave_bus",
+          [CONSOLE_SLAVE_BUS | TRACE] + idle(30) + op(1, 1, iface=0) + idle(20) + engage(1) + op(2, step=2) + idle(20))
+    # A request for another Session is refused (not consumed); the right one engages.
+    write(out, "box", "wrong_session_then_engage",
+          [0] + idle(30) + op(1, 1, wrong_session=True) + idle(20) + op(1, 1, step=0) + idle(800) +
+          op(2, wrong_session=True) + idle(20))
+    # Seq: a repeat is ignored, beyond the window refused, per console.
+    write(out, "box", "seq_repeat_window_consoles",
+          [0] + idle(30) + op(1, 1) + idle(5) + op(2, step=0) + idle(5) + op(1, 1, step=6) + idle(5) +
+          op(1, 2, console=1) + idle(800) + op(2, console=2, seq=0x1234) + idle(20) +
+          op(1, 3, console=3, step=5, stale=True) + idle(100))
+    # A request on the wrong interface (slave bus), then on the trace interface.
+    write(out, "box", "request_wrong_bus",
+          [0] + idle(30) + op(1, 1, iface=1) + idle(10) + op(1, 1, iface=2) + idle(10) + engage(1))
+    # Foreign sender: a BOX_STATUS received in IDLE blocks engage for block_hold_ms;
+    # then engage, and a SLAVE_CMD received in ACTIVE: FAULT(FOREIGN_SENDER).
+    write(out, "box", "foreign_sender_idle_active",
+          [0] + idle(30) + extras([raw(BOX_STATUS)]) + op(1, 1) + idle(1100) + op(1, 1) + idle(700) +
+          extras([raw(1, iface=1)]) + idle(20))
+    # The new IDs: KEY_HELLO_* on their own and on a wrong bus, KEY_SESSION (only the box sends it).
+    write(out, "box", "key_frames",
+          [0] + idle(30) + extras([raw(7), raw(8, iface=1), raw(9, iface=0), raw(8, iface=0), raw(7, iface=3)]) +
+          idle(10) + engage(2) + extras([raw(7), raw(9)]) + idle(10) + extras([raw(10, iface=1)]) + idle(20))
+    # Nodes that lie about Enabled: a slave that never reports 1 is never
+    # acknowledged (FAULT SLAVE_DISABLED, NO_ACK); after rest and reset a master
+    # reporting the opposite of what it is asked blocks engage (REFUSED_MASTER_ENABLED),
+    # and so does a slave always reporting 1.
+    sel, v = flags(True, enabled=1)
+    b = [0] + perturb(sel, v) + idle(30) + op(1, 1) + idle(200) + [0x03, 0x80 | 9] + op(3, ctl=0x03) + idle(10)
+    sel, v = flags(False, enabled=3)
+    b += perturb(sel, v) + op(1, 2) + idle(100)
+    sel, v = flags(True, enabled=2)
+    b += [NODES, 0x80 | 9] + perturb(sel, v) + op(1, 3) + idle(50)
+    write(out, "box", "nodes_lie_enabled", b)
+    # The enabling chain open refuses engage; opening it in ACTIVE goes IDLE.
+    sel, v = flags(True, chain_open=True)
+    sel2, v2 = flags(True)
+    write(out, "box", "chain_open",
+          [0] + perturb(sel, v) + idle(30) + op(1, 1) + idle(20) + perturb(sel2, v2) + op(1, 1) + idle(700) +
+          perturb(sel, v) + idle(20))
+    # Echo age: in ACTIVE the slave echoes old cycles (stale: timeout), then cycles not yet sent (bad).
+    sel, v = flags(True, echo=-6)
+    sel2, v2 = flags(False, echo=2, limited=True)
+    write(out, "box", "echo_stale_future",
+          [0] + engage(1) + perturb(sel, v) + idle(40) + [NODES, 0x80 | 9] + op(3, ctl=0x03) + idle(10) +
+          engage(3) + perturb(sel2, v2) + idle(20))
+    # Twins (same counter, another payload), states on the wrong bus, a burst beyond the drain budget.
+    write(out, "box", "twins_wrong_bus_burst",
+          [0] + engage(1) + extras([[6, 10, 0x40], [5 | 0x08, 0], [5, 1]]) + idle(10) +
+          extras([[6 | 0x08, 20, 0x01]]) + idle(10) +
+          extras([raw(11, iface=1, data=[0x55] * 8, length=8), [7, 100]]) + idle(10) +
+          extras([[2, 0], [7, 70]]) + idle(20))
     # Engage, the slave falls silent (SLAVE_TIMEOUT), deadman released, reset, engage again.
-    b = (idle(30) + op(1, 1) + idle(700) + [0x05, 63] + [0x03, 9] + op(3, 0, 0x03) + [0x03, 9] +
+    b = (idle(30) + op(1, 1) + idle(700) + [0x05, 63] + [0x03, 9] + op(3, ctl=0x03) + [0x03, 9] +
          idle(10) + op(1, 2) + idle(700))
-    write(out, "box", "fault_slave_timeout_reset", b)
+    write(out, "box", "fault_slave_timeout_reset", [0] + b)
     # Engage, then a large environment force on the slave (perturbation, persistent).
-    b = idle(30) + op(1, 3) + idle(700) + [NODES, 0x40 | 20, 1 | (2 << 1) | (2 << 3)] + list(
-        struct.pack("<i", 1000000)) + idle(30)
-    write(out, "box", "active_ext_force", b)
+    b = engage(3) + perturb(1 | (2 << 1) | (2 << 3), 1000000, rep=20) + idle(30)
+    write(out, "box", "active_ext_force", [0] + b)
     # Engage, then the master moves fast (a pose step) and velocity noise.
-    b = idle(30) + op(1, 1) + idle(700) + [NODES, 0x40 | 5, 0 | (0 << 1) | (0 << 3)] + list(
-        struct.pack("<i", -400000)) + [NODES, 0x40 | 5, 0 | (1 << 1) | (1 << 3)] + list(struct.pack("<i", 30000)) + idle(50)
-    write(out, "box", "active_master_moves", b)
+    b = engage(1) + perturb(0, -400000, rep=5) + perturb(0 | (1 << 1) | (1 << 3), 30000, rep=5) + idle(50)
+    write(out, "box", "active_master_moves", [0] + b)
     # Engage, then late, early and backward cycles.
-    b = idle(30) + op(1, 2) + idle(700) + [NODES | (2 << 3), 10, 40] + [NODES | (3 << 3), 3, 50] + [
-        NODES | (2 << 3), 10, 4] + idle(100)
-    write(out, "box", "active_time_jitter", b)
-    # Engage, then bad frames: raw garbage, stale and jumped counters, a NaN signal.
-    garbage = [NODES | (7 << 5), 30,
-               1 | (3 << 2) | 0x20 | 0x80] + [0] * 64 + [
-               1 | (2 << 2), 48] + [0xAA] * 48 + [
-               2, 0, 2 | 4, 7,
-               3, 8] + list(struct.pack("<I", 0x80000000)) + [
-               0, 0x11, 1 | (4 << 2), 8] + [1] * 8 + [1 | (7 << 2) | 0x20, ]
-    write(out, "box", "active_bad_frames", idle(30) + op(1, 1) + idle(700) + garbage + idle(30))
+    b = engage(2) + [NODES | (2 << 3), 10, 40] + [NODES | (3 << 3), 3, 50] + [NODES | (2 << 3), 10, 4] + idle(100)
+    write(out, "box", "active_time_jitter", [0] + b)
+    # Engage, then bad frames: a zero SLAVE_STATE on the master bus, a short
+    # MASTER_STATE, stale and jumped counters, a NaN signal, an engage while
+    # active, a short OPERATOR_CMD.
+    garbage = extras([
+        raw(3, iface=0),
+        raw(2, iface=0, data=[0xAA] * 48, fix_crc=False, length=48),
+        [2, 0],
+        [2 | 0x08, 7],
+        [3, 8] + list(struct.pack("<I", 0x80000000)),
+        op_frame(1, 0),
+        raw(4, iface=0, data=[1] * 8, fix_crc=False, length=8),
+    ], rep=29)
+    write(out, "box", "active_bad_frames", [0] + engage(1) + garbage + idle(30))
     # Engage, then a bus goes error-passive with failed sends, later bus-off on
     # the slave bus, and loop overruns (harness events, not frames).
-    health = lambda b: [NODES | (1 << 5), 0, 1 | (7 << 2) | 0x80, b]
-    b = (idle(30) + op(1, 2) + idle(700) + health(0x04 | 0x30) + idle(20) + health(0x01 | 0x02) + idle(20) +
-         [0x03, 9] + health(0x00) + health(0x01) + op(3, 0, 0x03) + idle(10) + health(0xF0) + idle(30))
-    write(out, "box", "active_bus_error_overruns", b)
+    health = lambda b: extras([[4, b]])
+    b = (engage(2) + health(0x04 | 0x30) + idle(20) + health(0x01 | 0x02) + idle(20) +
+         [0x03, 9] + health(0x00) + health(0x01) + op(3, ctl=0x03) + idle(10) + health(0xF0) + idle(30))
+    write(out, "box", "active_bus_error_overruns", [0] + b)
     rng = random.Random(66)
     write(out, "box", "random", [rng.randrange(256) for _ in range(400)])
 
