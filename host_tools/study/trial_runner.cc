@@ -42,6 +42,17 @@ Mode box_mode(plant::StudyMode m) {
 
 constexpr int kIdleLeadInCycles = 50;
 
+/// The box's Session of a trial (CONTROL_SPEC 7: the daemon draws it from the
+/// OS random source): fixed by the trial's seed, so a trial's log is the same
+/// on every run (splitmix64 of the seed; cutbox-replay reads it back from the
+/// log's BOX_STATUS page 1).
+std::uint64_t trial_session(std::uint64_t seed) noexcept {
+  std::uint64_t z = seed + 0x9E3779B97F4A7C15ULL;
+  z = (z ^ (z >> 30U)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27U)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31U);
+}
+
 }  // namespace
 
 TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowSink& rows) {
@@ -57,7 +68,9 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
   const Vec4 master_start(0.0, 0.0, 0.03, yaw0);
 
   const sim::NodeConfig ncfg = tools::node_config(p, tools::default_node_watchdog_ms(p));
-  Box box(p);
+  BoxConfig bc;
+  bc.session = trial_session(spec.phase_seed);
+  Box box(p, 0, bc);
   sim::MasterNode master(ncfg, m.master, plant::OperatorParams{}, plant::TimedPath(), master_start);
   sim::SlaveNode slave(ncfg, m.slave, m.clay, true, slave_start);
   plant::CLawKnowledge c;
@@ -76,7 +89,7 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
   pending.reserve(16);
   std::array<proto::CanFrame, sim::DeviceNode::kTxCapacity> buf{};
   std::uint8_t op_counter = 0;
-  std::uint8_t op_seq = 0;
+  std::uint16_t op_seq = 0;
   bool engage_sent = false;
   bool started = false;
   double s_true = 0.0;
@@ -111,9 +124,10 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
       o.request = RequestKind::kEngage;
       o.mode = box_mode(spec.mode);
       o.seq = ++op_seq;
+      o.session = box.session();
       proto::CanFrame f;
       proto::encode_operator(o, op_counter++, &f);
-      f.iface = kBusMaster;
+      f.iface = box.console_iface();
       f.timestamp_us = now;
       sink(f);
       pending.push_back(f);

@@ -11,7 +11,11 @@
 // (vcanN / canN -> bus N) and timestamp. The recorded box frames themselves are
 // not fed back (the box never receives its own frames). The box runs on the
 // same parameters as the recording (--params / --image; default the schema
-// defaults); BOX_TRACE on interface 2 selects the trace's own interface.
+// defaults); BOX_TRACE on interface 2 selects the trace's own interface. The
+// box's Session (CONTROL_SPEC 7: requests are accepted only for it) is the
+// recording's: read from the log's first BOX_STATUS page 1 (SessionLo/Hi)
+// before replaying, else from its first intact OPERATOR_CMD (a log shorter
+// than one page 1 period), else 0 (said on stderr).
 // Output: the replayed box's frames in candump -L, stamped with the cycle's
 // timestamp, on the interfaces it sends them to. Replaying a cutbox-trial log
 // with the same build and parameters reproduces its box frames bit for bit.
@@ -23,6 +27,7 @@
 // be read, the parameters are invalid, or --compare found a difference;
 // 2 usage.
 #include <cinttypes>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -30,6 +35,7 @@
 #include <vector>
 
 #include "cutbox/box.h"
+#include "cutbox/node_codec.h"
 #include "study/candump.h"
 #include "tools/tool_support.h"
 
@@ -108,21 +114,51 @@ int run(int argc, char** argv) {
     return 1;
   }
 
-  // Pass 1: the trace's interface decides the box's config (BOX_TRACE on
-  // bus 2: its own interface). Pass 2 replays; both stream the file.
+  // Pass 1: the box's config from the recording: the trace's interface
+  // (BOX_TRACE on bus 2: its own interface) and the Session (BOX_STATUS page
+  // 1, else an OPERATOR_CMD). Pass 2 replays; both stream the file.
   bool trace_own = false;
+  bool have_session = false;
+  bool have_op_session = false;
+  std::uint64_t session = 0;
+  std::uint64_t op_session = 0;
   std::string line;
   {
     proto::CanFrame f;
     std::string why;
-    while (std::getline(in, line)) {
-      if (study::parse_candump_line(line, &f, &why) && f.id == proto::kIdBoxTrace && f.iface == kBusTrace) {
+    while (std::getline(in, line) && !(trace_own && have_session)) {
+      if (!study::parse_candump_line(line, &f, &why)) {
+        continue;
+      }
+      if (f.id == proto::kIdBoxTrace && f.iface == kBusTrace) {
         trace_own = true;
-        break;
+      }
+      proto::StatusView st;
+      if (!have_session && f.id == proto::kIdBoxStatus && proto::decode_status(f, &st) == proto::Integrity::kOk &&
+          st.page == 1) {
+        have_session = true;
+        session = st.session;
+      }
+      proto::OperatorView ov;
+      if (!have_op_session && f.id == proto::kIdOperatorCmd &&
+          proto::decode_operator(f, &ov) == proto::Integrity::kOk) {
+        have_op_session = true;
+        op_session = ov.session;
       }
     }
     in.clear();
     in.seekg(0);
+  }
+  if (!have_session) {
+    if (have_op_session) {
+      session = op_session;
+      std::fprintf(stderr,
+                   "cutbox-replay: %s: no BOX_STATUS page 1: the Session is the first OPERATOR_CMD's, "
+                   "0x%016" PRIx64 "\n",
+                   in_path.c_str(), session);
+    } else {
+      std::fprintf(stderr, "cutbox-replay: %s: no BOX_STATUS page 1 and no OPERATOR_CMD: Session 0\n", in_path.c_str());
+    }
   }
   std::map<std::string, std::uint64_t> malformed;
   std::vector<std::string> examples;
@@ -132,6 +168,7 @@ int run(int argc, char** argv) {
 
   BoxConfig bc;
   bc.trace_own_iface = trace_own;
+  bc.session = session;
   Box box(lp.params, 0, bc);
   std::vector<proto::CanFrame> rx;
   std::vector<proto::CanFrame> recorded;  // the current group's recorded box frames
@@ -217,8 +254,8 @@ int run(int argc, char** argv) {
   for (const auto& [why, n] : malformed) {
     std::fprintf(stderr, " [%s: %" PRIu64 "]", why.c_str(), n);
   }
-  std::fprintf(stderr, "; %" PRIu64 " cycles, %" PRIu64 " box frames written (%s)\n", cycles, box_frames,
-               lp.note.c_str());
+  std::fprintf(stderr, "; %" PRIu64 " cycles, %" PRIu64 " box frames written (%s; Session 0x%016" PRIx64 ")\n", cycles,
+               box_frames, lp.note.c_str(), session);
   for (const std::string& e : examples) {
     std::fprintf(stderr, "cutbox-replay:   malformed %s\n", e.c_str());
   }

@@ -172,11 +172,19 @@ struct Totals {
   std::uint64_t violations = 0;
 };
 
+/// The box's Session for a seed (the daemon draws it from the OS random
+/// source; here fixed by the seed, so a run is reproducible).
+BoxConfig box_config(std::uint64_t seed) {
+  BoxConfig c;
+  c.session = 0x50AC000000000000ULL ^ (seed * 0x9E3779B97F4A7C15ULL);
+  return c;
+}
+
 class Soak {
  public:
   Soak(const Params& p, std::uint64_t seed, bool quiet)
       : params_(p),
-        box_(p),
+        box_(p, 0, box_config(seed)),
         master_(node_config(p), plant::MasterParams{}, plant::OperatorParams{}, hold_still(kMasterStart), kMasterStart),
         slave_(node_config(p), plant::SlaveParams{}, plant::ClayParams{}, true, kSlaveStart),
         rng_(seed),
@@ -271,9 +279,10 @@ class Soak {
     proto::OperatorView o;
     o.request = kind;
     o.mode = mode;
-    o.seq = ++op_seq_;
+    o.seq = ++op_seq_;  // 16 bits: wraps in long runs (serial arithmetic at the box)
+    o.session = box_.session();
     proto::encode_operator(o, op_counter_++, &op_frame_);
-    op_frame_.iface = kBusMaster;
+    op_frame_.iface = box_.console_iface();
     op_frame_.timestamp_us = now_us_;
     op_pending_ = true;
   }
@@ -575,7 +584,7 @@ class Soak {
   CanFrame op_frame_;
   bool op_pending_ = false;
   std::uint8_t op_counter_ = 0;
-  std::uint8_t op_seq_ = 0;
+  std::uint16_t op_seq_ = 0;
   bool slave_on_ = true;
   Status status_;
   FaultCode last_fault_ = FaultCode::kNone;

@@ -34,12 +34,15 @@ struct CutResult {
   double max_lateral_N = 0.0;
 };
 
+/// The box's Session in these runs (any fixed value: the daemon draws one per boot).
+constexpr std::uint64_t kSession = 0x5CA1E0C0FFEE0001ULL;
+
 /// The scene of cutbox-sim: box, master with the shape operator, slave in the clay.
 class Scene {
  public:
   Scene(const Params& p, plant::Shape shape)
       : p_(p),
-        box_(p),
+        box_(p, 0, BoxConfig{false, false, kSession, 0}),
         shape_(plant::OperatorParams{}, shape_params(p, shape), scene_.master_start),
         master_(tools::node_config(p, tools::default_node_watchdog_ms(p)), scene_.master, plant::OperatorParams{},
                 plant::TimedPath(), scene_.master_start),
@@ -89,7 +92,9 @@ class Scene {
     o.request = kind;
     o.mode = mode;
     o.seq = ++seq_;
+    o.session = box_.session();
     proto::encode_operator(o, counter_++, &op_frame_);
+    op_frame_.iface = box_.console_iface();
     op_pending_ = true;
   }
 
@@ -148,7 +153,7 @@ class Scene {
   bool was_active_ = false;
   CanFrame op_frame_;
   bool op_pending_ = false;
-  std::uint8_t seq_ = 0;
+  std::uint16_t seq_ = 0;
   std::uint8_t counter_ = 0;
 };
 

@@ -24,6 +24,31 @@ def run(*args, **kw):
     return subprocess.run(list(args), capture_output=True, text=True, timeout=300, **kw)
 
 
+def crc16_ccitt_false(data: bytes) -> int:
+    crc = 0xFFFF
+    for b in data:
+        crc ^= b << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
+            crc &= 0xFFFF
+    return crc
+
+
+def frames(text, can_id):
+    """(line index, interface, payload bytes) of every CAN FD frame with this ID in a candump -L log."""
+    out = []
+    for i, line in enumerate(text.splitlines()):
+        parts = line.split()
+        if len(parts) == 3 and parts[2].startswith(f"{can_id}##"):
+            out.append((i, parts[1], bytes.fromhex(parts[2].split("##")[1][1:])))
+    return out
+
+
+def status_page1_sessions(text):
+    """The Session of every BOX_STATUS page 1 frame (Page: bits 36-39; SessionLo/Hi: bits 160-223)."""
+    return [int.from_bytes(d[20:28], "little") for _, _, d in frames(text, "130") if d[4] >> 4 == 1]
+
+
 def box_lines(text):
     """The box's frames of a candump -L log (MASTER_CMD, SLAVE_CMD, BOX_STATUS, BOX_TRACE)."""
     out = []
@@ -104,10 +129,10 @@ class ShortTrial(unittest.TestCase):
         cls.tmp = tempfile.TemporaryDirectory()
         cls.dirs = []
         cls.results = []
-        for name in ("a", "b"):
+        for name, seed in (("a", "5"), ("b", "5"), ("c", "6")):
             d = os.path.join(cls.tmp.name, name)
-            r = run(TRIAL, "--mode", "U", "--shape", "S", "--subject", "2", "--seed", "5", "--out", d,
-                    "--timeout-s", "4", "--no-metrics", "--quiet")
+            r = run(TRIAL, "--mode", "U", "--shape", "S", "--subject", "2", "--seed", seed, "--out", d,
+                    "--timeout-s", "4" if name != "c" else "0.2", "--no-metrics", "--quiet")
             cls.dirs.append(d)
             cls.results.append(r)
 
@@ -143,6 +168,52 @@ class ShortTrial(unittest.TestCase):
         replayed = r.stdout.splitlines()
         self.assertGreater(len(recorded), 4000)
         self.assertEqual(recorded, replayed)
+
+    def test_the_log_carries_one_session_and_the_request_is_made_for_it(self):
+        text = pathlib.Path(self.dirs[0], "trial.log").read_text()
+        sessions = status_page1_sessions(text)
+        self.assertGreater(len(sessions), 10)  # every 10th periodic BOX_STATUS, on each bus
+        self.assertEqual(len(set(sessions)), 1, set(sessions))
+        session = sessions[0]
+        self.assertNotEqual(session, 0)
+        ops = frames(text, "120")
+        self.assertEqual(len(ops), 1)
+        d = ops[0][2]
+        self.assertEqual(len(d), 24)
+        self.assertEqual(int.from_bytes(d[8:16], "little"), session)  # SessionLo/Hi at bits 64-127
+        self.assertEqual(int.from_bytes(d[6:8], "little"), 1)  # Seq (bits 48-63): the first request
+        # Another seed draws another Session.
+        other = status_page1_sessions(pathlib.Path(self.dirs[2], "trial.log").read_text())
+        self.assertNotIn(session, other)
+        # The replay takes it from the log.
+        r = run(REPLAY, os.path.join(self.dirs[0], "trial.log"))
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn(f"Session 0x{session:016x}", r.stderr)
+
+    def test_replay_refuses_a_request_made_for_another_session(self):
+        # The engage request rewritten for another Session (its CRC made good
+        # again): the replayed box takes its Session from BOX_STATUS page 1, so
+        # it refuses the request (REFUSED_SESSION), never engages, and its
+        # frames differ from the recording's from that cycle on.
+        lines = pathlib.Path(self.dirs[0], "trial.log").read_text().splitlines()
+        (i, iface, d), = frames("\n".join(lines), "120")
+        d = bytearray(d)
+        d[8] ^= 0x01
+        crc = crc16_ccitt_false(bytes(d[2:]) + bytes([0x04, 0xCB]))  # OPERATOR_CMD data ID 0xCB04
+        d[0], d[1] = crc & 0xFF, crc >> 8
+        ts = lines[i].split()[0]
+        lines[i] = f"{ts} {iface} 120##1{d.hex().upper()}"
+        with tempfile.TemporaryDirectory() as tmp:
+            p = os.path.join(tmp, "other_session.log")
+            pathlib.Path(p).write_text("\n".join(lines) + "\n")
+            r = run(REPLAY, p, "--compare")
+        self.assertEqual(r.returncode, 1, r.stderr)
+        self.assertIn("0 malformed", r.stderr)
+        self.assertNotIn(" 0 of", r.stderr)
+        engaged = [dd for _, _, dd in frames(r.stdout, "130") if dd[3] & 0x0F in (2, 3)]  # State (bits 24-27): ENGAGE, ACTIVE
+        self.assertEqual(engaged, [])
+        refused = [dd for _, _, dd in frames(r.stdout, "130") if dd[4] >> 4 == 0 and dd[6] == 22]  # Event
+        self.assertGreater(len(refused), 0, "no BOX_STATUS with event REFUSED_SESSION")
 
     def test_replay_counts_malformed_lines_and_a_changed_input_shows(self):
         text = pathlib.Path(self.dirs[0], "trial.log").read_text().splitlines()
