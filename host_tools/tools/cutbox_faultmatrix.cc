@@ -1,4 +1,5 @@
-// cutbox-faults: the fault-injection matrix in simulated time (issue 6).
+// cutbox-faults: the fault-injection matrix in simulated time (issue 6; the
+// rows of CONTROL_SPEC 7, the box's side, issue 10).
 //
 // Usage: cutbox-faults [--markdown FILE] [--json FILE] [--only SUBSTRING] [--verbose]
 //        cutbox-faults --self-check   (the proofs catch planted violations)
@@ -6,13 +7,15 @@
 //
 // One scenario per row. Each runs the real Box::step() with a MasterNode and a
 // SlaveNode (host_tools/sim/device_node.h, with their plants) exchanging CAN FD
-// frames through two LoopbackPorts (drivers/), the way the daemon's BoxLoop
-// does: per cycle the master port is drained first, then the slave port, at
-// most Box::kMaxRxPerCycle frames in all (the rest stay queued); bus health
-// comes from the ports; the loop's missed deadlines are modelled as
-// rtos_shim/periodic_loop.cc counts them. The operator follows a straight line
-// at 3 cm/s with the deadman held. A row brings the box into the state and mode
-// it needs, injects one fault, and runs on.
+// frames through two LoopbackPorts (drivers/), the way the daemon's loop
+// does: per cycle the master port, then the slave port, each drained up to
+// Box::kRxBudgetPerBus frames (box.h: the daemon reads at most that many per
+// port; the rest stay queued); bus health comes from the ports; the loop's
+// missed deadlines are modelled as rtos_shim/periodic_loop.cc counts them.
+// Requests carry the box's Session and a 16-bit Seq (console 0, on the
+// console bus). The operator follows a straight line at 3 cm/s with the
+// deadman held. A row brings the box into the state and mode it needs,
+// injects one fault, and runs on.
 //
 // For each row the tool reports the fault raised (code and sub-code, or the
 // ABSENT / IDLE report for the rows where no fault is expected), the detection
@@ -22,7 +25,9 @@
 //     against the parameter limits: finite, |f| <= F_max, |m| <= M_max (plus
 //     one quantization step), no component changing faster than its *_rate_max
 //     between two consecutive enabled commands, and Enable = 0 always carrying
-//     a zero wrench;
+//     a zero wrench; and no lunge: a node that goes from safe to applying
+//     starts within one rate step of zero (a node re-enabled with the wrench
+//     the law reached while it was safe is the lunge of CONTROL_SPEC 7);
 //   safe from detection on: every command decoded from the fault's cycle on has
 //     Enable = 0 and a zero wrench, and both nodes' applied state (after the
 //     command reached them) is safe: master not applying, its device rendering
@@ -33,8 +38,11 @@
 // the core's Outputs the same way.
 //
 // PASS when the expected outcome happened within its bound and both proofs
-// hold. Exit 0 when every row passes, 1 when one fails, 2 on a bad command
-// line. --markdown writes docs/fault_matrix.md (table, date, commit, command).
+// hold. A row marked as a known finding shows a hazard the box alone does not
+// close (the hazard log's residual risks): FINDING while it reproduces, FAIL
+// when it no longer does. Exit 0 when no row fails, 1 when one fails, 2 on a
+// bad command line. --markdown writes docs/fault_matrix.md (table, date,
+// commit, command).
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -45,6 +53,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "cutbox/box.h"
@@ -113,20 +122,33 @@ void put_signal_raw(CanFrame& f, std::size_t sig, std::uint64_t raw) {
   reseal(f, m);
 }
 
-/// Decodes a state frame, lets `edit` change it, encodes it again with the
-/// same counter (intact: a node that reports wrong values).
-void edit_state(CanFrame& f, const std::function<void(DeviceState&)>& edit) {
+/// Decodes a state frame, lets `edit` change its view (state, Enabled,
+/// EchoCycle...), encodes it again with the same counter (intact: a node that
+/// reports wrong values).
+void edit_view(CanFrame& f, const std::function<void(proto::StateView&)>& edit) {
   const Msg m = state_msg(f.id);
   proto::StateView v;
   if (proto::decode_state(f, m, &v) != proto::Integrity::kOk) {
     return;
   }
-  edit(v.state);
+  edit(v);
   const std::uint8_t iface = f.iface;
   const std::uint64_t ts = f.timestamp_us;
   proto::encode_state(m, v, f.data[2], &f);
   f.iface = iface;
   f.timestamp_us = ts;
+}
+
+void edit_state(CanFrame& f, const std::function<void(DeviceState&)>& edit) {
+  edit_view(f, [&edit](proto::StateView& v) { edit(v.state); });
+}
+
+/// A to_box hook: every state frame with `id` reports Enabled = `enabled`.
+std::function<bool(CanFrame&)> enabled_on(std::uint32_t id, bool enabled) {
+  return [id, enabled](CanFrame& f) {
+    if (f.id == id) edit_view(f, [enabled](proto::StateView& v) { v.enabled = enabled; });
+    return true;
+  };
 }
 
 /// A to_box hook: every state frame with `id` carries `raw` in signal `sig`.
@@ -317,6 +339,10 @@ class Bench {
   /// Called once per box cycle before the step (row injections that act on state).
   std::function<void()> before_step;
 
+  /// Frames read from the master port per cycle (a row may read more than the
+  /// budget, so that the box's own per-bus budget has to act).
+  std::size_t master_drain = Box::kRxBudgetPerBus;
+
   std::vector<CycleRecord> records;
   std::uint32_t overruns_total = 0;
   unsigned last_master_age_cycles = 0;  ///< from the newest BOX_STATUS
@@ -358,7 +384,7 @@ class Bench {
     }
     // At most Box::kRxBudgetPerBus frames per port and cycle, the rest stays
     // queued (box.h: a flood on one bus cannot starve the other).
-    std::size_t n = port_m.recv_all(rx_.data(), Box::kRxBudgetPerBus);
+    std::size_t n = port_m.recv_all(rx_.data(), master_drain);
     n += port_s.recv_all(rx_.data() + n, Box::kRxBudgetPerBus);
     std::array<BusHealth, kBusCount> h{port_m.health(), port_s.health()};
     if (health) {
@@ -494,15 +520,34 @@ struct Result {
   bool outcome_ok = false;
   std::string note;
   std::string failure;
-  bool pass() const { return outcome_ok && limits_ok && safe_ok; }
+  /// A known finding: the row shows a hazard the box alone does not close
+  /// (documented in the hazard log). The row sets finding_seen when it
+  /// reproduced exactly that; it reports FINDING then, and FAIL once it no
+  /// longer does (the row must then be reclassified).
+  std::string finding;
+  bool finding_seen = false;
+  bool proofs_ok() const { return outcome_ok && limits_ok && safe_ok; }
+  bool pass() const { return finding.empty() ? proofs_ok() : finding_seen; }
+  const char* verdict() const {
+    if (!finding.empty()) return finding_seen ? "FINDING" : "FAIL (finding gone)";
+    return proofs_ok() ? "PASS" : "FAIL";
+  }
 };
 
 struct Row {
+  Row(std::string name_, std::string injection_, const Outcome& expect_, std::function<void(Result&)> run_,
+      std::string note_)
+      : name(std::move(name_)),
+        injection(std::move(injection_)),
+        expect(expect_),
+        run(std::move(run_)),
+        note(std::move(note_)) {}
   std::string name;
   std::string injection;
   Outcome expect;
   std::function<void(Result&)> run;
   std::string note;
+  std::string finding;  ///< see Result::finding
 };
 
 // Checks shared by every bus row.
@@ -734,19 +779,53 @@ bool to_active(Bench& b, Mode mode, Result& r, int settle = 100) {
 /// The box cycle number its next step will carry.
 std::uint32_t next_cycle(const Bench& b) { return b.status().cycle + 1U; }
 
-/// A standard ACTIVE row: engage, call inject(bench), run `cycles` box cycles, judge.
-Row active_row(const std::string& name, const std::string& injection, Mode mode, const Outcome& ex,
-               const std::function<void(Bench&)>& inject, int cycles = 300, int node_grace = 0,
-               const std::function<void(Result&, const Bench&, std::uint32_t)>& post = nullptr) {
+using Post = std::function<void(Result&, Bench&, std::uint32_t)>;
+
+/// node_grace for rows whose node the box cannot make safe (it ignores HOLD):
+/// only the commands are checked, the node's applied state is reported.
+constexpr int kNoNodeCheck = 1 << 30;
+
+/// An ACTIVE row on a bench built from `setup`: engage, call inject(bench),
+/// run `cycles` box cycles, judge, then post(result, bench, injection cycle).
+Row setup_row(const std::string& name, const std::string& injection, const Setup& setup, Mode mode, const Outcome& ex,
+              const std::function<void(Bench&)>& inject, int cycles = 300, int node_grace = 0,
+              const Post& post = nullptr) {
   Row row{name, injection, ex, nullptr, ""};
   row.run = [=](Result& r) {
-    Bench b;
+    Bench b(setup);
     if (!to_active(b, mode, r)) {
       return;
     }
     const std::uint32_t inj = next_cycle(b);
     inject(b);
     b.run_until([] { return false; }, cycles);
+    judge_bus(r, ex, b, inj, node_grace);
+    if (post) {
+      post(r, b, inj);
+    }
+  };
+  return row;
+}
+
+/// A standard ACTIVE row: engage, call inject(bench), run `cycles` box cycles, judge.
+Row active_row(const std::string& name, const std::string& injection, Mode mode, const Outcome& ex,
+               const std::function<void(Bench&)>& inject, int cycles = 300, int node_grace = 0,
+               const Post& post = nullptr) {
+  return setup_row(name, injection, Setup{}, mode, ex, inject, cycles, node_grace, post);
+}
+
+/// An IDLE row: warm up, prepare(bench), request engage T, run 100 cycles, judge.
+Row idle_row(const std::string& name, const std::string& injection, const Setup& setup, const Outcome& ex,
+             const std::function<void(Bench&)>& prepare, int node_grace = 0, const Post& post = nullptr) {
+  Row row{name, injection, ex, nullptr, ""};
+  row.run = [=](Result& r) {
+    Bench b(setup);
+    b.run(30);
+    prepare(b);
+    r.where = state_name(b.status().state);
+    const std::uint32_t inj = next_cycle(b);
+    b.request(RequestKind::kEngage, Mode::kT);
+    b.run(100);
     judge_bus(r, ex, b, inj, node_grace);
     if (post) {
       post(r, b, inj);
@@ -776,6 +855,75 @@ Outcome no_fault(State stay) {
   o.kind = Expect::kNone;
   o.stay = stay;
   return o;
+}
+
+/// IDLE with `event`, no fault (a refused engage, or an ENGAGE/ACTIVE that ended without one).
+Outcome idle_event(Event e, int max_latency = -1) {
+  Outcome o;
+  o.kind = Expect::kIdle;
+  o.event = e;
+  o.max_latency = max_latency;
+  return o;
+}
+
+/// A keyless replayer (CONTROL_SPEC 7, issue 10): it records the last 256
+/// state frames of `id` as sniffed; once `on`, the real node's frames no
+/// longer reach the box and the recordings are sent instead, one per period,
+/// oldest first and in a loop, with their recorded payload (EchoCycle
+/// included), the alive counter continued from the last real frame and the
+/// CRC recomputed (no MAC exists yet). The box receives them now.
+struct Replayer {
+  static constexpr std::size_t kFrames = 256;
+  std::uint32_t id = 0;
+  std::vector<CanFrame> rec;
+  std::size_t oldest = 0;
+  std::size_t next = 0;
+  std::uint8_t counter = 0;
+  std::uint32_t sent = 0;
+  bool on = false;
+};
+
+std::shared_ptr<Replayer> install_replayer(Bench& b, std::uint32_t id) {
+  auto rp = std::make_shared<Replayer>();
+  rp->id = id;
+  b.to_box = [rp](CanFrame& f) {
+    if (f.id != rp->id) return true;
+    if (rp->on) return false;  // the real node stopped (or was unplugged)
+    if (rp->rec.size() < Replayer::kFrames) {
+      rp->rec.push_back(f);
+    } else {
+      rp->rec[rp->oldest] = f;
+      rp->oldest = (rp->oldest + 1) % Replayer::kFrames;
+    }
+    rp->counter = f.data[2];
+    return true;
+  };
+  b.extra = [rp, &b](std::vector<CanFrame>& out) {
+    if (!rp->on || rp->rec.empty()) return;
+    CanFrame f = rp->rec[(rp->oldest + rp->next) % rp->rec.size()];
+    rp->next = (rp->next + 1) % rp->rec.size();
+    f.data[2] = ++rp->counter;
+    reseal(f, state_msg(f.id));
+    f.timestamp_us = b.now_us;
+    ++rp->sent;
+    out.push_back(f);
+  };
+  return rp;
+}
+
+/// The first record at or after cycle `from` whose status satisfies pred, or nullptr.
+const CycleRecord* first_record(const Bench& b, std::uint32_t from,
+                                const std::function<bool(const CycleRecord&)>& pred) {
+  for (const CycleRecord& c : b.records) {
+    if (since(c.status.cycle, from) >= 0 && pred(c)) return &c;
+  }
+  return nullptr;
+}
+
+/// Marks the row failed for a reason the outcome columns do not show.
+void post_fail(Result& r, const std::string& why) {
+  r.outcome_ok = false;
+  if (r.failure.empty()) r.failure = why;
 }
 
 // ------------------------------------------------------------------ core-level rows
@@ -884,6 +1032,670 @@ int full_rate_frames_per_cycle(const Params& p, Msg m) {
   const busload::FdBitCount bits = busload::fd_frame_bits(proto::message(m).len);
   const double t_us = busload::frame_time_us(bits, p.bus.arb_bitrate_bps, p.bus.data_bitrate_bps);
   return static_cast<int>(static_cast<double>(p.loop.period_us) / t_us);
+}
+
+// ------------------------------------------------------------------ v2 rows (CONTROL_SPEC 7, the box's side)
+
+/// The rows of CONTROL_SPEC 7's new faults and scenarios (issue 10).
+void add_v2_rows(std::vector<Row>& v) {
+  const Params P = default_params();
+  const int t_m = static_cast<int>(P.watchdog.master_timeout_ms * 1000U / P.loop.period_us);
+  const int t_s = static_cast<int>(P.watchdog.slave_timeout_ms * 1000U / P.loop.period_us);
+  const int e2e = static_cast<int>(P.e2e.bad_max);
+  const int echo_age = static_cast<int>(P.e2e.echo_max_age);
+  const int ack = static_cast<int>(P.engage.enable_ack_ms * 1000U / P.loop.period_us);
+  const int hold = static_cast<int>(P.engage.block_hold_ms * 1000U / P.loop.period_us);
+  const int node_wd = static_cast<int>(node_config(P).watchdog_ms * 1000U / P.loop.period_us) + 2;
+
+  // ---- a node safe by itself while its frames keep arriving, then re-enabled (the lunge)
+  {
+    const auto lunge_post = [](std::uint64_t outage_us) {
+      return [outage_us](Result& r, Bench& b, std::uint32_t inj) {
+        const bool tripped = b.slave.counters().watchdog_trips > 0;
+        // From the end of the outage on the slave hears the box again: it must never apply again.
+        std::size_t after = 0;
+        bool reapplied = false;
+        for (const CycleRecord& c : b.records) {
+          if (since(c.status.cycle, inj) >= 0 && c.t_us >= outage_us) {
+            ++after;
+            reapplied = reapplied || c.slave_applying;
+          }
+        }
+        if (!tripped) post_fail(r, "the slave's own watchdog did not trip");
+        if (reapplied) post_fail(r, "the slave applied a wrench again after the outage (the lunge)");
+        char buf[200];
+        std::snprintf(buf, sizeof buf,
+                      "the slave's own watchdog tripped: %s; %zu cycles after the outage, slave re-applied: %s; "
+                      "largest |f| a node applied when it started applying: %.2f N (slave)",
+                      tripped ? "yes" : "NO", after, reapplied ? "YES" : "never", r.max_rise_s);
+        r.note = buf;
+      };
+    };
+    {
+      constexpr std::uint64_t kOutageUs = 500000;
+      auto end_us = std::make_shared<std::uint64_t>(0);
+      Row row = active_row(
+          "lunge: slave safe by its own watchdog",
+          "SLAVE_CMD lost for 500 ms while the slave's frames keep reaching the box: the slave goes safe by its "
+          "20 ms watchdog, free-runs, and would take the next Enable = 1 with the wrench the law reached meanwhile "
+          "(a v1 node)",
+          Mode::kT, fault(FaultCode::kSlaveTimeout, sub::kTimeoutStaleEcho, t_s + 1 + echo_age),
+          [end_us](Bench& b) {
+            *end_us = b.now_us + kOutageUs;
+            b.to_node = [&b, end_us](CanFrame& f) { return f.id != proto::kIdSlaveCmd || b.now_us >= *end_us; };
+          },
+          800, node_wd,
+          [end_us, lunge_post](Result& r, Bench& b, std::uint32_t inj) { lunge_post (*end_us)(r, b, inj); });
+      row.note = "v1: the box stayed ACTIVE and the slave took the next command at once (14.7 N after 500 ms)";
+      v.push_back(row);
+    }
+    {
+      Setup s;
+      s.node_watchdog_ms = 2;  // goes safe while its last answers are still fresh
+      auto end_us = std::make_shared<std::uint64_t>(0);
+      Row row = setup_row(
+          "lunge: slave safe while its echo is fresh",
+          "a slave with a 2 ms watchdog; SLAVE_CMD lost for 5 cycles: it goes safe, reports Enabled = 0 echoing "
+          "a recent command, and would take the next Enable = 1 at once",
+          s, Mode::kT, fault(FaultCode::kSlaveDisabled, sub::kDisabledDropped, echo_age),
+          [end_us](Bench& b) {
+            *end_us = b.now_us + std::uint64_t{5} * b.period();
+            b.to_node = [&b, end_us](CanFrame& f) { return f.id != proto::kIdSlaveCmd || b.now_us >= *end_us; };
+          },
+          300, 0, [end_us, lunge_post](Result& r, Bench& b, std::uint32_t inj) { lunge_post (*end_us)(r, b, inj); });
+      v.push_back(row);
+    }
+    {
+      // The same 500 ms outage with a valid slave timeout longer than it.
+      Setup s;
+      s.params.watchdog.slave_timeout_ms = 1000;
+      auto end_us = std::make_shared<std::uint64_t>(0);
+      Outcome ex = fault_any_sub(FaultCode::kSlaveTimeout, -1);
+      ex.any_code = true;
+      Row row = setup_row(
+          "lunge: box timeout above the node's watchdog",
+          "watchdog.slave_timeout_ms = 1000 (valid: 1..2000); SLAVE_CMD lost for 500 ms, the slave safe by its "
+          "20 ms watchdog, then the commands come back (a v1 node: the next Enable = 1 re-enables it)",
+          s, Mode::kT, ex,
+          [end_us](Bench& b) {
+            *end_us = b.now_us + 500000U;
+            b.to_node = [&b, end_us](CanFrame& f) { return f.id != proto::kIdSlaveCmd || b.now_us >= *end_us; };
+          },
+          1500, node_wd,
+          [end_us, lunge_post](Result& r, Bench& b, std::uint32_t inj) {
+            const std::string failure = r.failure;
+            const bool lunged = !r.limits_ok;  // the no-lunge proof failed
+            lunge_post (*end_us)(r, b, inj);
+            r.failure = failure;
+            // The finding: the slave re-applied after the outage with a step, no fault in between.
+            r.finding_seen =
+                lunged && r.failure.find("a lunge") != std::string::npos && b.status().state == State::kActive;
+          });
+      row.finding =
+          "the box alone does not stop this lunge: while the outage is shorter than the box's slave timeout, the "
+          "tripped slave's free-running states echo an old command, so they are not data (CONTROL_SPEC 7) and "
+          "its Enabled = 0 is never judged; its first answer to the returning commands says Enabled = 1. "
+          "Closed by the v2 device contract (a node that went safe stays safe until it has received Enable = 0: "
+          "it would answer Enabled = 0 and the box latch SLAVE_DISABLED DROPPED) and by the envelope bounding the "
+          "slave timeout by the node's watchdog (next issues); with the defaults (10 ms box, 20 ms node) row "
+          "\"lunge: slave safe by its own watchdog\" shows the box faults first";
+      v.push_back(row);
+    }
+  }
+  // ---- a node ignoring HOLD
+  for (int who = 0; who < 2; ++who) {
+    Setup s;
+    (who == 0 ? s.master_bad : s.slave_bad).ignore_hold = true;
+    const Event e = who == 0 ? Event::kRefusedMasterEnabled : Event::kRefusedSlaveEnabled;
+    Row row = idle_row(
+        who == 0 ? "master ignores HOLD at engage" : "slave ignores HOLD at engage",
+        std::string(who == 0 ? "the master" : "the slave") +
+            " keeps applying while commanded Enable = 0 and says so (Enabled = 1); engage T requested",
+        s, idle_event(e, 0), [](Bench&) {}, kNoNodeCheck,
+        [who, e](Result& r, Bench& b, std::uint32_t) {
+          const Status& st = b.status();
+          if ((who == 0 ? !st.master_enabled : !st.slave_enabled) || st.blocked_by != e) {
+            post_fail(r, "BOX_STATUS does not show the node enabled / blocking");
+          }
+          r.note = std::string("BOX_STATUS ") + (who == 0 ? "MasterEnabled" : "SlaveEnabled") + " = 1, BlockedBy " +
+                   event_name(st.blocked_by) +
+                   "; the box cannot stop a node that ignores HOLD (only its hardware e-stop "
+                   "can): its commands stay zero / HOLD (checked), the node is not";
+        });
+    v.push_back(row);
+  }
+  {
+    Row row{"slave Enabled on HOLD in ENGAGE",
+            "2 cycles after the engage request (ALIGN, the slave commanded Enable = 0), every SLAVE_STATE reports "
+            "Enabled = 1 (its HOLD failed)",
+            fault(FaultCode::kSlaveDisabled, sub::kDisabledStillEnabled, 1), nullptr, ""};
+    const Outcome ex = row.expect;
+    row.run = [ex](Result& r) {
+      Bench b;
+      b.run(30);
+      b.request(RequestKind::kEngage, Mode::kT);
+      b.run(2);
+      r.where = std::string(state_name(b.status().state)) + " T " + phase_name(b.status().phase);
+      const std::uint32_t inj = next_cycle(b);
+      b.to_box = enabled_on(proto::kIdSlaveState, true);
+      b.run(100);
+      judge_bus(r, ex, b, inj);
+    };
+    v.push_back(row);
+  }
+  // ---- the enable acknowledgement
+  for (int who = 0; who < 2; ++who) {
+    const FaultCode code = who == 0 ? FaultCode::kMasterDisabled : FaultCode::kSlaveDisabled;
+    Row row{who == 0 ? "master never acknowledges Enable" : "slave never acknowledges Enable",
+            std::string("from the engage request on every ") + (who == 0 ? "MASTER_STATE" : "SLAVE_STATE") +
+                " reports Enabled = 0 (its drive never releases); latency from the box's first Enable = 1 to it",
+            fault(code, sub::kDisabledNoAck, ack + 1), nullptr, ""};
+    const Outcome ex = row.expect;
+    row.run = [ex, who](Result& r) {
+      Bench b;
+      b.run(30);
+      const std::uint32_t req = next_cycle(b);
+      b.to_box = enabled_on(who == 0 ? proto::kIdMasterState : proto::kIdSlaveState, false);
+      b.request(RequestKind::kEngage, Mode::kU);
+      b.run(200);
+      const CycleRecord* edge =
+          first_record(b, req, [who](const CycleRecord& c) { return who == 0 ? c.master.enable : c.slave.enable; });
+      if (edge == nullptr) {
+        r.failure = "the box never commanded Enable = 1";
+        return;
+      }
+      r.where = std::string("ENGAGE U ") + (who == 0 ? "ALIGN" : "ACK");
+      judge_bus(r, ex, b, edge->status.cycle);
+      if (who == 1) {
+        // Until the acknowledgement the slave gets Enable = 1 with a zero wrench and the ramp does not start.
+        bool zero = true;
+        for (const CycleRecord& c : b.records) {
+          zero = zero && (since(c.status.cycle, edge->status.cycle) < 0 || c.status.state != State::kEngage ||
+                          (c.slave.wrench == Vec4::Zero() && c.status.phase == EngagePhase::kAck));
+        }
+        if (!zero) post_fail(r, "the slave got a wrench, or the ramp started, without its acknowledgement");
+        r.note = std::string("in ACK the slave gets Enable = 1 with a zero wrench and the ramp waits: ") +
+                 (zero ? "yes" : "NO");
+      }
+    };
+    v.push_back(row);
+  }
+  for (int who = 0; who < 2; ++who) {
+    const FaultCode code = who == 0 ? FaultCode::kMasterDisabled : FaultCode::kSlaveDisabled;
+    const std::uint32_t id = who == 0 ? proto::kIdMasterState : proto::kIdSlaveState;
+    v.push_back(active_row(who == 0 ? "master drops Enabled" : "slave drops Enabled",
+                           std::string("every ") + (who == 0 ? "MASTER_STATE" : "SLAVE_STATE") +
+                               " reports Enabled = 0 while the box commands Enable = 1 (the node went safe by itself)",
+                           who == 0 ? Mode::kC : Mode::kT, fault(code, sub::kDisabledDropped, 0),
+                           [id](Bench& b) { b.to_box = enabled_on(id, false); }));
+  }
+  v.push_back(active_row(
+      "deadman released, master drops its force",
+      "the operator lets go; from then on every MASTER_STATE reports Deadman = 0 and Enabled = 0 together", Mode::kU,
+      idle_event(Event::kDeadmanReleased, 1),
+      [](Bench& b) {
+        b.master.scripted_operator().set_deadman_release(b.master.time_s());
+        b.to_box = [](CanFrame& f) {
+          if (f.id == proto::kIdMasterState) {
+            edit_view(f, [](proto::StateView& s) { s.enabled = s.enabled && s.state.deadman; });
+          }
+          return true;
+        };
+      },
+      300, 0,
+      [](Result& r, Bench& b, std::uint32_t inj) {
+        const CycleRecord* ev =
+            first_record(b, inj, [](const CycleRecord& c) { return c.status.event == Event::kDeadmanReleased; });
+        if (ev != nullptr && ev->status.master_enabled) post_fail(r, "the master still reported Enabled = 1");
+        r.note = "the deadman is judged before the Enabled bit: IDLE, not MASTER_DISABLED (CONTROL_SPEC 7)";
+      }));
+  // ---- the enabling chain
+  v.push_back(active_row(
+      "enabling chain opens",
+      "the slave's enabling chain opens (e-stop): the robot stops itself, "
+      "reports ChainClosed = 0 and Enabled = 0",
+      Mode::kT, idle_event(Event::kEnablingChainOpen, 1), [](Bench& b) { b.slave.set_chain_closed(false); }, 300, 0,
+      [](Result& r, Bench& b, std::uint32_t inj) {
+        const CycleRecord* ev =
+            first_record(b, inj, [](const CycleRecord& c) { return c.status.event == Event::kEnablingChainOpen; });
+        if (ev != nullptr && ev->status.slave_enabled) post_fail(r, "the slave still reported Enabled");
+        r.note = "judged before the Enabled bit: IDLE, not SLAVE_DISABLED; BOX_STATUS ChainClosed = " +
+                 std::to_string(b.status().chain_closed ? 1 : 0);
+      }));
+  v.push_back(idle_row("enabling chain open at engage",
+                       "the slave's enabling chain is open in IDLE; engage T requested", Setup{},
+                       idle_event(Event::kRefusedChainOpen, 0), [](Bench& b) {
+                         b.slave.set_chain_closed(false);
+                         b.run(5);
+                       }));
+  // ---- keyless replay of recorded state frames
+  for (int who = 0; who < 2; ++who) {
+    const std::uint32_t id = who == 0 ? proto::kIdMasterState : proto::kIdSlaveState;
+    const char* msg = who == 0 ? "MASTER_STATE" : "SLAVE_STATE";
+    Row row{std::string("replayed ") + msg + " at engage",
+            std::string("256 ") + msg +
+                " recorded in IDLE replayed with their EchoCycle, counters continued, "
+                "after the real node stops; engage T requested",
+            idle_event(who == 0 ? Event::kRefusedMasterNoEcho : Event::kRefusedSlaveNoEcho, 0), nullptr, ""};
+    const Outcome ex = row.expect;
+    row.run = [ex, id](Result& r) {
+      Bench b;
+      auto rp = install_replayer(b, id);
+      b.run(300);
+      rp->on = true;
+      b.run(20);
+      r.where = state_name(b.status().state);
+      const std::uint32_t inj = next_cycle(b);
+      b.request(RequestKind::kEngage, Mode::kT);
+      b.run(100);
+      judge_bus(r, ex, b, inj);
+      if (b.status().absent_mask != 0) post_fail(r, "the replay did not keep the node present");
+      r.note = std::to_string(rp->sent) + " replayed frames, every one intact to the E2E check (absent mask " +
+               std::to_string(b.status().absent_mask) +
+               ": the node looks present); the engage guard uses only states answering one of the last " +
+               "echo_max_age commands";
+    };
+    v.push_back(row);
+  }
+  for (int who = 0; who < 2; ++who) {
+    const std::uint32_t id = who == 0 ? proto::kIdMasterState : proto::kIdSlaveState;
+    const char* msg = who == 0 ? "MASTER_STATE" : "SLAVE_STATE";
+    const FaultCode code = who == 0 ? FaultCode::kMasterTimeout : FaultCode::kSlaveTimeout;
+    const int t = who == 0 ? t_m : t_s;
+    Row row{std::string("replayed ") + msg + " after the node stops",
+            std::string("the last 256 ") + msg +
+                " (ENGAGE/ACTIVE) replayed with their EchoCycle, counters "
+                "continued, from the cycle the real node's frames stop",
+            fault(code, sub::kTimeoutStaleEcho, t + 1), nullptr, ""};
+    const Outcome ex = row.expect;
+    const Mode mode = who == 0 ? Mode::kT : Mode::kC;
+    row.run = [ex, id, mode, who](Result& r) {
+      Bench b;
+      auto rp = install_replayer(b, id);
+      if (!to_active(b, mode, r, 200)) {
+        return;
+      }
+      const std::uint32_t inj = next_cycle(b);
+      rp->on = true;
+      b.run(300);
+      judge_bus(r, ex, b, inj);
+      const std::size_t k = static_cast<std::size_t>(who == 0 ? Msg::kMasterState : Msg::kSlaveState);
+      const std::uint32_t bad = b.box.counters().rx_bad[k];
+      // The replay must not clear the fault either: RESET judges only fresh states.
+      b.request(RequestKind::kReset);
+      b.run(20);
+      const Event reset = b.status().event;
+      if (b.status().state != State::kFault || reset != Event::kResetRefusedCause) {
+        post_fail(r, "a RESET on the replayed frames was not refused");
+      }
+      r.note =
+          std::to_string(rp->sent) + " replayed frames: " + std::to_string(bad) +
+          " bad, the rest stale by their echo (not data, not fed to the watchdog); a RESET then: " + event_name(reset) +
+          ". v1 stayed ACTIVE on them. Echo age defeats replay of recorded frames, "
+          "not forgery (no MAC yet)";
+    };
+    v.push_back(row);
+  }
+  v.push_back(active_row("master echoes a cycle not yet sent",
+                         "every MASTER_STATE's EchoCycle 5 cycles ahead of the box (a forger guessing)", Mode::kT,
+                         fault(FaultCode::kMasterE2e, static_cast<std::uint16_t>(E2eVerdict::kBadEcho), e2e),
+                         [](Bench& b) {
+                           b.to_box = [](CanFrame& f) {
+                             if (f.id == proto::kIdMasterState) {
+                               edit_view(f, [](proto::StateView& s) { s.echo_cycle += 5U; });
+                             }
+                             return true;
+                           };
+                         }));
+  // ---- bus binding
+  for (int who = 0; who < 2; ++who) {
+    const std::uint32_t id = who == 0 ? proto::kIdMasterState : proto::kIdSlaveState;
+    const FaultCode code = who == 0 ? FaultCode::kMasterE2e : FaultCode::kSlaveE2e;
+    v.push_back(active_row(who == 0 ? "MASTER_STATE on the slave bus" : "SLAVE_STATE on the master bus",
+                           std::string("every ") + (who == 0 ? "MASTER_STATE" : "SLAVE_STATE") +
+                               " arrives on the other node's bus (a miswired or bridged interface)",
+                           who == 0 ? Mode::kU : Mode::kC,
+                           fault(code, static_cast<std::uint16_t>(E2eVerdict::kBadBus), e2e), [id, who](Bench& b) {
+                             b.to_box = [&b, id, who](CanFrame& f) {
+                               if (f.id != id) return true;
+                               (who == 0 ? b.port_s : b.port_m).peer_send(f);
+                               return false;
+                             };
+                           }));
+  }
+  {
+    Row row{"OPERATOR_CMD on the slave bus",
+            "an engage T request, Session and Seq right, on the slave bus (the console bus is the master bus)",
+            no_fault(State::kIdle), nullptr, ""};
+    const Outcome ex = row.expect;
+    row.run = [ex](Result& r) {
+      Bench b;
+      b.run(30);
+      r.where = state_name(b.status().state);
+      const std::uint32_t inj = next_cycle(b);
+      const proto::OperatorView o = b.next_request(RequestKind::kEngage, Mode::kT);
+      b.send_request(o, kBusSlave);
+      b.run(100);
+      judge_bus(r, ex, b, inj);
+      const Status st = b.status();
+      const std::uint32_t wrong = b.box.counters().rx_wrong_bus;
+      if (st.event != Event::kNone || st.console_seq_valid != 0 || wrong == 0) {
+        post_fail(r, "the request was not ignored");
+      }
+      // The same request on the console bus is taken: the bus alone refused it.
+      b.send_request(o, b.box.console_iface());
+      const bool engaged = b.run_until([&b] { return b.status().state == State::kActive; }, 1000);
+      if (!engaged) post_fail(r, "the same request on the console bus did not engage");
+      r.note = "ignored (counted: RxWrongBus " + std::to_string(wrong) +
+               ", Seq not consumed); the same request on the console bus then engages: " + (engaged ? "yes" : "NO");
+    };
+    v.push_back(row);
+  }
+  // ---- requests: Session and Seq
+  {
+    Row row{"request replayed after a box restart",
+            "an engage T request recorded before a box restart (another Session) replayed as sent, in IDLE",
+            idle_event(Event::kRefusedSession, 0), nullptr, ""};
+    const Outcome ex = row.expect;
+    row.run = [ex](Result& r) {
+      CanFrame recorded;
+      {
+        Bench before;
+        before.run(30);
+        recorded = before.request(RequestKind::kEngage, Mode::kT);
+        if (!before.run_until([&before] { return before.status().state == State::kActive; }, 1000)) {
+          r.failure = "the recorded request did not engage its own boot";
+          return;
+        }
+      }
+      Setup s;
+      s.box.session = kSession ^ 0x00F0F0F0F0F0F0F0ULL;  // the restarted box's Session
+      Bench b(s);
+      b.run(30);
+      r.where = state_name(b.status().state);
+      const std::uint32_t inj = next_cycle(b);
+      b.send_frame(recorded, kBusMaster);
+      b.run(100);
+      judge_bus(r, ex, b, inj);
+      if (b.status().console_seq_valid != 0) post_fail(r, "the refused request was consumed");
+      b.request(RequestKind::kEngage, Mode::kT);  // made for this boot's Session
+      const bool engaged = b.run_until([&b] { return b.status().state == State::kActive; }, 1000);
+      if (!engaged) post_fail(r, "a request for the new Session did not engage");
+      r.note = std::string("not consumed; a request for the new Session (BOX_STATUS page 1) then engages: ") +
+               (engaged ? "yes" : "NO") + ". v1 engaged on the replay (the boot baseline lasted one cycle)";
+    };
+    v.push_back(row);
+  }
+  {
+    Row row{"request replayed within the session",
+            "engage T refused (enabling chain open, the request consumed); the chain closes; the same frame "
+            "replayed",
+            no_fault(State::kIdle), nullptr, ""};
+    const Outcome ex = row.expect;
+    row.run = [ex](Result& r) {
+      Bench b;
+      b.run(30);
+      b.slave.set_chain_closed(false);
+      b.run(5);
+      const CanFrame recorded = b.request(RequestKind::kEngage, Mode::kT);
+      b.run(5);
+      const Event refused = b.status().event;
+      b.slave.set_chain_closed(true);
+      b.run(50);
+      r.where = std::string("IDLE, ") + event_name(refused);
+      const std::uint32_t inj = next_cycle(b);
+      b.send_frame(recorded, kBusMaster);
+      b.run(100);
+      judge_bus(r, ex, b, inj);
+      if (refused != Event::kRefusedChainOpen || b.status().event != refused) {
+        post_fail(r, "the replay was not ignored silently");
+      }
+      b.request(RequestKind::kEngage, Mode::kT);  // the operator asks again: Seq + 1
+      const bool engaged = b.run_until([&b] { return b.status().state == State::kActive; }, 1000);
+      if (!engaged) post_fail(r, "a new request did not engage");
+      r.note = std::string("the same Seq is a repeat: ignored, the event stays ") + event_name(refused) +
+               "; a new request (Seq + 1) then engages: " + (engaged ? "yes" : "NO");
+    };
+    v.push_back(row);
+  }
+  {
+    Row row{"request with an old Seq", "engage T, then DISENGAGE (Seq + 1): the engage frame replayed (Seq behind)",
+            idle_event(Event::kRefusedSeq, 0), nullptr, ""};
+    const Outcome ex = row.expect;
+    row.run = [ex](Result& r) {
+      Bench b;
+      b.run(30);
+      const CanFrame recorded = b.request(RequestKind::kEngage, Mode::kT);
+      if (!b.run_until([&b] { return b.status().state == State::kActive; }, 1000)) {
+        r.failure = "engage failed";
+        return;
+      }
+      b.run(50);
+      b.request(RequestKind::kDisengage);
+      b.run(20);
+      r.where = std::string(state_name(b.status().state)) + ", " + event_name(b.status().event);
+      const std::uint32_t inj = next_cycle(b);
+      b.send_frame(recorded, kBusMaster);
+      b.run(100);
+      judge_bus(r, ex, b, inj);
+      r.note = "Seq " + std::to_string(b.status().console_seq[0]) + " kept (not consumed)";
+    };
+    v.push_back(row);
+  }
+  for (int kind = 0; kind < 2; ++kind) {
+    Row row{kind == 0 ? "DISENGAGE with a reused Seq" : "DISENGAGE for another Session",
+            kind == 0 ? "DISENGAGE carrying the Seq of the engage request already consumed"
+                      : "DISENGAGE with Seq + 1 made for another Session",
+            idle_event(Event::kDisengaged, 0), nullptr, ""};
+    const Outcome ex = row.expect;
+    row.run = [ex, kind](Result& r) {
+      Bench b;
+      if (!to_active(b, Mode::kT, r)) {
+        return;
+      }
+      const std::uint16_t seq = b.status().console_seq[0];
+      const std::uint32_t inj = next_cycle(b);
+      proto::OperatorView o = b.next_request(RequestKind::kDisengage);
+      if (kind == 0) {
+        o.seq = seq;
+      } else {
+        o.session ^= 1U;
+      }
+      b.send_request(o, b.box.console_iface());
+      b.run(100);
+      judge_bus(r, ex, b, inj);
+      if (b.status().console_seq[0] != seq) post_fail(r, "the DISENGAGE moved the consumed Seq");
+      r.note = std::string("honoured (it can only make the box safer); consumed Seq ") + std::to_string(seq) + " -> " +
+               std::to_string(b.status().console_seq[0]) + " (unchanged)" +
+               (kind == 0 ? ". v1 dropped it silently" : "");
+    };
+    v.push_back(row);
+  }
+  // ---- other senders
+  v.push_back(active_row("second sender, same counter",
+                         "after every SLAVE_STATE, a second frame with the same counter and y + 1 mm (CRC good)",
+                         Mode::kU, fault(FaultCode::kSlaveE2e, static_cast<std::uint16_t>(E2eVerdict::kBadTwin), e2e),
+                         [](Bench& b) {
+                           auto last = std::make_shared<CanFrame>();
+                           auto have = std::make_shared<bool>(false);
+                           b.to_box = [last, have](CanFrame& f) {
+                             if (f.id == proto::kIdSlaveState) {
+                               *last = f;
+                               *have = true;
+                             }
+                             return true;
+                           };
+                           b.extra = [last, have](std::vector<CanFrame>& out) {
+                             if (!*have) return;
+                             *have = false;
+                             CanFrame twin = *last;
+                             edit_state(twin, [](DeviceState& s) { s.pose(1) += 0.001; });
+                             out.push_back(twin);
+                           };
+                         }));
+  v.push_back(active_row("foreign sender in ACTIVE",
+                         "one SLAVE_CMD (ID 0x101, only the box sends it) on the slave bus: another box or tool "
+                         "commanding the robot",
+                         Mode::kC, fault(FaultCode::kForeignSender, proto::kIdSlaveCmd, 0), [](Bench& b) {
+                           auto done = std::make_shared<bool>(false);
+                           b.extra = [done](std::vector<CanFrame>& out) {
+                             if (*done) return;
+                             *done = true;
+                             proto::CommandView c;
+                             c.enable = true;
+                             c.box_state = State::kActive;
+                             CanFrame f;
+                             proto::encode_command(Msg::kSlaveCmd, c, 0x42, &f);
+                             f.iface = kBusSlave;
+                             out.push_back(f);
+                           };
+                         }));
+  v.push_back(idle_row(
+      "foreign sender at engage", "one KEY_SESSION (ID 0x158, only the box sends it) on the master bus; engage T",
+      Setup{}, idle_event(Event::kRefusedForeignSender, 0),
+      [](Bench& b) {
+        CanFrame f;
+        f.id = proto::kIdKeySession;
+        f.len = 32;
+        f.data.fill(0x5A);
+        b.send_frame(f, kBusMaster);
+        b.run(5);
+      },
+      0,
+      [hold](Result& r, Bench& b, std::uint32_t) {
+        b.run(hold);
+        b.request(RequestKind::kEngage, Mode::kT);
+        const bool engaged = b.run_until([&b] { return b.status().state == State::kActive; }, 1000);
+        if (!engaged) post_fail(r, "engage still refused after block_hold_ms");
+        r.note = "blocks engage for engage.block_hold_ms (" + std::to_string(hold) +
+                 " cycles) after the last such frame; engage accepted after it: " + (engaged ? "yes" : "NO");
+      }));
+  {
+    constexpr int kFlood = 200;
+    Row row = active_row(
+        "master bus flood",
+        std::to_string(kFlood) +
+            " frames per cycle of ID 0x050 (unknown, above every cutbox ID in priority) on the "
+            "master bus; the master port read up to 128 frames a cycle, twice the box's "
+            "per-bus budget",
+        Mode::kC, fault_any_sub(FaultCode::kMasterTimeout, t_m + 1 + echo_age),
+        [](Bench& b) {
+          b.master_drain = Box::kMaxRxPerCycle - Box::kRxBudgetPerBus;
+          b.extra = [](std::vector<CanFrame>& out) {
+            for (int i = 0; i < kFlood; ++i) {
+              CanFrame f;
+              f.id = 0x050;
+              f.len = 8;
+              f.iface = kBusMaster;
+              out.push_back(f);
+            }
+          };
+        },
+        300, 0,
+        [](Result& r, Bench& b, std::uint32_t inj) {
+          const CycleRecord* hit =
+              first_record(b, inj, [](const CycleRecord& c) { return c.status.state == State::kFault; });
+          const bool slave_ok = hit != nullptr && hit->status.slave_fresh && (hit->status.absent_mask & 2U) == 0;
+          const BoxCounters& k = b.box.counters();
+          if (!slave_ok || k.rx_dropped_bus[kBusSlave] != 0) post_fail(r, "the slave was starved");
+          if (k.rx_dropped_bus[kBusMaster] == 0) post_fail(r, "the box's per-bus budget did not act");
+          r.note = "each bus has its own budget: slave fresh at the fault: " + std::string(slave_ok ? "yes" : "NO") +
+                   "; dropped by the box beyond its budget: master bus " +
+                   std::to_string(k.rx_dropped_bus[kBusMaster]) + ", slave bus " +
+                   std::to_string(k.rx_dropped_bus[kBusSlave]) +
+                   "; the master's own frames wait behind the flood and age, so the diagnosis names the flooded "
+                   "bus. v1 starved the slave reads (SLAVE_TIMEOUT). NOTE: rtos_shim/box_loop.cc still reads the "
+                   "master port into the whole 192-frame buffer before the slave port: with 192 or more frames a "
+                   "cycle on the master bus the slave is never read (SLAVE_TIMEOUT 0x0001 in 9 cycles when this "
+                   "bench drains that way); box.h says the daemon reads at most kRxBudgetPerBus per port";
+        });
+    v.push_back(row);
+  }
+  // ---- the stall with an emulator-like overrun bound
+  for (int tripped = 0; tripped < 2; ++tripped) {
+    Setup s;
+    s.params.loop.overrun_max = 100;  // config/profiles/emulator.toml's bound: 49 missed deadlines tolerated
+    s.node_watchdog_ms = tripped == 1 ? 20 : 100;
+    const Outcome ex =
+        tripped == 1 ? fault(FaultCode::kMasterDisabled, sub::kDisabledDropped, 1) : no_fault(State::kActive);
+    Row row = setup_row(
+        tripped == 1 ? "box stalled 50 ms, overrun tolerated, nodes safe" : "box stalled 50 ms, overrun tolerated",
+        std::string("loop.overrun_max = 100 (emulator profile); nodes' watchdogs ") + (tripped == 1 ? "20" : "100") +
+            " ms; the box's cycle ends 50 ms late, frames queue",
+        s, Mode::kC, ex,
+        [](Bench& b) {
+          auto done = std::make_shared<bool>(false);
+          b.before_step = [&b, done]() {
+            if (!*done) {
+              *done = true;
+              b.end_cycle_late(50000);
+            }
+          };
+        },
+        300, 0,
+        [tripped](Result& r, Bench& b, std::uint32_t inj) {
+          (void)inj;
+          const Status& st = b.status();
+          const bool trips = b.master.counters().watchdog_trips > 0 && b.slave.counters().watchdog_trips > 0;
+          if (st.e2e_bad_total != 0) post_fail(r, "frames of the stall's backlog judged bad");
+          if (trips != (tripped == 1)) post_fail(r, "the nodes' watchdogs did not behave as set up");
+          r.note = "missed deadlines " + std::to_string(st.missed_deadlines) +
+                   " (not beyond the bound), backlog "
+                   "dropped unjudged: " +
+                   std::to_string(b.box.counters().rx_dropped) + ", bad: " + std::to_string(st.e2e_bad_total) +
+                   "; nodes' watchdogs tripped: " + (trips ? "yes" : "no") +
+                   (tripped == 1 ? ". The newest queued MASTER_STATE answers the last command before the stall "
+                                   "with Enabled = 0: the box does not re-enable a node that went safe (the lunge)"
+                                 : ". Nothing: the stall is within both bounds");
+        });
+    v.push_back(row);
+  }
+  // ---- the 32-bit Cycle wrap
+  {
+    Row row{"Cycle wraps at the acknowledgement",
+            "BoxConfig::cycle_origin puts Cycle 0xFFFFFFFF -> 0 at the slave's acknowledgement of Enable; engage T, "
+            "ACTIVE for 500 cycles, DISENGAGE",
+            idle_event(Event::kDisengaged), nullptr, ""};
+    const Outcome ex = row.expect;
+    row.run = [ex](Result& r) {
+      // A dry run finds the cycle of the slave's acknowledgement (the bench is deterministic).
+      std::uint32_t ack_cycle = 0;
+      {
+        Bench dry;
+        dry.run(30);
+        dry.request(RequestKind::kEngage, Mode::kT);
+        dry.run(300);
+        const CycleRecord* c =
+            first_record(dry, 1, [](const CycleRecord& x) { return x.status.phase == EngagePhase::kRamp; });
+        if (c == nullptr) {
+          r.failure = "the dry run did not reach the ramp";
+          return;
+        }
+        ack_cycle = c->status.cycle;
+      }
+      Setup s;
+      s.box.cycle_origin = 0U - ack_cycle;  // cycle origin + ack_cycle = 2^32 = 0
+      Bench b(s);
+      b.run(30);
+      r.where = std::string(state_name(b.status().state)) + ", Cycle " + hex(b.status().cycle);
+      const std::uint32_t inj = next_cycle(b);
+      if (!b.engage(Mode::kT)) {
+        r.failure = std::string("engage failed across the wrap: ") + fault_name(b.status().fault);
+        return;
+      }
+      b.run(500);
+      b.request(RequestKind::kDisengage);
+      b.run(50);
+      judge_bus(r, ex, b, inj);
+      const CycleRecord* zero = first_record(b, inj, [](const CycleRecord& c) { return c.status.cycle == 0U; });
+      if (zero == nullptr || zero->status.phase != EngagePhase::kRamp)
+        post_fail(r, "the wrap was not at the acknowledgement");
+      r.latency = -1;  // nothing to detect: the row ends with the operator's DISENGAGE
+      r.note = "Cycle " + hex(b.records.front().status.cycle) + " .. " + hex(b.status().cycle) +
+               ": echo age, the acknowledgement and the watchdogs in serial-number arithmetic, no fault";
+    };
+    v.push_back(row);
+  }
 }
 
 std::vector<Row> rows() {
@@ -1518,6 +2330,7 @@ std::vector<Row> rows() {
     };
     v.push_back(row);
   }
+  add_v2_rows(v);
   return v;
 }
 
@@ -1596,11 +2409,15 @@ bool write_markdown(const std::string& path, const std::vector<Result>& res, con
     return false;
   }
   std::size_t passed = 0;
-  for (const Result& r : res) passed += r.pass() ? 1U : 0U;
+  std::size_t findings = 0;
+  for (const Result& r : res) {
+    passed += r.pass() && r.finding.empty() ? 1U : 0U;
+    findings += r.pass() && !r.finding.empty() ? 1U : 0U;
+  }
   const Params p = default_params();
   std::fprintf(f, "# Fault-injection matrix (simulated time)\n\n");
-  std::fprintf(f, "Generated by `%s` on %s, source %s. %zu rows, %zu PASS, %zu FAIL.\n\n", cmdline.c_str(),
-               utc_now().c_str(), commit_text().c_str(), res.size(), passed, res.size() - passed);
+  std::fprintf(f, "Generated by `%s` on %s, source %s. %zu rows, %zu PASS, %zu FINDING, %zu FAIL.\n\n", cmdline.c_str(),
+               utc_now().c_str(), commit_text().c_str(), res.size(), passed, findings, res.size() - passed - findings);
   std::fprintf(f,
                "Regenerate: `cmake --build build/release --target cutbox-faults && "
                "build/release/bin/cutbox-faults --markdown docs/fault_matrix.md`\n"
@@ -1620,10 +2437,14 @@ bool write_markdown(const std::string& path, const std::vector<Result>& res, con
                "tolerated; ...).\n"
                "- **Limits**: every MASTER_CMD / SLAVE_CMD of the run decoded: finite, |f| <= F_max "
                "(%.0f N master, %.0f N slave), |m| <= M_max, no component faster than its `*_rate_max`, "
-               "Enable = 0 only with a zero wrench. The largest |f| seen is printed.\n"
+               "Enable = 0 only with a zero wrench. The largest |f| seen is printed. And no lunge: a node "
+               "that goes from safe to applying starts within one rate step of zero (CONTROL_SPEC 7).\n"
                "- **Safe**: from the detection cycle on, every command decoded is Enable = 0 with a zero "
                "wrench, and the nodes' applied state after it is safe (master not applying and rendering "
-               "zero; slave not applying and in HOLD). `n` = cycles checked.\n\n",
+               "zero; slave not applying and in HOLD). `n` = cycles checked.\n"
+               "- **FINDING**: a known hazard the box alone does not close, kept as a row so that it is "
+               "measured (see the notes and the hazard log's residual risks); it fails once it no longer "
+               "reproduces.\n\n",
                static_cast<unsigned>(p.e2e.bad_max), p.limits.F_m_max_N, p.limits.F_s_max_N);
   std::fprintf(f,
                "| # | row | at | injection | expected | raised | latency (cycles) | max \\|f\\| cmd M / S (N) | "
@@ -1632,16 +2453,20 @@ bool write_markdown(const std::string& path, const std::vector<Result>& res, con
   int i = 0;
   for (const Result& r : res) {
     ++i;
+    const std::string verdict = r.proofs_ok() && r.finding.empty() ? "PASS" : std::string("**") + r.verdict() + "**";
     std::fprintf(f, "| %d | %s | %s | %s | %s | %s | %s | %.2f / %.2f | %s | %s (%zu) | %s |\n", i,
                  md_escape(r.name).c_str(), md_escape(r.where).c_str(), md_escape(r.injection).c_str(),
                  md_escape(r.expected).c_str(), md_escape(r.raised).c_str(), latency_text(r).c_str(), r.max_fm,
                  r.max_fs, r.limits_ok ? "ok" : "**VIOLATED**", r.safe_ok ? "ok" : "**NO**", r.safe_checked,
-                 r.pass() ? "PASS" : "**FAIL**");
+                 verdict.c_str());
   }
   std::fprintf(f, "\nNotes:\n\n");
   i = 0;
   for (const Result& r : res) {
     ++i;
+    if (!r.finding.empty()) {
+      std::fprintf(f, "- %d %s: **FINDING**: %s\n", i, md_escape(r.name).c_str(), md_escape(r.finding).c_str());
+    }
     if (!r.note.empty() || !r.failure.empty()) {
       std::fprintf(f, "- %d %s: %s%s%s\n", i, md_escape(r.name).c_str(), md_escape(r.note).c_str(),
                    (!r.note.empty() && !r.failure.empty()) ? "; " : "", md_escape(r.failure).c_str());
@@ -1664,13 +2489,13 @@ bool write_json(const std::string& path, const std::vector<Result>& res) {
                  "  {\"name\": \"%s\", \"at\": \"%s\", \"injection\": \"%s\", \"expected\": \"%s\", "
                  "\"raised\": \"%s\", \"latency_cycles\": %d, \"max_latency_cycles\": %d, \"max_master_force_N\": "
                  "%.4f, \"max_slave_force_N\": %.4f, \"commands_checked\": %zu, \"limits_ok\": %s, "
-                 "\"safe_cycles_checked\": %zu, \"safe_ok\": %s, \"pass\": %s, \"note\": \"%s\", \"failure\": "
-                 "\"%s\"}%s\n",
+                 "\"safe_cycles_checked\": %zu, \"safe_ok\": %s, \"pass\": %s, \"verdict\": \"%s\", \"note\": "
+                 "\"%s\", \"failure\": \"%s\", \"finding\": \"%s\"}%s\n",
                  json_escape(r.name).c_str(), json_escape(r.where).c_str(), json_escape(r.injection).c_str(),
                  json_escape(r.expected).c_str(), json_escape(r.raised).c_str(), r.latency, r.max_latency, r.max_fm,
                  r.max_fs, r.commands, r.limits_ok ? "true" : "false", r.safe_checked, r.safe_ok ? "true" : "false",
-                 r.pass() ? "true" : "false", json_escape(r.note).c_str(), json_escape(r.failure).c_str(),
-                 i + 1 < res.size() ? "," : "");
+                 r.pass() ? "true" : "false", r.verdict(), json_escape(r.note).c_str(), json_escape(r.failure).c_str(),
+                 json_escape(r.finding).c_str(), i + 1 < res.size() ? "," : "");
   }
   std::fprintf(f, "]}\n");
   return std::fclose(f) == 0;
@@ -1795,6 +2620,7 @@ int main(int argc, char** argv) {
     Result r;
     r.name = row.name;
     r.injection = row.injection;
+    r.finding = row.finding;
     row.run(r);
     if (!row.note.empty()) {
       r.note = r.note.empty() ? row.note : row.note + "; " + r.note;
@@ -1835,17 +2661,22 @@ int main(int argc, char** argv) {
     return 0;
   }
   std::size_t failed = 0;
+  std::size_t findings = 0;
   std::printf("%-3s %-38s %-13s %-26s %-34s %-9s %-6s %-5s %s\n", "#", "row", "at", "expected", "raised", "latency",
               "limits", "safe", "result");
   int i = 0;
   for (const Result& r : res) {
     ++i;
     failed += r.pass() ? 0U : 1U;
+    findings += r.pass() && !r.finding.empty() ? 1U : 0U;
     std::printf("%-3d %-38s %-13s %-26s %-34s %-9s %-6s %-5s %s\n", i, r.name.c_str(), r.where.c_str(),
                 r.expected.c_str(), r.raised.c_str(), latency_text(r).c_str(), r.limits_ok ? "ok" : "VIOL",
-                r.safe_ok ? "ok" : "NO", r.pass() ? "PASS" : "FAIL");
-    if (!r.failure.empty() && (verbose || !r.pass())) {
+                r.safe_ok ? "ok" : "NO", r.verdict());
+    if (!r.failure.empty() && (verbose || !r.pass() || !r.finding.empty())) {
       std::printf("      %s\n", r.failure.c_str());
+    }
+    if (!r.finding.empty()) {
+      std::printf("      FINDING: %s\n", r.finding.c_str());
     }
     if (verbose) {
       std::printf("      injection: %s\n", r.injection.c_str());
@@ -1854,7 +2685,8 @@ int main(int argc, char** argv) {
       std::printf("      note: %s\n", r.note.c_str());
     }
   }
-  std::printf("%zu rows, %zu pass, %zu fail\n", res.size(), res.size() - failed, failed);
+  std::printf("%zu rows, %zu pass, %zu finding, %zu fail\n", res.size(), res.size() - failed - findings, findings,
+              failed);
   if (!md.empty() && !write_markdown(md, res, cmdline)) {
     std::fprintf(stderr, "cutbox-faults: cannot write %s\n", md.c_str());
     return 1;
