@@ -15,10 +15,11 @@
 //               3 back in time by next byte x 10 us
 //        bits 5-7  extra frames in the chunk's first cycle (0..7), each a
 //               kind byte, kind & 7:
-//          0  OPERATOR_CMD (valid E2E): kind bits 3-4 console ID, bit 5 a
-//             wrong Session (else the box's, box.session()), bit 6 repeat the
-//             alive counter, bit 7 on the interface of the next byte & 3
-//             (else the box's console interface); then a byte b: request
+//          0  OPERATOR_CMD (valid E2E): kind bits 3-4 console ID, bits 5-6:
+//             0 and 2 the box's Session (box.session()), 1 the same with the
+//             alive counter repeated, 3 a wrong Session (one bit of it
+//             flipped); bit 7 on the interface of the next byte & 3 (else the
+//             box's console interface); then a byte b: request
 //             b & 7 (6, 7: not in the table), mode (b >> 3) & 3, Seq of that
 //             console b >> 5: 0 the same again, 1..4 +1..4, 5 +seq_window,
 //             6 +seq_window+1, 7 the next 2 bytes; PROFILE: the next byte is Arg
@@ -355,7 +356,8 @@ class Harness {
     o.request = static_cast<RequestKind>(b & 7U);
     o.mode = static_cast<Mode>((b >> 3U) & 3U);
     o.console = console;
-    o.session = (kind & 0x20U) != 0 ? box_.session() ^ (1ULL << (b & 63U)) : box_.session();
+    const unsigned variant = (kind >> 5U) & 3U;
+    o.session = variant == 3 ? box_.session() ^ (1ULL << (b & 63U)) : box_.session();
     std::uint16_t& seq = model_.op_seq[console];
     const std::uint32_t window = box_.core().params().engage.seq_window;
     switch (b >> 5U) {
@@ -378,7 +380,7 @@ class Harness {
     if (o.request == RequestKind::kProfile) o.arg = r.u8();
     CanFrame f;
     proto::encode_operator(o, model_.op_counter, &f);
-    if ((kind & 0x40U) == 0) ++model_.op_counter;
+    if (variant != 1) ++model_.op_counter;
     f.iface = iface;
     push_extra(f);
   }

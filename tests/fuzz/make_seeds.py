@@ -96,7 +96,8 @@ def box_seeds(out):
 
     def op_frame(request, mode=0, console=0, step=1, wrong_session=False, iface=None, stale=False, seq=None):
         # step 0 the same Seq, 1..4 +step, 5 +seq_window, 6 +seq_window+1, 7 `seq` (16 bits)
-        kind = 0 | (console << 3) | (0x20 if wrong_session else 0) | (0x40 if stale else 0)
+        assert not (wrong_session and stale)
+        kind = 0 | (console << 3) | (0x60 if wrong_session else 0) | (0x20 if stale else 0)
         kind |= 0x80 if iface is not None else 0
         step = 7 if seq is not None else step
         b = [kind] + ([iface] if iface is not None else []) + [request | (mode << 3) | (step << 5)]
