@@ -53,6 +53,9 @@ IDS = {
     "BOX_STATUS": 0x130,
     "BOX_TRACE": 0x140,
 }
+# E2E data IDs (protocol.h: 0xCB00 + the message's index in the table)
+DATA_ID = {name: 0xCB00 + i for i, name in enumerate(("MASTER_CMD", "SLAVE_CMD", "MASTER_STATE", "SLAVE_STATE",
+                                                      "OPERATOR_CMD", "BOX_STATUS", "BOX_TRACE"))}
 STATE = {0: "BOOT", 1: "IDLE", 2: "ENGAGE", 3: "ACTIVE", 4: "FAULT"}
 MODE = {0: "-", 1: "T", 2: "U", 3: "C"}
 
@@ -116,14 +119,22 @@ class Run:
         names, counts = np.unique(ifs, return_counts=True)
         return names[np.argmax(counts)]
 
-    def status(self):
-        """BOX_STATUS of one interface (it goes out on both buses): the one with the most frames."""
+    def status(self, page: int = 0):
+        """BOX_STATUS of one interface (it goes out on every bus it serves: the one
+        with the most frames), the frames of one page (frames v2: page 0 carries
+        the supervisor and diagnostics, page 1, every 10th status frame, the
+        Session and the consoles' Seq; a signal of the other page is NaN), in
+        cycle order. Page 1 adds "Session" (the 64-bit value, as Python ints)."""
         d = self.dec.get("BOX_STATUS")
         if d is None or len(d) == 0:
             return None
-        keep = d.iface == self.status_iface()
+        keep = (d.iface == self.status_iface()) & (d.values["Page"] == page)
         order = np.argsort(d.values["Cycle"][keep], kind="stable")
-        return {k: v[keep][order] for k, v in d.values.items()} | {"t_us": d.t_us[keep][order]}
+        out = {k: v[keep][order] for k, v in d.values.items()} | {"t_us": d.t_us[keep][order]}
+        if page == 1:
+            lo, hi = out["SessionLo"], out["SessionHi"]
+            out["Session"] = np.array([(int(h) << 32) | int(lw) for lw, h in zip(lo, hi)], dtype=object)
+        return out
 
     def name(self, can_id: int, signal: str, value) -> str:
         return self.names.get((can_id, signal), {}).get(int(value), str(int(value)))
@@ -277,7 +288,8 @@ def main(argv=None) -> int:
         "frames": run.raw_counts,
         "rates": rates(run, a.period_us),
         "engagements": segs,
-        "last_status": None if st is None else {k: float(v[-1]) for k, v in st.items() if k != "t_us"},
+        "last_status": None if st is None else {k: float(v[-1]) for k, v in st.items()
+                                                if k != "t_us" and np.isfinite(v[-1])},
     }
     if a.json:
         with open(a.json, "w", encoding="utf-8") as f:

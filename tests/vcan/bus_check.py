@@ -169,6 +169,18 @@ def cmd_engage(a) -> None:
               f"each request repeated 3 times with one Seq, a new Seq per request (Seq {[int(g[0]) for g in groups]})")
         check(all((ctr[i + 1] - ctr[i]) % 256 == 1 for i in range(len(ctr) - 1)),
               "the console's alive counter advances by 1 across frames and runs")
+        # v2: one Session for the whole boot (BOX_STATUS page 1), and every
+        # request the console made for it (ENGAGE = 1; DISENGAGE may carry any).
+        p1 = run.status(page=1)
+        sessions = sorted(set(p1["Session"].tolist())) if p1 is not None else []
+        check(len(sessions) == 1 and sessions[0] != 0,
+              f"BOX_STATUS page 1 carries one non-zero Session for the boot ({[hex(x) for x in sessions]}, "
+              f"{0 if p1 is None else len(p1['Cycle'])} page-1 frames)")
+        req = op.values["Request"].astype(int)
+        sess = [(int(h) << 32) | int(lw) for lw, h in zip(op.values["SessionLo"], op.values["SessionHi"])]
+        eng = [x for r_, x in zip(req, sess) if r_ == 1]
+        check(len(eng) == 9 and len(sessions) == 1 and all(x == sessions[0] for x in eng),
+              f"every ENGAGE frame carries the box's Session ({len(eng)} frames)")
     # The capture decoded by canmatrix itself: MASTER_CMD's wrench equals BOX_TRACE's FmX.. for the same Cycle.
     db = run.db
     cmd_by_cycle = {}
@@ -176,14 +188,16 @@ def cmd_engage(a) -> None:
     ser = run.log.series[busrun.IDS["MASTER_CMD"]]
     act = [(s["c_active"], s["c_end"]) for s in segs if s["cycles"] > 0]
     inside = lambda c: any(c0 <= c < c1 for c0, c1 in act)
+    len_cmd = db.message("MASTER_CMD").length
+    len_trace = db.message("BOX_TRACE").length
     for row in ser.data:
-        v = db.decode_frame(busrun.IDS["MASTER_CMD"], bytes(row[:24]))
+        v = db.decode_frame(busrun.IDS["MASTER_CMD"], bytes(row[:len_cmd]))
         if inside(v["Cycle"]):
             cmd_by_cycle[int(v["Cycle"])] = v
     pairs, max_df, max_dm, max_f = 0, 0.0, 0.0, 0.0
     tser = run.log.series.get(busrun.IDS["BOX_TRACE"])
     for row in (tser.data if tser is not None else []):
-        v = db.decode_frame(busrun.IDS["BOX_TRACE"], bytes(row[:64]))
+        v = db.decode_frame(busrun.IDS["BOX_TRACE"], bytes(row[:len_trace]))
         c = cmd_by_cycle.get(int(v["Cycle"]))
         if c is None:
             continue

@@ -31,7 +31,7 @@ import time
 BIN, STATE, EVENTS, PERIOD_US = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 MASTER_STATE, SLAVE_STATE, OPERATOR = 0x110, 0x111, 0x120
 DATA_ID = {MASTER_STATE: 0xCB02, SLAVE_STATE: 0xCB03}
-LEN = {MASTER_STATE: 48, SLAVE_STATE: 64}
+LEN = {MASTER_STATE: 64, SLAVE_STATE: 64}  # frames v2
 
 
 def crc16_ccitt_false(data: bytes) -> int:

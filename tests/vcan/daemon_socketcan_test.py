@@ -9,10 +9,19 @@ Checks, with python-can as the peer on vcan0 and vcan1:
     slave bus, as CAN FD frames with BRS, and BOX_STATUS on both;
   - the receive filters: a frame with a box-received ID reaches the box (a
     classic one is judged bad length, one with a bad CRC is judged bad, a valid
-    one is taken), while an extended frame with the same 11 bits, an unknown ID
-    and a command ID sent by someone else never reach it;
+    one is taken), and so does a command ID sent by someone else (v2: a foreign
+    sender, counted), while an extended frame with the same 11 bits and an
+    unknown ID never reach it;
   - SIGTERM: exit 0, and the last command on each bus is enable=0 with the
-    alive counter and the cycle number continuing, as the nodes expect.
+    alive counter and the cycle number continuing, as the nodes expect;
+  - v2, the Session and the console bus: the Session the daemon prints at start
+    is the one BOX_STATUS page 1 carries, and a restart draws another;
+    --console-if against an image with bus.console_bus 0 and an image with
+    bus.console_bus = 2 without --console-if are bad flags (exit 2); with
+    bus.console_bus = 2 and --console-if on a third vcan interface, BOX_STATUS
+    goes out there too, an OPERATOR_CMD there is taken (its Seq consumed,
+    reported on page 1) and the same request on the master bus is counted on
+    the wrong bus (RxWrongBus) and consumes nothing.
 Under user-mode-linux (CUTBOX_VCAN_ROUTE=uml) the daemon runs on the emulator
 profile (config/profiles/emulator.toml: 8 ms period); natively, on the defaults.
 Asserts in frames and box counters, never in wall time. Exits 1 naming the
@@ -30,14 +39,17 @@ import time
 
 import can
 
+import v2frames
+
 REPO = pathlib.Path(__file__).resolve().parents[2]
 BIN = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else REPO / "build" / "bin")
 CUTBOX = str(BIN / "cutbox")
 ROUTE = os.environ.get("CUTBOX_VCAN_ROUTE", "")
 PROFILE = ["--params", str(REPO / "config" / "profiles" / "emulator.toml")] if ROUTE == "uml" else []
 
-ID_MASTER_CMD, ID_SLAVE_CMD, ID_MASTER_STATE, ID_BOX_STATUS = 0x100, 0x101, 0x110, 0x130
-MASTER_STATE_LEN, MASTER_STATE_DATA_ID = 48, 0xCB02
+ID_MASTER_CMD, ID_SLAVE_CMD, ID_MASTER_STATE, ID_OPERATOR_CMD, ID_BOX_STATUS = 0x100, 0x101, 0x110, 0x120, 0x130
+MASTER_STATE_LEN, MASTER_STATE_DATA_ID = 64, 0xCB02  # frames v2
+CMD_LEN = 32
 
 failures = []
 
@@ -128,12 +140,14 @@ def main_run():
             check(count(f1, ID_SLAVE_CMD) >= 10, f"SLAVE_CMD on vcan1 ({count(f1, ID_SLAVE_CMD)} seen)")
             check(count(f0, ID_SLAVE_CMD) == 0 and count(f1, ID_MASTER_CMD) == 0, "each command only on its own bus")
             cmds = [m for m in f0 if m.arbitration_id == ID_MASTER_CMD]
-            check(all(m.is_fd and m.bitrate_switch and len(m.data) == 24 for m in cmds),
-                  "commands are CAN FD frames with BRS, 24 bytes")
+            check(all(m.is_fd and m.bitrate_switch and len(m.data) == CMD_LEN for m in cmds),
+                  f"commands are CAN FD frames with BRS, {CMD_LEN} bytes")
             check(all(m.data[3] & 1 == 0 for m in cmds), "IDLE: every command has enable=0")
             s0 = collect(bus0, lambda f: count(f, ID_BOX_STATUS) >= 1, 60)
             s1 = collect(bus1, lambda f: count(f, ID_BOX_STATUS) >= 1, 60)
             check(count(s0, ID_BOX_STATUS) >= 1 and count(s1, ID_BOX_STATUS) >= 1, "BOX_STATUS on both buses")
+            page1 = v2frames.StatusWatch(bus0, CODEC).wait_page1(300)
+            session_on_bus = v2frames.session_of(page1) if page1 is not None else None
 
             # What the filters must pass and stop.
             send = lambda **kw: bus0.send(can.Message(**kw))
@@ -145,7 +159,7 @@ def main_run():
             send(arbitration_id=ID_MASTER_STATE, is_extended_id=True, is_fd=True, bitrate_switch=True,
                  data=e2e_frame(MASTER_STATE_LEN, MASTER_STATE_DATA_ID, 3))
             send(arbitration_id=0x7FF, is_extended_id=False, is_fd=True, data=bytes(8))
-            send(arbitration_id=ID_MASTER_CMD, is_extended_id=False, is_fd=True, data=bytes(24))
+            send(arbitration_id=ID_MASTER_CMD, is_extended_id=False, is_fd=True, data=bytes(CMD_LEN))
             # Let the box run some cycles (counted in its own commands, not in time).
             late = {0: collect(bus0, lambda f: count(f, ID_MASTER_CMD) >= 20, 120), 1: []}
             p.send_signal(signal.SIGTERM)
@@ -156,6 +170,11 @@ def main_run():
                 p.communicate()
         check(p.returncode == 0, f"SIGTERM: exit {p.returncode} (stderr {err.strip()!r})")
         check("stopped (signal SIGTERM)" in out, "the daemon reports the stop")
+        printed = printed_session(out)
+        check(printed is not None and printed != 0 and printed == session_on_bus,
+              f"the Session printed at start ({hex(printed or 0)}) is the one BOX_STATUS page 1 carries "
+              f"({hex(session_on_bus or 0)})")
+        SESSIONS.append(printed)
 
         for k, bus, can_id, name in ((0, bus0, ID_MASTER_CMD, "MASTER_CMD"), (1, bus1, ID_SLAVE_CMD, "SLAVE_CMD")):
             rest = late[k] + collect(bus, lambda f: False, 2)
@@ -176,14 +195,104 @@ def main_run():
         port0 = s["ports"][0]
         print(f"daemon_socketcan_test: box {box}", flush=True)
         print(f"daemon_socketcan_test: vcan0 {port0}", flush=True)
-        check(port0["name"] == "vcan0" and port0["rx_frames"] == 3 and port0["rx_classic"] == 1,
-              "vcan0 passed up exactly the 3 frames with a box ID (1 classic): not the extended, unknown or "
-              "command ID")
-        check(box["rx"] == 3 and box["rx_bad"] == 2 and box["rx_unknown"] == 0,
-              "the box judged 3 frames: bad length, bad CRC, valid")
+        check(port0["name"] == "vcan0" and port0["rx_frames"] == 4 and port0["rx_classic"] == 1,
+              "vcan0 passed up exactly the 4 frames with a protocol ID (1 classic, 1 MASTER_CMD of another sender): "
+              "not the extended or the unknown ID")
+        check(box["rx"] == 4 and box["rx_bad"] == 2 and box["rx_unknown"] == 0 and box["rx_foreign"] == 1,
+              "the box judged 4 frames: bad length, bad CRC, valid, and a MASTER_CMD it did not send (foreign sender)")
         check(box["state"] in ("IDLE", "FAULT") and (box["state"] == "IDLE" or box["fault"] == 15),
               f"never engaged (state {box['state']}, fault {box['fault']})")
         check(s["loop"]["final_sent"], "the final safe commands were sent")
+
+
+CODEC = v2frames.Codec()
+SESSIONS = []
+
+
+def printed_session(out: str):
+    for line in out.splitlines():
+        if line.startswith("cutbox: session 0x"):
+            return int(line.split()[2], 16)
+    return None
+
+
+def usage_refused(args, needle, what):
+    p = subprocess.run([CUTBOX, *args, "--priority", "0", "--cycles", "3"], capture_output=True, text=True,
+                       timeout=300)
+    check(p.returncode == 2 and needle in p.stderr, f"{what}: exit {p.returncode} (want 2), stderr "
+          f"{p.stderr.strip().splitlines()[0] if p.stderr.strip() else ''!r}")
+
+
+def console_bus_run():
+    """bus.console_bus = 2: the console on a third interface (--console-if)."""
+    usage_refused(["--master-if", "vcan0", "--slave-if", "vcan1", "--console-if", "vcan9", *PROFILE],
+                  "--console-if vcan9 is only for bus.console_bus = 2", "--console-if with bus.console_bus 0")
+    with tempfile.TemporaryDirectory() as d:
+        params = pathlib.Path(d) / "console2.toml"
+        base = (REPO / "config" / "profiles" / "emulator.toml").read_text() if PROFILE else ""
+        params.write_text(base + "\n[bus]\nconsole_bus = 2\n")
+        usage_refused(["--master-if", "vcan0", "--slave-if", "vcan1", "--params", str(params)],
+                      "--console-if IF is required", "bus.console_bus = 2 without --console-if")
+        name = "cbxconsole0"
+        r = ip("link", "add", "dev", name, "type", "vcan")
+        if not check(r.returncode == 0, f"ip link add {name} type vcan ({r.stderr.strip()})"):
+            return
+        try:
+            ip("link", "set", name, "mtu", "72")
+            ip("link", "set", name, "up")
+            busc = can.Bus(interface="socketcan", channel=name, fd=True)
+            bus0 = can.Bus(interface="socketcan", channel="vcan0", fd=True)
+            cmd = [CUTBOX, "--master-if", "vcan0", "--slave-if", "vcan1", "--console-if", name, "--priority", "0",
+                   "--params", str(params)]
+            print("$ " + " ".join(cmd), flush=True)
+            p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            try:
+                wc = v2frames.StatusWatch(busc, CODEC)
+                page1 = wc.wait_page1(600)
+                if not check(page1 is not None, f"BOX_STATUS page 1 on the console's own interface {name}"):
+                    return
+                session = v2frames.session_of(page1)
+                # The same engage request (console 2, Seq 100, this boot's Session) first on
+                # the master bus (not the console bus: counted, consumes nothing), then on
+                # the console's interface (taken: no nodes, so refused, but its Seq consumed).
+                for k, bus in enumerate((bus0, busc)):
+                    bus.send(can.Message(arbitration_id=ID_OPERATOR_CMD, is_extended_id=False, is_fd=True,
+                                         bitrate_switch=True,
+                                         data=CODEC.operator("ENGAGE", "T", console=2, seq=100, session=session,
+                                                             counter=k)))
+                    wc.drain()
+                    # the second page 1 after the frame: the first may have left before the box read it
+                    got = wc.wait_page1(300) and wc.wait_page1(300)
+                    got0 = wc.page0
+                    if not check(got is not None and got0 is not None, "BOX_STATUS pages 0 and 1 after the request"):
+                        return
+                    valid = int(got["SeqValid"]) >> 2 & 1
+                    if k == 0:
+                        check(valid == 0 and got0["RxWrongBus"] >= 1,
+                              f"OPERATOR_CMD on the master bus with bus.console_bus = 2: counted on the wrong bus "
+                              f"(RxWrongBus {got0['RxWrongBus']}), nothing consumed (SeqValid bit 2 = {valid})")
+                    else:
+                        ev = CODEC.name_of("BOX_STATUS", "Event", got0["Event"])
+                        check(valid == 1 and got["Seq2"] == 100 and got0["RxWrongBus"] == 1,
+                              f"OPERATOR_CMD on {name}: taken (Seq2 {got['Seq2']}, SeqValid bit 2 = {valid}, event "
+                              f"{ev}), RxWrongBus still {got0['RxWrongBus']}")
+                p.send_signal(signal.SIGTERM)
+                out, err = p.communicate(timeout=300)
+            finally:
+                if p.poll() is None:
+                    p.kill()
+                    p.communicate()
+                busc.shutdown()
+                bus0.shutdown()
+            check(p.returncode == 0, f"console bus run: SIGTERM, exit {p.returncode} ({err.strip()[-200:]!r})")
+            check(f"console on {name} (its own interface)" in out, "the daemon names the console's interface")
+            printed = printed_session(out)
+            check(printed == session, f"the printed Session {hex(printed or 0)} is page 1's {hex(session)}")
+            SESSIONS.append(printed)
+            check(len(SESSIONS) == 2 and SESSIONS[0] != SESSIONS[1],
+                  f"each start draws a new Session ({[hex(x or 0) for x in SESSIONS]})")
+        finally:
+            ip("link", "delete", "dev", name)
 
 
 def main():
@@ -194,6 +303,7 @@ def main():
         return 1
     start_refusals()
     main_run()
+    console_bus_run()
     if failures:
         print(f"daemon_socketcan_test: {len(failures)} failure(s): {failures[0]}", file=sys.stderr)
         return 1
