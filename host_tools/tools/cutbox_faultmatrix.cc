@@ -4,6 +4,7 @@
 // Usage: cutbox-faults [--markdown FILE] [--json FILE] [--only SUBSTRING] [--verbose]
 //        cutbox-faults --self-check   (the proofs catch planted violations)
 //        cutbox-faults --list         (the row names in table order, nothing run)
+//        cutbox-faults --list-findings (the known-finding rows: number and name)
 //
 // One scenario per row. Each runs the real Box::step() with a MasterNode and a
 // SlaveNode (host_tools/sim/device_node.h, with their plants) exchanging CAN FD
@@ -2567,10 +2568,11 @@ int self_check() {
 int usage() {
   std::fprintf(stderr,
                "usage: cutbox-faults [--markdown FILE] [--json FILE] [--only SUBSTRING] [--verbose]\n"
-               "       cutbox-faults --self-check | --list\n"
+               "       cutbox-faults --self-check | --list | --list-findings\n"
                "  Runs the fault-injection matrix in simulated time; exit 1 if a row fails.\n"
                "  --self-check: shows the proofs catch a node ignoring HOLD and a command above its limit.\n"
-               "  --list: prints the row names, in table order, without running them.\n");
+               "  --list: prints the row names, in table order, without running them.\n"
+               "  --list-findings: prints number and name of the known-finding rows, without running them.\n");
   return 2;
 }
 
@@ -2600,6 +2602,13 @@ int main(int argc, char** argv) {
       return self_check();
     } else if (a == "--list") {
       list_only = true;
+    } else if (a == "--list-findings") {
+      int n = 0;
+      for (const Row& row : rows()) {
+        ++n;
+        if (!row.finding.empty()) std::printf("%d\t%s\n", n, row.name.c_str());
+      }
+      return 0;
     } else if (a == "-h" || a == "--help") {
       usage();
       return 0;

@@ -1,7 +1,9 @@
 #!/usr/bin/python3
 """docs/hazard_log.md cites fault-matrix rows as FM n "row name": every such
 citation must name row n of the matrix as `cutbox-faults --list` gives it now,
-and every row must be cited (issue 6).
+every row must be cited (issue 6), and every known-finding row (a hazard the
+box alone does not close, `cutbox-faults --list-findings`) must be cited by
+number and name among the residual risks, marked FINDING (issue 10).
 
     hazard_log_refs_test.py CUTBOX_FAULTS_BINARY HAZARD_LOG_MD
 """
@@ -14,15 +16,21 @@ import unittest
 BIN, DOC = sys.argv[1], sys.argv[2]
 
 
+def run(*args):
+    return subprocess.run([BIN, *args], check=True, stdout=subprocess.PIPE, text=True).stdout
+
+
 class HazardLogRefs(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        out = subprocess.run([BIN, "--list"], check=True, stdout=subprocess.PIPE, text=True).stdout
-        cls.rows = [line for line in out.splitlines() if line]
+        cls.rows = [line for line in run("--list").splitlines() if line]
+        cls.findings = [line.split("\t", 1) for line in run("--list-findings").splitlines() if line]
         with open(DOC) as f:
             cls.text = f.read()
 
     def test_every_citation_names_its_row(self):
+        wrapped = re.search(r"FM\s*\n\s*\d+", self.text)
+        self.assertIsNone(wrapped, "a citation broken across lines is not checked: keep 'FM n' on one line")
         cites = re.findall(r'FM (\d+) "([^"]+)"', self.text)
         self.assertGreater(len(cites), 20)
         for n, name in cites:
@@ -42,6 +50,14 @@ class HazardLogRefs(unittest.TestCase):
                     cited.add(int(part))
         missing = [f"{i} {self.rows[i - 1]}" for i in range(1, len(self.rows) + 1) if i not in cited]
         self.assertEqual(missing, [], "rows of the fault matrix not cited in the hazard log")
+
+    def test_every_finding_is_a_residual_risk(self):
+        self.assertIn("## Residual risks", self.text)
+        residual = self.text.split("## Residual risks", 1)[1]
+        for n, name in self.findings:
+            self.assertEqual(self.rows[int(n) - 1], name, f"--list-findings row {n}")
+            cite = f'FINDING FM {n} "{name}"'
+            self.assertTrue(cite in residual, f"{cite}: not among the residual risks")
 
 
 if __name__ == "__main__":
