@@ -1137,8 +1137,9 @@ void add_v2_rows(std::vector<Row>& v) {
           "tripped slave's free-running states echo an old command, so they are not data (CONTROL_SPEC 7) and "
           "its Enabled = 0 is never judged; its first answer to the returning commands says Enabled = 1. "
           "Closed by the v2 device contract (a node that went safe stays safe until it has received Enable = 0: "
-          "it would answer Enabled = 0 and the box latch SLAVE_DISABLED DROPPED) and by the envelope bounding the "
-          "slave timeout by the node's watchdog (next issues); with the defaults (10 ms box, 20 ms node) row "
+          "it would answer Enabled = 0 and the box latch SLAVE_DISABLED DROPPED; next issue), or by an envelope "
+          "that keeps the box's slave timeout below the node's watchdog; with the defaults (10 ms box, 20 ms "
+          "node) row "
           "\"lunge: slave safe by its own watchdog\" shows the box faults first";
       v.push_back(row);
     }
