@@ -5,6 +5,7 @@
 //   cutbox-sim --role master|slave --if IF [--params FILE | --image FILE | --store FILE]
 //              [--watchdog-ms N] [--shape hold|line|bend|slant] [--depth-mm X] [--length-mm X]
 //              [--bad LIST] [--no-clay] [--seconds N] [--priority N] [--stats-json FILE]
+//              [--chain-open-after-ms N]
 //
 // The node logic is sim::DeviceNode (host_tools/sim/device_node.h): pure, fed
 // with CLOCK_MONOTONIC microseconds and the frames of SocketCanPort, physics at
@@ -32,13 +33,26 @@
 // lets go of the deadman (the box refuses a reset while it is pressed) and
 // presses it again when the box has left FAULT.
 //
+// Slave: the enabling chain (the robot's hard-wired e-stop and enabling device,
+// CONTROL_SPEC 7) is closed at start. SIGUSR1 toggles it (open: the node is
+// safe at once and reports ChainClosed = 0 in every state frame, closed again:
+// it applies the box's wrench from the next command with Enable = 1);
+// --chain-open-after-ms N opens it once, N ms after the box (its BOX_STATUS on
+// the slave bus) entered ACTIVE (the timer restarts when the box leaves
+// ACTIVE before), and it stays open until SIGUSR1 closes it. Each change is
+// printed ("cutbox-sim: slave: enabling chain OPEN|CLOSED (why) at box cycle C").
+// The master ignores SIGUSR1.
+//
 // Exit: SIGTERM/SIGINT or --seconds: prints the counters (and writes
 // --stats-json), exit 0. Exit 1: the interface cannot be opened, the
 // parameters cannot be used. Exit 2: bad flags (usage on stderr).
 #include <algorithm>
 #include <array>
+#include <cerrno>
 #include <cinttypes>
+#include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <memory>
 #include <string>
@@ -74,13 +88,35 @@ struct Options {
   double seconds = 0.0;
   int priority = 0;
   std::string stats_json;
+  std::uint32_t chain_open_after_ms = 0;  // 0: never on its own
+  bool chain_open_after = false;
 };
+
+// SIGUSR1: one more request to toggle the slave's enabling chain (the loop
+// counts them; a handler may only store to a volatile sig_atomic_t).
+volatile std::sig_atomic_t g_chain_toggles = 0;
+
+extern "C" void on_sigusr1(int /*sig*/) { g_chain_toggles = g_chain_toggles + 1; }
+
+bool install_sigusr1(std::string* error) {
+  struct sigaction sa;
+  std::memset(&sa, 0, sizeof sa);
+  sa.sa_handler = on_sigusr1;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = 0;  // no SA_RESTART: the loop's sleep returns early and the toggle is seen at once
+  if (sigaction(SIGUSR1, &sa, nullptr) != 0) {
+    *error = std::string("sigaction(SIGUSR1): ") + std::strerror(errno);
+    return false;
+  }
+  return true;
+}
 
 void print_usage(std::FILE* out) {
   std::fprintf(out,
                "usage: cutbox-sim --role master|slave --if IF [--params FILE | --image FILE | --store FILE]\n"
                "                  [--watchdog-ms N] [--shape hold|line|bend|slant] [--depth-mm X] [--length-mm X]\n"
                "                  [--bad LIST] [--no-clay] [--seconds N] [--priority N] [--stats-json FILE]\n"
+               "                  [--chain-open-after-ms N]\n"
                "  A device node on a CAN FD interface, as docs/device_contract.md specifies it.\n"
                "  --role master      the haptic master with a scripted operator holding the deadman; the\n"
                "                     operator cuts --shape each time the box reports ACTIVE\n"
@@ -98,7 +134,10 @@ void print_usage(std::FILE* out) {
                "  --no-clay          slave: free air (no clay slab)\n"
                "  --seconds N        stop after N seconds (default: until SIGTERM/SIGINT)\n"
                "  --priority N       SCHED_FIFO priority 1..98 (default 0: SCHED_OTHER)\n"
-               "  --stats-json FILE  write the counters to FILE at exit\n",
+               "  --stats-json FILE  write the counters to FILE at exit\n"
+               "  --chain-open-after-ms N  slave: open the enabling chain once, N ms after the box entered\n"
+               "                     ACTIVE (it stays open until SIGUSR1)\n"
+               "  SIGUSR1            slave: toggle the enabling chain (open: safe, ChainClosed = 0)\n",
                cutbox::tools::misbehaviour_names().c_str());
 }
 
@@ -122,9 +161,9 @@ int parse_args(int argc, char** argv, Options* o) {
       o->clay = false;
       continue;
     }
-    const char* known[] = {"--role",        "--if",       "--params",    "--image",     "--store",
-                           "--watchdog-ms", "--shape",    "--depth-mm",  "--length-mm", "--bad",
-                           "--seconds",     "--priority", "--stats-json"};
+    const char* known[] = {
+        "--role",     "--if",        "--params", "--image",   "--store",    "--watchdog-ms", "--shape",
+        "--depth-mm", "--length-mm", "--bad",    "--seconds", "--priority", "--stats-json",  "--chain-open-after-ms"};
     if (std::none_of(std::begin(known), std::end(known), [&a](const char* k) { return a == k; })) {
       return usage_error("unknown argument '" + a + "'");
     }
@@ -180,6 +219,12 @@ int parse_args(int argc, char** argv, Options* o) {
         return usage_error(std::string("--priority wants 0..98, got '") + v + "'");
       }
       o->priority = static_cast<int>(n);
+    } else if (a == "--chain-open-after-ms") {
+      if (!parse_u64(v, 0, 3600000, &n)) {
+        return usage_error(std::string("--chain-open-after-ms wants 0..3600000 ms, got '") + v + "'");
+      }
+      o->chain_open_after_ms = static_cast<std::uint32_t>(n);
+      o->chain_open_after = true;
     } else {  // --stats-json
       o->stats_json = v;
     }
@@ -193,11 +238,14 @@ int parse_args(int argc, char** argv, Options* o) {
   if (const char* conflict = cutbox::tools::params_choice_conflict(o->params)) {
     return usage_error(conflict);
   }
+  if (o->chain_open_after && o->role != NodeRole::kSlave) {
+    return usage_error("--chain-open-after-ms is for --role slave (the enabling chain is the slave's)");
+  }
   return -1;
 }
 
 std::string counters_json(const cutbox::sim::DeviceNode& node, const cutbox::PortStats& ps, double run_s,
-                          std::uint64_t tx_failed, std::size_t shapes) {
+                          std::uint64_t tx_failed, std::size_t shapes, std::uint64_t chain_changes) {
   const cutbox::sim::NodeCounters& c = node.counters();
   std::string s = "{\"role\": \"" + std::string(node.role() == NodeRole::kMaster ? "master" : "slave") + "\"";
   const auto field = [&s](const char* k, std::uint64_t v) {
@@ -223,6 +271,8 @@ std::string counters_json(const cutbox::sim::DeviceNode& node, const cutbox::Por
   field("port_rx_kernel_drops", ps.rx_kernel_drops);
   field("port_tx_frames", ps.tx_frames);
   field("shapes_started", shapes);
+  field("chain_closed", node.chain_closed() ? 1U : 0U);
+  field("chain_changes", chain_changes);
   return s + "}\n";
 }
 
@@ -286,7 +336,7 @@ int main(int argc, char** argv) {
     ro.stack_prefault_bytes = std::size_t{64} * 1024U;
     (void)rt.apply(ro, stderr);
   }
-  if (!cutbox::install_stop_handlers(&err)) {
+  if (!cutbox::install_stop_handlers(&err) || !install_sigusr1(&err)) {
     std::fprintf(stderr, "cutbox-sim: %s\n", err.c_str());
     return 1;
   }
@@ -354,6 +404,20 @@ int main(int argc, char** argv) {
   std::uint64_t wakes = 0;
   std::uint64_t max_read_delay_us = 0;  // longest time a command waited in the socket
   std::uint64_t max_batch = 0;          // most commands read in one wake-up
+  // The slave's enabling chain: SIGUSR1 toggles, --chain-open-after-ms opens it once.
+  std::sig_atomic_t toggles_seen = g_chain_toggles;
+  std::uint64_t chain_changes = 0;
+  bool chain_timer_done = !opt.chain_open_after;
+  bool box_active = false;
+  std::uint64_t active_since_us = 0;
+  const auto set_chain = [&](bool closed, const char* why) {
+    node->set_chain_closed(closed);
+    ++chain_changes;
+    const cutbox::proto::StatusView* st = node->last_status();
+    std::printf("cutbox-sim: slave: enabling chain %s (%s) at box cycle %u\n", closed ? "CLOSED" : "OPEN", why,
+                st != nullptr ? st->cycle : 0U);
+    std::fflush(stdout);
+  };
   const volatile std::sig_atomic_t* stop = cutbox::stop_flag();
   while (*stop == 0) {
     clock.sleep_until_us(std::min(next, t_stop));
@@ -390,6 +454,25 @@ int main(int argc, char** argv) {
     } while (n == rx.size());
     max_batch = std::max(max_batch, batch);
     node->advance_to(now);
+    if (!master) {
+      const std::sig_atomic_t toggles = g_chain_toggles;
+      for (; toggles_seen != toggles; ++toggles_seen) {
+        set_chain(!node->chain_closed(), "SIGUSR1");
+      }
+      const cutbox::proto::StatusView* st = node->last_status();
+      const bool active = st != nullptr && st->state == State::kActive;
+      if (active && !box_active) {
+        active_since_us = now;
+      }
+      box_active = active;
+      if (!chain_timer_done && active && now - active_since_us >= std::uint64_t{opt.chain_open_after_ms} * 1000U) {
+        chain_timer_done = true;
+        if (node->chain_closed()) {
+          const std::string why = "after " + std::to_string(opt.chain_open_after_ms) + " ms of ACTIVE";
+          set_chain(false, why.c_str());
+        }
+      }
+    }
     send_pending();
 
     if (master_node != nullptr) {
@@ -435,10 +518,13 @@ int main(int argc, char** argv) {
       c.rx_stale, c.rx_bad, c.rx_invalid_value, c.tx_answers, c.tx_free_run, c.rx_status, c.watchdog_trips, tx_failed,
       ps.rx_kernel_drops, wakes, static_cast<double>(max_gap_us) * 1e-3, static_cast<double>(max_gap_at_us) * 1e-6,
       static_cast<double>(max_read_delay_us) * 1e-3, max_batch, dropped_at_boot,
-      master ? ("; shapes started " + std::to_string(shape.starts())).c_str() : "");
+      master ? ("; shapes started " + std::to_string(shape.starts())).c_str()
+             : (std::string("; enabling chain ") + (node->chain_closed() ? "closed" : "open") + " (" +
+                std::to_string(chain_changes) + " changes)")
+                   .c_str());
   if (!opt.stats_json.empty()) {
     std::ofstream out(opt.stats_json);
-    out << counters_json(*node, ps, run_s, tx_failed, shape.starts());
+    out << counters_json(*node, ps, run_s, tx_failed, shape.starts(), chain_changes);
     if (!out) {
       std::fprintf(stderr, "cutbox-sim: cannot write %s\n", opt.stats_json.c_str());
       return 1;

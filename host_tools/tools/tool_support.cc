@@ -57,6 +57,7 @@ struct Misbehaviour {
 };
 constexpr Misbehaviour kMisbehaviours[] = {
     {"ignore_hold", &sim::NodeMisbehaviour::ignore_hold},
+    {"lie_enabled", &sim::NodeMisbehaviour::lie_enabled},
     {"ignore_watchdog", &sim::NodeMisbehaviour::ignore_watchdog},
     {"bad_crc", &sim::NodeMisbehaviour::bad_crc},
     {"frozen_counter", &sim::NodeMisbehaviour::frozen_counter},

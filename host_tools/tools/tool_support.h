@@ -71,7 +71,7 @@ bool parse_u64(const char* s, std::uint64_t lo, std::uint64_t hi, std::uint64_t*
 bool parse_double(const char* s, double lo, double hi, double* out) noexcept;
 
 /// Parses a comma-separated list of NodeMisbehaviour names ("ignore_hold",
-/// "ignore_watchdog", "bad_crc", "frozen_counter", "wrong_echo", "no_free_run",
+/// "lie_enabled", "ignore_watchdog", "bad_crc", "frozen_counter", "wrong_echo", "no_free_run",
 /// "classic_frames", "short_frames", "flip_wrench_sign", "unwrapped_yaw").
 /// False with *error naming the unknown one.
 bool parse_misbehaviour(const std::string& list, sim::NodeMisbehaviour* out, std::string* error);
