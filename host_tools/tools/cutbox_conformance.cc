@@ -25,7 +25,13 @@
 //   frames    every state frame: CAN FD with BRS, exact length, CRC-16 (E2E)
 //   counter   the alive counter advances by exactly 1 per frame
 //   values    finite, positions within 3 m, yaw in (-pi, pi], speeds within 10 m/s
-//             and 100 rad/s, (slave) wrench within 500 N / 50 Nm; no "not available"
+//             and 100 rad/s, (slave) wrench within 500 N / 50 Nm; no "not available";
+//             every velocity component inside its signal's range, not saturated at
+//             its end (frames v2: the slave's velocities are int24, +-8.388 m/s and
+//             yaw rate +-16.777 rad/s; the master's int32); the frames reporting
+//             Limited = 1 and (slave) ChainClosed = 0 are counted
+//   chain     (slave) no frame reports Enabled = 1 with its enabling chain open
+//             (ChainClosed = 0): an open chain stops the robot (CONTROL_SPEC 7)
 //   boot      safe (Enabled = 0) before any command
 //   answers   every command answered by exactly one state frame echoing its Cycle
 //             (late answers are reported; a frame echoing an answered Cycle is
@@ -35,7 +41,11 @@
 //             within 20 %, over the time the guest ran (stalls of the whole
 //             emulated machine, seen in this tool's own wake-ups, subtracted)
 //   move      probe: moved > 1 mm along W with Enable = 1, reporting Enabled = 1
-//   hold      probe: moved < max(0.2 mm, 10 % of move) with Enable = 0, reporting Enabled = 0
+//             (the slave's enabling chain must be closed for it)
+//   hold      probe: moved < max(0.2 mm, 10 % of move) with Enable = 0, reporting Enabled = 0;
+//             the motion is judged apart from the bit, so a node that keeps applying
+//             the wrench and claims Enabled = 0 (cutbox-sim --bad lie_enabled,ignore_hold)
+//             fails it too
 //   na        Enabled = 0 answering a command with a "not available" wrench, no motion
 //   watchdog  first Enabled = 0 after the last command: not before 4 periods, and
 //             within the node watchdog (--watchdog-ms, default the contract's for these
@@ -401,12 +411,30 @@ int main(int argc, char** argv) {
   double max_v = 0.0;
   double max_f = 0.0;
   std::uint64_t decoded = 0;
+  std::uint64_t saturated = 0;
+  std::uint64_t limited = 0;
+  std::uint64_t chain_open = 0;
+  std::uint64_t chain_open_enabled = 0;
+  // The velocity signals' ranges (frames v2: int24 on the slave, int32 on the
+  // master); a value at a range's end is saturated: the node's real speed is unknown.
+  const std::array<std::size_t, 4> vel_sig = {cutbox::proto::sig::state::kVx, cutbox::proto::sig::state::kVy,
+                                              cutbox::proto::sig::state::kVz, cutbox::proto::sig::state::kVa};
+  std::array<double, 4> vel_max{};
+  for (std::size_t k = 0; k < vel_sig.size(); ++k) {
+    const cutbox::proto::SignalDef& d = state_def.signals[vel_sig[k]];
+    vel_max[k] = d.max - 0.5 * d.scale;
+  }
   for (const Rx& r : rx) {
     if (!r.decoded) {
       continue;
     }
     ++decoded;
     const cutbox::DeviceState& s = r.v.state;
+    limited += r.v.limited ? 1U : 0U;
+    if (!opt.master && !s.chain_closed) {
+      ++chain_open;
+      chain_open_enabled += r.v.enabled ? 1U : 0U;
+    }
     const bool finite = finite4(s.pose) && finite4(s.vel) && (opt.master || finite4(s.wrench));
     na += finite ? 0U : 1U;  // decode maps INT32_MIN ("not available") to NaN
     if (!finite) {
@@ -420,15 +448,29 @@ int main(int argc, char** argv) {
     yaw_max = std::max(yaw_max, s.pose(3));
     max_v = std::max(max_v, v);
     max_f = std::max(max_f, f);
+    bool sat = false;
+    for (std::size_t k = 0; k < vel_sig.size(); ++k) {
+      sat = sat || std::abs(s.vel(static_cast<Eigen::Index>(k))) >= vel_max[k];
+    }
+    saturated += sat ? 1U : 0U;
     const bool ok = pos <= 3.0 && s.pose(3) > -cutbox::kPi && s.pose(3) <= cutbox::kPi && v <= 10.0 &&
-                    std::abs(s.vel(3)) <= 100.0 && f <= 500.0 && (opt.master || std::abs(s.wrench(3)) <= 50.0);
+                    std::abs(s.vel(3)) <= 100.0 && f <= 500.0 && (opt.master || std::abs(s.wrench(3)) <= 50.0) && !sat;
     out_of_range += ok ? 0U : 1U;
   }
   add("values", decoded > 0 && na == 0 && out_of_range == 0,
       std::to_string(decoded) + " decoded: " + std::to_string(na) + " with a 'not available' or non-finite value, " +
-          std::to_string(out_of_range) + " out of range; max |p| " + fmt("%.3f", max_pos) + " m, yaw in [" +
-          fmt("%.4f", yaw_min) + ", " + fmt("%.4f", yaw_max) + "] rad, max |v| " + fmt("%.3f", max_v) + " m/s" +
-          (opt.master ? "" : ", max |f_e| " + fmt("%.2f", max_f) + " N"));
+          std::to_string(out_of_range) + " out of range (" + std::to_string(saturated) +
+          " with a velocity saturated at its signal's end, |v_i| >= " + fmt("%.3f", vel_max[0]) +
+          " m/s or |yaw rate| >= " + fmt("%.3f", vel_max[3]) + " rad/s); max |p| " + fmt("%.3f", max_pos) +
+          " m, yaw in [" + fmt("%.4f", yaw_min) + ", " + fmt("%.4f", yaw_max) + "] rad, max |v| " + fmt("%.3f", max_v) +
+          " m/s" + (opt.master ? "" : ", max |f_e| " + fmt("%.2f", max_f) + " N") + "; " + std::to_string(limited) +
+          " with Limited = 1" +
+          (opt.master ? "" : ", " + std::to_string(chain_open) + " with the enabling chain open (ChainClosed = 0)"));
+  if (!opt.master) {
+    add("chain", chain_open_enabled == 0,
+        std::to_string(chain_open_enabled) + " of " + std::to_string(chain_open) +
+            " frames with the enabling chain open report Enabled = 1 (want 0)");
+  }
   // boot: every frame before the first command is safe
   std::uint64_t boot_frames = 0;
   std::uint64_t boot_enabled = 0;
@@ -578,6 +620,7 @@ int main(int argc, char** argv) {
     double along_max = 0.0;  // max (p - p0).w
     double norm_max = 0.0;   // max |p - p0|
     std::uint64_t enabled = 0;
+    std::uint64_t chain_open = 0;
   };
   const auto motion = [&](Phase ph) {
     Motion m;
@@ -596,6 +639,7 @@ int main(int argc, char** argv) {
       }
       ++m.n;
       m.enabled += r.v.enabled ? 1U : 0U;
+      m.chain_open += r.v.state.chain_closed ? 0U : 1U;
       m.along_max = std::max(m.along_max, (p - p0).dot(w_dir));
       m.norm_max = std::max(m.norm_max, (p - p0).norm());
     }
@@ -611,11 +655,16 @@ int main(int argc, char** argv) {
   add("move", mv.n > 2 && move_mm > 1.0 && mv.enabled + 1U >= mv.n,
       "Enable = 1 with " + fmt("%.1f", opt.probe_N) + " N along +x: moved " + fmt("%.2f", move_mm) +
           " mm along it (want > 1 mm); " + std::to_string(mv.enabled) + " of " + std::to_string(mv.n) +
-          " answers Enabled = 1");
-  add("hold", hd.n > 2 && hold_mm < hold_max_mm && hd.enabled == 0,
+          " answers Enabled = 1" +
+          (mv.chain_open > 0
+               ? "; " + std::to_string(mv.chain_open) + " answers with the enabling chain open: close it for this probe"
+               : ""));
+  const bool hold_still = hold_mm < hold_max_mm;
+  add("hold", hd.n > 2 && hold_still && hd.enabled == 0,
       "Enable = 0 with the same wrench: moved " + fmt("%.3f", hold_mm) + " mm " +
-          (opt.master ? "along it" : "(any direction)") + " (want < " + fmt("%.2f", hold_max_mm) + " mm); " +
-          std::to_string(hd.enabled) + " of " + std::to_string(hd.n) + " answers Enabled = 1");
+          (opt.master ? "along it" : "(any direction)") + " (want < " + fmt("%.2f", hold_max_mm) + " mm" +
+          (hold_still ? "" : ": the node applied the wrench") + "); " + std::to_string(hd.enabled) + " of " +
+          std::to_string(hd.n) + " answers Enabled = 1" + (hd.enabled > 0 ? " (want 0)" : ""));
   add("na", nm.n > 0 && nm.enabled == 0 && na_mm < hold_max_mm,
       "Enable = 1 with Fx 'not available': " + std::to_string(nm.enabled) + " of " + std::to_string(nm.n) +
           " answers Enabled = 1 (want 0), moved " + fmt("%.3f", na_mm) + " mm");
