@@ -201,3 +201,65 @@ class StatusWatch:
         """Drops what is queued (frames older than now)."""
         while self.bus.recv(timeout=0.0) is not None:
             pass
+
+
+# ----------------------------------------------------------------- test helpers
+
+class Report:
+    """ok/FAIL lines and measures, the way bus_check.py prints them."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self.failures = []
+        self.measures = []
+
+    def check(self, cond, what: str) -> bool:
+        print(f"{self.name}: {'ok' if cond else 'FAIL'}: {what}", flush=True)
+        if not cond:
+            self.failures.append(what)
+        return bool(cond)
+
+    def measure(self, what: str):
+        self.measures.append(what)
+        print(f"{self.name}: measure: {what}", flush=True)
+
+    def log(self, what: str):
+        print(f"{self.name}: {what}", flush=True)
+
+    def done(self) -> int:
+        if self.failures:
+            print(f"{self.name}: {len(self.failures)} check(s) failed; first: {self.failures[0]}", file=sys.stderr,
+                  flush=True)
+            return 1
+        print(f"{self.name}: all checks passed", flush=True)
+        return 0
+
+
+def open_bus(channel: str, ids=None):
+    """A python-can SocketCAN FD bus, optionally filtered to exact 11-bit IDs."""
+    import can  # python3-can
+
+    filters = None if ids is None else [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids]
+    return can.Bus(interface="socketcan", channel=channel, fd=True, can_filters=filters)
+
+
+def send(bus, can_id: int, data: bytes):
+    import can
+
+    bus.send(can.Message(arbitration_id=can_id, is_extended_id=False, is_fd=True, bitrate_switch=True, data=data))
+
+
+def console(bin_dir: str, state_file: str, *args, iface: str = "vcan0", timeout: float = 60.0):
+    """cutbox-console ... --json: (exit code, the JSON object or None, stderr)."""
+    import json
+    import subprocess
+
+    cmd = [f"{bin_dir}/cutbox-console", "--if", iface, "--state-file", state_file, *args, "--json"]
+    if "--timeout" not in args:
+        cmd += ["--timeout", str(timeout)]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    try:
+        doc = json.loads(p.stdout.strip().splitlines()[-1]) if p.stdout.strip() else None
+    except (ValueError, IndexError):
+        doc = None
+    return p.returncode, doc, p.stderr.strip()
