@@ -159,6 +159,13 @@ void Box::take_node_frame(std::size_t msg, const CanFrame& f, Inputs& in, std::u
   } else {
     node.frames_overflow = static_cast<std::uint16_t>(std::min(0xFFFF, node.frames_overflow + 1));
   }
+  if (v == E2eVerdict::kStaleEcho) {
+    node.has_stale = true;
+    node.stale_echo_cycle = view.echo_cycle;
+    node.stale_enabled = view.enabled;
+    node.stale_deadman = view.state.deadman;
+    node.stale_chain_closed = view.state.chain_closed;
+  }
   if (v == E2eVerdict::kValid) {
     node.state = view.state;
     node.has_new_state = true;

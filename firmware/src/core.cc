@@ -176,15 +176,17 @@ void Core::record_command(NodeTrack& n, bool enable, std::uint64_t now_us) noexc
     n.edge_us = now_us;
     if (enable) {
       n.acked = false;
+      n.rise_cycle = cycle_;
     }
   }
   n.cmd_enable = enable;
 }
 
-void Core::judge_enable(NodeTrack& n, std::uint64_t now_us) noexcept {
+void Core::judge_enable(NodeTrack& n, const NodeInput& in, bool is_master, std::uint64_t now_us) noexcept {
   // CONTROL_SPEC 7 "Enable acknowledgement", judged on this cycle's valid
   // state against the Enable of the command it answers.
   n.disabled_sub = 0;
+  n.stale_released = false;
   const std::uint64_t window_us = static_cast<std::uint64_t>(params_.engage.enable_ack_ms) * 1000U;
   const bool past_window = now_us - n.edge_us > window_us;
   if (n.new_state && n.fresh) {
@@ -198,6 +200,20 @@ void Core::judge_enable(NodeTrack& n, std::uint64_t now_us) noexcept {
       n.disabled_sub = sub::kDisabledStillEnabled;
       n.have_still_enabled = true;
       n.still_enabled_us = now_us;
+    }
+  }
+  // A frame that answers an old command is not data; but when that command was
+  // sent after the last 0 -> 1 edge (so it carried Enable = 1) and the node,
+  // having acknowledged, reports Enabled = 0 in it, the node went safe by itself
+  // (its own watchdog). Its free-running frames say so: it must never be
+  // re-enabled by the next command (the lunge). Deadman / chain first, as for
+  // fresh states.
+  if (n.disabled_sub == 0 && in.has_stale && n.acked && n.cmd_enable && !in.stale_enabled &&
+      serial_diff(in.stale_echo_cycle, n.rise_cycle) >= 0) {
+    if (is_master ? !in.stale_deadman : !in.stale_chain_closed) {
+      n.stale_released = true;
+    } else {
+      n.disabled_sub = sub::kDisabledDropped;
     }
   }
   if (n.disabled_sub == 0 && n.cmd_enable && !n.acked && past_window) {
@@ -776,8 +792,8 @@ Outputs Core::step(std::uint64_t now_us, const Inputs& in) noexcept {
   update_alive(slave_, now_us, params_.watchdog.slave_timeout_ms);
   master_.fresh = fresh_state(master_);
   slave_.fresh = fresh_state(slave_);
-  judge_enable(master_, now_us);
-  judge_enable(slave_, now_us);
+  judge_enable(master_, in.master, true, now_us);
+  judge_enable(slave_, in.slave, false, now_us);
   if (in.foreign_frames > 0) {
     have_foreign_ = true;
     foreign_us_ = now_us;
@@ -815,9 +831,9 @@ Outputs Core::step(std::uint64_t now_us, const Inputs& in) noexcept {
     // The deadman and the enabling chain are judged before the Enabled bit: a
     // node that drops its force because the operator let go (or the robot's
     // own safety controller stopped it) is IDLE, not a fault (CONTROL_SPEC 7).
-    if (!master_.state.deadman) {
+    if (!master_.state.deadman || master_.stale_released) {
       to_idle(Event::kDeadmanReleased);
-    } else if (!slave_.state.chain_closed) {
+    } else if (!slave_.state.chain_closed || slave_.stale_released) {
       to_idle(Event::kEnablingChainOpen);
     } else if (master_.disabled_sub != 0) {
       latch(FaultCode::kMasterDisabled, master_.disabled_sub);

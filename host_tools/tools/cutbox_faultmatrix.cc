@@ -1107,40 +1107,26 @@ void add_v2_rows(std::vector<Row>& v) {
       v.push_back(row);
     }
     {
-      // The same 500 ms outage with a valid slave timeout longer than it.
+      // The same 500 ms outage with a valid slave timeout longer than it: the
+      // box's timeout cannot catch it, the slave's own word can.
       Setup s;
       s.params.watchdog.slave_timeout_ms = 1000;
       auto end_us = std::make_shared<std::uint64_t>(0);
-      Outcome ex = fault_any_sub(FaultCode::kSlaveTimeout, -1);
-      ex.any_code = true;
       Row row = setup_row(
           "lunge: box timeout above the node's watchdog",
           "watchdog.slave_timeout_ms = 1000 (valid: 1..2000); SLAVE_CMD lost for 500 ms, the slave safe by its "
           "20 ms watchdog, then the commands come back (a v1 node: the next Enable = 1 re-enables it)",
-          s, Mode::kT, ex,
+          s, Mode::kT, fault(FaultCode::kSlaveDisabled, sub::kDisabledDropped, node_wd),
           [end_us](Bench& b) {
             *end_us = b.now_us + 500000U;
             b.to_node = [&b, end_us](CanFrame& f) { return f.id != proto::kIdSlaveCmd || b.now_us >= *end_us; };
           },
           1500, node_wd,
-          [end_us, lunge_post](Result& r, Bench& b, std::uint32_t inj) {
-            const std::string failure = r.failure;
-            const bool lunged = !r.limits_ok;  // the no-lunge proof failed
-            lunge_post (*end_us)(r, b, inj);
-            r.failure = failure;
-            // The finding: the slave re-applied after the outage with a step, no fault in between.
-            r.finding_seen =
-                lunged && r.failure.find("a lunge") != std::string::npos && b.status().state == State::kActive;
-          });
-      row.finding =
-          "the box alone does not stop this lunge: while the outage is shorter than the box's slave timeout, the "
-          "tripped slave's free-running states echo an old command, so they are not data (CONTROL_SPEC 7) and "
-          "its Enabled = 0 is never judged; its first answer to the returning commands says Enabled = 1. "
-          "Closed by the v2 device contract (a node that went safe stays safe until it has received Enable = 0: "
-          "it would answer Enabled = 0 and the box latch SLAVE_DISABLED DROPPED; next issue), or by an envelope "
-          "that keeps the box's slave timeout below the node's watchdog; with the defaults (10 ms box, 20 ms "
-          "node) row "
-          "\"lunge: slave safe by its own watchdog\" shows the box faults first";
+          [end_us, lunge_post](Result& r, Bench& b, std::uint32_t inj) { lunge_post (*end_us)(r, b, inj); });
+      row.note =
+          "its free-running states answer an old command (not data), but that command carried Enable = 1 and "
+          "they say Enabled = 0: SLAVE_DISABLED DROPPED at the slave's first such frame, before any re-enable "
+          "(a FINDING of this matrix until the box judged the Enabled bit of old-echo frames)";
       v.push_back(row);
     }
   }

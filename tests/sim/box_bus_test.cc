@@ -684,6 +684,29 @@ TEST(BoxBusV2, ASlaveThatWentSafeByItsOwnWatchdogNeverLungesOnReEnable) {
   }
 }
 
+TEST(BoxBusV2, AnOldEchoSayingEnabledZeroFaultsEvenWithALongBoxTimeout) {
+  // With the box's slave timeout above the node's watchdog the timeout cannot
+  // catch the outage; the free-running states answer a command that carried
+  // Enable = 1 and say Enabled = 0: DROPPED at the first of them, before the
+  // commands come back and a v1 node would re-enable with a step.
+  Params p = default_params();
+  p.watchdog.slave_timeout_ms = 1000;
+  BusSim bus(p);
+  bus.run(20);
+  ASSERT_TRUE(bus.engage(Mode::kT));
+  bus.run(50);
+  bus.slave_cmd_lost = true;
+  const std::uint32_t lost_at = bus.slave_cmds.back().cycle;
+  ASSERT_TRUE(bus.run_until_state(State::kFault, 100));
+  EXPECT_EQ(bus.status.fault, FaultCode::kSlaveDisabled);
+  EXPECT_EQ(bus.status.fault_sub, sub::kDisabledDropped);
+  const NodeConfig cfg = node_config(p);
+  EXPECT_LE(bus.status.fault_cycle - lost_at, cfg.watchdog_ms * 1000U / p.loop.period_us + 3U);
+  bus.slave_cmd_lost = false;
+  bus.run(100);
+  EXPECT_FALSE(bus.slave.applying());
+}
+
 TEST(BoxBusV2, ANodeIgnoringHoldIsSeenAndRefusedInIdle) {
   const Params p = default_params();
   NodeConfig bad = node_config(p);

@@ -810,5 +810,34 @@ TEST(SupervisorV2, NoPathTakesAnIllegalTransition) {
   }
 }
 
+TEST(SupervisorV2, OldEchoesSayingEnabledZeroAreJudgedOnlyForCommandsAfterTheEdge) {
+  for (const bool after_edge : {true, false}) {
+    SCOPED_TRACE(after_edge ? "answers a command sent with Enable = 1" : "answers a command from before the edge");
+    Rig r;
+    ASSERT_TRUE(r.go_active(Mode::kT));
+    const std::uint32_t c = r.core().next_cycle();
+    r.extra.slave.has_stale = true;
+    r.extra.slave.stale_enabled = false;
+    r.extra.slave.stale_echo_cycle = after_edge ? c - 10U : c - 5000U;
+    const Outputs o = r.step();
+    r.extra.slave.has_stale = false;
+    EXPECT_EQ(o.status.state, after_edge ? State::kFault : State::kActive);
+    if (after_edge) {
+      EXPECT_EQ(o.status.fault, FaultCode::kSlaveDisabled);
+      EXPECT_EQ(o.status.fault_sub, sub::kDisabledDropped);
+    }
+  }
+  // The master's old frame with the deadman released: IDLE, judged first.
+  Rig r;
+  ASSERT_TRUE(r.go_active(Mode::kT));
+  r.extra.master.has_stale = true;
+  r.extra.master.stale_enabled = false;
+  r.extra.master.stale_deadman = false;
+  r.extra.master.stale_echo_cycle = r.core().next_cycle() - 10U;
+  const Outputs o = r.step();
+  EXPECT_EQ(o.status.state, State::kIdle);
+  EXPECT_EQ(o.status.event, Event::kDeadmanReleased);
+}
+
 }  // namespace
 }  // namespace cutbox

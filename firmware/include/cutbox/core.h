@@ -85,10 +85,12 @@ class Core {
     bool have_still_enabled = false;
     std::uint64_t still_enabled_us = 0;  // last time it reported Enabled = 1 while commanded 0 (past the window)
     std::uint16_t disabled_sub = 0;      // this cycle: a *_DISABLED cause (NO_ACK, STILL_ENABLED, DROPPED)
+    std::uint32_t rise_cycle = 0;  // cycle of the last commanded 0 -> 1 edge
+    bool stale_released = false;   // this cycle: an old-echo frame reports Deadman = 0 / the chain open
   };
 
   void ingest(NodeTrack& n, const NodeInput& in, std::uint64_t now_us, Node which) noexcept;
-  void judge_enable(NodeTrack& n, std::uint64_t now_us) noexcept;
+  void judge_enable(NodeTrack& n, const NodeInput& in, bool is_master, std::uint64_t now_us) noexcept;
   void record_command(NodeTrack& n, bool enable, std::uint64_t now_us) noexcept;
   bool within_hold(bool have, std::uint64_t last_us, std::uint64_t now_us) const noexcept;
   bool cause_present(FaultCode code, const Inputs& in, std::uint16_t* sub) const noexcept;

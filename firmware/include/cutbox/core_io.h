@@ -157,6 +157,14 @@ struct NodeInput {
   bool limited = false;
   /// Frames of this node dropped unjudged this cycle (kDropped: a stall's backlog).
   std::uint16_t dropped = 0;
+  /// The newest intact frame this cycle that answers an old command (kStaleEcho):
+  /// not data, but its Enabled = 0 still says the node went safe by itself
+  /// (CONTROL_SPEC 7: a state answering Enable = 1 with Enabled = 0).
+  bool has_stale = false;
+  std::uint32_t stale_echo_cycle = 0;
+  bool stale_enabled = false;
+  bool stale_deadman = false;
+  bool stale_chain_closed = true;
 };
 
 /// Operator request (OPERATOR_CMD). A request is an edge: it is consumed once,
