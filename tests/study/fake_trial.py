@@ -64,10 +64,11 @@ def crc16(data):
 def slave_frame(i, x, y, z, yaw, fx, fy, fz):
     d = bytearray(64)
     d[2] = i & 0xFF
-    d[3] = 0x04  # Enabled
+    d[3] = 0x14  # Enabled, ChainClosed
     struct.pack_into("<I", d, 8, i & 0xFFFFFFFF)
-    for off, v, q in ((12, x, 1e-7), (16, y, 1e-7), (20, z, 1e-7), (24, yaw, 1e-7), (44, fx, 1e-4), (48, fy, 1e-4),
-                      (52, fz, 1e-4)):
+    # v2 SLAVE_STATE: pose int32 at bytes 12..27, velocities int24 at 28..39, wrench int32 at 40..55.
+    for off, v, q in ((12, x, 1e-7), (16, y, 1e-7), (20, z, 1e-7), (24, yaw, 1e-7), (40, fx, 1e-4), (44, fy, 1e-4),
+                      (48, fz, 1e-4)):
         struct.pack_into("<i", d, off, int(round(v / q)))
     c = crc16(bytes(d[2:]) + bytes([0x03, 0xCB]))
     d[0], d[1] = c & 0xFF, c >> 8
