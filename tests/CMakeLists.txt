@@ -157,7 +157,7 @@ set_tests_properties(analysis_py PROPERTIES LABELS tools TIMEOUT 300)
 # harness (one user-mode-linux boot per script).
 cutbox_gtest(shape_cut_test sim sim/shape_cut_test.cc)
 target_link_libraries(shape_cut_test PRIVATE cutbox_bus_tools)
-foreach(t bus_engage bus_watchdog bus_badframes bus_conformance bus_requests)
+foreach(t bus_engage bus_watchdog bus_badframes bus_conformance bus_requests bus_replay)
   add_test(NAME vcan_${t}
            COMMAND ${PROJECT_SOURCE_DIR}/host_tools/with-vcan -- ${PROJECT_SOURCE_DIR}/tests/vcan/${t}_test.sh
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})

@@ -1,0 +1,430 @@
+#!/usr/bin/python3
+"""Replay, flood and the enabling chain on the bus, v2 (issue 10, CONTROL_SPEC 7).
+Runs INSIDE the vcan harness, called by tests/vcan/bus_replay_test.sh phase by
+phase while the box and the simulators run (the route's profile); the script
+restarts the simulators between phases:
+
+    bus_replay.py idle   BIN RUN --period-us N --timeout-ms N --master-pid P
+    bus_replay.py active BIN RUN --period-us N --timeout-ms N --master-pid P
+    bus_replay.py flood  BIN RUN --period-us N --timeout-ms N
+    bus_replay.py chain  BIN RUN --period-us N --slave-pid P
+
+b. Keyless replay: the master's MASTER_STATE frames are recorded with candump
+   for a few seconds; the real master simulator is killed (SIGKILL) and the
+   recorded frames are sent again at the box's period, their alive counter
+   continued from the master's last one and the CRC recomputed, their recorded
+   EchoCycle kept (no key is needed for any of that: CONTROL_SPEC 7, echo age).
+   idle:   the replay keeps the master present (never ABSENT) but never fresh;
+           an engage request is refused REFUSED_MASTER_NO_ECHO; once the
+           replay stops the master is reported ABSENT.
+   active: frames recorded while ACTIVE; the master killed and the replay
+           started: FAULT(MASTER_TIMEOUT, sub-code 3 STALE_ECHO) within the
+           timeout plus 2 cycles of the cycle that read the master's last
+           real state (missed deadlines accounted).
+f. flood: cangen floods the master bus (vcan0) with KEY_HELLO_MASTER frames
+   (an ID the box receives and ignores on its own bus: they go through the
+   socket filter into the box's queue) and unknown-ID frames (0x7F0: filtered
+   by the kernel), bounded in count, while IDLE and while ACTIVE: the slave is
+   never reported ABSENT, never times out, its echo age stays low; whatever the
+   box reports names the master (MASTER_* fault or event) or nothing.
+g. chain: the slave simulator opens its enabling chain --chain-open-after-ms
+   after ACTIVE: IDLE with event ENABLING_CHAIN_OPEN in the cycle that read the
+   slave's first state with ChainClosed = 0, no fault; an engage with the chain
+   open is refused (REFUSED_CHAIN_OPEN); SIGUSR1 closes it and the box engages.
+Every reaction is read from BOX_STATUS (python-can) and the frames on the bus,
+counted in box cycles. Exit 1 when a check failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import v2frames as v2
+
+R = v2.Report("bus_replay")
+CODEC = v2.Codec()
+ID = {n: CODEC.can_id(n) for n in ("MASTER_CMD", "SLAVE_CMD", "MASTER_STATE", "SLAVE_STATE", "OPERATOR_CMD",
+                                   "BOX_STATUS")}
+ID_KEY_HELLO_MASTER = 0x150
+EV = lambda name: CODEC.value_of("BOX_STATUS", "Event", name)  # noqa: E731
+FAULT = lambda name: CODEC.value_of("BOX_STATUS", "FaultCode", name)  # noqa: E731
+ST = {n: v for v, n in v2.STATES.items()}
+STALE_ECHO = 3  # fault_subcodes.h kTimeoutStaleEcho
+
+
+def ev_name(v) -> str:
+    return CODEC.name_of("BOX_STATUS", "Event", v)
+
+
+def fault_name(v) -> str:
+    return CODEC.name_of("BOX_STATUS", "FaultCode", v)
+
+
+def cyc(a, b) -> int:
+    d = (int(a) - int(b)) % (1 << 32)
+    return d - (1 << 32) if d >= 1 << 31 else d
+
+
+class Tap(threading.Thread):
+    """Every frame of some IDs on one interface, in bus order, read by a thread
+    so that no socket queue overflows while the test waits elsewhere."""
+
+    def __init__(self, iface: str, ids):
+        super().__init__(daemon=True)
+        self.bus = v2.open_bus(iface, ids)
+        self.frames = []  # (time.time(), can_id, bytes)
+        self.stop = threading.Event()
+        self.lock = threading.Lock()
+        self.start()
+
+    def run(self):
+        while not self.stop.is_set():
+            m = self.bus.recv(timeout=0.2)
+            if m is not None:
+                with self.lock:
+                    self.frames.append((time.time(), m.arbitration_id, bytes(m.data)))
+
+    def snapshot(self):
+        with self.lock:
+            return list(self.frames)
+
+    def close(self):
+        self.stop.set()
+        self.join(timeout=2)
+        self.bus.shutdown()
+
+
+class Box:
+    def __init__(self, a):
+        self.a = a
+        self.state_file = os.path.join(a.run_dir, "console.state")
+        self.watch = v2.StatusWatch(v2.open_bus("vcan0", [ID["BOX_STATUS"]]), CODEC)
+
+    def console(self, *args, timeout=60.0):
+        return v2.console(self.a.bin_dir, self.state_file, *args, timeout=timeout)
+
+    def now(self):
+        self.watch.drain()
+        return self.watch.read(timeout=10.0)
+
+    def collect(self, cycles: int, until=None):
+        out, first = [], None
+        while True:
+            v = self.watch.read(timeout=10.0)
+            if v is None:
+                return out
+            out.append(v)
+            first = int(v["Cycle"]) if first is None else first
+            if (until is not None and until(v)) or cyc(v["Cycle"], first) >= cycles:
+                return out
+
+    def page0(self, cycles=50):
+        self.watch.drain()
+        return self.watch.wait_page0(cycles)
+
+
+def page0s(frames):
+    return [f for f in frames if f["Page"] == 0]
+
+
+def reset_until_idle(box: Box) -> bool:
+    for _ in range(15):
+        rc, doc, _err = box.console("reset", "--wait-state", "IDLE", "--timeout", "5")
+        if rc == 0 and doc and doc["state"] == "IDLE":
+            return True
+        time.sleep(0.3)
+    return False
+
+
+# ----------------------------------------------------------------- b
+
+def candump_record(seconds: float, path: str) -> list:
+    """MASTER_STATE frames of vcan0 recorded with can-utils' candump -L for `seconds`: [bytes]."""
+    with open(path, "w", encoding="ascii") as out:
+        p = subprocess.Popen(["candump", "-L", f"vcan0,{ID['MASTER_STATE']:03X}:7FF"], stdout=out)
+        time.sleep(seconds)
+        p.send_signal(signal.SIGINT)
+        p.wait(timeout=10)
+    frames = []
+    with open(path, encoding="ascii") as f:
+        for line in f:
+            parts = line.split()
+            if len(parts) == 3 and "##" in parts[2]:
+                frames.append(bytes.fromhex(parts[2].split("##", 1)[1][1:]))
+    return frames
+
+
+class Replayer(threading.Thread):
+    """Sends the recorded frames again, one per period, counters continued from
+    `last_counter` and the CRC recomputed; the recorded EchoCycle stays."""
+
+    def __init__(self, frames: list, last_counter: int, period_s: float):
+        super().__init__(daemon=True)
+        self.frames, self.counter, self.period = frames, last_counter, period_s
+        self.bus = v2.open_bus("vcan0", [0x7FE])
+        self.stop = threading.Event()
+        self.sent = 0
+
+    def run(self):
+        t = time.monotonic()
+        i = 0
+        while not self.stop.is_set():
+            self.counter = (self.counter + 1) & 0xFF
+            v2.send(self.bus, ID["MASTER_STATE"], CODEC.recrc("MASTER_STATE", self.frames[i % len(self.frames)],
+                                                              self.counter))
+            self.sent += 1
+            i += 1
+            t += self.period
+            time.sleep(max(0.0, t - time.monotonic()))
+
+    def close(self):
+        self.stop.set()
+        self.join(timeout=2)
+        self.bus.shutdown()
+
+
+def kill_and_replay(a, frames: list):
+    """Kills the master simulator (SIGKILL) and starts the replay with the
+    counters continued. Returns (replayer, the cycle that read the master's
+    last real state, its EchoCycle)."""
+    tap = Tap("vcan0", [ID["MASTER_STATE"], ID["MASTER_CMD"]])
+    time.sleep(0.3)
+    os.kill(a.master_pid, signal.SIGKILL)
+    time.sleep(0.03)  # what the master had queued reaches the bus; the box keeps running
+    seen = tap.snapshot()
+    states = [(i, d) for i, (_t, cid, d) in enumerate(seen) if cid == ID["MASTER_STATE"]]
+    if not states:
+        tap.close()
+        return None, None, None
+    i_last, last = states[-1]
+    rep = Replayer(frames, last[2], a.period_us * 1e-6)
+    rep.start()
+    time.sleep(0.1)
+    seen = tap.snapshot()
+    tap.close()
+    after = [CODEC.decode("MASTER_CMD", d) for (_t, cid, d) in seen[i_last + 1:] if cid == ID["MASTER_CMD"]]
+    c_read = int(after[0]["Cycle"]) if after else None
+    return rep, c_read, int(CODEC.decode("MASTER_STATE", last)["EchoCycle"])
+
+
+def replay_idle(box: Box):
+    a = box.a
+    frames = candump_record(3.0, os.path.join(a.run_dir, "master_idle.candump"))
+    if not R.check(len(frames) > 100, f"b: {len(frames)} MASTER_STATE frames recorded with candump in IDLE (3 s)"):
+        return
+    echoes = [int(CODEC.decode("MASTER_STATE", f)["EchoCycle"]) for f in frames]
+    T = math.ceil(a.timeout_ms * 1000 / a.period_us)
+    rep, _c, _e = kill_and_replay(a, frames)
+    if not R.check(rep is not None, "b: the master's last real state seen before the kill"):
+        return
+    try:
+        # More than the timeout: presence is all the replay keeps.
+        box.watch.drain()  # what queued while candump recorded
+        seen = page0s(box.collect(T + 20))
+        absent = [f for f in seen if int(f["AbsentNodes"]) & 1]
+        fresh = [f for f in seen[T // 2:] if int(f["MasterEchoFresh"])]
+        R.check(len(seen) > T and not absent,
+                f"b: the replayed frames keep the master present in IDLE: never ABSENT over {len(seen)} status frames "
+                f"({T + 20} cycles, the timeout is {T})")
+        R.check(not fresh, f"b: ... and never fresh (MasterEchoFresh 0; recorded EchoCycle {echoes[0]}..{echoes[-1]}, "
+                f"the box at cycle {int(seen[-1]['Cycle']) if seen else '?'})")
+        rc, doc, err = box.console("engage", "--mode", "T", "--timeout", "20")
+        R.check(doc is not None and doc["event"] == "REFUSED_MASTER_NO_ECHO" and doc["state"] == "IDLE",
+                f"b: engage during the replay in IDLE: {doc['event'] if doc else err} (want REFUSED_MASTER_NO_ECHO), "
+                f"state {doc['state'] if doc else '?'}")
+        R.measure(f"b: IDLE: {rep.sent} recorded frames replayed (counters continued), echo age "
+                  f"{cyc(seen[-1]['Cycle'], echoes[-1]) if seen else '?'} cycles or more")
+    finally:
+        rep.close()
+    # Without the replay the master is gone: ABSENT (the replay was what kept it present).
+    c0 = int(box.now()["Cycle"])
+    seen = box.collect(T * 3, until=lambda f: f["Page"] == 0 and int(f["AbsentNodes"]) & 1)
+    ok = bool(seen) and seen[-1]["Page"] == 0 and int(seen[-1]["AbsentNodes"]) & 1
+    R.check(ok, f"b: replay stopped: the master ABSENT after {cyc(seen[-1]['Cycle'], c0) if seen else '?'} cycles")
+
+
+def replay_active(box: Box):
+    a = box.a
+    T = math.ceil(a.timeout_ms * 1000 / a.period_us)
+    rc, doc, err = box.console("engage", "--mode", "T", "--wait-state", "ACTIVE", "--timeout", "60")
+    if not R.check(rc == 0, f"b: engage T: ACTIVE ({doc['state'] if doc else err})"):
+        return
+    frames = candump_record(2.5, os.path.join(a.run_dir, "master_active.candump"))
+    enabled = sum(int(CODEC.decode("MASTER_STATE", f)["Enabled"]) for f in frames)
+    if not R.check(len(frames) > 100 and enabled > 100,
+                   f"b: {len(frames)} MASTER_STATE frames recorded with candump while ACTIVE ({enabled} Enabled)"):
+        return
+    st0 = box.now()
+    if not R.check(st0 is not None and int(st0["State"]) == ST["ACTIVE"], "b: still ACTIVE before the kill"):
+        return
+    box.watch.drain()
+    rep, c_read, echo_last = kill_and_replay(a, frames)
+    if not R.check(rep is not None and c_read is not None,
+                   "b: the master's last real state and the box's next MASTER_CMD seen before the replay"):
+        if rep:
+            rep.close()
+        return
+    try:
+        seen = box.collect(T + 60, until=lambda f: f["Page"] == 0 and int(f["State"]) != ST["ACTIVE"])
+        last = seen[-1] if seen and seen[-1]["Page"] == 0 else None
+        ok = last is not None and int(last["State"]) == ST["FAULT"]
+        R.check(ok and int(last["FaultCode"]) == FAULT("MASTER_TIMEOUT") and int(last["FaultSub"]) == STALE_ECHO,
+                f"b: ACTIVE, the master killed and its recorded frames replayed: "
+                f"{v2.STATES.get(int(last['State']), '?') if last else 'no status'} "
+                f"{fault_name(last['FaultCode']) if last else ''} sub-code {int(last['FaultSub']) if last else '?'} "
+                "(want FAULT MASTER_TIMEOUT, 3 STALE_ECHO)")
+        if ok:
+            first = page0s(seen)[0] if page0s(seen) else last
+            missed = int(last["MissedDeadlines"]) - int(first["MissedDeadlines"])
+            n = cyc(last["FaultCycle"], c_read)
+            R.check(n <= T + 2 and n + missed >= T - 1,
+                    f"b: FaultCycle {int(last['FaultCycle'])} - {c_read} (the cycle that read the master's last real "
+                    f"state, EchoCycle {echo_last}) = {n} cycles (+{missed} missed deadlines), timeout "
+                    f"{a.timeout_ms} ms = {T} cycles: within [timeout, timeout + 2]")
+            R.measure(f"b: ACTIVE: FAULT(MASTER_TIMEOUT, STALE_ECHO) {n} cycles after the last real master state "
+                      f"(timeout {T} cycles, {missed} missed deadlines), {rep.sent} replayed frames")
+    finally:
+        rep.close()
+
+
+# ----------------------------------------------------------------- f
+
+def flood(box: Box, what: str, n_hello: int, n_unknown: int):
+    """Floods vcan0 while collecting status; returns (status frames, seconds, frames)."""
+    box.watch.drain()
+    t0 = time.monotonic()
+    procs = [subprocess.Popen(["cangen", "vcan0", "-f", "-b", "-I", f"{ID_KEY_HELLO_MASTER:03X}", "-L", "24", "-g",
+                               "0", "-i", "-n", str(n_hello)]),
+             subprocess.Popen(["cangen", "vcan0", "-I", "7F0", "-L", "8", "-g", "0", "-i", "-n", str(n_unknown)])]
+    seen = []
+    while any(p.poll() is None for p in procs) and time.monotonic() - t0 < 60:
+        seen += box.collect(10)
+    dt = time.monotonic() - t0
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+    seen += box.collect(20)  # the queue drained
+    return seen, dt, n_hello + n_unknown
+
+
+def judge_flood(seen, what: str, dt: float, n: int, want_state: str):
+    p0 = page0s(seen)
+    if not R.check(len(p0) > 20, f"f: {what}: {len(p0)} status frames during the flood"):
+        return
+    slave_absent = [f for f in p0 if int(f["AbsentNodes"]) & 2]
+    slave_faults = [fault_name(f["FaultCode"]) for f in p0 if fault_name(f["FaultCode"]).startswith("SLAVE_")]
+    slave_events = [ev_name(f["Event"]) for f in p0 if "SLAVE" in ev_name(f["Event"])]
+    other = sorted({fault_name(f["FaultCode"]) for f in p0 if int(f["FaultCode"]) != 0} |
+                   {ev_name(f["Event"]) for f in p0 if int(f["State"]) != ST[want_state] and int(f["Event"]) != 0})
+    age = max(int(f["SlaveAgeCycles"]) for f in p0)
+    R.check(not slave_absent and not slave_faults and not slave_events,
+            f"f: {what}: the slave never ABSENT, no SLAVE_* fault or event over {cyc(p0[-1]['Cycle'], p0[0]['Cycle'])} "
+            f"cycles of a {n}-frame flood on the master bus ({n / dt:.0f} frames/s)")
+    R.check(age <= 6, f"f: {what}: the slave's echo age stays low (max {age} cycles)")
+    states = sorted({v2.STATES.get(int(f["State"]), "?") for f in p0})
+    names_master = all(x.startswith("MASTER_") or x == "NONE" for x in other)
+    R.check(states == [want_state] or names_master,
+            f"f: {what}: the box stays {want_state} or names the master: states {states}, faults/events {other}")
+    missed = int(p0[-1]["MissedDeadlines"]) - int(p0[0]["MissedDeadlines"])
+    R.measure(f"f: {what}: {n} frames in {dt:.1f} s ({n / dt:.0f}/s) on vcan0; states {states}; slave echo age max "
+              f"{age} cycles; master echo age max {max(int(f['MasterAgeCycles']) for f in p0)} cycles; "
+              f"{missed} missed deadlines")
+
+
+def floods(box: Box):
+    a = box.a
+    if not reset_until_idle(box):
+        R.check(False, "f: IDLE before the flood")
+        return
+    seen, dt, n = flood(box, "IDLE", 3000, 1000)
+    judge_flood(seen, "IDLE", dt, n, "IDLE")
+    rc, doc, err = box.console("engage", "--mode", "T", "--wait-state", "ACTIVE", "--timeout", "60")
+    if not R.check(rc == 0, f"f: engage T: ACTIVE ({doc['state'] if doc else err})"):
+        return
+    seen, dt, n = flood(box, "ACTIVE", 3000, 1000)
+    judge_flood(seen, "ACTIVE", dt, n, "ACTIVE")
+    st = box.page0()
+    if st is not None and int(st["State"]) == ST["FAULT"]:
+        reset_until_idle(box)
+    else:
+        box.console("disengage", "--wait-state", "IDLE", "--timeout", "30")
+    del a
+
+
+# ----------------------------------------------------------------- g
+
+def chain(box: Box):
+    a = box.a
+    rc, doc, err = box.console("engage", "--mode", "T", "--wait-state", "ACTIVE", "--timeout", "60")
+    if not R.check(rc == 0, f"g: engage T: ACTIVE ({doc['state'] if doc else err})"):
+        return
+    tap = Tap("vcan1", [ID["SLAVE_STATE"], ID["SLAVE_CMD"]])
+    box.watch.drain()
+    seen = box.collect(2000 * 1000 // a.period_us + 250,
+                       until=lambda f: f["Page"] == 0 and int(f["State"]) != ST["ACTIVE"])
+    time.sleep(0.1)
+    frames = tap.snapshot()
+    tap.close()
+    last = seen[-1] if seen and seen[-1]["Page"] == 0 else None
+    ok = last is not None and int(last["State"]) == ST["IDLE"]
+    R.check(ok and int(last["Event"]) == EV("ENABLING_CHAIN_OPEN") and int(last["FaultCode"]) == 0,
+            f"g: the slave's enabling chain opens while ACTIVE: {v2.STATES.get(int(last['State']), '?') if last else '?'}"
+            f", event {ev_name(last['Event']) if last else '?'}, fault {fault_name(last['FaultCode']) if last else '?'} "
+            "(want IDLE, ENABLING_CHAIN_OPEN, NONE: not a fault)")
+    # The cycle that read the first state with the chain open: the first SLAVE_CMD after it.
+    k = None
+    for i, (_t, cid, d) in enumerate(frames):
+        if cid == ID["SLAVE_STATE"] and int(CODEC.decode("SLAVE_STATE", d)["ChainClosed"]) == 0:
+            nxt = [CODEC.decode("SLAVE_CMD", d2) for (_t2, c2, d2) in frames[i + 1:] if c2 == ID["SLAVE_CMD"]]
+            k = int(nxt[0]["Cycle"]) if nxt else None
+            break
+    if ok and R.check(k is not None, "g: the slave's first state with ChainClosed = 0 and the box's next command"):
+        idle_at = int(last["Cycle"])
+        # The status of cycle idle_at is the first page-0 frame reporting IDLE; a page-1 frame may sit between.
+        R.check(0 <= cyc(idle_at, k) <= 1, f"g: IDLE reported in cycle {idle_at}; the open chain read in cycle {k}")
+        cmds = [CODEC.decode("SLAVE_CMD", d) for (_t, cid, d) in frames if cid == ID["SLAVE_CMD"]]
+        at_k = [c for c in cmds if int(c["Cycle"]) == k]
+        R.check(bool(at_k) and int(at_k[0]["Enable"]) == 0,
+                f"g: the SLAVE_CMD of that cycle has Enable = {int(at_k[0]['Enable']) if at_k else '?'}")
+        R.measure(f"g: chain open read in cycle {k}: IDLE (ENABLING_CHAIN_OPEN) reported in cycle {idle_at}, "
+                  f"{cyc(idle_at, k)} cycles later, SLAVE_CMD Enable = 0 from cycle {k}")
+    rc, doc, err = box.console("engage", "--mode", "T", "--timeout", "20")
+    R.check(doc is not None and doc["event"] == "REFUSED_CHAIN_OPEN" and doc["state"] == "IDLE",
+            f"g: engage with the chain open: {doc['event'] if doc else err} (want REFUSED_CHAIN_OPEN)")
+    os.kill(a.slave_pid, signal.SIGUSR1)
+    seen = box.collect(100, until=lambda f: f["Page"] == 0 and int(f["ChainClosed"]) == 1)
+    R.check(bool(seen) and seen[-1]["Page"] == 0 and int(seen[-1]["ChainClosed"]) == 1,
+            "g: SIGUSR1 closes the slave's chain: ChainClosed = 1 on BOX_STATUS")
+    rc, doc, err = box.console("engage", "--mode", "T", "--wait-state", "ACTIVE", "--timeout", "60")
+    R.check(rc == 0, f"g: with the chain closed again the box engages ({doc['state'] if doc else err})")
+    box.console("disengage", "--wait-state", "IDLE", "--timeout", "30")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("phase", choices=("idle", "active", "flood", "chain"))
+    ap.add_argument("bin_dir")
+    ap.add_argument("run_dir")
+    ap.add_argument("--period-us", type=int, required=True)
+    ap.add_argument("--timeout-ms", type=int, default=0)
+    ap.add_argument("--master-pid", type=int, default=0)
+    ap.add_argument("--slave-pid", type=int, default=0)
+    a = ap.parse_args()
+    global R
+    R = v2.Report(f"bus_replay {a.phase}")
+    box = Box(a)
+    t0 = time.monotonic()
+    {"idle": replay_idle, "active": replay_active, "flood": floods, "chain": chain}[a.phase](box)
+    R.log(f"{time.monotonic() - t0:.1f} s")
+    return R.done()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
