@@ -88,7 +88,7 @@ if modes != ["T", "U", "C"] or bad:
 EOF
 echo "simulators and box (their own counters at exit):"
 grep -h "stopped" "$BUS_DIR/master.out" "$BUS_DIR/slave.out" | sed 's/^/  /'
-grep -h "^cutbox: \(stopped\|wake-up\|compute\|box \)" "$BUS_DIR/box.out" | sed 's/^/  /'
+grep -h "^cutbox: \(session\|stopped\|wake-up\|compute\|box \)" "$BUS_DIR/box.out" | sed 's/^/  /'
 grep -h "frames," "$BUS_DIR/rec.out" | sed 's/^/  /'
 echo "candump log (kept): $log"
 exit $failed

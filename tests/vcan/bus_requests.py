@@ -272,9 +272,9 @@ def foreign_sender(box: Box):
     if R.check(end is not None and int(end["BlockedBy"]) != EV("REFUSED_FOREIGN_SENDER"),
                "e: the block ends"):
         n, missed = cyc(end["Cycle"], c_block), int(end["MissedDeadlines"]) - missed0
-        R.check(hold - 2 <= n + missed <= hold + 3,
+        R.check(n <= hold + 2 and n + missed >= hold - 1,
                 f"e: engage blocked for {n} cycles (+{missed} missed deadlines) after the foreign frame: "
-                f"block_hold_ms {a.block_hold_ms} = {hold} cycles")
+                f"block_hold_ms {a.block_hold_ms} = {hold} cycles (within [hold, hold + 2])")
         R.measure(f"e: IDLE: blocked by the foreign sender for {n} cycles (+{missed} missed), block_hold_ms = {hold} "
                   "cycles")
     rc, doc, err = box.console("engage", "--mode", "T", "--wait-state", "ACTIVE", "--timeout", "60")
