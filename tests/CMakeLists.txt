@@ -80,6 +80,14 @@ add_test(NAME cutbox_param_py
 set_tests_properties(cutbox_param_py PROPERTIES LABELS tools
                      ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR};CUTBOX_IMAGE_DIR=${CMAKE_BINARY_DIR}/config")
 
+# The bus tools' command lines (usage errors, exit codes, the console's v2
+# flags) without a CAN interface.
+add_test(NAME bus_tools_cli_py
+         COMMAND ${CUTBOX_PYTHON} -m unittest -v bus_tools_cli_test
+         WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+set_tests_properties(bus_tools_cli_py PROPERTIES LABELS tools
+                     ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+
 # --- vcan harness (issue 3): real SocketCAN through host_tools/with-vcan
 # (native vcan where the kernel has it, user-mode-linux otherwise). ASan cannot
 # run under user-mode-linux, so host_tools/check runs this label from the
