@@ -193,7 +193,8 @@ set_tests_properties(soak_short PROPERTIES LABELS sim TIMEOUT 300)
 # must pass), and the check that its proofs catch planted violations.
 add_test(NAME fault_matrix COMMAND cutbox-faults)
 add_test(NAME fault_matrix_self_check COMMAND cutbox-faults --self-check)
-set_tests_properties(fault_matrix fault_matrix_self_check PROPERTIES LABELS sim TIMEOUT 120)
+set_tests_properties(fault_matrix fault_matrix_self_check PROPERTIES LABELS sim TIMEOUT 900)
+# 84 rows: about 3 s in the release preset; under ASan+UBSan at -O0 some 60x slower.
 # docs/hazard_log.md cites the rows by number and name: they must match.
 add_test(NAME hazard_log_refs_py
          COMMAND ${CUTBOX_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/tools/hazard_log_refs_test.py
