@@ -339,6 +339,14 @@ def cmd_watchdog(a) -> None:
                 fps = (len(free) - 1) / ((free[-1] - free[0]) * 1e-6)
                 check(abs(fps * P / 1e6 - 1.0) <= 0.2, f"box stopped: the {node} keeps sending at its nominal "
                       f"period ({fps:.1f} frames/s, nominal {1e6 / P:.1f}, within 20 %)")
+        # CONTROL_SPEC 7: after the stall the first cause is the stall itself (v1
+        # judged the frames queued meanwhile first and said MASTER_E2E).
+        after = np.flatnonzero((t_st > t1) & (st["FaultCode"] > 0))
+        if check(len(after) > 0, "box resumed after SIGSTOP: it reports a fault (the stall is beyond overrun_max)"):
+            i = after[0]
+            name = run.name(busrun.IDS["BOX_STATUS"], "FaultCode", st["FaultCode"][i])
+            check(name == "LOOP_OVERRUN", f"box resumed after SIGSTOP: first cause {name} sub-code "
+                  f"{int(st['FaultSub'][i])} (want LOOP_OVERRUN: the missed deadlines, not the queued frames)")
     rr = busrun.rates(run, a.period_us)
     measure("rates over the whole log: " + ", ".join(f"{k} {v['fps']:.1f}/s" for k, v in rr.items()))
     segs = [busrun.segment_report(run, st, s) for s in busrun.engagements(st)]

@@ -9,7 +9,8 @@
 #   3. the same with the master (U) -> MASTER_TIMEOUT;
 #   4. SIGSTOP the box while ACTIVE (C): both simulators go safe (Enabled = 0 in
 #      their states) within their node watchdog and keep sending at their
-#      period; SIGCONT, SIGTERM: the box exits 0.
+#      period; SIGCONT: the box's first cause is LOOP_OVERRUN (the stall, not the
+#      frames queued meanwhile: CONTROL_SPEC 7); SIGTERM: the box exits 0.
 # tests/vcan/bus_check.py watchdog judges the capture in box cycles: detection =
 # FaultCycle minus the cycle that read the node's last state (the first command
 # the box sent after that state appeared on the bus), within
