@@ -118,7 +118,7 @@ constexpr SignalDef kOperatorSignals[] = {
     {"Mode", 28, 4, false, 1.0, 0.0, 0.0, 15.0, "", false, "Mode", "mode for engage"},
     CUTBOX_U("ConsoleId", 32, 2, "console (0..3): each has its own Seq"),
     CUTBOX_U("Arg", 40, 8, "request argument (PROFILE: the profile index)"),
-    CUTBOX_U("Seq", 48, 16, "request sequence of this console: new when it advances by 1..seq_window"),
+    CUTBOX_U("Seq", 48, 16, "request sequence of this console: a request counts once, when it advances by 1..seq_window"),
     CUTBOX_U("SessionLo", 64, 32, "the box Session this request is for (BOX_STATUS page 1), low word"),
     CUTBOX_U("SessionHi", 96, 32, "the box Session, high word"),
     CUTBOX_MAC(128, kMuxAlways),
