@@ -58,18 +58,9 @@ FAULT = lambda name: CODEC.value_of("BOX_STATUS", "FaultCode", name)  # noqa: E7
 ST = {n: v for v, n in v2.STATES.items()}
 STALE_ECHO = 3  # fault_subcodes.h kTimeoutStaleEcho
 
-
-def ev_name(v) -> str:
-    return CODEC.name_of("BOX_STATUS", "Event", v)
-
-
-def fault_name(v) -> str:
-    return CODEC.name_of("BOX_STATUS", "FaultCode", v)
-
-
-def cyc(a, b) -> int:
-    d = (int(a) - int(b)) % (1 << 32)
-    return d - (1 << 32) if d >= 1 << 31 else d
+ev_name = CODEC.event_name
+fault_name = CODEC.fault_name
+cyc = v2.serial_diff  # a - b in box cycles, across the wrap
 
 
 class Tap(threading.Thread):

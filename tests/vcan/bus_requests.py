@@ -47,19 +47,9 @@ EV = lambda name: CODEC.value_of("BOX_STATUS", "Event", name)  # noqa: E731
 FAULT = lambda name: CODEC.value_of("BOX_STATUS", "FaultCode", name)  # noqa: E731
 ST = {n: v for v, n in v2.STATES.items()}
 
-
-def ev_name(v) -> str:
-    return CODEC.name_of("BOX_STATUS", "Event", v)
-
-
-def fault_name(v) -> str:
-    return CODEC.name_of("BOX_STATUS", "FaultCode", v)
-
-
-def cyc(a, b) -> int:
-    """a - b in 32-bit serial arithmetic (box cycles)."""
-    d = (int(a) - int(b)) % (1 << 32)
-    return d - (1 << 32) if d >= 1 << 31 else d
+ev_name = CODEC.event_name
+fault_name = CODEC.fault_name
+cyc = v2.serial_diff  # a - b in box cycles, across the wrap
 
 
 class Box:

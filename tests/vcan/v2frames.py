@@ -72,6 +72,12 @@ class Codec:
     def name_of(self, message: str, signal: str, value) -> str:
         return self.values.get((message, signal), {}).get(int(value), str(int(value)))
 
+    def event_name(self, v) -> str:
+        return self.name_of("BOX_STATUS", "Event", v)
+
+    def fault_name(self, v) -> str:
+        return self.name_of("BOX_STATUS", "FaultCode", v)
+
     def value_of(self, message: str, signal: str, name: str) -> int:
         for v, n in self.values.get((message, signal), {}).items():
             if n == name:
@@ -138,6 +144,12 @@ class Codec:
 
 def session_of(page1: dict) -> int:
     return (int(page1["SessionHi"]) << 32) | int(page1["SessionLo"])
+
+
+def serial_diff(a, b) -> int:
+    """a - b in 32-bit serial arithmetic (box cycles, RFC 1982)."""
+    d = (int(a) - int(b)) % (1 << 32)
+    return d - (1 << 32) if d >= 1 << 31 else d
 
 
 class StatusWatch:
