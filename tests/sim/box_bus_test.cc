@@ -232,10 +232,16 @@ TEST_P(EachMode, ReachesActiveThroughOperatorFramesAndDisengages) {
   EXPECT_EQ(bus.box.counters().rx_bad[static_cast<std::size_t>(Msg::kMasterState)], 0U);
   EXPECT_EQ(bus.box.counters().rx_bad[static_cast<std::size_t>(Msg::kSlaveState)], 0U);
   EXPECT_EQ(bus.master.counters().rx_bad + bus.slave.counters().rx_bad, 0U);
-  ASSERT_NE(bus.master.last_status(), nullptr);
-  EXPECT_EQ(bus.master.last_status()->state, State::kActive);
-  ASSERT_NE(bus.slave.last_status(), nullptr);
-  EXPECT_EQ(bus.slave.last_status()->mode, mode);
+  // One read of each pointer, checked before use (GCC -O3 -Wnull-dereference
+  // cannot see that a second call returns the same non-null pointer).
+  const proto::StatusView* master_seen = bus.master.last_status();
+  const proto::StatusView* slave_seen = bus.slave.last_status();
+  ASSERT_NE(master_seen, nullptr);
+  ASSERT_NE(slave_seen, nullptr);
+  const State master_state_seen = master_seen->state;
+  const Mode slave_mode_seen = slave_seen->mode;
+  EXPECT_EQ(master_state_seen, State::kActive);
+  EXPECT_EQ(slave_mode_seen, mode);
   // Each node answered each command exactly once.
   EXPECT_EQ(bus.master.counters().tx_answers, bus.master.counters().rx_valid);
   EXPECT_EQ(bus.slave.counters().tx_answers, bus.slave.counters().rx_valid);
