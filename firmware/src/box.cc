@@ -176,6 +176,15 @@ void Box::take_node_frame(std::size_t msg, const CanFrame& f, Inputs& in, std::u
   }
 }
 
+void Box::sent(Msg m, std::uint8_t iface, CanFrame* f) noexcept {
+  // Every frame the box produces: its bus, no receive time, its message's
+  // alive counter advanced and counted.
+  f->iface = iface;
+  f->timestamp_us = 0;
+  tx_counter_[idx(m)] = static_cast<std::uint8_t>(tx_counter_[idx(m)] + 1U);
+  counters_.tx[idx(m)] = sat_add(counters_.tx[idx(m)], 1);
+}
+
 proto::CanFrame* Box::next_tx() noexcept {
   if (tx_.count >= kMaxTxPerCycle) {
     return nullptr;  // cannot happen: at most 2 commands + 3 status + 1 trace per cycle
@@ -241,10 +250,7 @@ void Box::emit_status(const Status& st) noexcept {
       return;
     }
     proto::encode_status(v, tx_counter_[idx(m)], f);
-    f->iface = iface;
-    f->timestamp_us = 0;
-    tx_counter_[idx(m)] = static_cast<std::uint8_t>(tx_counter_[idx(m)] + 1U);
-    counters_.tx[idx(m)] = sat_add(counters_.tx[idx(m)], 1);
+    sent(m, iface, f);
   };
   // On the master, slave and console buses (CONTROL_SPEC 7 "Requests").
   send_on(kBusMaster);
@@ -273,10 +279,7 @@ void Box::emit_trace(const Status& st) noexcept {
   v.tare_sel = static_cast<std::uint8_t>(st.cycle & 3U);
   const Msg m = Msg::kBoxTrace;
   proto::encode_trace(v, tx_counter_[idx(m)], f);
-  f->iface = config_.trace_own_iface ? kBusTrace : kBusMaster;
-  f->timestamp_us = 0;
-  tx_counter_[idx(m)] = static_cast<std::uint8_t>(tx_counter_[idx(m)] + 1U);
-  counters_.tx[idx(m)] = sat_add(counters_.tx[idx(m)], 1);
+  sent(m, config_.trace_own_iface ? kBusTrace : kBusMaster, f);
 }
 
 void Box::emit_command(Msg m, const proto::CommandView& c, std::uint8_t iface) noexcept {
@@ -285,10 +288,7 @@ void Box::emit_command(Msg m, const proto::CommandView& c, std::uint8_t iface) n
     return;
   }
   proto::encode_command(m, c, tx_counter_[idx(m)], f);
-  f->iface = iface;
-  f->timestamp_us = 0;
-  tx_counter_[idx(m)] = static_cast<std::uint8_t>(tx_counter_[idx(m)] + 1U);
-  counters_.tx[idx(m)] = sat_add(counters_.tx[idx(m)], 1);
+  sent(m, iface, f);
 }
 
 const Box::TxBatch& Box::step(std::uint64_t now_us, const CanFrame* rx, std::size_t rx_count) noexcept {

@@ -109,6 +109,7 @@ class Box {
   void take_node_frame(std::size_t msg, const proto::CanFrame& f, Inputs& in, std::uint64_t now_us, bool running,
                        bool stalled) noexcept;
   proto::CanFrame* next_tx() noexcept;
+  void sent(proto::Msg m, std::uint8_t iface, proto::CanFrame* f) noexcept;
   void emit_status(const Status& st) noexcept;
   void emit_trace(const Status& st) noexcept;
   void emit_command(proto::Msg m, const proto::CommandView& c, std::uint8_t iface) noexcept;
