@@ -61,6 +61,8 @@ STALE_ECHO = 3  # fault_subcodes.h kTimeoutStaleEcho
 ev_name = CODEC.event_name
 fault_name = CODEC.fault_name
 cyc = v2.serial_diff  # a - b in box cycles, across the wrap
+page0s = v2.page0s
+page1s = v2.page1s
 
 
 class Tap(threading.Thread):
@@ -119,10 +121,6 @@ class Box:
     def page0(self, cycles=50):
         self.watch.drain()
         return self.watch.wait_page0(cycles)
-
-
-def page0s(frames):
-    return [f for f in frames if f["Page"] == 0]
 
 
 def reset_until_idle(box: Box) -> bool:

@@ -50,6 +50,8 @@ ST = {n: v for v, n in v2.STATES.items()}
 ev_name = CODEC.event_name
 fault_name = CODEC.fault_name
 cyc = v2.serial_diff  # a - b in box cycles, across the wrap
+page0s = v2.page0s
+page1s = v2.page1s
 
 
 class Box:
@@ -89,14 +91,6 @@ class Box:
 
     def send(self, iface: str, can_id: int, data: bytes):
         v2.send(self.tx[iface], can_id, data)
-
-
-def page0s(frames):
-    return [f for f in frames if f["Page"] == 0]
-
-
-def page1s(frames):
-    return [f for f in frames if f["Page"] == 1]
 
 
 def reset_until_idle(box: Box) -> bool:

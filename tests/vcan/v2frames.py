@@ -146,6 +146,16 @@ def session_of(page1: dict) -> int:
     return (int(page1["SessionHi"]) << 32) | int(page1["SessionLo"])
 
 
+def page0s(frames):
+    """The BOX_STATUS frames of page 0 (the supervisor's fields)."""
+    return [f for f in frames if f["Page"] == 0]
+
+
+def page1s(frames):
+    """The BOX_STATUS frames of page 1 (Session, consoles' Seq)."""
+    return [f for f in frames if f["Page"] == 1]
+
+
 def serial_diff(a, b) -> int:
     """a - b in 32-bit serial arithmetic (box cycles, RFC 1982)."""
     d = (int(a) - int(b)) % (1 << 32)
