@@ -41,7 +41,7 @@ bool key_hello(std::size_t msg) noexcept {
 }  // namespace
 
 Box::Box(const Params& params, std::uint16_t load_error, const BoxConfig& config) noexcept
-    : core_(params, load_error, CoreBoot{config.session, config.cycle_origin}), config_(config) {
+    : core_(params, load_error, CoreBoot{config.session, config.cycle_origin, config.emulator}), config_(config) {
   // BOX_STATUS at 100 Hz whatever the period (at least every cycle).
   const std::uint32_t period = core_.params().loop.period_us;
   status_every_ = std::max<std::uint32_t>(1U, (10000U + period / 2U) / period);

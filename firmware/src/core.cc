@@ -38,10 +38,20 @@ std::uint16_t workspace_violation(const Params::Workspace& w, const Vec4& pose) 
 Core::Core(const Params& params, std::uint16_t load_error, const CoreBoot& boot) noexcept
     : params_(params), load_error_(load_error), cycle_(boot.cycle_origin), session_(boot.session) {
   const ParamErrors errors = validate(params);
-  params_valid_ = (load_error == 0) && (errors.count == 0);
+  std::uint16_t image_error = 0;
+  if (errors.count == 0 && params.image.target == kImageTargetEmulator && !boot.emulator) {
+    image_error = sub::kParamTarget;
+  }
+  params_valid_ = (load_error == 0) && (errors.count == 0) && (image_error == 0);
   if (!params_valid_) {
     // Keep the reason; run the (idle, zero-output) loop on known-good timing.
-    load_error_ = (load_error != 0) ? load_error : param_error_subcode(errors);
+    if (load_error != 0) {
+      load_error_ = load_error;
+    } else if (errors.count != 0) {
+      load_error_ = param_error_subcode(errors);
+    } else {
+      load_error_ = image_error;
+    }
     params_ = default_params();
   }
   overruns_.configure(params_.loop.overrun_window);

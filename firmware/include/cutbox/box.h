@@ -33,6 +33,8 @@ struct BoxConfig {
   std::uint64_t session = 0;
   /// Tests only: the cycle number before the first (crossing the 32-bit wrap).
   std::uint32_t cycle_origin = 0;
+  /// The daemon runs with --emulator (virtual CAN links only; CoreBoot::emulator).
+  bool emulator = false;
 };
 
 /// Bus indices of CanFrame::iface.

@@ -17,6 +17,10 @@
 namespace cutbox {
 
 /// What a boot hands the core besides the parameters (CONTROL_SPEC 7).
+/// Values of image.target (config/params.toml).
+inline constexpr std::uint32_t kImageTargetCell = 0;
+inline constexpr std::uint32_t kImageTargetEmulator = 1;
+
 struct CoreBoot {
   /// This boot's Session: 64 bits from the OS random source (the daemon), or
   /// any fixed value in simulated time. Requests must carry it.
@@ -24,6 +28,10 @@ struct CoreBoot {
   /// Number of the cycle before the first one (0: the first cycle is 1). Only
   /// tests set it, to cross the 32-bit wrap of `Cycle` without 49.7 days.
   std::uint32_t cycle_origin = 0;
+  /// The daemon runs with --emulator (only ever on virtual CAN links). Without
+  /// it an image whose image.target is emulator is PARAM_INVALID(TARGET); a
+  /// cell image is held to the safety envelope either way.
+  bool emulator = false;
 };
 
 class Core {

@@ -17,6 +17,8 @@ inline constexpr std::uint16_t kParamImageMagic = 0x0106;
 // Appended with issue 4 (docs/param_image.md):
 inline constexpr std::uint16_t kParamImageBadBool = 0x0107;     // a bool byte other than 0 or 1
 inline constexpr std::uint16_t kParamStoreUnreadable = 0x0108;  // the store exists but cannot be read / is not a store
+// Appended with issue 11 (CONTROL_SPEC 7 "Image and start-up"):
+inline constexpr std::uint16_t kParamTarget = 0x0109;  // an emulator image without the daemon's --emulator
 
 // *_E2E: the E2eVerdict of the frame that crossed the bound (2 CRC, 3 length, 4 counter,
 // 5 babbling, and from v2: 6 echo age 0 or ahead, 7 wrong interface, 8 same-counter twin).
