@@ -10,6 +10,7 @@ add_library(cutbox_rtos_shim STATIC
   stop_signal.cc
   box_loop.cc
   loop_report.cc
+  link_kind.cc
   session.cc)
 target_include_directories(cutbox_rtos_shim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cutbox_rtos_shim PUBLIC cutbox_drivers PRIVATE cutbox_warnings)

@@ -5,14 +5,27 @@
 // Usage:
 //   cutbox --master-if IF --slave-if IF [--params FILE | --store FILE]
 //          [--trace-if IF] [--console-if IF] [--priority N] [--cpu N]
-//          [--cycles N] [--stats-json FILE] [--null-port]
+//          [--cycles N] [--stats-json FILE] [--null-port] [--emulator]
 //
 // Start: parameters (a TOML source through load_param_source(), or the A/B
-// store through load_boot_params(), read once) -> the boot's Session (64 bits
-// from getrandom(2), see below) -> the Box -> ports (SocketCAN, or
+// store through load_boot_params(), read once) and the core's verdict on them
+// -> the boot's Session (64 bits from getrandom(2), see below) -> the Box ->
+// with --emulator, the link kind of every interface -> ports (SocketCAN, or
 // LoopbackPort with --null-port) -> signal handlers -> sd_notify -> RT setup
 // and its report -> the loop (BoxLoop) -> at the end, safe commands, the
 // statistics, exit 0. The period is the parameters' loop.period_us.
+//
+// Image targets and real time (issue 11; CONTROL_SPEC 7 "Image and start-up"):
+// an image names its target, image.target cell (0) or emulator (1). Without
+// --emulator an emulator image boots into FAULT(PARAM_INVALID, TARGET 0x0109)
+// (the core decides; the daemon says so at start), and a cell image that
+// boots needs real time: SCHED_FIFO and mlockall must succeed (else exit 3,
+// before the loop: no frame sent), and --priority 0 is a bad flag (exit 2).
+// --emulator runs only on virtual CAN links (vcan, vxcan: the kernel's link
+// kind, link_kind.h; --null-port has no link at all), accepts either target,
+// and keeps today's warnings when real time fails. A box that boots into
+// FAULT(PARAM_INVALID) never engages in its life: it runs without real time
+// too (with warnings), so that the console and the nodes see the FAULT.
 //
 // The Session (CONTROL_SPEC 7 "Requests"): every request but DISENGAGE must
 // carry it, so a request recorded in an earlier boot is refused
@@ -37,9 +50,12 @@
 //
 // Exit status: 0 after a stop request or --cycles; 2 bad flags (usage on
 // stderr), including --console-if missing or given against the image's
-// bus.console_bus; 1 bad parameter source (every error printed), no Session
-// from the OS random source, an interface that is missing, down or not CAN FD,
-// or another start-up failure.
+// bus.console_bus and --priority 0 with a cell image without --emulator; 1 bad
+// parameter source (every error printed), no Session from the OS random
+// source, an interface that is missing, down or not CAN FD, --emulator on a
+// link that is not virtual CAN, or another start-up failure; 3 real time
+// refused: a cell image without --emulator and SCHED_FIFO or mlockall failed
+// (each failure named with its errno; no frame sent).
 #include <cerrno>
 #include <cinttypes>
 #include <cstdio>
@@ -54,7 +70,10 @@
 #include "box_loop.h"
 #include "clock.h"
 #include "cutbox/box.h"
+#include "cutbox/core.h"
+#include "cutbox/fault_subcodes.h"
 #include "cutbox/params_generated.h"
+#include "link_kind.h"
 #include "loop_report.h"
 #include "loopback_port.h"
 #include "os_error.h"
@@ -85,13 +104,17 @@ struct Options {
   int cpu = -1;
   std::uint64_t cycles = 0;
   bool null_port = false;
+  bool emulator = false;
 };
+
+// Exit status of a real-time refusal (documented in docs/daemon.md).
+constexpr int kExitRealTime = 3;
 
 void print_usage(std::FILE* out) {
   std::fprintf(out,
                "usage: cutbox --master-if IF --slave-if IF [--params FILE | --store FILE] [--trace-if IF]\n"
                "              [--console-if IF] [--priority N] [--cpu N] [--cycles N] [--stats-json FILE]\n"
-               "              [--null-port]\n"
+               "              [--null-port] [--emulator]\n"
                "  --master-if IF     CAN FD interface of the haptic master (e.g. can0, vcan0)\n"
                "  --slave-if IF      CAN FD interface of the slave robot; the same as --master-if: one shared bus\n"
                "  --params FILE      parameter source (TOML values over config/params.toml defaults)\n"
@@ -101,14 +124,18 @@ void print_usage(std::FILE* out) {
                "  --console-if IF    the console's own interface: required when the image's bus.console_bus\n"
                "                     is 2, refused otherwise (0: the console on the master bus, 1: the slave bus)\n"
                "  --priority N       SCHED_FIFO priority 1..98 (default 80; 99 is the kernel's);\n"
-               "                     0: stay SCHED_OTHER\n"
+               "                     0: stay SCHED_OTHER (only with --emulator or an image that does not boot)\n"
                "  --cpu N            pin the loop to CPU N\n"
                "  --cycles N         stop after N cycles (tests, benchmarks); default: until SIGTERM/SIGINT\n"
                "  --stats-json FILE  write the loop statistics (latency histograms) to FILE at exit\n"
                "  --null-port        in-process ports instead of SocketCAN (no bus): measures the loop on a\n"
                "                     kernel without CAN; the interface flags are then optional names\n"
+               "  --emulator         the emulator (tests, user-mode-linux): boots an image of target emulator,\n"
+               "                     runs without real time (warnings); only on virtual CAN links (vcan, vxcan)\n"
+               "                     or --null-port. Never on a cell\n"
                "The period is the parameters' loop.period_us. The box starts in IDLE (or FAULT) and never\n"
-               "engages by itself. Its Session (64 bits from getrandom(2)) is printed at start.\n");
+               "engages by itself. Its Session (64 bits from getrandom(2)) is printed at start. A cell image\n"
+               "without --emulator needs SCHED_FIFO and mlockall: else exit 3, before any frame is sent.\n");
 }
 
 int usage_error(const std::string& msg) {
@@ -141,6 +168,10 @@ int parse_args(int argc, char** argv, Options* o) {
     }
     if (a == "--null-port") {
       o->null_port = true;
+      continue;
+    }
+    if (a == "--emulator") {
+      o->emulator = true;
       continue;
     }
     const char* flags_with_value[] = {"--master-if", "--slave-if", "--trace-if", "--console-if", "--params",
@@ -280,10 +311,38 @@ int main(int argc, char** argv) {
     }
   }
 
+  // ---- the core's verdict on the image: 0, or the PARAM_INVALID sub-code its
+  // first cycle latches for good (a load error, a range or rule, the target, the
+  // envelope). Asked of a core built the same way as the Box's below.
+  const std::uint16_t boot_error = [&] {
+    cutbox::CoreBoot boot;
+    boot.emulator = opt.emulator;
+    const auto probe = std::make_unique<cutbox::Core>(params, load_error, boot);
+    return probe->param_error();
+  }();
+  const bool params_ok = boot_error == 0;
+  if (boot_error == cutbox::sub::kParamTarget) {
+    std::fprintf(stderr,
+                 "cutbox: warning: image target is emulator: start with --emulator on a virtual CAN link; the "
+                 "box stays in FAULT(PARAM_INVALID), sub-code 0x%04X (TARGET)\n",
+                 static_cast<unsigned>(boot_error));
+  } else if (boot_error != 0 && load_error == 0 && cutbox::validate(params).count == 0) {
+    // What the store's warning above does not cover (e.g. the safety envelope).
+    std::fprintf(stderr, "cutbox: warning: parameters (%s): the box stays in FAULT(PARAM_INVALID), sub-code 0x%04X\n",
+                 params_note.c_str(), static_cast<unsigned>(boot_error));
+  }
+  // Real time is required of a cell image that boots (it can engage), unless
+  // --emulator; a box in FAULT(PARAM_INVALID) never engages.
+  const bool rt_required = params_ok && !opt.emulator;
+  if (rt_required && opt.priority == 0) {
+    return usage_error(
+        "--priority 0 (no real time) is refused for a cell image: the box needs SCHED_FIFO 1..98 "
+        "(--emulator runs without, on virtual CAN links only)");
+  }
+
   // ---- the console's bus (flags first: a bad one exits 2 before anything is drawn or opened)
-  // An image that does not validate runs on the defaults (FAULT(PARAM_INVALID)
+  // An image that does not boot runs on the defaults (FAULT(PARAM_INVALID)
   // reported on the master bus): the console is then on the master bus.
-  const bool params_ok = load_error == 0 && cutbox::validate(params).count == 0;
   const unsigned console_bus = params_ok ? params.bus.console_bus : 0U;
   const bool console_own = console_bus == 2U;
   if (console_own && opt.console_if.empty()) {
@@ -322,11 +381,42 @@ int main(int argc, char** argv) {
   }
   box_cfg.shared_bus = (opt.master_if == opt.slave_if);
   box_cfg.trace_own_iface = !opt.trace_if.empty() && opt.trace_if != opt.master_if;
+  box_cfg.emulator = opt.emulator;
   auto box = std::make_unique<Box>(params, load_error, box_cfg);
   const std::uint32_t period_us = box->core().params().loop.period_us;  // what the core runs on
   if ((box->console_iface() == cutbox::kBusConsole) != console_own) {
     std::fprintf(stderr, "cutbox: internal error: the box's console bus differs from the image's\n");
     return 1;
+  }
+
+  // ---- --emulator: every CAN interface opened below must be virtual (the
+  // kernel's link kind), checked before any socket is opened.
+  std::string links_note;
+  if (opt.emulator && !opt.null_port) {
+    std::vector<cutbox::LinkKind> links;
+    for (const std::string* name : {&opt.master_if, &opt.slave_if, &opt.trace_if, &opt.console_if}) {
+      bool seen = name->empty();
+      for (const cutbox::LinkKind& l : links) {
+        seen = seen || l.ifname == *name;
+      }
+      if (seen) {
+        continue;
+      }
+      cutbox::LinkKind l;
+      l.ifname = *name;
+      std::string err;
+      if (!cutbox::read_link_kind(l.ifname, &l.kind, &err)) {
+        std::fprintf(stderr, "cutbox: %s (--emulator checks the link kind of every interface)\n", err.c_str());
+        return 1;
+      }
+      links_note += (links_note.empty() ? "" : ", ") + l.ifname + " " + (l.kind.empty() ? "(no kind)" : l.kind);
+      links.push_back(l);
+    }
+    const std::string refusal = cutbox::emulator_link_refusal(links);
+    if (!refusal.empty()) {
+      std::fprintf(stderr, "cutbox: %s; not starting\n", refusal.c_str());
+      return 1;
+    }
   }
 
   std::unique_ptr<cutbox::Port> master = make_port(opt, opt.master_if, cutbox::kBusMaster, true);
@@ -385,14 +475,39 @@ int main(int argc, char** argv) {
   ports.console = console.get();
   auto box_loop = std::make_unique<cutbox::BoxLoop>(*box, *loop, ports, &notifier);
 
-  // ---- real time (last: mlockall(MCL_CURRENT) then covers everything built above)
+  // ---- real time (last: mlockall(MCL_CURRENT) then covers everything built
+  // above; before the loop's first cycle, so a refusal sends no frame)
   cutbox::RtOptions rt_opt;
   rt_opt.priority = opt.priority;
   rt_opt.cpu = opt.cpu;
+  rt_opt.required = rt_required;
   cutbox::RtSetup rt;
   const cutbox::RtReport rt_report = rt.apply(rt_opt, stderr);
 
   std::printf("cutbox: %s\n", cutbox::RtSetup::describe(rt_report).c_str());
+  if (!rt_report.failures.empty()) {
+    std::string what;
+    for (const std::string& f : rt_report.failures) {
+      what += (what.empty() ? "" : "; ") + f;
+    }
+    std::fflush(stdout);
+    std::fprintf(stderr,
+                 "cutbox: refusing to run without real time (a cell image, no --emulator): %s; no frame sent "
+                 "(exit %d; --emulator runs without real time, on virtual CAN links only)\n",
+                 what.c_str(), kExitRealTime);
+    return kExitRealTime;
+  }
+  if (opt.emulator) {
+    std::printf("cutbox: --emulator: %s; image target %s; real time not required%s\n",
+                opt.null_port ? "in-process null ports" : ("virtual CAN links " + links_note).c_str(),
+                params.image.target == cutbox::kImageTargetEmulator ? "emulator" : "cell",
+                rt_report.warnings > 0 ? " (see the warnings above)" : "");
+  } else {
+    std::printf(
+        "cutbox: image target %s%s\n",
+        params.image.target == cutbox::kImageTargetEmulator ? "emulator (refused: no --emulator)" : "cell",
+        rt_required ? "; real time in place" : "; the box stays in FAULT(PARAM_INVALID): real time not required");
+  }
   std::printf("cutbox: period %u us; master %s, slave %s%s; trace %s; %s; parameters: %s\n", period_us,
               opt.master_if.c_str(), opt.slave_if.c_str(), box_cfg.shared_bus ? " (one shared bus)" : "",
               opt.trace_if.empty() ? "on the master bus when enabled" : opt.trace_if.c_str(),

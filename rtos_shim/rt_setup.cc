@@ -99,6 +99,14 @@ void warn_line(std::FILE* warn, RtReport* r, const std::string& what, int err, c
   }
 }
 
+// A required item failed: an error line, and the report's failures.
+void fail_line(std::FILE* warn, RtReport* r, const std::string& what, int err, const char* remedy) {
+  r->failures.push_back(what + " failed: " + errno_text(err));
+  if (warn != nullptr) {
+    std::fprintf(warn, "cutbox: error: %s failed: %s (%s)\n", what.c_str(), errno_text(err).c_str(), remedy);
+  }
+}
+
 }  // namespace
 
 RtSetup::~RtSetup() {
@@ -132,6 +140,8 @@ RtReport RtSetup::apply(const RtOptions& opt, std::FILE* warn) {
   } else if (opt.lock_memory) {
     if (::mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
       r.memory_locked = true;
+    } else if (opt.required) {
+      fail_line(warn, &r, "mlockall(MCL_CURRENT|MCL_FUTURE)", errno, "needs LimitMEMLOCK=infinity or CAP_IPC_LOCK");
     } else {
       warn_line(warn, &r, "mlockall(MCL_CURRENT|MCL_FUTURE)", errno,
                 "running with pageable memory (page faults can delay cycles; raise LimitMEMLOCK)");
@@ -156,9 +166,19 @@ RtReport RtSetup::apply(const RtOptions& opt, std::FILE* warn) {
     sched_param sp{};
     sp.sched_priority = opt.priority;
     if (::sched_setscheduler(0, SCHED_FIFO, &sp) != 0) {
-      warn_line(warn, &r, "sched_setscheduler(SCHED_FIFO, " + std::to_string(opt.priority) + ")", errno,
-                "running under the default time-sharing scheduler (wake-up latency not bounded; "
-                "needs CAP_SYS_NICE or LimitRTPRIO)");
+      const std::string what = "sched_setscheduler(SCHED_FIFO, " + std::to_string(opt.priority) + ")";
+      if (opt.required) {
+        fail_line(warn, &r, what, errno, "needs CAP_SYS_NICE or LimitRTPRIO");
+      } else {
+        warn_line(warn, &r, what, errno,
+                  "running under the default time-sharing scheduler (wake-up latency not bounded; "
+                  "needs CAP_SYS_NICE or LimitRTPRIO)");
+      }
+    }
+  } else if (opt.required) {
+    r.failures.emplace_back("SCHED_FIFO not requested (priority 0)");
+    if (warn != nullptr) {
+      std::fprintf(warn, "cutbox: error: SCHED_FIFO not requested (priority 0)\n");
     }
   }
 

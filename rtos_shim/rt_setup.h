@@ -14,6 +14,11 @@
 // Without the rights for one of them (no CAP_SYS_NICE / LimitRTPRIO, a small
 // LimitMEMLOCK, ...) it warns with one line naming what failed and the errno,
 // and runs on: the loop still works, only its latency is not bounded.
+// Required real time (RtOptions::required: a cell image without --emulator,
+// issue 11): a failure of mlockall or of SCHED_FIFO (or priority 0) is an error
+// line instead and is listed in RtReport::failures; the caller refuses to run.
+// The other items (affinity, DMA latency, timer slack) stay warnings, and so
+// does the AddressSanitizer build's skipped mlockall (never a control build).
 //
 // At start it reports: the kernel, PREEMPT_RT (/sys/kernel/realtime), isolated
 // and nohz_full CPUs, the scheduling policy/priority and affinity actually in
@@ -23,6 +28,7 @@
 #include <cstddef>
 #include <cstdio>
 #include <string>
+#include <vector>
 
 namespace cutbox {
 
@@ -32,6 +38,9 @@ struct RtOptions {
   bool lock_memory = true;
   std::size_t stack_prefault_bytes = std::size_t{256} * 1024U;
   bool hold_dma_latency = true;
+  /// SCHED_FIFO and mlockall must succeed: their failures are errors, listed in
+  /// RtReport::failures (the daemon then refuses to run).
+  bool required = false;
 };
 
 /// What the process ended up with (after apply()).
@@ -47,6 +56,10 @@ struct RtReport {
   bool memory_locked = false;
   bool dma_latency_held = false;
   int warnings = 0;
+  /// With RtOptions::required: what failed of SCHED_FIFO and mlockall, one
+  /// entry each, e.g. "sched_setscheduler(SCHED_FIFO, 80) failed: Operation not
+  /// permitted (EPERM)". Empty: the real time the loop needs is in place.
+  std::vector<std::string> failures;
 };
 
 class RtSetup {
@@ -60,7 +73,9 @@ class RtSetup {
   ~RtSetup();
 
   /// Applies `opt` to the calling thread/process. Warnings go to `warn` (one
-  /// line each, "cutbox: warning: ..."); never fails.
+  /// line each, "cutbox: warning: ..."), and so do errors when opt.required
+  /// ("cutbox: error: ...", also in RtReport::failures); it never stops early:
+  /// every item is tried, so one run names everything that is missing.
   RtReport apply(const RtOptions& opt, std::FILE* warn);
 
   /// One-line summary of a report, for the start-up log.
