@@ -134,6 +134,9 @@ set_tests_properties(busload_default_within_budget busload_shared_within_budget 
 # port's pure parts, the daemon's command line.
 cutbox_gtest(loop_test unit unit/loop_test.cc)
 target_link_libraries(loop_test PRIVATE cutbox_rtos_shim)
+# issue 11: --emulator only on virtual CAN links (the link-kind decision and parser).
+cutbox_gtest(link_kind_test unit unit/link_kind_test.cc)
+target_link_libraries(link_kind_test PRIVATE cutbox_rtos_shim)
 cutbox_gtest(socketcan_port_test unit unit/socketcan_port_test.cc)
 target_link_libraries(socketcan_port_test PRIVATE cutbox_drivers)
 if(NOT CUTBOX_SANITIZE)
