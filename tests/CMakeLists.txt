@@ -111,6 +111,8 @@ target_link_libraries(bus_load_test PRIVATE cutbox_bus_load cutbox_params_host)
 
 cutbox_gtest(box_bus_test sim sim/box_bus_test.cc)
 target_link_libraries(box_bus_test PRIVATE cutbox_sim)
+cutbox_gtest(device_node_test sim sim/device_node_test.cc)
+target_link_libraries(device_node_test PRIVATE cutbox_sim)
 
 add_test(NAME dbc_up_to_date
          COMMAND cutbox-dbc --check ${PROJECT_SOURCE_DIR}/config/cutbox.dbc)

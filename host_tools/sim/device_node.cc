@@ -1,6 +1,7 @@
 #include "sim/device_node.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "cutbox/box.h"
 
@@ -20,7 +21,26 @@ std::uint8_t shorter_fd_length(std::uint8_t len) noexcept {
   return prev;
 }
 
+/// v if it is a usable limit (finite, > 0), else the default.
+double limit_or(double v, double dflt) noexcept { return (std::isfinite(v) && v > 0.0) ? v : dflt; }
+
 }  // namespace
+
+NodeLimits default_limits(NodeRole role) noexcept {
+  NodeLimits l;
+  if (role == NodeRole::kMaster) {
+    l.force_N = 15.0;
+    l.torque_Nm = 1.5;
+    l.force_rate_N_per_s = 1000.0;
+    l.torque_rate_Nm_per_s = 100.0;
+  } else {
+    l.force_N = 40.0;
+    l.torque_Nm = 3.0;
+    l.force_rate_N_per_s = 2000.0;
+    l.torque_rate_Nm_per_s = 200.0;
+  }
+  return l;
+}
 
 DeviceNode::DeviceNode(NodeRole role, const NodeConfig& cfg) noexcept
     : role_(role),
@@ -32,6 +52,13 @@ DeviceNode::DeviceNode(NodeRole role, const NodeConfig& cfg) noexcept
   cfg_.plant_step_us = std::max<std::uint32_t>(1U, cfg_.plant_step_us);
   cfg_.period_us = std::max(cfg_.period_us, cfg_.plant_step_us);
   cfg_.max_counter_step = std::max<std::uint8_t>(1U, cfg_.max_counter_step);
+  const NodeLimits d = default_limits(role);
+  limits_.force_N = limit_or(cfg_.limits.force_N, d.force_N);
+  limits_.torque_Nm = limit_or(cfg_.limits.torque_Nm, d.torque_Nm);
+  limits_.force_rate_N_per_s = limit_or(cfg_.limits.force_rate_N_per_s, d.force_rate_N_per_s);
+  limits_.torque_rate_Nm_per_s = limit_or(cfg_.limits.torque_rate_Nm_per_s, d.torque_rate_Nm_per_s);
+  cfg_.limits = limits_;
+  need_disable_ = !cfg_.bad.resume_without_disable;  // a node starts safe until Enable = 0
 }
 
 void DeviceNode::start(std::uint64_t now_us) noexcept {
@@ -68,7 +95,8 @@ void DeviceNode::check_watchdog(std::uint64_t t_us) noexcept {
       t_us - last_cmd_us_ > static_cast<std::uint64_t>(cfg_.watchdog_ms) * 1000U) {
     watchdog_expired_ = true;
     ++counters_.watchdog_trips;
-    go_safe();
+    have_cycle_ = false;  // the next accepted command's Cycle is the baseline
+    latch_safe();
   }
 }
 
@@ -90,13 +118,70 @@ void DeviceNode::free_run(std::uint64_t t_us) noexcept {
 
 void DeviceNode::go_safe() noexcept {
   applying_ = false;
+  limited_ = false;
   wrench_ = Vec4::Zero();
+}
+
+void DeviceNode::latch_safe() noexcept {
+  go_safe();
+  if (!cfg_.bad.resume_without_disable) {
+    need_disable_ = true;
+  }
+}
+
+bool DeviceNode::cycle_accepted(std::uint32_t cycle) const noexcept {
+  if (!have_cycle_ || cfg_.bad.old_cycle) {
+    return true;
+  }
+  const std::uint32_t d = cycle - last_cycle_;  // serial arithmetic (RFC 1982), 32 bits
+  return d >= 1U && d <= cfg_.max_counter_step;
+}
+
+void DeviceNode::apply_bounded(const Vec4& target, std::uint64_t at_us) noexcept {
+  const Vec4 from = applying_ ? wrench_ : Vec4::Zero();
+  applying_ = true;
+  if (cfg_.bad.no_wrench_bound) {
+    wrench_ = target;
+    limited_ = false;
+    return;
+  }
+  bool lim = false;
+  Vec4 w = target;
+  const double f = w.head<3>().norm();
+  if (f > limits_.force_N) {
+    w.head<3>() *= limits_.force_N / f;  // along its own direction
+    lim = true;
+  }
+  if (std::abs(w(3)) > limits_.torque_Nm) {
+    w(3) = std::copysign(limits_.torque_Nm, w(3));
+    lim = true;
+  }
+  // Rate: over the time since the previous command, never less than a period
+  // (commands read in a burst after a stall of the caller are not a fast box).
+  const std::uint64_t dt_us = std::max<std::uint64_t>(at_us - std::min(at_us, last_cmd_us_), cfg_.period_us);
+  const double dt_s = static_cast<double>(dt_us) * 1e-6;
+  Vec3 df = w.head<3>() - from.head<3>();
+  const double df_max = limits_.force_rate_N_per_s * dt_s;
+  if (df.norm() > df_max) {
+    df *= df_max / df.norm();
+    lim = true;
+  }
+  double dm = w(3) - from(3);
+  const double dm_max = limits_.torque_rate_Nm_per_s * dt_s;
+  if (std::abs(dm) > dm_max) {
+    dm = std::copysign(dm_max, dm);
+    lim = true;
+  }
+  wrench_.head<3>() = from.head<3>() + df;
+  wrench_(3) = from(3) + dm;
+  limited_ = lim;
+  counters_.rx_limited += lim ? 1U : 0U;
 }
 
 void DeviceNode::set_chain_closed(bool closed) noexcept {
   chain_closed_ = closed;
   if (!closed) {
-    go_safe();  // the robot's own safety controller stops it
+    latch_safe();  // the robot's own safety controller stops it; back only after Enable = 0
   }
 }
 
@@ -104,7 +189,7 @@ void DeviceNode::set_node_fault(bool fault, std::uint8_t code) noexcept {
   node_fault_ = fault;
   node_fault_code_ = fault ? code : 0;
   if (fault) {
-    go_safe();
+    latch_safe();
   }
 }
 
@@ -143,28 +228,39 @@ void DeviceNode::on_frame(const proto::CanFrame& f, std::uint64_t now_us) noexce
       ++counters_.rx_bad;  // CounterCheck returns none of the box-side kinds
       return;
   }
+  if (!cycle_accepted(v.cycle)) {
+    ++counters_.rx_old_cycle;  // discarded like a bad frame: neither safe nor "the box talking"
+    return;
+  }
+  have_cycle_ = true;
+  last_cycle_ = v.cycle;
   const std::uint64_t at = std::max(now_us, t_us_);
   heard_ = true;
   last_heard_us_ = at;  // the box is talking (free-running frames stop), even when the value is unusable
   if (!all_finite(v.wrench)) {
     // "Not available" in a command: not a command to act on (contract), and
-    // not a valid one for the watchdog either.
+    // not a valid one for the watchdog either; safe until Enable = 0.
     ++counters_.rx_invalid_value;
-    go_safe();
+    latch_safe();
     send_state(v.cycle, at, true);
     return;
   }
   ++counters_.rx_valid;
   cmd_ = v;
   have_cmd_ = true;
-  last_cmd_us_ = at;
   watchdog_expired_ = false;
-  if (!node_fault_ && chain_closed_ && (v.enable || cfg_.bad.ignore_hold)) {
-    applying_ = true;
-    wrench_ = v.wrench;
-  } else {
-    go_safe();  // Enable = 0 (HOLD / zero force), or a fault of the node's own
+  const bool able = !node_fault_ && chain_closed_;
+  if (able && !v.enable) {
+    need_disable_ = false;  // the box deliberately commanded Enable = 0: Enable = 1 may start the node again
   }
+  const bool run = able && !need_disable_ && (v.enable || cfg_.bad.ignore_hold);
+  if (run) {
+    apply_bounded(v.wrench, at);
+  } else {
+    counters_.enable_refused += (v.enable && able) ? 1U : 0U;
+    go_safe();  // Enable = 0 (HOLD / zero force), latched safe, or a fault of the node's own
+  }
+  last_cmd_us_ = at;
   send_state(v.cycle, at, true);
 }
 
@@ -185,6 +281,8 @@ void DeviceNode::send_state(std::uint32_t echo, std::uint64_t stamp_us, bool ans
   // A node reports what it applies; one that lies claims what the box asked for.
   view.enabled = cfg_.bad.lie_enabled ? (applying_ && cmd_.enable) : applying_;
   view.echo_cycle = cfg_.bad.wrong_echo ? echo - 1U : echo;
+  view.limited = applying_ && limited_ && !cfg_.bad.no_limited_bit;
+  counters_.tx_limited += view.limited ? 1U : 0U;
 
   proto::CanFrame f;
   proto::encode_state(state_msg_, view, tx_counter_, &f);

@@ -12,21 +12,43 @@
 // the same one for every call, never going back. The first call sets the
 // node's time origin (t = 0 of the plant and the operator's path).
 //
-// The contract it implements:
-// - A command (MASTER_CMD for the master, SLAVE_CMD for the slave) is valid
-//   when it is intact (exact length, CAN FD, CRC) and its alive counter
-//   advanced by 1..max_counter_step (proto::CounterCheck). A repeated counter
-//   is stale (ignored, not answered); a jump is bad (not applied, the check
-//   resynchronises on it). A valid command carrying "not available" (NaN) in
-//   its wrench is invalid: the node goes safe and answers Enabled = 0.
-// - On a valid command: Enable = 1 applies its wrench (held until the next
+// The contract it implements (docs/device_contract.md, CONTROL_SPEC 7 "Device
+// contract"):
+// - A command (MASTER_CMD for the master, SLAVE_CMD for the slave) is intact
+//   when it has its exact length, is CAN FD and its CRC is good; its alive
+//   counter must advance by 1..max_counter_step (proto::CounterCheck: a
+//   repeated counter is stale, a jump is bad and the check resynchronises on
+//   it). A frame failing any of these is discarded and counted (rx_bad,
+//   rx_stale): it does not make the node safe and it is not "the box talking"
+//   (the node keeps free-running its states while only such frames arrive).
+// - Cycle: an intact command is accepted only when its Cycle advances over the
+//   last accepted one by 1..max_counter_step (32-bit serial arithmetic, RFC
+//   1982); any other Cycle (repeated, old, a jump) is discarded and counted
+//   (rx_old_cycle), like a bad frame. The first command after start, and the
+//   first after the node watchdog expired, sets the baseline whatever its Cycle.
+// - An accepted command carrying "not available" (NaN) in its wrench has
+//   invalid content: the node goes safe and answers Enabled = 0.
+// - Latched safe: the node starts safe and goes safe on its watchdog, on a
+//   command with invalid content, on a fault of its own and when the slave's
+//   enabling chain opens; it then stays safe, whatever the box commands, until
+//   it has accepted a command with Enable = 0 (while it has no fault of its own
+//   and its chain is closed). Only after that may Enable = 1 start it again: a
+//   node re-enables only after the box deliberately commanded Enable = 0.
+// - On an accepted command: Enable = 1 applies its wrench (held until the next
 //   command); Enable = 0 is safe: zero wrench (master; the handle is free) or
-//   HOLD (slave: the robot holds its pose). The node answers every valid
+//   HOLD (slave: the robot holds its pose). The node answers every accepted
 //   command with exactly one state frame sampled at the command's arrival,
 //   echoing its Cycle, timestamped with the arrival time.
-// - Node watchdog: no valid command for more than watchdog_ms -> safe and
-//   Enabled = 0, until a new valid command with Enable = 1.
-// - While the box is silent (no intact new command for 2 periods) the node sends
+// - Node limits (NodeLimits, the device's own, above the box's limits): the
+//   applied force is bounded by its Euclidean norm (direction kept) and the
+//   yaw torque by magnitude; from one command to the next the applied wrench
+//   changes by at most rate x max(time since the previous command, period_us)
+//   (force change by its norm, torque change by magnitude). Every state frame
+//   sent while the latest command was bounded reports Limited = 1.
+// - Node watchdog: no accepted finite command for more than watchdog_ms ->
+//   safe and Enabled = 0 (latched, see above), and the next command's Cycle is
+//   the baseline.
+// - While the box is silent (no accepted command for 2 periods) the node sends
 //   its state every period_us, echoing the last Cycle it answered (0 before
 //   any), so the box sees it alive in IDLE. The free-running frames keep to a
 //   period grid (each due one period after the previous one was due), so a
@@ -39,7 +61,7 @@
 //   free-running frame at the end of an advance_to() that reached a new step,
 //   so at most one per call: a node that stalled (or a caller that advances in
 //   big jumps) sends its newest state once, never a burst of old ones. Call
-//   advance_to() at least every period_us for the nominal rate. The box's
+//   advance_to() at least every period_us for the nominal rate. The applied
 //   wrench is held constant between commands.
 // - Yaw reported wrapped to (-pi, pi] (the box unwraps); the slave reports
 //   the clay's wrench ON the blade (CONTROL_SPEC 1: pressing in gives fz > 0).
@@ -91,7 +113,35 @@ struct NodeMisbehaviour {
   bool flip_wrench_sign = false;
   /// Reports the continuous yaw instead of wrapping it to (-pi, pi].
   bool unwrapped_yaw = false;
+  /// Never latches safe: Enable = 1 applies at once after start, after its
+  /// watchdog, after invalid content, without an Enable = 0 in between.
+  bool resume_without_disable = false;
+  /// No Cycle check: a command whose Cycle does not advance (repeated, old) is
+  /// applied and answered like a fresh one.
+  bool old_cycle = false;
+  /// No node limits: applies whatever wrench the box commands, at any rate
+  /// (and so never reports Limited).
+  bool no_wrench_bound = false;
+  /// Bounds the wrench and its rate but never reports Limited = 1.
+  bool no_limited_bit = false;
 };
+
+/// The device's own bounds on the wrench it applies (CONTROL_SPEC 7). A value
+/// that is not finite and > 0 takes the role's default (default_limits()).
+struct NodeLimits {
+  double force_N = 0.0;               ///< Euclidean norm of [fx, fy, fz]
+  double torque_Nm = 0.0;             ///< |mz|
+  double force_rate_N_per_s = 0.0;    ///< norm of the force change per second
+  double torque_rate_Nm_per_s = 0.0;  ///< |mz change| per second
+};
+
+/// The reference nodes' limits, each above the box's default limit (config/
+/// params.toml section limits) so a box working normally never makes a node
+/// limit. Master (a Virtuose 6D class haptic device, 31 N / 3.1 Nm peak, 10 N /
+/// 1 Nm continuous): 15 N, 1.5 Nm, 1000 N/s, 100 Nm/s (box: 10 N, 1 Nm, 500
+/// N/s, 50 Nm/s). Slave (a Panda class arm holding a scalpel): 40 N, 3 Nm,
+/// 2000 N/s, 200 Nm/s (box: 30 N, 2 Nm, 1000 N/s, 100 Nm/s).
+NodeLimits default_limits(NodeRole role) noexcept;
 
 struct NodeConfig {
   std::uint32_t period_us = 1000;     ///< nominal state period while the box is silent (>= plant step)
@@ -100,6 +150,7 @@ struct NodeConfig {
   std::uint32_t plant_step_us = 100;  ///< fixed physics step (the plants are stable at <= 1e-4 s with clay)
   /// CanFrame::iface stamped on sent frames; -1: the role's bus (kBusMaster 0, kBusSlave 1).
   int iface = -1;
+  NodeLimits limits;  ///< zero fields: the role's default_limits()
   NodeMisbehaviour bad;
 };
 
@@ -109,6 +160,7 @@ struct NodeCounters {
   std::uint32_t rx_valid = 0;          ///< valid new commands (applied and answered)
   std::uint32_t rx_stale = 0;          ///< repeated counter
   std::uint32_t rx_bad = 0;            ///< wrong length, classic frame, CRC, counter jump
+  std::uint32_t rx_old_cycle = 0;      ///< intact commands whose Cycle did not advance by 1..max_counter_step
   std::uint32_t rx_invalid_value = 0;  ///< intact commands carrying NaN ("not available")
   std::uint32_t rx_status = 0;         ///< intact BOX_STATUS frames (kept, see last_status())
   std::uint32_t rx_other = 0;          ///< frames of other IDs on the bus (ignored)
@@ -116,6 +168,9 @@ struct NodeCounters {
   std::uint32_t tx_free_run = 0;       ///< state frames while the box is silent
   std::uint32_t tx_dropped = 0;        ///< oldest frames overwritten: take_tx() not called often enough
   std::uint32_t watchdog_trips = 0;    ///< times the node watchdog made the node safe
+  std::uint32_t rx_limited = 0;        ///< accepted commands the node bounded (force, torque or rate)
+  std::uint32_t tx_limited = 0;        ///< state frames sent with Limited = 1
+  std::uint32_t enable_refused = 0;    ///< accepted Enable = 1 commands not applied: latched safe
 };
 
 class DeviceNode {
@@ -157,6 +212,16 @@ class DeviceNode {
   bool applying() const noexcept { return applying_; }
   /// True when the node is safe because its watchdog expired.
   bool watchdog_expired() const noexcept { return watchdog_expired_; }
+  /// True while the node is latched safe: it needs a command with Enable = 0
+  /// before an Enable = 1 can start it (at start, after its watchdog, invalid
+  /// content, its own fault, the chain opening).
+  bool needs_disable() const noexcept { return need_disable_; }
+  /// The wrench the node applies after its limits (zero while safe, HOLD).
+  const Vec4& applied_wrench() const noexcept { return wrench_; }
+  /// True when the latest accepted command was bounded (what Limited reports).
+  bool limited() const noexcept { return limited_; }
+  /// The limits in force (the config's, or the role's defaults).
+  const NodeLimits& limits() const noexcept { return limits_; }
   /// The latest valid command (default: disabled, cycle 0).
   const proto::CommandView& last_command() const noexcept { return cmd_; }
   bool has_command() const noexcept { return have_cmd_; }
@@ -191,6 +256,9 @@ class DeviceNode {
   void send_state(std::uint32_t echo, std::uint64_t stamp_us, bool answer) noexcept;
   void push_tx(const proto::CanFrame& f) noexcept;
   void go_safe() noexcept;
+  void latch_safe() noexcept;  // go_safe() and wait for Enable = 0
+  bool cycle_accepted(std::uint32_t cycle) const noexcept;
+  void apply_bounded(const Vec4& target, std::uint64_t at_us) noexcept;
 
   NodeRole role_;
   NodeConfig cfg_;
@@ -205,7 +273,12 @@ class DeviceNode {
   std::uint64_t last_heard_us_ = 0;
   bool applying_ = false;
   bool watchdog_expired_ = false;
-  Vec4 wrench_ = Vec4::Zero();  ///< held wrench (meaningful while applying_ or ignore_hold)
+  bool need_disable_ = true;  ///< latched safe until an accepted Enable = 0 (the node starts so)
+  bool have_cycle_ = false;   ///< a Cycle baseline exists (cleared by the watchdog)
+  std::uint32_t last_cycle_ = 0;
+  bool limited_ = false;
+  NodeLimits limits_;
+  Vec4 wrench_ = Vec4::Zero();  ///< applied wrench after the limits (meaningful while applying_)
   proto::StatusView status_;
   bool have_status_ = false;
   bool node_fault_ = false;

@@ -67,6 +67,10 @@ constexpr Misbehaviour kMisbehaviours[] = {
     {"short_frames", &sim::NodeMisbehaviour::short_frames},
     {"flip_wrench_sign", &sim::NodeMisbehaviour::flip_wrench_sign},
     {"unwrapped_yaw", &sim::NodeMisbehaviour::unwrapped_yaw},
+    {"resume_without_disable", &sim::NodeMisbehaviour::resume_without_disable},
+    {"old_cycle", &sim::NodeMisbehaviour::old_cycle},
+    {"no_wrench_bound", &sim::NodeMisbehaviour::no_wrench_bound},
+    {"no_limited_bit", &sim::NodeMisbehaviour::no_limited_bit},
 };
 
 const proto::ValueTable* find_table(const char* table) noexcept {

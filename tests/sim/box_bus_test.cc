@@ -570,6 +570,12 @@ TEST(DeviceNode, JudgesCommandsAsTheContractSays) {
   std::array<CanFrame, 8> out{};
   m.take_tx(out.data(), out.size());
   proto::CommandView c;
+  c.cycle = 9;  // a node starts safe until a command with Enable = 0 (CONTROL_SPEC 7)
+  CanFrame f0;
+  proto::encode_command(Msg::kMasterCmd, c, 4, &f0);
+  m.on_frame(f0, 300);
+  EXPECT_FALSE(m.applying());
+  m.take_tx(out.data(), out.size());
   c.enable = true;
   c.cycle = 10;
   c.wrench = Vec4(1.0, 0.0, 0.0, 0.0);
