@@ -5,7 +5,8 @@
 //   cutbox-sim --role master|slave --if IF [--params FILE | --image FILE | --store FILE]
 //              [--watchdog-ms N] [--shape hold|line|bend|slant] [--depth-mm X] [--length-mm X]
 //              [--bad LIST] [--no-clay] [--seconds N] [--priority N] [--stats-json FILE]
-//              [--chain-open-after-ms N]
+//              [--chain-open-after-ms N] [--force-limit N] [--torque-limit NM]
+//              [--force-rate-limit N_PER_S] [--torque-rate-limit NM_PER_S]
 //
 // The node logic is sim::DeviceNode (host_tools/sim/device_node.h): pure, fed
 // with CLOCK_MONOTONIC microseconds and the frames of SocketCanPort, physics at
@@ -36,12 +37,19 @@
 // Slave: the enabling chain (the robot's hard-wired e-stop and enabling device,
 // CONTROL_SPEC 7) is closed at start. SIGUSR1 toggles it (open: the node is
 // safe at once and reports ChainClosed = 0 in every state frame, closed again:
-// it applies the box's wrench from the next command with Enable = 1);
+// it applies the box's wrench again only after a command with Enable = 0);
 // --chain-open-after-ms N opens it once, N ms after the box (its BOX_STATUS on
 // the slave bus) entered ACTIVE (the timer restarts when the box leaves
 // ACTIVE before), and it stays open until SIGUSR1 closes it. Each change is
 // printed ("cutbox-sim: slave: enabling chain OPEN|CLOSED (why) at box cycle C").
 // The master ignores SIGUSR1.
+//
+// Node limits (CONTROL_SPEC 7): the node bounds the wrench it applies by its
+// own limits whatever the box commands and reports Limited; the defaults are
+// sim::default_limits() of the role (master 15 N, 1.5 Nm, 1000 N/s, 100 Nm/s;
+// slave 40 N, 3 Nm, 2000 N/s, 200 Nm/s, above the box's default limits),
+// --force-limit, --torque-limit, --force-rate-limit, --torque-rate-limit set
+// them (docs/device_contract.md).
 //
 // Exit: SIGTERM/SIGINT or --seconds: prints the counters (and writes
 // --stats-json), exit 0. Exit 1: the interface cannot be opened, the
@@ -90,6 +98,7 @@ struct Options {
   std::string stats_json;
   std::uint32_t chain_open_after_ms = 0;  // 0: never on its own
   bool chain_open_after = false;
+  cutbox::sim::NodeLimits limits;  // zero fields: the role's defaults
 };
 
 // SIGUSR1: one more request to toggle the slave's enabling chain (the loop
@@ -116,7 +125,8 @@ void print_usage(std::FILE* out) {
                "usage: cutbox-sim --role master|slave --if IF [--params FILE | --image FILE | --store FILE]\n"
                "                  [--watchdog-ms N] [--shape hold|line|bend|slant] [--depth-mm X] [--length-mm X]\n"
                "                  [--bad LIST] [--no-clay] [--seconds N] [--priority N] [--stats-json FILE]\n"
-               "                  [--chain-open-after-ms N]\n"
+               "                  [--chain-open-after-ms N] [--force-limit N] [--torque-limit NM]\n"
+               "                  [--force-rate-limit N_PER_S] [--torque-rate-limit NM_PER_S]\n"
                "  A device node on a CAN FD interface, as docs/device_contract.md specifies it.\n"
                "  --role master      the haptic master with a scripted operator holding the deadman; the\n"
                "                     operator cuts --shape each time the box reports ACTIVE\n"
@@ -137,6 +147,13 @@ void print_usage(std::FILE* out) {
                "  --stats-json FILE  write the counters to FILE at exit\n"
                "  --chain-open-after-ms N  slave: open the enabling chain once, N ms after the box entered\n"
                "                     ACTIVE (it stays open until SIGUSR1)\n"
+               "  --force-limit N    the node's own bound on the applied force norm (default: master 15,\n"
+               "                     slave 40; 0.1..1000 N); it reports Limited when it bounds\n"
+               "  --torque-limit NM  the node's bound on |yaw torque| (default: master 1.5, slave 3; 0.01..100 Nm)\n"
+               "  --force-rate-limit N_PER_S  bound on the force change per second (default: master 1000,\n"
+               "                     slave 2000; 1..1000000 N/s)\n"
+               "  --torque-rate-limit NM_PER_S  bound on the torque change per second (default: master 100,\n"
+               "                     slave 200; 0.1..100000 Nm/s)\n"
                "  SIGUSR1            slave: toggle the enabling chain (open: safe, ChainClosed = 0)\n",
                cutbox::tools::misbehaviour_names().c_str());
 }
@@ -161,9 +178,24 @@ int parse_args(int argc, char** argv, Options* o) {
       o->clay = false;
       continue;
     }
-    const char* known[] = {
-        "--role",     "--if",        "--params", "--image",   "--store",    "--watchdog-ms", "--shape",
-        "--depth-mm", "--length-mm", "--bad",    "--seconds", "--priority", "--stats-json",  "--chain-open-after-ms"};
+    const char* known[] = {"--role",
+                           "--if",
+                           "--params",
+                           "--image",
+                           "--store",
+                           "--watchdog-ms",
+                           "--shape",
+                           "--depth-mm",
+                           "--length-mm",
+                           "--bad",
+                           "--seconds",
+                           "--priority",
+                           "--stats-json",
+                           "--chain-open-after-ms",
+                           "--force-limit",
+                           "--torque-limit",
+                           "--force-rate-limit",
+                           "--torque-rate-limit"};
     if (std::none_of(std::begin(known), std::end(known), [&a](const char* k) { return a == k; })) {
       return usage_error("unknown argument '" + a + "'");
     }
@@ -219,6 +251,22 @@ int parse_args(int argc, char** argv, Options* o) {
         return usage_error(std::string("--priority wants 0..98, got '") + v + "'");
       }
       o->priority = static_cast<int>(n);
+    } else if (a == "--force-limit") {
+      if (!parse_double(v, 0.1, 1000.0, &o->limits.force_N)) {
+        return usage_error(std::string("--force-limit wants 0.1..1000 N, got '") + v + "'");
+      }
+    } else if (a == "--torque-limit") {
+      if (!parse_double(v, 0.01, 100.0, &o->limits.torque_Nm)) {
+        return usage_error(std::string("--torque-limit wants 0.01..100 Nm, got '") + v + "'");
+      }
+    } else if (a == "--force-rate-limit") {
+      if (!parse_double(v, 1.0, 1e6, &o->limits.force_rate_N_per_s)) {
+        return usage_error(std::string("--force-rate-limit wants 1..1000000 N/s, got '") + v + "'");
+      }
+    } else if (a == "--torque-rate-limit") {
+      if (!parse_double(v, 0.1, 1e5, &o->limits.torque_rate_Nm_per_s)) {
+        return usage_error(std::string("--torque-rate-limit wants 0.1..100000 Nm/s, got '") + v + "'");
+      }
     } else if (a == "--chain-open-after-ms") {
       if (!parse_u64(v, 0, 3600000, &n)) {
         return usage_error(std::string("--chain-open-after-ms wants 0..3600000 ms, got '") + v + "'");
@@ -259,6 +307,7 @@ std::string counters_json(const cutbox::sim::DeviceNode& node, const cutbox::Por
   field("rx_valid", c.rx_valid);
   field("rx_stale", c.rx_stale);
   field("rx_bad", c.rx_bad);
+  field("rx_old_cycle", c.rx_old_cycle);
   field("rx_invalid_value", c.rx_invalid_value);
   field("rx_status", c.rx_status);
   field("rx_other", c.rx_other);
@@ -266,6 +315,9 @@ std::string counters_json(const cutbox::sim::DeviceNode& node, const cutbox::Por
   field("tx_free_run", c.tx_free_run);
   field("tx_dropped", c.tx_dropped);
   field("watchdog_trips", c.watchdog_trips);
+  field("rx_limited", c.rx_limited);
+  field("tx_limited", c.tx_limited);
+  field("enable_refused", c.enable_refused);
   field("tx_failed", tx_failed);
   field("port_rx_frames", ps.rx_frames);
   field("port_rx_kernel_drops", ps.rx_kernel_drops);
@@ -295,6 +347,7 @@ int main(int argc, char** argv) {
       opt.watchdog_ms > 0 ? opt.watchdog_ms : cutbox::tools::default_node_watchdog_ms(params);
   cutbox::sim::NodeConfig cfg = cutbox::tools::node_config(params, watchdog_ms);
   cfg.bad = opt.bad;
+  cfg.limits = opt.limits;
   const bool master = opt.role == NodeRole::kMaster;
 
   // ---- the node and its operator (the operator outlives the node)
@@ -363,8 +416,11 @@ int main(int argc, char** argv) {
   } else {
     std::snprintf(what, sizeof what, "%s", opt.clay ? "clay slab" : "free air");
   }
-  std::printf("cutbox-sim: %s on %s: period %" PRIu64 " us, node watchdog %u ms, %s; parameters: %s%s%s\n",
-              master ? "master" : "slave", opt.ifname.c_str(), period_us, watchdog_ms, what, lp.note.c_str(),
+  const cutbox::sim::NodeLimits& lim = node->limits();
+  std::printf("cutbox-sim: %s on %s: period %" PRIu64
+              " us, node watchdog %u ms, limits %.3g N, %.3g Nm, %.4g N/s, %.4g Nm/s, %s; parameters: %s%s%s\n",
+              master ? "master" : "slave", opt.ifname.c_str(), period_us, watchdog_ms, lim.force_N, lim.torque_Nm,
+              lim.force_rate_N_per_s, lim.torque_rate_Nm_per_s, what, lp.note.c_str(),
               opt.bad_text.empty() ? "" : "; MISBEHAVING: ", opt.bad_text.c_str());
   std::fflush(stdout);
 
@@ -507,16 +563,18 @@ int main(int argc, char** argv) {
   const cutbox::sim::NodeCounters& c = node->counters();
   const cutbox::PortStats& ps = port.stats();
   std::printf(
-      "cutbox-sim: %s on %s stopped (%s) after %.1f s: commands valid %u, stale %u, bad %u, "
-      "not-available %u; answers %u, free-running %u; BOX_STATUS %u; watchdog trips %u; "
+      "cutbox-sim: %s on %s stopped (%s) after %.1f s: commands valid %u, stale %u, bad %u, old Cycle %u, "
+      "not-available %u, Enable = 1 refused (latched safe) %u, bounded %u; answers %u, free-running %u; "
+      "BOX_STATUS %u; watchdog trips %u; "
       "send failures %" PRIu64 ", kernel rx drops %" PRIu64 "; %" PRIu64
       " wake-ups, longest gap %.1f ms "
       "(at %.1f s), longest command wait %.1f ms, most commands in one wake-up %" PRIu64
       "; "
       "%" PRIu64 " frames dropped at boot%s\n",
       master ? "master" : "slave", opt.ifname.c_str(), *stop != 0 ? "signal" : "time limit", run_s, c.rx_valid,
-      c.rx_stale, c.rx_bad, c.rx_invalid_value, c.tx_answers, c.tx_free_run, c.rx_status, c.watchdog_trips, tx_failed,
-      ps.rx_kernel_drops, wakes, static_cast<double>(max_gap_us) * 1e-3, static_cast<double>(max_gap_at_us) * 1e-6,
+      c.rx_stale, c.rx_bad, c.rx_old_cycle, c.rx_invalid_value, c.enable_refused, c.rx_limited, c.tx_answers,
+      c.tx_free_run, c.rx_status, c.watchdog_trips, tx_failed, ps.rx_kernel_drops, wakes,
+      static_cast<double>(max_gap_us) * 1e-3, static_cast<double>(max_gap_at_us) * 1e-6,
       static_cast<double>(max_read_delay_us) * 1e-3, max_batch, dropped_at_boot,
       master ? ("; shapes started " + std::to_string(shape.starts())).c_str()
              : (std::string("; enabling chain ") + (node->chain_closed() ? "closed" : "open") + " (" +
