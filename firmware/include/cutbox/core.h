@@ -55,6 +55,10 @@ class Core {
   /// The number the next step() will give its cycle (what its commands carry).
   std::uint32_t next_cycle() const noexcept { return cycle_ + 1U; }
   std::uint64_t session() const noexcept { return session_; }
+  /// 0 when the image booted; else the PARAM_INVALID sub-code the first step
+  /// latches for good (the daemon asks before its loop: real time is required
+  /// only of a box that can engage).
+  std::uint16_t param_error() const noexcept { return params_valid_ ? 0 : load_error_; }
   /// True in ENGAGE and ACTIVE (the laws run; states must answer recent commands).
   bool running() const noexcept { return state_ == State::kEngage || state_ == State::kActive; }
   /// True when a step at now_us would clamp its dt from above: the loop stalled
