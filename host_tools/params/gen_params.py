@@ -36,6 +36,10 @@ U32_MAX = 0xFFFFFFFF
 MAX_INDEX = 0x0FFF
 
 FIELD_ATTRS = ("type", "unit", "min", "max", "default", "source", "doc")
+# Optional: names = ["cell", "emulator"] on a u32 field names its values 0..len-1
+# (min must be 0 and max len - 1); sources may then give a value by its name.
+FIELD_OPTIONAL = ("names",)
+NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 RULE_REQUIRED = ("id", "lhs", "op", "rhs", "doc")
 RULE_OPTIONAL = ("lhs_scale", "rhs_scale")
 TYPES = ("u32", "f64", "bool")
@@ -83,6 +87,7 @@ class Field:
     default: float  # bool: 0.0 / 1.0
     source: str
     doc: str
+    names: tuple[str, ...] = ()
 
     @property
     def full_key(self) -> str:
@@ -131,9 +136,15 @@ def crc32(data: bytes) -> int:
     return c ^ 0xFFFFFFFF
 
 
+def canonical_field(f: Field) -> str:
+    """One field's line of the canonical text: key, type, unit, range, value names."""
+    names = f":names={','.join(f.names)}" if f.names else ""
+    return f"{f.full_key}:{f.type}:{f.unit}:{float(f.min)!r}:{float(f.max)!r}{names}\n"
+
+
 def canonical_text(schema: Schema) -> str:
     """The text kParamSchemaHash is computed over (documented in the generated header)."""
-    lines = [f"{f.full_key}:{f.type}:{f.unit}\n" for f in schema.fields]
+    lines = [canonical_field(f) for f in schema.fields]
     for r in schema.rules:
         lhs = schema.fields[r.lhs].full_key
         rhs = schema.fields[r.rhs].full_key
@@ -200,8 +211,9 @@ def _check_field(section: str, key: str, table: Any, problems: list[str]) -> Fie
         if attr not in table:
             problems.append(f"{where}: missing attribute '{attr}'")
     for attr in table:
-        if attr not in FIELD_ATTRS:
-            problems.append(f"{where}: unknown attribute '{attr}' (allowed: {', '.join(FIELD_ATTRS)})")
+        if attr not in FIELD_ATTRS and attr not in FIELD_OPTIONAL:
+            allowed = ", ".join(FIELD_ATTRS + FIELD_OPTIONAL)
+            problems.append(f"{where}: unknown attribute '{attr}' (allowed: {allowed})")
     if len(problems) != n_before:
         return None
 
@@ -246,6 +258,25 @@ def _check_field(section: str, key: str, table: Any, problems: list[str]) -> Fie
                     problems.append(f"{where}: {attr} = {v!r} must be {want} for type bool")
                 else:
                     values[attr] = float(v)
+    names: tuple[str, ...] = ()
+    if "names" in table:
+        raw = table["names"]
+        if ftype != "u32":
+            problems.append(f"{where}: 'names' is only allowed on a u32 field")
+        elif not isinstance(raw, list) or not raw:
+            problems.append(f"{where}: names must be a non-empty array of strings")
+        else:
+            for n in raw:
+                if not isinstance(n, str) or not NAME_RE.match(n):
+                    problems.append(f"{where}: value name {n!r} must be lower snake case (a-z, 0-9, '_')")
+            if len({n for n in raw if isinstance(n, str)}) != len(raw):
+                problems.append(f"{where}: value names must be unique")
+            names = tuple(n for n in raw if isinstance(n, str))
+            if "min" in values and "max" in values and (values["min"] != 0.0 or values["max"] != len(raw) - 1):
+                problems.append(
+                    f"{where}: with {len(raw)} names the range must be [0, {len(raw) - 1}], "
+                    f"not [{_fmt_num(values['min'])}, {_fmt_num(values['max'])}]"
+                )
     if len(values) == 3:
         lo, hi, dflt = values["min"], values["max"], values["default"]
         if lo > hi:
@@ -256,7 +287,7 @@ def _check_field(section: str, key: str, table: Any, problems: list[str]) -> Fie
             )
     if len(problems) != n_before:
         return None
-    return Field(section, key, ftype, unit, values["min"], values["max"], values["default"], source, doc)
+    return Field(section, key, ftype, unit, values["min"], values["max"], values["default"], source, doc, names)
 
 
 def _check_rule(
@@ -471,12 +502,14 @@ def generate_header(schema: Schema, origin: str) -> str:
     w.append("//")
     w.append("// kParamSchemaHash is CRC-32/ISO-HDLC (zlib crc32; check value 0xCBF43926 for")
     w.append("// \"123456789\") over the UTF-8 canonical text made of")
-    w.append("//   for each field, in file order:  \"section.key:type:unit\\n\"")
+    w.append("//   for each field, in file order:  \"section.key:type:unit:min:max\\n\"")
+    w.append("//     (min, max as Python's repr of a float; a field with value names appends")
+    w.append("//     \":names=a,b\" before the newline)")
     w.append("//   then for each rule, in order:   \"rule:id:lhs:lhs_scale:op:rhs:rhs_scale\\n\"")
     w.append("// where lhs/rhs are \"section.key\", op is as written (<, <=, >, >=) and the scales")
     w.append("// are printed as Python's repr of a float (\"1.0\", \"1000.0\"). It changes whenever")
-    w.append("// the image layout (order, types, units) or a rule changes, not when a range,")
-    w.append("// default or text changes.")
+    w.append("// the image layout (order, types, units), a range, a value name or a rule changes,")
+    w.append("// not when a default or text changes.")
     w.append("#pragma once")
     w.append("")
     w.append("#include <array>")
@@ -517,6 +550,9 @@ def generate_header(schema: Schema, origin: str) -> str:
     w.append("  double default_value;")
     w.append("  const char* source;")
     w.append("  const char* doc;")
+    w.append("  /// u32 fields with value names: names[v] names value v (v < name_count); else null.")
+    w.append("  const char* const* names;")
+    w.append("  std::size_t name_count;")
     w.append("};")
     w.append("")
     w.append("/// Field table, in schema (= struct = image) order.")
@@ -553,6 +589,13 @@ def generate_header(schema: Schema, origin: str) -> str:
     w.append("")
     w.append("/// Field index for \"section.key\", or kParamCount when unknown (or key is null).")
     w.append("std::size_t param_index(const char* key) noexcept;")
+    w.append("")
+    w.append("/// Name of value `value` of field `index` (a field with value names), or null when the")
+    w.append("/// field has no names or the value has none.")
+    w.append("const char* param_value_name(std::size_t index, double value) noexcept;")
+    w.append("")
+    w.append("/// Value of the name `name` of field `index`, or NaN when the field has no such name.")
+    w.append("double param_name_value(std::size_t index, const char* name) noexcept;")
     w.append("")
     w.append("struct ParamError {")
     w.append("  enum class Kind : std::uint8_t { kNotFinite = 1, kBelowMin = 2, kAboveMax = 3, kRule = 4 };")
@@ -594,12 +637,24 @@ def generate_source(schema: Schema, origin: str, include: str) -> str:
     w.append("static_assert(kParamCount <= 0x1000u, \"field index must fit the 12-bit sub-code\");")
     w.append("static_assert(kParamRuleCount <= 0x1000u, \"rule index must fit the 12-bit sub-code\");")
     w.append("")
+    named = [(i, f) for i, f in enumerate(schema.fields) if f.names]
+    if named:
+        w.append("namespace {")
+        w.append("")
+        for i, f in named:
+            w.append(f"// Value names of {f.full_key}.")
+            names = ", ".join(cpp_string(n) for n in f.names)
+            w.append(f"constexpr const char* kNames{i}[] = {{{names}}};")
+        w.append("")
+        w.append("}  // namespace")
+        w.append("")
     w.append("const std::array<ParamInfo, kParamCount> kParamInfo{{")
-    for f in schema.fields:
+    for i, f in enumerate(schema.fields):
+        names = f"kNames{i}, {len(f.names)}" if f.names else "nullptr, 0"
         w.append(
             f"    {{{cpp_string(f.full_key)}, {cpp_string(f.unit)}, {CPP_PARAM_TYPES[f.type]}, "
             f"{cpp_double(f.min)}, {cpp_double(f.max)}, {cpp_double(f.default)}, "
-            f"{cpp_string(f.source)}, {cpp_string(f.doc)}}},"
+            f"{cpp_string(f.source)}, {cpp_string(f.doc)}, {names}}},"
         )
     w.append("}};")
     w.append("")
@@ -709,6 +764,31 @@ def generate_source(schema: Schema, origin: str, include: str) -> str:
     w.append("    }")
     w.append("  }")
     w.append("  return kParamCount;")
+    w.append("}")
+    w.append("")
+    w.append("const char* param_value_name(std::size_t index, double value) noexcept {")
+    w.append("  if (index >= kParamCount || kParamInfo[index].names == nullptr) {")
+    w.append("    return nullptr;")
+    w.append("  }")
+    w.append("  const ParamInfo& info = kParamInfo[index];")
+    w.append("  for (std::size_t v = 0; v < info.name_count; ++v) {")
+    w.append("    if (static_cast<double>(v) == value) {")
+    w.append("      return info.names[v];")
+    w.append("    }")
+    w.append("  }")
+    w.append("  return nullptr;")
+    w.append("}")
+    w.append("")
+    w.append("double param_name_value(std::size_t index, const char* name) noexcept {")
+    w.append("  if (index < kParamCount && name != nullptr && kParamInfo[index].names != nullptr) {")
+    w.append("    const ParamInfo& info = kParamInfo[index];")
+    w.append("    for (std::size_t v = 0; v < info.name_count; ++v) {")
+    w.append("      if (std::strcmp(info.names[v], name) == 0) {")
+    w.append("        return static_cast<double>(v);")
+    w.append("      }")
+    w.append("    }")
+    w.append("  }")
+    w.append("  return std::numeric_limits<double>::quiet_NaN();")
     w.append("}")
     w.append("")
     w.append("ParamErrors validate(const Params& p) noexcept {")

@@ -5,8 +5,8 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdint>
-#include <cstring>
 #include <cstdio>
+#include <cstring>
 #include <iterator>
 #include <optional>
 #include <string_view>
@@ -51,7 +51,13 @@ std::string unit_suffix(const ParamInfo& info) {
 }
 
 std::string range_text(const ParamInfo& info) {
-  return "[" + format_number(info.min) + ", " + format_number(info.max) + "]" + unit_suffix(info);
+  std::string names;
+  for (std::size_t v = 0; v < info.name_count; ++v) {
+    names += (v == 0 ? " (" : ", ");
+    names += std::to_string(v) + " " + info.names[v];
+    names += (v + 1 == info.name_count ? ")" : "");
+  }
+  return "[" + format_number(info.min) + ", " + format_number(info.max) + "]" + unit_suffix(info) + names;
 }
 
 const char* type_name(ParamType t) {
@@ -198,9 +204,7 @@ class Loader {
     }
     std::stable_sort(entry_errors_.begin(), entry_errors_.end(), [](const SourceError& a, const SourceError& b) {
       // Unknown lines (0) after the known ones.
-      const auto rank = [](const SourceError& e) {
-        return std::make_pair(e.line == 0 ? INT32_MAX : e.line, e.column);
-      };
+      const auto rank = [](const SourceError& e) { return std::make_pair(e.line == 0 ? INT32_MAX : e.line, e.column); };
       return rank(a) < rank(b);
     });
     result_.errors = std::move(entry_errors_);
@@ -210,9 +214,7 @@ class Loader {
   }
 
  private:
-  std::string prefix(Where w) const {
-    return w.line > 0 ? name_ + ":" + std::to_string(w.line) + ": " : name_ + ": ";
-  }
+  std::string prefix(Where w) const { return w.line > 0 ? name_ + ":" + std::to_string(w.line) + ": " : name_ + ": "; }
 
   void add(std::vector<SourceError>& to, std::string key, Where w, const std::string& text) {
     SourceError e;
@@ -298,8 +300,7 @@ class Loader {
       const std::string full = section + "." + std::string(k.str());
       const std::size_t idx = param_index(full.c_str());
       if (idx >= kParamCount) {
-        add_entry(full, where_of(v),
-                  "unknown key '" + full + "'" + suggestion(k.str(), keys_of_section(section)));
+        add_entry(full, where_of(v), "unknown key '" + full + "'" + suggestion(k.str(), keys_of_section(section)));
         continue;
       }
       if (const auto* entry = v.as_table()) {
@@ -350,9 +351,20 @@ class Loader {
                     key + "." + std::string(name) + " = " + value_text(v) + " differs from the compiled schema (" +
                         format_number(expected) + "): rebuild, or fix the schema");
         }
+      } else if (name == "names") {
+        const auto* arr = v.as_array();
+        bool same = arr != nullptr && arr->size() == info.name_count;
+        for (std::size_t i = 0; same && i < info.name_count; ++i) {
+          const auto* s = (*arr)[i].as_string();
+          same = s != nullptr && s->get() == info.names[i];
+        }
+        if (!same) {
+          add_entry(key, w, key + ".names differs from the compiled schema: rebuild, or fix the schema");
+        }
       } else if (name != "source" && name != "doc") {
-        add_entry(key, w, "unknown schema entry '" + key + "." + std::string(name) +
-                              "' (expected type, unit, min, max, default, source, doc)");
+        add_entry(key, w,
+                  "unknown schema entry '" + key + "." + std::string(name) +
+                      "' (expected type, unit, min, max, names, default, source, doc)");
       }
     }
     if (def == nullptr) {
@@ -369,9 +381,9 @@ class Loader {
     const ParamInfo& info = kParamInfo[idx];
     add_entry(info.key, where_of(v),
               std::string(info.key) + " = " + value_text(v) + " is " + with_article(v) + ", expected " + expected +
-                  (info.type == ParamType::kBool ? std::string()
-                                                 : " (" + std::string(type_name(info.type)) + ", allowed " +
-                                                       range_text(info) + ")"));
+                  (info.type == ParamType::kBool
+                       ? std::string()
+                       : " (" + std::string(type_name(info.type)) + ", allowed " + range_text(info) + ")"));
     bad_[idx] = true;
   }
 
@@ -412,8 +424,18 @@ class Loader {
             bad_[idx] = true;
             return;
           }
+        } else if (const auto* s = v.as_string(); s != nullptr && info.names != nullptr) {
+          // A field with value names takes the name as well as the number.
+          value = param_name_value(idx, s->get().c_str());
+          if (std::isnan(value)) {
+            add_entry(info.key, where_[idx],
+                      std::string(info.key) + " = " + value_text(v) + " is not a name of its values (allowed " +
+                          range_text(info) + ")");
+            bad_[idx] = true;
+            return;
+          }
         } else {
-          type_error(idx, v, "a whole number");
+          type_error(idx, v, info.names != nullptr ? "a whole number or a value name" : "a whole number");
           return;
         }
         if (value < 0.0 || value > kU32Max) {
@@ -469,9 +491,7 @@ class Loader {
 
 }  // namespace
 
-SourceResult parse_param_source(const std::string& text, const std::string& name) {
-  return Loader(name).run(text);
-}
+SourceResult parse_param_source(const std::string& text, const std::string& name) { return Loader(name).run(text); }
 
 SourceResult load_param_source(const std::string& path) {
   const auto fail = [&path](const std::string& what, int err) {

@@ -5,7 +5,7 @@
 //   values   [gains]            a sparse set: every key given sets that field,
 //            K_x = 800.0        every field not given keeps its schema default;
 //   schema   [gains.K_x]        an entry of config/params.toml itself: the field
-//            default = 500.0    takes `default`. `type`, `unit`, `min`, `max`, when
+//            default = 500.0    takes `default`. `type`, `unit`, `min`, `max`, `names`, when
 //            ...                present, must agree with the compiled schema (a stale
 //                               build or an edited schema is reported); `source` and
 //                               `doc` are ignored.
@@ -14,7 +14,8 @@
 //
 // Value types: f64 takes a TOML integer or float (nan/inf are taken and then
 // reported by the range check); u32 takes an integer, or a float with an integral
-// value; bool takes only true/false.
+// value, and a field with value names (`names` in the schema, e.g. image.target)
+// also takes a name ("emulator"); bool takes only true/false.
 //
 // Errors are all collected; nothing stops at the first, except a TOML syntax error
 // (toml++ cannot resume after one), which is then the only error reported.

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "cutbox/params_generated.h"
+#include "params/param_source.h"
 #include "params/param_text.h"
 
 namespace cutbox {
@@ -316,8 +317,8 @@ std::vector<double> rule_candidates(std::size_t field, double other_scaled, doub
   if (own_scale != 0.0) {
     const double eq = other_scaled / own_scale;
     if (info.type == ParamType::kF64) {
-      c.insert(c.end(), {eq, std::nextafter(eq, kInf), std::nextafter(eq, -kInf), eq * (1.0 + 1e-9),
-                         eq * (1.0 - 1e-9), eq + 1e-9, eq - 1e-9});
+      c.insert(c.end(), {eq, std::nextafter(eq, kInf), std::nextafter(eq, -kInf), eq * (1.0 + 1e-9), eq * (1.0 - 1e-9),
+                         eq + 1e-9, eq - 1e-9});
     } else {
       const double f = std::floor(eq);
       c.insert(c.end(), {f - 1.0, f, f + 1.0, f + 2.0});
@@ -522,6 +523,67 @@ TEST(ParamText, DescribeInvalidError) {
   EXPECT_TRUE(contains(describe(bad_field, p), "invalid parameter error")) << describe(bad_field, p);
   const ParamError bad_rule{ParamError::Kind::kRule, static_cast<std::uint16_t>(kParamRuleCount)};
   EXPECT_TRUE(contains(describe(bad_rule, p), "invalid parameter error")) << describe(bad_rule, p);
+}
+
+}  // namespace
+}  // namespace cutbox
+
+// ---------------------------------------------------------------- value names (issue 11)
+
+namespace cutbox {
+namespace {
+
+TEST(ParamNames, ImageTargetIsNamed) {
+  const std::size_t i = param_index("image.target");
+  ASSERT_LT(i, kParamCount);
+  ASSERT_EQ(kParamInfo[i].name_count, 2u);
+  EXPECT_EQ(kParamInfo[i].max, 1.0) << "value range 0..names - 1";
+  EXPECT_STREQ(param_value_name(i, 0.0), "cell");
+  EXPECT_STREQ(param_value_name(i, 1.0), "emulator");
+  EXPECT_EQ(param_value_name(i, 2.0), nullptr);
+  EXPECT_EQ(param_value_name(i, 0.5), nullptr);
+  EXPECT_EQ(param_name_value(i, "cell"), 0.0);
+  EXPECT_EQ(param_name_value(i, "emulator"), 1.0);
+  EXPECT_TRUE(std::isnan(param_name_value(i, "bench")));
+  EXPECT_TRUE(std::isnan(param_name_value(i, nullptr)));
+  EXPECT_TRUE(std::isnan(param_name_value(kParamCount, "cell")));
+  // A field without names has none.
+  const std::size_t period = param_index("loop.period_us");
+  EXPECT_EQ(kParamInfo[period].names, nullptr);
+  EXPECT_EQ(param_value_name(period, 0.0), nullptr);
+  EXPECT_TRUE(std::isnan(param_name_value(period, "cell")));
+}
+
+TEST(ParamNames, SourceTakesTheNameOrTheNumber) {
+  const SourceResult by_name = parse_param_source("[image]\ntarget = \"emulator\"\n", "t.toml");
+  ASSERT_TRUE(by_name.ok()) << by_name.errors[0].message;
+  EXPECT_EQ(by_name.params.image.target, 1u);
+  const SourceResult by_number = parse_param_source("[image]\ntarget = 1\n", "t.toml");
+  ASSERT_TRUE(by_number.ok());
+  EXPECT_EQ(by_number.params.image.target, 1u);
+  const SourceResult cell = parse_param_source("[image]\ntarget = \"cell\"\n", "t.toml");
+  ASSERT_TRUE(cell.ok());
+  EXPECT_EQ(cell.params.image.target, 0u);
+
+  const SourceResult unknown = parse_param_source("[image]\ntarget = \"bench\"\n", "t.toml");
+  ASSERT_EQ(unknown.errors.size(), 1u);
+  EXPECT_EQ(unknown.errors[0].message,
+            "t.toml:2: image.target = \"bench\" is not a name of its values (allowed [0, 1] (0 cell, 1 emulator))");
+  const SourceResult out_of_range = parse_param_source("[image]\ntarget = 2\n", "t.toml");
+  ASSERT_EQ(out_of_range.errors.size(), 1u);
+  // A field without names takes no name.
+  const SourceResult plain = parse_param_source("[loop]\nperiod_us = \"fast\"\n", "t.toml");
+  ASSERT_EQ(plain.errors.size(), 1u);
+  EXPECT_NE(plain.errors[0].message.find("expected a whole number"), std::string::npos) << plain.errors[0].message;
+}
+
+TEST(ParamNames, TheSchemaFileItselfIsASourceWithItsNames) {
+  const SourceResult r = load_param_source(std::string(CUTBOX_SOURCE_DIR) + "/config/params.toml");
+  ASSERT_TRUE(r.ok()) << r.errors[0].message;
+  const SourceResult stale =
+      parse_param_source("[image.target]\nnames = [\"cell\", \"bench\"]\ndefault = 0\n", "s.toml");
+  ASSERT_EQ(stale.errors.size(), 1u);
+  EXPECT_NE(stale.errors[0].message.find("image.target.names differs from the compiled schema"), std::string::npos);
 }
 
 }  // namespace

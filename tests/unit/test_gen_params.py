@@ -68,6 +68,8 @@ def toml_value(v) -> str:
         return "true" if v else "false"
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     return repr(v)
 
 
@@ -210,7 +212,14 @@ class RealSchemaTest(GeneratorTestCase):
 
     def test_schema_hash_is_crc_of_canonical_text(self):
         header, _ = self.generate()
-        text = "".join(f"{key}:{a['type']}:{a['unit']}\n" for key, a in self.fields)
+        # Ranges and value names are part of it (issue 11): an image compiled for other
+        # ranges is refused as another schema, not read against ranges it never saw.
+        text = "".join(
+            f"{key}:{a['type']}:{a['unit']}:{float(a['min'])!r}:{float(a['max'])!r}"
+            + (f":names={','.join(a['names'])}" if "names" in a else "")
+            + "\n"
+            for key, a in self.fields
+        )
         for r in self.rules:
             text += (
                 f"rule:{r['id']}:{r['lhs']}:{float(r.get('lhs_scale', 1.0))!r}:{r['op']}:"
@@ -235,8 +244,8 @@ class RealSchemaTest(GeneratorTestCase):
         code = re.sub(r"//[^\n]*|/\*.*?\*/", "", code, flags=re.S)
         for forbidden in (r"\bnew\b", r"\bdelete\b", r"\bmalloc\b", r"\bthrow\b", r"\btry\b", "std::string", "std::vector"):
             self.assertIsNone(re.search(forbidden, code), forbidden)
-        decls = re.findall(r"^[A-Za-z][\w:<>, ]* \w+\([^)]*\)[^;{]*;$", header, re.M)
-        self.assertEqual(len(decls), 6, decls)
+        decls = re.findall(r"^[A-Za-z][\w:<>, *]* \w+\([^)]*\)[^;{]*;$", header, re.M)
+        self.assertEqual(len(decls), 8, decls)
         for decl in decls:
             self.assertTrue(decl.endswith(") noexcept;"), decl)
         self.assertEqual(re.findall(r"^#include\s+<(\S+)>", source, re.M), ["cmath", "cstring", "limits"])
@@ -266,6 +275,55 @@ class RealSchemaTest(GeneratorTestCase):
         first = self.generate()
         second = self.generate()
         self.assertEqual(first, second)
+
+    def test_image_target_names(self):
+        header, source = self.generate()
+        index = [k for k, _ in self.fields].index("image.target")
+        self.assertIn(f'constexpr const char* kNames{index}[] = {{"cell", "emulator"}};', source)
+        self.assertRegex(source, rf'\{{"image\.target", .*, kNames{index}, 2\}},')
+        self.assertIn("const char* param_value_name(std::size_t index, double value) noexcept;", header)
+        self.assertIn("double param_name_value(std::size_t index, const char* name) noexcept;", header)
+
+
+def schema_hash_of(text: str, tmp: str) -> str:
+    out = os.path.join(tmp, "hash_out")
+    path = os.path.join(tmp, "hash.toml")
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    result = run_generator(path, out)
+    assert result.returncode == 0, result.stderr
+    with open(os.path.join(out, "cutbox", "params_generated.h"), encoding="utf-8") as fh:
+        return re.search(r"kParamSchemaHash = (0x[0-9A-F]{8})u;", fh.read()).group(1)
+
+
+class SchemaHashCoversTest(GeneratorTestCase):
+    """What the hash covers: ranges and value names too (issue 11), not defaults or text."""
+
+    def test_range_changes_the_hash(self):
+        base = schema_hash_of(dump_schema(base_schema()), self.tmp)
+        for key, attr, value in (("alpha.limit", "max", 999), ("beta.gain", "min", 0.5), ("beta.gain", "max", 49.0)):
+            with self.subTest(key=key, attr=attr):
+                s = base_schema()
+                s["fields"][key][attr] = value
+                self.assertNotEqual(schema_hash_of(dump_schema(s), self.tmp), base)
+
+    def test_default_and_text_do_not(self):
+        base = schema_hash_of(dump_schema(base_schema()), self.tmp)
+        s = base_schema()
+        s["fields"]["alpha.limit"]["default"] = 99
+        s["fields"]["beta.gain"]["doc"] = "Another text."
+        s["fields"]["beta.gain"]["source"] = "another source"
+        self.assertEqual(schema_hash_of(dump_schema(s), self.tmp), base)
+
+    def test_names_change_the_hash(self):
+        s = base_schema()
+        s["fields"]["alpha.mode"] = field("u32", "1", 0, 1, 0)
+        plain = schema_hash_of(dump_schema(s), self.tmp)
+        s["fields"]["alpha.mode"]["names"] = ["cell", "emulator"]
+        named = schema_hash_of(dump_schema(s), self.tmp)
+        s["fields"]["alpha.mode"]["names"] = ["cell", "bench"]
+        renamed = schema_hash_of(dump_schema(s), self.tmp)
+        self.assertEqual(len({plain, named, renamed}), 3)
 
 
 class Crc32Test(unittest.TestCase):
@@ -313,6 +371,24 @@ class BrokenSchemaTest(GeneratorTestCase):
         s = base_schema()
         s["fields"]["beta.gain"]["defualt"] = 1.0
         self.expect_failure(s, "beta.gain", "unknown attribute 'defualt'")
+
+    def test_names_only_on_u32(self):
+        s = base_schema()
+        s["fields"]["beta.gain"]["names"] = ["a", "b"]
+        self.expect_failure(s, "beta.gain", "'names' is only allowed on a u32 field")
+
+    def test_names_must_match_the_range(self):
+        s = base_schema()
+        s["fields"]["alpha.count"]["names"] = ["a", "b"]  # range [1, 100]
+        self.expect_failure(s, "alpha.count", "with 2 names the range must be [0, 1], not [1, 100]")
+
+    def test_names_must_be_identifiers_and_unique(self):
+        for names, needle in ((["Cell", "emulator"], "value name 'Cell'"), (["a", "a"], "must be unique"), ([], "non-empty")):
+            with self.subTest(names=names):
+                s = base_schema()
+                s["fields"]["alpha.mode"] = field("u32", "1", 0, max(len(names) - 1, 0), 0)
+                s["fields"]["alpha.mode"]["names"] = names
+                self.expect_failure(s, "alpha.mode", needle)
 
     def test_default_above_max(self):
         s = base_schema()
