@@ -114,6 +114,8 @@ std::string describe_param_subcode(std::uint16_t code) {
       return "a bool field holds a byte other than 0 or 1";
     case sub::kParamStoreUnreadable:
       return "parameter store unreadable";
+    case sub::kParamTarget:
+      return "an emulator image, and the daemon does not run with --emulator";
     default:
       break;
   }
@@ -123,6 +125,9 @@ std::string describe_param_subcode(std::uint16_t code) {
   }
   if ((code & 0xF000u) == 0x2000u && index < kParamRuleCount) {
     return std::string("rule ") + kParamRules[index].id + " violated";
+  }
+  if ((code & 0xF000u) == sub::kParamEnvelope && index < kParamCount) {
+    return std::string(kParamInfo[index].key) + " outside the safety envelope (cell image)";
   }
   return "unknown PARAM_INVALID sub-code " + hex4(code);
 }

@@ -24,6 +24,7 @@ add_custom_command(
 
 add_library(cutbox_firmware STATIC
   src/core.cc
+  src/envelope.cc  # --- safety envelope (issue 11)
   src/law.cc
   src/limits.cc
   src/param_image.cc  # --- parameter image (issue 4)

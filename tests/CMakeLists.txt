@@ -74,6 +74,10 @@ target_link_libraries(param_store_test PRIVATE cutbox_drivers)
 cutbox_gtest(param_boot_test unit unit/param_boot_test.cc)
 target_link_libraries(param_boot_test PRIVATE cutbox_drivers cutbox_params_host)
 
+# --- safety envelope of a cell image (issue 11): docs/envelope.md.
+cutbox_gtest(envelope_test unit unit/envelope_test.cc)
+target_link_libraries(envelope_test PRIVATE cutbox_firmware cutbox_drivers cutbox_params_host)
+
 add_test(NAME cutbox_param_py
          COMMAND ${CUTBOX_PYTHON} -m unittest -v cutbox_param_test
          WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tools)

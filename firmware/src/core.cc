@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "cutbox/envelope.h"
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/limits.h"
 #include "cutbox/supervisor_table.h"
@@ -38,9 +39,19 @@ std::uint16_t workspace_violation(const Params::Workspace& w, const Vec4& pose) 
 Core::Core(const Params& params, std::uint16_t load_error, const CoreBoot& boot) noexcept
     : params_(params), load_error_(load_error), cycle_(boot.cycle_origin), session_(boot.session) {
   const ParamErrors errors = validate(params);
+  // CONTROL_SPEC 7 "Image and start-up": an emulator image needs the daemon's
+  // --emulator (and is not held to the envelope); a cell image keeps its envelope
+  // whatever the daemon runs with.
   std::uint16_t image_error = 0;
-  if (errors.count == 0 && params.image.target == kImageTargetEmulator && !boot.emulator) {
-    image_error = sub::kParamTarget;
+  if (errors.count == 0 && load_error == 0) {
+    EnvelopeViolation violation{};
+    if (params.image.target == kImageTargetEmulator) {
+      if (!boot.emulator) {
+        image_error = sub::kParamTarget;
+      }
+    } else if (!check_envelope(params, &violation)) {
+      image_error = envelope_subcode(violation);
+    }
   }
   params_valid_ = (load_error == 0) && (errors.count == 0) && (image_error == 0);
   if (!params_valid_) {

@@ -7,6 +7,9 @@
 namespace cutbox::sub {
 
 // PARAM_INVALID: 0x1000 | field index (range), 0x2000 | rule index (cross-field),
+// 0x3000 | field index (ENVELOPE, issue 11: a cell image outside the safety
+// envelope of envelope.h; for a cross-parameter envelope rule the field it judges,
+// e.g. the damping of a stiffness/damping pair or the timeout of a travel rule),
 // 0x01xx image-level reasons from the loader (drivers/, issue 4).
 inline constexpr std::uint16_t kParamImageMissing = 0x0101;
 inline constexpr std::uint16_t kParamImageCrc = 0x0102;
@@ -19,6 +22,7 @@ inline constexpr std::uint16_t kParamImageBadBool = 0x0107;     // a bool byte o
 inline constexpr std::uint16_t kParamStoreUnreadable = 0x0108;  // the store exists but cannot be read / is not a store
 // Appended with issue 11 (CONTROL_SPEC 7 "Image and start-up"):
 inline constexpr std::uint16_t kParamTarget = 0x0109;  // an emulator image without the daemon's --emulator
+inline constexpr std::uint16_t kParamEnvelope = 0x3000;  // | field index: a cell image outside the envelope
 
 // *_E2E: the E2eVerdict of the frame that crossed the bound (2 CRC, 3 length, 4 counter,
 // 5 babbling, and from v2: 6 echo age 0 or ahead, 7 wrong interface, 8 same-counter twin).
