@@ -76,6 +76,7 @@ void DeviceNode::advance_to(std::uint64_t now_us) noexcept {
   const double h_s = static_cast<double>(cfg_.plant_step_us) * 1e-6;
   const std::uint64_t from_us = t_us_;
   while (now_us >= t_us_ + cfg_.plant_step_us) {
+    slew(h_s);
     integrate(time_s(), h_s, wrench_, applying_);
     t_us_ += cfg_.plant_step_us;
     check_watchdog(t_us_);
@@ -118,7 +119,8 @@ void DeviceNode::free_run(std::uint64_t t_us) noexcept {
 
 void DeviceNode::go_safe() noexcept {
   applying_ = false;
-  limited_ = false;
+  clipped_ = false;
+  target_ = Vec4::Zero();
   wrench_ = Vec4::Zero();
 }
 
@@ -137,45 +139,55 @@ bool DeviceNode::cycle_accepted(std::uint32_t cycle) const noexcept {
   return d >= 1U && d <= cfg_.max_counter_step;
 }
 
-void DeviceNode::apply_bounded(const Vec4& target, std::uint64_t at_us) noexcept {
-  const Vec4 from = applying_ ? wrench_ : Vec4::Zero();
+void DeviceNode::apply_bounded(const Vec4& target) noexcept {
   applying_ = true;
   if (cfg_.bad.no_wrench_bound) {
-    wrench_ = target;
-    limited_ = false;
+    target_ = target;
+    wrench_ = target;  // at once, unbounded
+    clipped_ = false;
     return;
   }
-  bool lim = false;
-  Vec4 w = target;
-  const double f = w.head<3>().norm();
+  clipped_ = false;
+  target_ = target;
+  const double f = target_.head<3>().norm();
   if (f > limits_.force_N) {
-    w.head<3>() *= limits_.force_N / f;  // along its own direction
-    lim = true;
+    target_.head<3>() *= limits_.force_N / f;  // along its own direction
+    clipped_ = true;
   }
-  if (std::abs(w(3)) > limits_.torque_Nm) {
-    w(3) = std::copysign(limits_.torque_Nm, w(3));
-    lim = true;
+  if (std::abs(target_(3)) > limits_.torque_Nm) {
+    target_(3) = std::copysign(limits_.torque_Nm, target_(3));
+    clipped_ = true;
   }
-  // Rate: over the time since the previous command, never less than a period
-  // (commands read in a burst after a stall of the caller are not a fast box).
-  const std::uint64_t dt_us = std::max<std::uint64_t>(at_us - std::min(at_us, last_cmd_us_), cfg_.period_us);
-  const double dt_s = static_cast<double>(dt_us) * 1e-6;
-  Vec3 df = w.head<3>() - from.head<3>();
-  const double df_max = limits_.force_rate_N_per_s * dt_s;
-  if (df.norm() > df_max) {
-    df *= df_max / df.norm();
-    lim = true;
+  counters_.rx_limited += limited() ? 1U : 0U;
+}
+
+void DeviceNode::slew(double h_s) noexcept {
+  if (!applying_ || cfg_.bad.no_wrench_bound) {
+    return;
   }
-  double dm = w(3) - from(3);
-  const double dm_max = limits_.torque_rate_Nm_per_s * dt_s;
-  if (std::abs(dm) > dm_max) {
-    dm = std::copysign(dm_max, dm);
-    lim = true;
+  Vec3 df = target_.head<3>() - wrench_.head<3>();
+  const double df_max = limits_.force_rate_N_per_s * h_s;
+  const double n = df.norm();
+  if (n > df_max) {
+    df *= df_max / n;
   }
-  wrench_.head<3>() = from.head<3>() + df;
-  wrench_(3) = from(3) + dm;
-  limited_ = lim;
-  counters_.rx_limited += lim ? 1U : 0U;
+  const double dm_max = limits_.torque_rate_Nm_per_s * h_s;
+  const double dm = std::clamp(target_(3) - wrench_(3), -dm_max, dm_max);
+  wrench_.head<3>() += df;
+  wrench_(3) += dm;
+}
+
+bool DeviceNode::limited() const noexcept {
+  if (!applying_ || cfg_.bad.no_wrench_bound) {
+    return false;
+  }
+  // Behind the command by more than the rate allows in one period: the
+  // command's own rate exceeds the bound (a box moving at or below the rate
+  // never makes the node report it).
+  const double period_s = static_cast<double>(cfg_.period_us) * 1e-6;
+  const Vec4 lag = target_ - wrench_;
+  return clipped_ || lag.head<3>().norm() > limits_.force_rate_N_per_s * period_s * (1.0 + 1e-9) ||
+         std::abs(lag(3)) > limits_.torque_rate_Nm_per_s * period_s * (1.0 + 1e-9);
 }
 
 void DeviceNode::set_chain_closed(bool closed) noexcept {
@@ -255,7 +267,7 @@ void DeviceNode::on_frame(const proto::CanFrame& f, std::uint64_t now_us) noexce
   }
   const bool run = able && !need_disable_ && (v.enable || cfg_.bad.ignore_hold);
   if (run) {
-    apply_bounded(v.wrench, at);
+    apply_bounded(v.wrench);
   } else {
     counters_.enable_refused += (v.enable && able) ? 1U : 0U;
     go_safe();  // Enable = 0 (HOLD / zero force), latched safe, or a fault of the node's own
@@ -281,7 +293,7 @@ void DeviceNode::send_state(std::uint32_t echo, std::uint64_t stamp_us, bool ans
   // A node reports what it applies; one that lies claims what the box asked for.
   view.enabled = cfg_.bad.lie_enabled ? (applying_ && cmd_.enable) : applying_;
   view.echo_cycle = cfg_.bad.wrong_echo ? echo - 1U : echo;
-  view.limited = applying_ && limited_ && !cfg_.bad.no_limited_bit;
+  view.limited = limited() && !cfg_.bad.no_limited_bit;
   counters_.tx_limited += view.limited ? 1U : 0U;
 
   proto::CanFrame f;

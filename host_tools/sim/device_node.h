@@ -40,11 +40,14 @@
 //   command with exactly one state frame sampled at the command's arrival,
 //   echoing its Cycle, timestamped with the arrival time.
 // - Node limits (NodeLimits, the device's own, above the box's limits): the
-//   applied force is bounded by its Euclidean norm (direction kept) and the
-//   yaw torque by magnitude; from one command to the next the applied wrench
-//   changes by at most rate x max(time since the previous command, period_us)
-//   (force change by its norm, torque change by magnitude). Every state frame
-//   sent while the latest command was bounded reports Limited = 1.
+//   command's force is bounded by its Euclidean norm (direction kept) and its
+//   yaw torque by magnitude; the applied wrench slews toward that at most at
+//   the rates, at every physics step (force change by its norm, torque change
+//   by magnitude), whatever the command timing. Every state frame sent while
+//   the command is bounded (force or torque clipped, or the applied wrench
+//   behind it by more than the rate allows in one period_us) reports
+//   Limited = 1; a box whose own output moves at or below the rates never
+//   makes the node report it.
 // - Node watchdog: no accepted finite command for more than watchdog_ms ->
 //   safe and Enabled = 0 (latched, see above), and the next command's Cycle is
 //   the baseline.
@@ -218,8 +221,10 @@ class DeviceNode {
   bool needs_disable() const noexcept { return need_disable_; }
   /// The wrench the node applies after its limits (zero while safe, HOLD).
   const Vec4& applied_wrench() const noexcept { return wrench_; }
-  /// True when the latest accepted command was bounded (what Limited reports).
-  bool limited() const noexcept { return limited_; }
+  /// True while the node bounds the latest command: its force or torque beyond
+  /// the limit, or the applied wrench behind it by more than the rate allows in
+  /// one period (what Limited reports).
+  bool limited() const noexcept;
   /// The limits in force (the config's, or the role's defaults).
   const NodeLimits& limits() const noexcept { return limits_; }
   /// The latest valid command (default: disabled, cycle 0).
@@ -258,7 +263,8 @@ class DeviceNode {
   void go_safe() noexcept;
   void latch_safe() noexcept;  // go_safe() and wait for Enable = 0
   bool cycle_accepted(std::uint32_t cycle) const noexcept;
-  void apply_bounded(const Vec4& target, std::uint64_t at_us) noexcept;
+  void apply_bounded(const Vec4& target) noexcept;  // the limits' target of a command
+  void slew(double h_s) noexcept;                   // the applied wrench toward it, at the rates
 
   NodeRole role_;
   NodeConfig cfg_;
@@ -276,7 +282,8 @@ class DeviceNode {
   bool need_disable_ = true;  ///< latched safe until an accepted Enable = 0 (the node starts so)
   bool have_cycle_ = false;   ///< a Cycle baseline exists (cleared by the watchdog)
   std::uint32_t last_cycle_ = 0;
-  bool limited_ = false;
+  bool clipped_ = false;        ///< the latest command's force or torque was beyond the limit
+  Vec4 target_ = Vec4::Zero();  ///< the latest command after the force and torque limits
   NodeLimits limits_;
   Vec4 wrench_ = Vec4::Zero();  ///< applied wrench after the limits (meaningful while applying_)
   proto::StatusView status_;

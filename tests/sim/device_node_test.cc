@@ -127,6 +127,9 @@ class Driver {
     return out;
   }
 
+  /// One period of silence: the applied wrench slews to the latest command.
+  void settle() { (void)silent(1); }
+
   /// Until the node watchdog expired (at most `max` periods of silence).
   bool until_watchdog(int max = 100) {
     for (int i = 0; i < max && !node_->watchdog_expired(); ++i) {
@@ -199,6 +202,7 @@ TEST_P(RoleTest, SafeAtStartUntilACommandWithEnableZero) {
   const proto::StateView a = d.answer(d.send(true, kW));
   EXPECT_TRUE(a.enabled);
   EXPECT_TRUE(d.node().applying());
+  d.settle();
   EXPECT_NEAR(d.applied_force(), 0.8, 1e-12);
 }
 
@@ -311,6 +315,7 @@ TEST_P(RoleTest, ACommandWhoseCycleDoesNotAdvanceIsDiscarded) {
   EXPECT_TRUE(d.node().applying()) << "an old Cycle made the node safe";
   // Advancing by 1..3 is accepted.
   EXPECT_TRUE(answer(d.send_cycle(true, other, c + 3U), c + 3U).enabled);
+  d.settle();
   EXPECT_NEAR(d.node().applied_wrench()(1), 0.6, 1e-12);
 }
 
@@ -391,12 +396,14 @@ TEST_P(RoleTest, WithinItsLimitsTheNodeAppliesTheCommandAndReportsNoLimited) {
   (void)d.send(false);
   Vec4 w = Vec4::Zero();
   for (int i = 0; i < 200; ++i) {
+    const Vec4 prev = w;
     w(1) = std::min(f_max, w(1) + f_rate * kPeriodUs * 1e-6);
     w(3) = std::min(m_max, w(3) + m_rate * kPeriodUs * 1e-6);
     const proto::StateView a = d.answer(d.send(true, w));
     ASSERT_TRUE(a.enabled);
     EXPECT_FALSE(a.limited) << "command " << i;
-    EXPECT_NEAR((d.node().applied_wrench() - w).norm(), 0.0, 1e-12);
+    // Within its rate the node has caught up with each command before the next.
+    EXPECT_NEAR((d.node().applied_wrench() - prev).norm(), 0.0, 1e-9) << "command " << i;
   }
   // And back down at once (a disengage ramp to zero faster than the rate is not
   // needed: Enable = 0 is safe at once).
@@ -414,6 +421,7 @@ TEST(DeviceNodeTest, ConfiguredLimitsOverrideTheRoleDefaults) {
   EXPECT_DOUBLE_EQ(d.node().limits().torque_Nm, sim::default_limits(NodeRole::kSlave).torque_Nm);
   (void)d.send(false);
   EXPECT_TRUE(d.answer(d.send(true, Vec4(6.0, 8.0, 0.0, 0.0))).limited);
+  d.settle();
   EXPECT_NEAR(d.applied_force(), 5.0, 1e-9);
   EXPECT_NEAR(d.node().applied_wrench()(0) / d.node().applied_wrench()(1), 0.75, 1e-12);  // direction kept
 }
@@ -454,6 +462,7 @@ TEST_P(RoleTest, OldCycleAppliesARepeatedCycle) {
   const std::uint32_t c = d.cycle();
   const proto::StateView a = answer(d.send_cycle(true, Vec4(0.0, 0.6, 0.0, 0.0), c - 10U), c - 10U);
   EXPECT_TRUE(a.enabled);
+  d.settle();
   EXPECT_NEAR(d.node().applied_wrench()(1), 0.6, 1e-12);
   EXPECT_EQ(d.node().counters().rx_old_cycle, 0U);
 }
@@ -468,7 +477,7 @@ TEST_P(RoleTest, NoWrenchBoundAppliesWhateverItGets) {
   const proto::StateView a = d.answer(d.send(true, big));
   EXPECT_TRUE(a.enabled);
   EXPECT_FALSE(a.limited);
-  EXPECT_NEAR(d.applied_force(), 3.0 * lim.force_N, 1e-9);
+  EXPECT_NEAR(d.applied_force(), 3.0 * lim.force_N, 1e-9);  // at once: no rate bound either
   EXPECT_NEAR(d.node().applied_wrench()(3), 3.0 * lim.torque_Nm, 1e-12);
 }
 
