@@ -6,7 +6,8 @@
 # 1. flashes the image for the route into a fresh A/B store (emulator.cbp under
 #    user-mode-linux, default.cbp on native vcan: CUTBOX_VCAN_ROUTE);
 # 2. records vcan0 and vcan1 (cutbox-record, candump -L format);
-# 3. starts the box (cutbox --store S) and, once it reports on the bus, both
+# 3. starts the box (cutbox --emulator --store S: vcan links, checked by the
+#    daemon; the emulator image boots only so) and, once it reports on the bus, both
 #    device simulators (cutbox-sim: master on vcan0 with a scripted operator,
 #    slave on vcan1 with the clay), on the same store;
 # 4. for T, U and C in turn: cutbox-console engage (waits for ACTIVE), lets the

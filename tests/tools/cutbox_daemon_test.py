@@ -2,13 +2,23 @@
 on the host, without a CAN bus: --null-port runs the real loop over in-process
 ports. Nothing here asserts a duration.
 
+Issue 11: image targets and real time. A cell image without --emulator refuses
+to run without real time (exit 3, before the loop: no READY=1, no statistics);
+the rights are dropped with prlimit (and, as root, setpriv: no CAP_SYS_NICE, no
+CAP_IPC_LOCK). The emulator profile boots only with --emulator, which the
+kernel's link kind allows only on virtual CAN links (lo, a real link on any
+Linux, has none; a CAN controller's kind "can" is simulated in
+tests/unit/link_kind_test.cc). The installed unit never has --emulator.
+
 Run with /usr/bin/python3 -m unittest -v cutbox_daemon_test (from tests/tools).
 The binary is $CUTBOX_BIN_DIR/cutbox (default: build/bin of this repository).
 """
 
+import functools
 import json
 import os
 import pathlib
+import shutil
 import signal
 import socket
 import subprocess
@@ -20,8 +30,11 @@ import unittest
 REPO = pathlib.Path(os.environ.get("CUTBOX_SOURCE_DIR", pathlib.Path(__file__).resolve().parents[2]))
 BIN_DIR = pathlib.Path(os.environ.get("CUTBOX_BIN_DIR", str(REPO / "build" / "bin")))
 CUTBOX = str(BIN_DIR / "cutbox")
-# --priority 0: the tests must not compete with real-time work on the machine.
-QUIET = ["--priority", "0"]
+# --priority 0: the tests must not compete with real-time work on the machine;
+# --emulator: without it a cell image (the defaults) refuses --priority 0 (issue 11).
+QUIET = ["--emulator", "--priority", "0"]
+EMULATOR_TOML = REPO / "config" / "profiles" / "emulator.toml"
+SUB_PARAM_TARGET = 0x0109  # firmware/include/cutbox/fault_subcodes.h kParamTarget
 
 
 def assert_not_engaged(test, box):
@@ -54,6 +67,8 @@ class Usage(unittest.TestCase):
         self.assert_usage(["--null-port", "--priority", "high"], "--priority wants 0..98")
         self.assert_usage(["--null-port", "--cpu", "-1"], "--cpu wants a CPU number")
         self.assert_usage(["--null-port", "--params", "a.toml", "--store", "b.store"], "exclude each other")
+        # issue 11: no real time asked for a cell image (the defaults) without --emulator
+        self.assert_usage(["--null-port", "--priority", "0"], "--priority 0 (no real time) is refused for a cell image")
 
     def test_help_exits_0(self):
         rc, out, _ = run(["--help"])
@@ -182,6 +197,228 @@ class Runs(unittest.TestCase):
         # cycles and the deadlines it skipped (a loaded machine stalls it).
         span_ms = (s["cycles"] + s["missed_deadlines"]) * s["period_us"] / 1000
         self.assertLessEqual(len(pings), span_ms / 10 + 1)
+
+
+@functools.lru_cache(maxsize=None)
+def asan_build():
+    """True when the daemon is an AddressSanitizer build (it skips mlockall)."""
+    rc, _, err = run(["--null-port", "--cycles", "1", *QUIET])
+    return rc == 0 and "AddressSanitizer" in err
+
+
+def rights_dropped(sched=True, memlock=True):
+    """A command prefix that takes the rights for SCHED_FIFO (sched) and for
+    mlockall (memlock) away: rlimits RTPRIO 0 and MEMLOCK 64 KiB, and as root
+    also CAP_SYS_NICE / CAP_IPC_LOCK (which override them) out of the bounding
+    and inheritable sets, so the exec'd daemon cannot have them. None when
+    prlimit or setpriv is missing."""
+    if shutil.which("prlimit") is None:
+        return None
+    pre = ["prlimit"] + (["--rtprio=0"] if sched else []) + (["--memlock=65536"] if memlock else [])
+    if os.geteuid() == 0:
+        if shutil.which("setpriv") is None:
+            return None
+        caps = ",".join(c for c, on in (("-sys_nice", sched), ("-ipc_lock", memlock)) if on)
+        pre += ["setpriv", f"--bounding-set={caps}", f"--inh-caps={caps}", "--"]
+    return pre
+
+
+def run_observed(prefix, args, timeout=120):
+    """Runs prefix + cutbox --null-port --stats-json F ARGS with a NOTIFY_SOCKET
+    (READY=1 is sent when the loop starts): (rc, out, err, datagrams, stats or None)."""
+    name = f"cutbox-daemon-rt-{os.getpid()}-{time.monotonic_ns()}"
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    sock.bind("\0" + name)
+    try:
+        with tempfile.TemporaryDirectory() as d:
+            stats = pathlib.Path(d) / "stats.json"
+            env = dict(os.environ, NOTIFY_SOCKET="@" + name)
+            p = subprocess.run([*prefix, CUTBOX, "--null-port", "--stats-json", str(stats), *args], env=env,
+                               capture_output=True, text=True, timeout=timeout)
+            msgs = []
+            sock.setblocking(False)
+            while True:
+                try:
+                    msgs.append(sock.recv(256).decode())
+                except BlockingIOError:
+                    break
+            s = json.loads(stats.read_text()) if stats.exists() else None
+            return p.returncode, p.stdout, p.stderr, msgs, s
+    finally:
+        sock.close()
+
+
+SCHED_EPERM = "sched_setscheduler(SCHED_FIFO, 80) failed: Operation not permitted (EPERM)"
+MLOCK_ENOMEM = "mlockall(MCL_CURRENT|MCL_FUTURE) failed: Cannot allocate memory (ENOMEM)"
+REFUSAL = "cutbox: refusing to run without real time (a cell image, no --emulator)"
+
+
+class RealTime(unittest.TestCase):
+    """Issue 11: a cell image without --emulator refuses to run without real time."""
+
+    def setUp(self):
+        self.dropped = rights_dropped()
+        if self.dropped is None:
+            self.skipTest("prlimit/setpriv missing: cannot take the rights away")
+
+    def test_cell_image_without_the_rights_refuses_before_the_loop(self):
+        rc, out, err, msgs, stats = run_observed(self.dropped, ["--cycles", "50"])  # the defaults: a cell image
+        self.assertEqual(rc, 3, err)
+        self.assertIn(REFUSAL, err)
+        self.assertIn("cutbox: error: " + SCHED_EPERM, err)  # each failure named with its errno
+        if not asan_build():
+            self.assertIn("cutbox: error: " + MLOCK_ENOMEM, err)
+        self.assertNotIn("warning: sched_setscheduler", err)
+        # Refused before the loop's first cycle: no READY=1, no statistics, no
+        # frame (the final safe commands are part of the loop's end).
+        self.assertEqual(msgs, [])
+        self.assertIsNone(stats)
+        self.assertNotIn("running", out)
+        self.assertNotIn("session", out)
+
+    def test_the_same_run_with_emulator_warns_and_runs(self):
+        # The positive control of the test above: the same observation sees a run.
+        rc, out, err, msgs, stats = run_observed(self.dropped, ["--cycles", "50", "--emulator"])
+        self.assertEqual(rc, 0, err)
+        self.assertIn("cutbox: warning: " + SCHED_EPERM, err)
+        self.assertNotIn(REFUSAL, err)
+        self.assertIn("--emulator: in-process null ports; image target cell; real time not required", out)
+        self.assertEqual(msgs[:1], ["READY=1"])
+        self.assertEqual(msgs[-1:], ["STOPPING=1"])
+        self.assertEqual(stats["cycles"], 50)
+        self.assertTrue(stats["loop"]["final_sent"])
+        assert_not_engaged(self, stats["box"])
+
+    def test_each_missing_right_alone_is_refused(self):
+        if os.geteuid() != 0:
+            self.skipTest("needs root: one right taken, the other kept")
+        rc, out, err, msgs, stats = run_observed(rights_dropped(memlock=False), ["--cycles", "50"])
+        self.assertEqual(rc, 3, err)
+        self.assertIn(SCHED_EPERM, err)
+        self.assertNotIn("mlockall(", err)
+        self.assertEqual((msgs, stats), ([], None))
+        if asan_build():
+            return  # mlockall skipped: nothing to refuse
+        rc, out, err, msgs, stats = run_observed(rights_dropped(sched=False), ["--cycles", "50"])
+        self.assertEqual(rc, 3, err)
+        self.assertIn(MLOCK_ENOMEM, err)
+        self.assertNotIn("sched_setscheduler", err)
+        self.assertIn("scheduling SCHED_FIFO priority 80", out)  # that part worked
+        self.assertEqual((msgs, stats), ([], None))
+
+    def test_with_the_rights_a_cell_image_runs_in_real_time(self):
+        if os.geteuid() != 0:
+            self.skipTest("needs root (or LimitRTPRIO and LimitMEMLOCK) for real time")
+        rc, out, err, msgs, stats = run_observed([], ["--cycles", "20"])
+        self.assertEqual(rc, 0, err)
+        self.assertIn("scheduling SCHED_FIFO priority 80", out)
+        self.assertIn("image target cell; real time in place", out)
+        self.assertEqual((stats["rt"]["policy"], stats["rt"]["priority"]), ("SCHED_FIFO", 80))
+        self.assertEqual(stats["rt"]["memory_locked"], not asan_build())
+        self.assertEqual(msgs[:1], ["READY=1"])
+
+
+class Targets(unittest.TestCase):
+    """Issue 11: an emulator image boots only with --emulator."""
+
+    def test_emulator_image_without_emulator_is_param_invalid_target(self):
+        with tempfile.TemporaryDirectory() as d:
+            stats = pathlib.Path(d) / "stats.json"
+            # --priority 0 without --emulator: this image does not boot, the box
+            # never engages, real time is not required of it.
+            rc, out, err = run(["--null-port", "--cycles", "5", "--priority", "0", "--stats-json", str(stats),
+                                "--params", str(EMULATOR_TOML)])
+            self.assertEqual(rc, 0, err)
+            s = json.loads(stats.read_text())
+        self.assertEqual((s["box"]["state"], s["box"]["fault"], s["box"]["fault_sub"]),
+                         ("FAULT", 1, SUB_PARAM_TARGET))
+        self.assertEqual(s["period_us"], 1000, "on the defaults' known-good timing, not the image's")
+        self.assertIn("cutbox: warning: image target is emulator: start with --emulator on a virtual CAN link", err)
+        self.assertIn("box FAULT (fault 1, sub-code 0x0109)", out)
+
+    def test_emulator_image_with_emulator_is_idle(self):
+        with tempfile.TemporaryDirectory() as d:
+            stats = pathlib.Path(d) / "stats.json"
+            rc, out, err = run(["--null-port", "--cycles", "5", *QUIET, "--stats-json", str(stats),
+                                "--params", str(EMULATOR_TOML)])
+            self.assertEqual(rc, 0, err)
+            s = json.loads(stats.read_text())
+        assert_not_engaged(self, s["box"])
+        self.assertNotEqual(s["box"]["fault_sub"], SUB_PARAM_TARGET)
+        self.assertNotIn("image target is emulator", err)
+        self.assertIn("--emulator: in-process null ports; image target emulator", out)
+
+    def test_emulator_image_in_a_store(self):
+        param = BIN_DIR / "cutbox-param"
+        if not os.access(param, os.X_OK):
+            self.skipTest(f"{param} not built")
+        with tempfile.TemporaryDirectory() as d:
+            img, store, stats = (pathlib.Path(d) / n for n in ("emu.cbp", "params.store", "stats.json"))
+            for cmd in (["compile", str(EMULATOR_TOML), "-o", str(img)], ["flash", str(img), "--store", str(store)]):
+                p = subprocess.run([str(param), *cmd], capture_output=True, text=True, timeout=60)
+                self.assertEqual(p.returncode, 0, p.stderr)
+            got = {}
+            for flags in ([], ["--emulator"]):
+                rc, _, err = run(["--null-port", "--cycles", "5", "--priority", "0", "--store", str(store),
+                                  "--stats-json", str(stats), *flags])
+                self.assertEqual(rc, 0, err)
+                got[bool(flags)] = json.loads(stats.read_text())["box"]
+        self.assertEqual((got[False]["state"], got[False]["fault_sub"]), ("FAULT", SUB_PARAM_TARGET))
+        assert_not_engaged(self, got[True])
+
+
+class EmulatorLinks(unittest.TestCase):
+    """Issue 11: --emulator only on virtual CAN links (the kernel's link kind)."""
+
+    def assert_refused(self, args, needle):
+        rc, out, err = run(["--emulator", "--priority", "0", "--cycles", "3", *args])
+        self.assertEqual(rc, 1, err)
+        self.assertIn(needle, err)
+        self.assertNotIn("running", out)
+        self.assertNotIn("session", out)  # refused before the Session is even printed
+
+    def test_a_link_without_a_kind_is_refused(self):
+        # lo: on every Linux, no IFLA_INFO_KIND (checked before any CAN socket:
+        # the same on a kernel without CAN).
+        self.assert_refused(["--master-if", "lo", "--slave-if", "lo"],
+                            "cutbox: --emulator runs only on virtual CAN links (vcan, vxcan): lo reports no link kind; "
+                            "not starting")
+
+    def test_a_missing_interface_is_named(self):
+        self.assert_refused(["--master-if", "cbxnone0", "--slave-if", "cbxnone1"], "cbxnone0: no such interface")
+
+    def test_a_link_of_another_kind_is_refused(self):
+        if os.geteuid() != 0 or shutil.which("ip") is None:
+            self.skipTest("needs root and ip(8) to create a link")
+        name = f"cbxk{os.getpid() % 100000}"
+        for kind in (["type", "dummy"], ["type", "veth", "peer", "name", name + "p"]):
+            if subprocess.run(["ip", "link", "add", name, *kind], capture_output=True).returncode == 0:
+                break
+        else:
+            self.skipTest("neither a dummy nor a veth link can be created here")
+        try:
+            self.assert_refused(["--master-if", name, "--slave-if", name], f"{name} is '{kind[1]}'")
+        finally:
+            subprocess.run(["ip", "link", "delete", name], capture_output=True)
+
+    def test_null_port_counts_as_virtual(self):
+        # No bus at all: the interface names are labels, no link is looked up.
+        rc, out, err = run(["--emulator", "--null-port", "--master-if", "can0", "--slave-if", "can1", "--cycles", "3",
+                            "--priority", "0"])
+        self.assertEqual(rc, 0, err)
+        self.assertIn("--emulator: in-process null ports", out)
+
+
+class InstalledUnit(unittest.TestCase):
+    def test_the_installed_unit_never_runs_the_emulator(self):
+        unit = (REPO / "config" / "cutbox.service").read_text()
+        self.assertNotIn("--emulator", unit)
+        execs = [line for line in unit.splitlines() if line.startswith("ExecStart=")]
+        self.assertEqual(len(execs), 1, execs)
+        words = execs[0].split()
+        self.assertEqual(words[0], "ExecStart=/usr/local/bin/cutbox")
+        prio = int(words[words.index("--priority") + 1]) if "--priority" in words else 80
+        self.assertTrue(1 <= prio <= 98, f"real time in the unit: --priority {prio}")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,12 @@ Checks, with python-can as the peer on vcan0 and vcan1:
     unknown ID never reach it;
   - SIGTERM: exit 0, and the last command on each bus is enable=0 with the
     alive counter and the cycle number continuing, as the nodes expect;
+  - issue 11, targets and real time: --emulator runs on vcan and vxcan links
+    and is refused on a link of another kind (dummy, lo) with exit 1, before any
+    frame; a cell image (the defaults) without --emulator and without the rights
+    for real time (prlimit, setpriv) exits 3 naming the failed call, and not one
+    frame appears on vcan0 or vcan1, while the same run with --emulator sends
+    its commands;
   - v2, the Session and the console bus: the Session the daemon prints at start
     is the one BOX_STATUS page 1 carries, and a restart draws another;
     --console-if against an image with bus.console_bus 0 and an image with
@@ -24,6 +30,8 @@ Checks, with python-can as the peer on vcan0 and vcan1:
     the wrong bus (RxWrongBus) and consumes nothing.
 Under user-mode-linux (CUTBOX_VCAN_ROUTE=uml) the daemon runs on the emulator
 profile (config/profiles/emulator.toml: 8 ms period); natively, on the defaults.
+Every start passes --emulator (the harness's links are vcan) but the ones that
+check what happens without it.
 Asserts in frames and box counters, never in wall time. Exits 1 naming the
 first failed check.
 """
@@ -82,9 +90,9 @@ def e2e_frame(length, data_id, counter, good_crc=True):
     return bytes(d)
 
 
-def refused(args, needle, what):
-    p = subprocess.run([CUTBOX, *args, "--priority", "0", "--cycles", "3"], capture_output=True, text=True,
-                       timeout=300)
+def refused(args, needle, what, emulator=True):
+    flags = ["--emulator", "--priority", "0"] if emulator else []  # without: the default priority, real time
+    p = subprocess.run([CUTBOX, *args, *flags, "--cycles", "3"], capture_output=True, text=True, timeout=300)
     check(p.returncode == 1 and needle in p.stderr, f"{what}: exit {p.returncode}, stderr {p.stderr.strip()!r}")
 
 
@@ -94,6 +102,8 @@ def ip(*args):
 
 def start_refusals():
     refused(["--master-if", "vcan9", "--slave-if", "vcan1"], "vcan9: no such interface", "missing interface vcan9")
+    refused(["--master-if", "vcan9", "--slave-if", "vcan1"], "vcan9: no such interface",
+            "missing interface vcan9, without --emulator (the SocketCAN port's refusal)", emulator=False)
     name = "cbxclassic0"
     r = ip("link", "add", "dev", name, "type", "vcan")
     if not check(r.returncode == 0, f"ip link add {name} type vcan ({r.stderr.strip()})"):
@@ -124,13 +134,105 @@ def count(frames, can_id):
     return sum(1 for m in frames if m.arbitration_id == can_id and not m.is_extended_id)
 
 
+def add_link(name, *kind):
+    """ip link add NAME KIND...; under user-mode-linux the module is loaded
+    first when the harness did not (it loads can, can-raw, can-dev, vcan)."""
+    r = ip("link", "add", "dev", name, *kind)
+    if r.returncode != 0:
+        module = {"vxcan": "drivers/net/can/vxcan.ko", "dummy": "drivers/net/dummy.ko"}[kind[1]]
+        if ROUTE == "uml":
+            subprocess.run(["insmod", f"/usr/lib/uml/modules/{os.uname().release}/kernel/{module}"],
+                           capture_output=True)
+        else:
+            subprocess.run(["modprobe", kind[1]], capture_output=True)
+        r = ip("link", "add", "dev", name, *kind)
+    return check(r.returncode == 0, f"ip link add {name} {' '.join(kind)} ({r.stderr.strip()})")
+
+
+def quiet_after(buses, p_args, what):
+    """Runs the daemon with p_args while listening on `buses`; the frames seen
+    during the run and after it (the sockets keep what they received)."""
+    p = subprocess.run(p_args, capture_output=True, text=True, timeout=300)
+    frames = []
+    for b in buses:
+        frames += collect(b, lambda f: False, 2)
+    print(f"daemon_socketcan_test: {what}: exit {p.returncode}, {len(frames)} frame(s) seen", flush=True)
+    return p, frames
+
+
+def emulator_links():
+    """issue 11: --emulator only on virtual CAN links (the kernel's link kind)."""
+    a, b = "cbxvx0", "cbxvx1"
+    if add_link(a, "type", "vxcan", "peer", "name", b):
+        try:
+            for n in (a, b):
+                ip("link", "set", n, "mtu", "72")
+                ip("link", "set", n, "up")
+            p = subprocess.run([CUTBOX, "--emulator", "--master-if", a, "--slave-if", "vcan1", "--priority", "0",
+                                "--cycles", "5", *PROFILE], capture_output=True, text=True, timeout=300)
+            check(p.returncode == 0 and f"virtual CAN links {a} vxcan, vcan1 vcan" in p.stdout,
+                  f"--emulator on a vxcan link and a vcan link runs: exit {p.returncode} "
+                  f"({(p.stderr.strip() or p.stdout.strip())[-300:]!r})")
+        finally:
+            ip("link", "delete", "dev", a)
+    bus0 = can.Bus(interface="socketcan", channel="vcan0", fd=True)
+    bus1 = can.Bus(interface="socketcan", channel="vcan1", fd=True)
+    try:
+        name = "cbxdummy0"
+        if add_link(name, "type", "dummy"):
+            try:
+                ip("link", "set", name, "up")
+                p, frames = quiet_after([bus1], [CUTBOX, "--emulator", "--master-if", name, "--slave-if", "vcan1",
+                                                 "--priority", "0", "--cycles", "5", *PROFILE], "--emulator on dummy")
+                check(p.returncode == 1 and f"--emulator runs only on virtual CAN links (vcan, vxcan): {name} is "
+                      f"'dummy'; not starting" in p.stderr and not frames,
+                      f"--emulator on a link of kind dummy: exit 1, refused by name, no frame on vcan1 "
+                      f"(exit {p.returncode}, {len(frames)} frames, {p.stderr.strip()!r})")
+            finally:
+                ip("link", "delete", "dev", name)
+        p, frames = quiet_after([bus0], [CUTBOX, "--emulator", "--master-if", "vcan0", "--slave-if", "lo",
+                                         "--priority", "0", "--cycles", "5", *PROFILE], "--emulator with lo")
+        check(p.returncode == 1 and "lo reports no link kind" in p.stderr and not frames,
+              f"--emulator with the slave on lo (no link kind): exit 1, no frame on vcan0 "
+              f"(exit {p.returncode}, {len(frames)} frames, {p.stderr.strip()!r})")
+    finally:
+        bus0.shutdown()
+        bus1.shutdown()
+
+
+def realtime_refusal():
+    """issue 11: a cell image without --emulator and without real time: exit 3, no frame."""
+    drop = ["prlimit", "--rtprio=0", "--memlock=65536"]
+    if os.geteuid() == 0:
+        drop += ["setpriv", "--bounding-set=-sys_nice,-ipc_lock", "--inh-caps=-sys_nice,-ipc_lock", "--"]
+    bus0 = can.Bus(interface="socketcan", channel="vcan0", fd=True)
+    bus1 = can.Bus(interface="socketcan", channel="vcan1", fd=True)
+    try:
+        base = [*drop, CUTBOX, "--master-if", "vcan0", "--slave-if", "vcan1", "--cycles", "30"]  # the defaults: cell
+        p, frames = quiet_after([bus0, bus1], base, "cell image without the rights for real time")
+        check(p.returncode == 3 and "refusing to run without real time" in p.stderr and
+              "sched_setscheduler(SCHED_FIFO, 80) failed: Operation not permitted (EPERM)" in p.stderr and
+              "mlockall(MCL_CURRENT|MCL_FUTURE) failed" in p.stderr and not frames,
+              f"a cell image without real time: exit 3 naming SCHED_FIFO and mlockall, not one frame on vcan0/vcan1 "
+              f"(exit {p.returncode}, {len(frames)} frames, {p.stderr.strip()[-400:]!r})")
+        # The positive control: the same run, the same listeners, with --emulator.
+        p, frames = quiet_after([bus0, bus1], [*base, "--emulator"], "the same with --emulator")
+        check(p.returncode == 0 and "warning: sched_setscheduler(SCHED_FIFO, 80) failed" in p.stderr and
+              count(frames, ID_MASTER_CMD) >= 1 and count(frames, ID_SLAVE_CMD) >= 1,
+              f"the same run with --emulator warns and runs: its commands are seen (exit {p.returncode}, "
+              f"MASTER_CMD {count(frames, ID_MASTER_CMD)}, SLAVE_CMD {count(frames, ID_SLAVE_CMD)})")
+    finally:
+        bus0.shutdown()
+        bus1.shutdown()
+
+
 def main_run():
     with tempfile.TemporaryDirectory() as d:
         stats = pathlib.Path(d) / "stats.json"
         bus0 = can.Bus(interface="socketcan", channel="vcan0", fd=True)
         bus1 = can.Bus(interface="socketcan", channel="vcan1", fd=True)
-        cmd = [CUTBOX, "--master-if", "vcan0", "--slave-if", "vcan1", "--priority", "0", "--stats-json", str(stats),
-               *PROFILE]
+        cmd = [CUTBOX, "--emulator", "--master-if", "vcan0", "--slave-if", "vcan1", "--priority", "0", "--stats-json",
+               str(stats), *PROFILE]
         print("$ " + " ".join(cmd), flush=True)
         p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
@@ -217,8 +319,8 @@ def printed_session(out: str):
 
 
 def usage_refused(args, needle, what):
-    p = subprocess.run([CUTBOX, *args, "--priority", "0", "--cycles", "3"], capture_output=True, text=True,
-                       timeout=300)
+    p = subprocess.run([CUTBOX, "--emulator", *args, "--priority", "0", "--cycles", "3"], capture_output=True,
+                       text=True, timeout=300)
     check(p.returncode == 2 and needle in p.stderr, f"{what}: exit {p.returncode} (want 2), stderr "
           f"{p.stderr.strip().splitlines()[0] if p.stderr.strip() else ''!r}")
 
@@ -242,8 +344,8 @@ def console_bus_run():
             ip("link", "set", name, "up")
             busc = can.Bus(interface="socketcan", channel=name, fd=True)
             bus0 = can.Bus(interface="socketcan", channel="vcan0", fd=True)
-            cmd = [CUTBOX, "--master-if", "vcan0", "--slave-if", "vcan1", "--console-if", name, "--priority", "0",
-                   "--params", str(params)]
+            cmd = [CUTBOX, "--emulator", "--master-if", "vcan0", "--slave-if", "vcan1", "--console-if", name,
+                   "--priority", "0", "--params", str(params)]
             print("$ " + " ".join(cmd), flush=True)
             p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             try:
@@ -302,6 +404,8 @@ def main():
     if failures:
         return 1
     start_refusals()
+    emulator_links()
+    realtime_refusal()
     main_run()
     console_bus_run()
     if failures:
