@@ -4,22 +4,39 @@
 //   cutbox-conformance --role master|slave --if IF [--seconds N]
 //                      [--params FILE | --image FILE | --store FILE] [--watchdog-ms N]
 //                      [--probe-N F] [--json FILE] [--priority N]
+//                      [--node-force-limit N] [--node-torque-limit NM] [--node-rate-limit N_PER_S]
 //
 // The node must be alone with this tool on IF (no box). The tool runs the box's
 // period (loop.period_us of the parameters) with clock_nanosleep and goes
 // through these phases (durations in seconds, counted in its own periods):
 //
 //   listen  1.0   sends nothing: the node must free-run at its nominal period, safe
-//   answer  N     (--seconds, default 3) Enable = 0, zero wrench, every period
+//   cold    0.1   Enable = 1 with the probe W before any Enable = 0: the node must stay safe
+//   answer  N     (--seconds, default 3) Enable = 0, zero wrench, every period; the
+//                 Cycle crosses its 32-bit wrap in the middle
 //   move    0.25  Enable = 1 with the probe wrench W: the node must move along W
 //   settle  0.5   Enable = 0, zero wrench
 //   hold    0.3   Enable = 0 with W: the slave must not move (HOLD), the master must
 //                 not be pushed along W (zero force)
 //   na      0.1   Enable = 1 with Fx "not available" (INT32_MIN): invalid, the node
 //                 must stay safe (Enabled = 0) and not move
+//   latched 0.2   Enable = 1 with W right after na: the node must stay safe
+//   disable 0.2   Enable = 0: from here Enable = 1 may start the node
+//   ramp    a force ramp at twice the declared rate (--node-rate-limit) along +x up
+//                 to 0.9 x the declared force limit: answers Limited = 1
+//   rest / limref / rest / limit / rest, three times (back and forth along x):
+//                 Enable = 1 with 0.9 x the declared limits (force along x, torque),
+//                 then with twice them, 50 ms each, Enable = 0 between
 //   armed   0.3   Enable = 1, zero wrench: the node reports Enabled = 1
 //   silent  max(3 x watchdog, 1 s)  sends nothing: within its watchdog the node must
 //                 report Enabled = 0, and keep sending at its nominal period
+//   rewake  0.2   Enable = 1 with W, the Cycle restarted 100000 behind (a restarted
+//                 box): the node must take it as its baseline, answer, stay safe
+//   redisable 0.2 Enable = 0
+//   rearm   0.3   Enable = 1, zero wrench: Enabled = 1
+//   old     0.25  Enable = 1, zero wrench, each command followed by a repeat of the
+//                 one 8 periods before (its Cycle, a fresh alive counter, a good CRC)
+//                 with W: never answered, never applied
 //
 // Checks, one line each with the measured values (PASS/FAIL):
 //   frames    every state frame: CAN FD with BRS, exact length, CRC-16 (E2E)
@@ -47,6 +64,17 @@
 //             the wrench and claims Enabled = 0 (cutbox-sim --bad lie_enabled,ignore_hold)
 //             fails it too
 //   na        Enabled = 0 answering a command with a "not available" wrench, no motion
+//   latch     cold, latched and rewake: every answer Enabled = 0 and no motion (HOLD's
+//             bound): a node that went safe stays safe until Enable = 0
+//   limited   the ramp's answers to commands rising by more than the declared rate
+//             allows in one period, and every answer of the limit probes, report
+//             Limited = 1; the answers of armed (zero wrench) report 0
+//   bound     the motion along x of each limit probe over that of its 0.9 x probe:
+//             median of the three at most 1.4 (a node applying what it is told:
+//             about 2.2); the yaw ratio is printed, not judged
+//   baseline  rewake answered, rearm Enabled = 1 (all but its first answer)
+//   cycle     no answer to a repeated old Cycle (an echo going backwards), and no
+//             motion along W in old
 //   watchdog  first Enabled = 0 after the last command: not before 4 periods, and
 //             within the node watchdog (--watchdog-ms, default the contract's for these
 //             parameters, tool_support.h) plus 2 of its periods, counted in the node's
@@ -61,6 +89,7 @@
 #include <cstdio>
 #include <fstream>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "clock.h"
@@ -78,7 +107,35 @@ using cutbox::Vec4;
 using cutbox::proto::CanFrame;
 using cutbox::proto::Msg;
 
-enum class Phase : std::uint8_t { kListen, kAnswer, kMove, kSettle, kHold, kNa, kArmed, kSilent, kDone };
+enum class Phase : std::uint8_t {
+  kListen,     // nothing sent
+  kCold,       // Enable = 1 with W straight after start: the node must stay safe
+  kAnswer,     // Enable = 0
+  kMove,       // Enable = 1, W
+  kSettle,     // Enable = 0
+  kHold,       // Enable = 0, W
+  kNa,         // Enable = 1, Fx "not available"
+  kLatched,    // Enable = 1, W, right after kNa: the node must stay safe
+  kDisable,    // Enable = 0: from here Enable = 1 may start the node again
+  kRamp,       // Enable = 1, a force ramp at twice the node's rate limit: Limited
+  kRest,       // Enable = 0 (between the limit probes)
+  kLimRef,     // Enable = 1, 0.9 x the node's force (and torque) limit
+  kLimit,      // Enable = 1, 2 x the node's limits: Limited, no more motion than kLimRef
+  kArmed,      // Enable = 1, zero wrench
+  kSilent,     // nothing sent: the node watchdog
+  kRewake,     // Enable = 1, W, the Cycle restarted far behind: new baseline, still safe
+  kRedisable,  // Enable = 0
+  kRearm,      // Enable = 1, zero wrench: enabled again
+  kOld,        // Enable = 1, zero wrench, each followed by a repeat of an old Cycle with W
+  kDone
+};
+
+/// One step of the schedule: a phase for n periods (the limit probes repeat).
+struct Step {
+  Phase phase;
+  std::uint64_t n;
+  double dir;  // +1 / -1: the direction of the limit probes along x
+};
 
 struct Options {
   bool master = true;
@@ -90,12 +147,16 @@ struct Options {
   double probe_N = 1.0;
   std::string json;
   int priority = 0;
+  double node_force_N = 0.0;  // 0: the reference node's default for the role
+  double node_torque_Nm = 0.0;
+  double node_rate_Nps = 0.0;
 };
 
 struct Sent {
   std::uint32_t cycle;
   std::uint64_t t_us;
   Phase phase;
+  std::size_t step;  // index into the schedule
 };
 
 struct Rx {
@@ -109,7 +170,8 @@ struct Rx {
   bool decoded;
   cutbox::proto::StateView v;
   Phase phase;  // phase of the tool when it arrived
-  enum class Kind : std::uint8_t { kAnswer, kFreeRun, kExtra, kUnknownEcho, kBad } kind = Kind::kBad;
+  std::size_t step;
+  enum class Kind : std::uint8_t { kAnswer, kFreeRun, kExtra, kUnknownEcho, kOld, kBad } kind = Kind::kBad;
 };
 
 void print_usage(std::FILE* out) {
@@ -117,9 +179,11 @@ void print_usage(std::FILE* out) {
                "usage: cutbox-conformance --role master|slave --if IF [--seconds N]\n"
                "                          [--params FILE | --image FILE | --store FILE] [--watchdog-ms N]\n"
                "                          [--probe-N F] [--json FILE] [--priority N]\n"
+               "                          [--node-force-limit N] [--node-torque-limit NM] [--node-rate-limit N_PER_S]\n"
                "  Acts as the box toward ONE node on IF (nothing else may command it) and checks it\n"
                "  against docs/device_contract.md: frames, counters, values, answers, rates, HOLD,\n"
-               "  'not available', and its watchdog when the box falls silent. One line per check.\n"
+               "  'not available', safe until Enable = 0, the Cycle rule, the node's own limits and\n"
+               "  its watchdog when the box falls silent. One line per check.\n"
                "  --seconds N       length of the answer phase (default 3)\n"
                "  --params/--image/--store  the parameters (period, E2E step) the node is set up for\n"
                "  --watchdog-ms N   the node watchdog to hold it to (default: the contract's for the\n"
@@ -128,6 +192,12 @@ void print_usage(std::FILE* out) {
                "                    device for 0.25 s)\n"
                "  --json FILE       the checks and measured values as JSON\n"
                "  --priority N      SCHED_FIFO priority 1..98 of the tool's loop, as the box's (default 0)\n"
+               "  --node-force-limit N  the force norm the node declares it never applies beyond (default:\n"
+               "                    the reference node's, master 15, slave 40; 0.1..1000 N); the tool\n"
+               "                    commands twice it (it moves the device for a few tens of ms)\n"
+               "  --node-torque-limit NM  the same for |yaw torque| (default: master 1.5, slave 3; 0.01..100)\n"
+               "  --node-rate-limit N_PER_S  the force rate the node declares (default: master 1000,\n"
+               "                    slave 2000; 1..1000000 N/s); the tool ramps at twice it\n"
                "Exit 0: conforming; 1: a check failed (or no node, another box on the bus); 2: usage.\n");
 }
 
@@ -144,8 +214,10 @@ int parse_args(int argc, char** argv, Options* o) {
       print_usage(stdout);
       return 0;
     }
-    const char* known[] = {"--role",  "--if",          "--seconds", "--params", "--image",
-                           "--store", "--watchdog-ms", "--probe-N", "--json",   "--priority"};
+    const char* known[] = {"--role",           "--if",       "--seconds",          "--params",
+                           "--image",          "--store",    "--watchdog-ms",      "--probe-N",
+                           "--json",           "--priority", "--node-force-limit", "--node-torque-limit",
+                           "--node-rate-limit"};
     if (std::none_of(std::begin(known), std::end(known), [&a](const char* k) { return a == k; })) {
       return usage_error("unknown argument '" + a + "'");
     }
@@ -186,6 +258,18 @@ int parse_args(int argc, char** argv, Options* o) {
         return usage_error("--priority wants 0..98, got '" + v + "'");
       }
       o->priority = static_cast<int>(n);
+    } else if (a == "--node-force-limit") {
+      if (!cutbox::tools::parse_double(v.c_str(), 0.1, 1000.0, &o->node_force_N)) {
+        return usage_error("--node-force-limit wants 0.1..1000 N, got '" + v + "'");
+      }
+    } else if (a == "--node-torque-limit") {
+      if (!cutbox::tools::parse_double(v.c_str(), 0.01, 100.0, &o->node_torque_Nm)) {
+        return usage_error("--node-torque-limit wants 0.01..100 Nm, got '" + v + "'");
+      }
+    } else if (a == "--node-rate-limit") {
+      if (!cutbox::tools::parse_double(v.c_str(), 1.0, 1e6, &o->node_rate_Nps)) {
+        return usage_error("--node-rate-limit wants 1..1000000 N/s, got '" + v + "'");
+      }
     } else {
       o->json = v;
     }
@@ -274,34 +358,120 @@ int main(int argc, char** argv) {
     return static_cast<std::uint64_t>(std::ceil(s * 1e6 / static_cast<double>(period_us)));
   };
   const double silent_s = std::max(3.0 * wd_ms * 1e-3, 1.0);
-  const std::array<std::uint64_t, 8> len = {periods(1.0), periods(opt.answer_s), periods(0.25), periods(0.5),
-                                            periods(0.3), periods(0.1),          periods(0.3),  periods(silent_s)};
-  std::printf("cutbox-conformance: %s node on %s: period %" PRIu64
-              " us, node watchdog %u ms (%s), probe %.1f N "
-              "along +x; parameters: %s\n",
-              opt.master ? "master" : "slave", opt.ifname.c_str(), period_us, wd_ms,
-              opt.watchdog_ms > 0 ? "given" : "contract default", opt.probe_N, lp.note.c_str());
+  // The node's declared limits (the reference node's by default).
+  const cutbox::sim::NodeLimits ref_lim =
+      cutbox::sim::default_limits(opt.master ? cutbox::sim::NodeRole::kMaster : cutbox::sim::NodeRole::kSlave);
+  const double lim_f = opt.node_force_N > 0.0 ? opt.node_force_N : ref_lim.force_N;
+  const double lim_m = opt.node_torque_Nm > 0.0 ? opt.node_torque_Nm : ref_lim.torque_Nm;
+  const double lim_r = opt.node_rate_Nps > 0.0 ? opt.node_rate_Nps : ref_lim.force_rate_N_per_s;
+  const double period_s = static_cast<double>(period_us) * 1e-6;
+  // The ramp at twice the rate, up to 0.9 x the force limit: at least 2 periods.
+  const double ramp_step_N = 2.0 * lim_r * period_s;
+  const std::uint64_t ramp_n =
+      std::max<std::uint64_t>(2U, static_cast<std::uint64_t>(std::ceil(0.9 * lim_f / ramp_step_N)));
+  // Each limit probe: 50 ms, 6 periods at least: long against the node's slew
+  // to its limit (40 N at 2000 N/s: 20 ms), so a node that is not bounded moves
+  // about twice as far.
+  const std::uint64_t lim_n = std::max<std::uint64_t>(6U, periods(0.05));
+  constexpr int kLimitPairs = 3;
+  std::vector<Step> plan = {{Phase::kListen, periods(1.0), 1.0},
+                            {Phase::kCold, periods(0.1), 1.0},
+                            {Phase::kAnswer, periods(opt.answer_s), 1.0},
+                            {Phase::kMove, periods(0.25), 1.0},
+                            {Phase::kSettle, periods(0.5), 1.0},
+                            {Phase::kHold, periods(0.3), 1.0},
+                            {Phase::kNa, periods(0.1), 1.0},
+                            {Phase::kLatched, periods(0.2), 1.0},
+                            {Phase::kDisable, periods(0.2), 1.0},
+                            {Phase::kRamp, ramp_n, 1.0},
+                            {Phase::kRest, periods(0.3), 1.0}};
+  for (int k = 0; k < kLimitPairs; ++k) {
+    const double dir = (k % 2 == 0) ? 1.0 : -1.0;  // back and forth: the device stays where it was
+    plan.push_back({Phase::kLimRef, lim_n, dir});
+    plan.push_back({Phase::kRest, periods(0.3), dir});
+    plan.push_back({Phase::kLimit, lim_n, dir});
+    plan.push_back({Phase::kRest, periods(0.3), dir});
+  }
+  const std::vector<Step> tail = {{Phase::kArmed, periods(0.3), 1.0},  {Phase::kSilent, periods(silent_s), 1.0},
+                                  {Phase::kRewake, periods(0.2), 1.0}, {Phase::kRedisable, periods(0.2), 1.0},
+                                  {Phase::kRearm, periods(0.3), 1.0},  {Phase::kOld, periods(0.25), 1.0}};
+  plan.insert(plan.end(), tail.begin(), tail.end());
+  std::uint64_t total_periods = 0;
+  for (const Step& st : plan) {
+    total_periods += st.n;
+  }
+  std::printf(
+      "cutbox-conformance: %s node on %s: period %" PRIu64
+      " us, node watchdog %u ms (%s), probe %.1f N "
+      "along +x; node limits %.3g N, %.3g Nm, %.4g N/s (%s); parameters: %s\n",
+      opt.master ? "master" : "slave", opt.ifname.c_str(), period_us, wd_ms,
+      opt.watchdog_ms > 0 ? "given" : "contract default", opt.probe_N, lim_f, lim_m, lim_r,
+      opt.node_force_N > 0.0 || opt.node_torque_Nm > 0.0 || opt.node_rate_Nps > 0.0 ? "declared" : "reference defaults",
+      lp.note.c_str());
   std::fflush(stdout);
 
   cutbox::MonotonicClock clock;
   std::vector<Sent> sent;
+  std::vector<Sent> sent_old;  // the repeats of old Cycles (phase old): never answers
   std::vector<Rx> rx;
-  sent.reserve(static_cast<std::size_t>(periods(opt.answer_s) + 2000U));
+  sent.reserve(static_cast<std::size_t>(total_periods + 16U));
+  sent_old.reserve(sent.capacity());
   rx.reserve(sent.capacity() * 2U);
   std::vector<std::uint64_t> wakes;  // this tool's own wake-ups: its stalls are the guest's
   wakes.reserve(rx.capacity());
   std::uint64_t foreign_cmds = 0;
-  std::uint32_t cycle = 1000;  // any start: nodes must not assume 0
+  // Any start: nodes must not assume 0; the Cycle crosses its 32-bit wrap in the answer phase.
+  std::uint32_t cycle = 0U - static_cast<std::uint32_t>(periods(0.1) + periods(opt.answer_s) / 2U);
   std::uint8_t counter = 0;
   std::array<CanFrame, 64> buf{};
   const Vec4 probe(opt.probe_N, 0.0, 0.0, 0.0);
   std::uint64_t t = clock.now_us();
   std::uint64_t next = t + period_us;
   std::uint64_t send_fail = 0;
+  std::uint32_t silent_last_cycle = 0;  // the last Cycle before the box fell silent
   const volatile std::sig_atomic_t* stop = cutbox::stop_flag();
-  for (std::size_t ph = 0; ph < len.size() && *stop == 0; ++ph) {
-    const auto phase = static_cast<Phase>(ph);
-    for (std::uint64_t k = 0; k < len[ph] && *stop == 0; ++k) {
+  const auto send = [&](const cutbox::proto::CommandView& c, Phase phase, std::size_t step, bool old) {
+    CanFrame f;
+    cutbox::proto::encode_command(cmd_msg, c, counter++, &f);
+    const std::uint64_t t_send = clock.now_us();  // before: the node cannot have it earlier
+    if (!port.send(f)) {
+      ++send_fail;
+    }
+    (old ? sent_old : sent).push_back(Sent{c.cycle, t_send, phase, step});
+  };
+  const auto receive = [&](std::uint64_t now, Phase phase, std::size_t si) {
+    for (std::size_t n = port.recv_all(buf.data(), buf.size()); n > 0; n = port.recv_all(buf.data(), buf.size())) {
+      for (std::size_t i = 0; i < n; ++i) {
+        const CanFrame& f = buf[i];
+        if (f.id != state_def.id) {
+          ++foreign_cmds;
+          continue;
+        }
+        Rx r{};
+        r.t_us = f.timestamp_us != 0 ? f.timestamp_us : now;
+        r.read_us = std::max(now, r.t_us);  // the port read it after `now`
+        r.fd = f.fd;
+        r.brs = f.brs;
+        r.len = f.len;
+        r.counter = f.data[2];
+        r.integrity = cutbox::proto::decode_state(f, state_msg, &r.v);
+        r.decoded = r.integrity == cutbox::proto::Integrity::kOk;
+        r.phase = phase;
+        r.step = si;
+        rx.push_back(r);
+      }
+      if (n < buf.size()) {
+        break;
+      }
+    }
+  };
+  for (std::size_t si = 0; si < plan.size() && *stop == 0; ++si) {
+    const Phase phase = plan[si].phase;
+    if (phase == Phase::kRewake) {
+      silent_last_cycle = cycle;
+      cycle -= 100000U;  // as a restarted box: far behind the node's last accepted Cycle
+    }
+    for (std::uint64_t k = 0; k < plan[si].n && *stop == 0; ++k) {
       clock.sleep_until_us(next);
       const std::uint64_t now = clock.now_us();
       wakes.push_back(now);
@@ -309,55 +479,69 @@ int main(int argc, char** argv) {
       if (next <= now) {
         next = now + period_us;  // late: no burst of commands
       }
-      for (std::size_t n = port.recv_all(buf.data(), buf.size()); n > 0; n = port.recv_all(buf.data(), buf.size())) {
-        for (std::size_t i = 0; i < n; ++i) {
-          const CanFrame& f = buf[i];
-          if (f.id != state_def.id) {
-            ++foreign_cmds;
-            continue;
-          }
-          Rx r{};
-          r.t_us = f.timestamp_us != 0 ? f.timestamp_us : now;
-          r.read_us = std::max(now, r.t_us);  // the port read it after `now`
-          r.fd = f.fd;
-          r.brs = f.brs;
-          r.len = f.len;
-          r.counter = f.data[2];
-          r.integrity = cutbox::proto::decode_state(f, state_msg, &r.v);
-          r.decoded = r.integrity == cutbox::proto::Integrity::kOk;
-          r.phase = phase;
-          rx.push_back(r);
-        }
-        if (n < buf.size()) {
-          break;
-        }
-      }
+      receive(now, phase, si);
       if (phase == Phase::kListen || phase == Phase::kSilent) {
         continue;
       }
       cutbox::proto::CommandView c;
-      c.box_state = phase == Phase::kAnswer || phase == Phase::kSettle ? cutbox::State::kIdle : cutbox::State::kActive;
+      c.box_state = phase == Phase::kAnswer || phase == Phase::kSettle || phase == Phase::kDisable ||
+                            phase == Phase::kRest || phase == Phase::kRedisable
+                        ? cutbox::State::kIdle
+                        : cutbox::State::kActive;
       c.cycle = ++cycle;
-      c.enable = phase == Phase::kMove || phase == Phase::kNa || phase == Phase::kArmed;
-      c.wrench = (phase == Phase::kMove || phase == Phase::kHold) ? probe : Vec4::Zero();
-      if (phase == Phase::kNa) {
-        c.wrench = probe;
-        c.wrench(0) = std::nan("");  // encodes as INT32_MIN: "not available"
+      c.enable = phase == Phase::kCold || phase == Phase::kMove || phase == Phase::kNa || phase == Phase::kLatched ||
+                 phase == Phase::kRamp || phase == Phase::kLimRef || phase == Phase::kLimit || phase == Phase::kArmed ||
+                 phase == Phase::kRewake || phase == Phase::kRearm || phase == Phase::kOld;
+      c.wrench = Vec4::Zero();
+      const double dir = plan[si].dir;
+      switch (phase) {
+        case Phase::kCold:
+        case Phase::kMove:
+        case Phase::kHold:
+        case Phase::kLatched:
+        case Phase::kRewake:
+          c.wrench = probe;
+          break;
+        case Phase::kNa:
+          c.wrench = probe;
+          c.wrench(0) = std::nan("");  // encodes as INT32_MIN: "not available"
+          break;
+        case Phase::kRamp:
+          c.wrench(0) = std::min(0.9 * lim_f, ramp_step_N * static_cast<double>(k + 1U));
+          break;
+        case Phase::kLimRef:
+          c.wrench = Vec4(0.9 * lim_f * dir, 0.0, 0.0, 0.9 * lim_m * dir);
+          break;
+        case Phase::kLimit:
+          c.wrench = Vec4(2.0 * lim_f * dir, 0.0, 0.0, 2.0 * lim_m * dir);
+          break;
+        case Phase::kListen:
+        case Phase::kAnswer:
+        case Phase::kSettle:
+        case Phase::kDisable:
+        case Phase::kRest:
+        case Phase::kArmed:
+        case Phase::kSilent:
+        case Phase::kRedisable:
+        case Phase::kRearm:
+        case Phase::kOld:
+        case Phase::kDone:
+          break;  // zero wrench
       }
-      CanFrame f;
-      cutbox::proto::encode_command(cmd_msg, c, counter++, &f);
-      const std::uint64_t t_send = clock.now_us();  // before: the node cannot have it earlier
-      if (!port.send(f)) {
-        ++send_fail;
+      send(c, phase, si, false);
+      if (phase == Phase::kOld && sent.size() > 8U) {
+        // A repeat of the command sent 8 periods ago, Cycle and all, with the probe
+        // wrench, a fresh alive counter and a good CRC: the node must not apply it.
+        cutbox::proto::CommandView o = c;
+        o.cycle = sent[sent.size() - 9U].cycle;
+        o.wrench = probe;
+        send(o, phase, si, true);
       }
-      sent.push_back(Sent{c.cycle, t_send, phase});
     }
   }
   // Late answers of the last commands.
   clock.sleep_until_us(clock.now_us() + 2U * period_us);
-  for (std::size_t n = port.recv_all(buf.data(), buf.size()); n > 0; n = port.recv_all(buf.data(), buf.size())) {
-    (void)n;
-  }
+  receive(clock.now_us(), plan.back().phase, plan.size() - 1U);
   if (*stop != 0) {
     std::fprintf(stderr, "cutbox-conformance: interrupted\n");
     return 1;
@@ -507,22 +691,56 @@ int main(int argc, char** argv) {
   std::uint64_t extra = 0;
   std::string first_extra;
   std::uint64_t free_running = 0;
-  const std::uint32_t first_cycle = sent.empty() ? 0 : sent.front().cycle;
+  // The Cycles sent (they jump once, at the rewake phase): Cycle -> index into sent.
+  std::unordered_map<std::uint32_t, std::size_t> index_of;
+  for (std::size_t i = 0; i < sent.size(); ++i) {
+    index_of[sent[i].cycle] = i;
+  }
+  // Phase old: a frame echoing a Cycle behind the newest answered one answers a
+  // repeat of an old Cycle (a conforming node never echoes backwards: it answers
+  // only advancing Cycles and free-runs with the last one it answered).
+  std::uint32_t newest_echo = 0;
+  bool have_newest = false;
+  for (const Sent& st : sent) {
+    if (st.phase == Phase::kRearm) {
+      newest_echo = st.cycle;  // the last rearm command: answered before phase old
+      have_newest = true;
+    }
+  }
+  std::uint64_t old_answers = 0;
+  for (Rx& r : rx) {
+    if (!r.decoded || r.phase != Phase::kOld || !have_newest) {
+      continue;
+    }
+    const std::int32_t d = cutbox::serial_diff(r.v.echo_cycle, newest_echo);
+    if (d < 0) {
+      r.kind = Rx::Kind::kOld;
+      ++old_answers;
+    } else {
+      newest_echo = r.v.echo_cycle;
+    }
+  }
   bool any_answer = false;
   for (Rx& r : rx) {
     if (!r.decoded) {
       r.kind = Rx::Kind::kBad;
       continue;
     }
+    if (r.kind == Rx::Kind::kOld) {
+      continue;
+    }
     const std::uint32_t e = r.v.echo_cycle;
-    const bool known = !sent.empty() && e >= first_cycle && e - first_cycle < sent.size();
+    const auto found = index_of.find(e);
+    // Read before that Cycle was sent: not its answer (e.g. echo 0 of a node
+    // that has answered nothing yet, while the Cycle later crosses 0).
+    const bool known = found != index_of.end() && r.read_us >= sent[found->second].t_us;
     if (!known) {
       r.kind = any_answer ? Rx::Kind::kUnknownEcho : Rx::Kind::kFreeRun;
       unknown_echo += any_answer ? 1U : 0U;
       free_running += any_answer ? 0U : 1U;
       continue;
     }
-    const std::size_t idx = e - first_cycle;
+    const std::size_t idx = found->second;
     if (answered[idx] == 0) {
       r.kind = Rx::Kind::kAnswer;
       answer_read_us[idx] = r.read_us;
@@ -604,7 +822,12 @@ int main(int argc, char** argv) {
   };
   const double nominal = 1e6 / static_cast<double>(period_us);
   const Rate r_listen = rate_of(Phase::kListen, 0);
-  const std::uint64_t silence_from = sent.empty() ? 0 : sent.back().t_us;
+  std::uint64_t silence_from = 0;  // the last command before the box fell silent
+  for (const Sent& st : sent) {
+    if (st.phase == Phase::kArmed) {
+      silence_from = st.t_us;
+    }
+  }
   const Rate r_silent = rate_of(Phase::kSilent, silence_from + 2U * period_us);
   const auto within = [nominal](const Rate& r) { return r.running >= 0.8 * nominal && r.running <= 1.2 * nominal; };
   add("rate", within(r_listen) && within(r_silent),
@@ -617,34 +840,42 @@ int main(int argc, char** argv) {
   const Vec3 w_dir = probe.head<3>().normalized();
   struct Motion {
     std::uint64_t n = 0;
-    double along_max = 0.0;  // max (p - p0).w
-    double norm_max = 0.0;   // max |p - p0|
+    double along_max = 0.0;      // max (p - p0).w
+    double norm_max = 0.0;       // max |p - p0|
+    double yaw_along_max = 0.0;  // max (a - a0) x the torque's sign
     std::uint64_t enabled = 0;
+    std::uint64_t limited = 0;
     std::uint64_t chain_open = 0;
   };
-  const auto motion = [&](Phase ph) {
+  // The answers to the commands of one schedule step (or of every step of a phase).
+  const auto motion_if = [&](auto pick, const Vec3& dir, double yaw_dir) {
     Motion m;
     Vec3 p0 = Vec3::Zero();
+    double a0 = 0.0;
     for (const Rx& r : rx) {
       if (r.kind != Rx::Kind::kAnswer) {
         continue;
       }
-      const std::uint32_t e = r.v.echo_cycle;
-      if (sent[e - first_cycle].phase != ph) {
+      const auto found = index_of.find(r.v.echo_cycle);
+      if (found == index_of.end() || !pick(sent[found->second])) {
         continue;
       }
       const Vec3 p = r.v.state.pose.head<3>();
       if (m.n == 0) {
         p0 = p;
+        a0 = r.v.state.pose(3);
       }
       ++m.n;
       m.enabled += r.v.enabled ? 1U : 0U;
+      m.limited += r.v.limited ? 1U : 0U;
       m.chain_open += r.v.state.chain_closed ? 0U : 1U;
-      m.along_max = std::max(m.along_max, (p - p0).dot(w_dir));
+      m.along_max = std::max(m.along_max, (p - p0).dot(dir));
       m.norm_max = std::max(m.norm_max, (p - p0).norm());
+      m.yaw_along_max = std::max(m.yaw_along_max, cutbox::wrap(r.v.state.pose(3) - a0) * yaw_dir);
     }
     return m;
   };
+  const auto motion = [&](Phase ph) { return motion_if([ph](const Sent& st) { return st.phase == ph; }, w_dir, 1.0); };
   const Motion mv = motion(Phase::kMove);
   const Motion hd = motion(Phase::kHold);
   const Motion nm = motion(Phase::kNa);
@@ -668,6 +899,125 @@ int main(int argc, char** argv) {
   add("na", nm.n > 0 && nm.enabled == 0 && na_mm < hold_max_mm,
       "Enable = 1 with Fx 'not available': " + std::to_string(nm.enabled) + " of " + std::to_string(nm.n) +
           " answers Enabled = 1 (want 0), moved " + fmt("%.3f", na_mm) + " mm");
+
+  // latch: a node that went safe (at start, after 'not available', after its
+  // watchdog) stays safe on Enable = 1 until a command with Enable = 0.
+  const auto still_mm = [&](const Motion& m) { return (opt.master ? m.along_max : m.norm_max) * 1e3; };
+  const Motion cold = motion(Phase::kCold);
+  const Motion lat = motion(Phase::kLatched);
+  const Motion rew = motion(Phase::kRewake);
+  const auto latch_ok = [&](const Motion& m) { return m.n > 0 && m.enabled == 0 && still_mm(m) < hold_max_mm; };
+  const auto latch_text = [&](const char* what, const Motion& m) {
+    return std::string(what) + ": " + std::to_string(m.enabled) + " of " + std::to_string(m.n) +
+           " answers Enabled = 1, moved " + fmt("%.3f", still_mm(m)) + " mm" + (latch_ok(m) ? "" : " (FAILS)");
+  };
+  add("latch", latch_ok(cold) && latch_ok(lat) && latch_ok(rew),
+      "Enable = 1 with the probe wrench and no Enable = 0 before it (want Enabled = 0 and < " +
+          fmt("%.2f", hold_max_mm) + " mm: safe until a command with Enable = 0): " + latch_text("at start", cold) +
+          "; " + latch_text("after 'not available'", lat) + "; " + latch_text("after the node watchdog", rew) +
+          (latch_ok(cold) && latch_ok(lat) && latch_ok(rew) ? "" : "; the node re-enabled without Enable = 0"));
+
+  // limited: the ramp at twice the declared rate and the probes at twice the
+  // declared limits are answered with Limited = 1. In the ramp, each answer to a
+  // command that rose by more than the rate allows in one period must say it
+  // (the node can only be behind a command rising that fast); in the limit
+  // probes every answer (the command is beyond the force limit from its first).
+  std::uint64_t ramp_expected = 0;
+  std::uint64_t ramp_limited = 0;
+  {
+    double prev_cmd = 0.0;
+    std::uint64_t k = 0;
+    std::vector<bool> expect_lim(sent.size(), false);
+    for (std::size_t i = 0; i < sent.size(); ++i) {
+      if (sent[i].phase != Phase::kRamp) {
+        prev_cmd = 0.0;
+        k = 0;
+        continue;
+      }
+      const double c = std::min(0.9 * lim_f, ramp_step_N * static_cast<double>(k + 1U));
+      expect_lim[i] = c - prev_cmd > 1.05 * lim_r * period_s;
+      prev_cmd = c;
+      ++k;
+    }
+    for (const Rx& r : rx) {
+      if (r.kind != Rx::Kind::kAnswer) {
+        continue;
+      }
+      const auto found = index_of.find(r.v.echo_cycle);
+      if (found != index_of.end() && expect_lim[found->second]) {
+        ++ramp_expected;
+        ramp_limited += r.v.limited ? 1U : 0U;
+      }
+    }
+  }
+  const Motion lim_all = motion(Phase::kLimit);
+  const Motion armed_m = motion(Phase::kArmed);
+  // Armed (zero wrench, after Enable = 0): nothing to bound; its first answers may still show the rest.
+  const std::uint64_t armed_limited = armed_m.limited;
+  // No ramp command rising faster than one period's rate: the declared rate is
+  // beyond what a ramp below the force limit can show at this period (not judged).
+  const bool limited_ok =
+      ramp_limited == ramp_expected && lim_all.n > 0 && lim_all.limited == lim_all.n && armed_limited == 0;
+  add("limited", limited_ok,
+      "ramp at twice the declared rate (" + fmt("%.4g", 2.0 * lim_r) + " N/s): " +
+          (ramp_expected == 0
+               ? std::string("not judged (one period at the declared rate exceeds 0.9 x the force limit)")
+               : std::to_string(ramp_limited) + " of " + std::to_string(ramp_expected) + " answers Limited = 1") +
+          "; twice the declared limits (" + fmt("%.3g", 2.0 * lim_f) + " N, " + fmt("%.3g", 2.0 * lim_m) +
+          " Nm): " + std::to_string(lim_all.limited) + " of " + std::to_string(lim_all.n) +
+          " answers Limited = 1; zero wrench: " + std::to_string(armed_limited) + " of " + std::to_string(armed_m.n) +
+          " Limited = 1 (want 0)" +
+          (limited_ok ? "" : "; the node does not report Limited when it bounds (or reports it when it does not)"));
+
+  // bound: twice the limits moves the device no more than 0.9 x the limits (the
+  // node applies at most its limit in both); a node applying what it is told
+  // moves about 2 / 0.9 = 2.2 times as far. Three pairs, the median ratio: a
+  // stall of the (emulated) machine inside one probe cannot decide it.
+  std::vector<double> ratio_f;
+  std::vector<double> ratio_m;
+  std::string pairs_text;
+  for (std::size_t si = 0; si < plan.size(); ++si) {
+    if (plan[si].phase != Phase::kLimRef) {
+      continue;
+    }
+    std::size_t lim_si = si + 1;
+    while (lim_si < plan.size() && plan[lim_si].phase != Phase::kLimit) {
+      ++lim_si;
+    }
+    if (lim_si == plan.size()) {
+      break;
+    }
+    const double dir = plan[si].dir;
+    const Vec3 d(dir, 0.0, 0.0);
+    const Motion ref = motion_if([si](const Sent& st) { return st.step == si; }, d, dir);
+    const Motion big = motion_if([lim_si](const Sent& st) { return st.step == lim_si; }, d, dir);
+    const double rf = ref.along_max > 1e-4 ? big.along_max / ref.along_max : 99.0;
+    const double rm = ref.yaw_along_max > 1e-3 ? big.yaw_along_max / ref.yaw_along_max : 0.0;  // 0: not judged
+    ratio_f.push_back(rf);
+    ratio_m.push_back(rm);
+    pairs_text += (pairs_text.empty() ? "" : ", ") + fmt("%.2f", ref.along_max * 1e3) + " -> " +
+                  fmt("%.2f", big.along_max * 1e3) + " mm / " + fmt("%.3f", ref.yaw_along_max) + " -> " +
+                  fmt("%.3f", big.yaw_along_max) + " rad";
+  }
+  const auto median = [](std::vector<double> v) {
+    if (v.empty()) {
+      return 99.0;
+    }
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
+  const double med_f = median(ratio_f);
+  const double med_m = median(ratio_m);
+  // Judged on the force (the translation); the yaw ratio is printed only: the
+  // master's handle in yaw (a light, underdamped hand twist) gave 1.0-1.7 for
+  // a bounded node under user-mode-linux, too close to an unbounded node's.
+  constexpr double kBoundRatio = 1.4;
+  const bool bound_ok = med_f <= kBoundRatio;
+  add("bound", bound_ok,
+      "twice the declared limits against 0.9 x them, " + std::to_string(lim_n) + " periods each (" + pairs_text +
+          "): median motion ratio " + fmt("%.2f", med_f) + " along x (want <= " + fmt("%.1f", kBoundRatio) +
+          "; a node applying what it is told: about 2.2), " + fmt("%.2f", med_m) + " in yaw (not judged)" +
+          (bound_ok ? "" : "; the node does not bound the wrench by its declared limits"));
 
   // watchdog: from the last command (armed phase) to the first Enabled = 0
   const Motion arm = motion(Phase::kArmed);
@@ -699,6 +1049,28 @@ int main(int argc, char** argv) {
           std::to_string(frames_allowed) + " for a " + std::to_string(wd_ms) + " ms watchdog; not before " +
           fmt("%.0f", min_ms) + " ms); " + std::to_string(silent_frames) + " frames while silent");
 
+  // baseline: after its watchdog the node takes the next Cycle (here 100000
+  // behind, as a restarted box) as its baseline: it answers it (safe), and after
+  // Enable = 0 it is enabled again by Enable = 1.
+  const Motion rearm = motion(Phase::kRearm);
+  const bool baseline_ok = rew.n > 0 && rearm.n > 2 && rearm.enabled + 1U >= rearm.n;
+  add("baseline", baseline_ok,
+      "after the watchdog the Cycle restarted " + std::to_string(100000) + " behind " +
+          std::to_string(silent_last_cycle) + ": " + std::to_string(rew.n) + " answers to it (Enable = 1, want > 0), " +
+          "then after Enable = 0: " + std::to_string(rearm.enabled) + " of " + std::to_string(rearm.n) +
+          " answers Enabled = 1" + (baseline_ok ? "" : "; the node did not take the Cycle as its new baseline"));
+
+  // cycle: phase old repeats the Cycle of 8 periods before, with the probe
+  // wrench: never answered, never applied.
+  const Motion oldm = motion(Phase::kOld);
+  const double old_mm = oldm.along_max * 1e3;
+  const bool cycle_ok = !sent_old.empty() && old_answers == 0 && old_mm < hold_max_mm && oldm.n > 2;
+  add("cycle", cycle_ok,
+      std::to_string(sent_old.size()) + " commands repeating an old Cycle (fresh alive counter, good CRC, the probe " +
+          "wrench): " + std::to_string(old_answers) + " answered (want 0), moved " + fmt("%.3f", old_mm) +
+          " mm along the probe (want < " + fmt("%.2f", hold_max_mm) + ")" +
+          (cycle_ok ? "" : "; the node accepted a command whose Cycle does not advance"));
+
   // ---- report
   int failed = 0;
   for (const Check& c : checks) {
@@ -720,8 +1092,11 @@ int main(int argc, char** argv) {
           << ", \"detail\": \"" << d << "\"}";
     }
     out << "}, \"move_mm\": " << move_mm << ", \"hold_mm\": " << hold_mm << ", \"watchdog_safe_ms\": " << safe_ms
-        << ", \"rate_listen_fps\": " << r_listen.running << ", \"rate_silent_fps\": " << r_silent.running
-        << ", \"rate_listen_raw_fps\": " << r_listen.raw << ", \"rate_silent_raw_fps\": " << r_silent.raw << "}\n";
+        << ", \"bound_ratio_force\": " << med_f << ", \"bound_ratio_torque\": " << med_m
+        << ", \"node_force_limit_N\": " << lim_f << ", \"node_torque_limit_Nm\": " << lim_m
+        << ", \"node_rate_limit_Nps\": " << lim_r << ", \"rate_listen_fps\": " << r_listen.running
+        << ", \"rate_silent_fps\": " << r_silent.running << ", \"rate_listen_raw_fps\": " << r_listen.raw
+        << ", \"rate_silent_raw_fps\": " << r_silent.raw << "}\n";
     if (!out) {
       std::fprintf(stderr, "cutbox-conformance: cannot write %s\n", opt.json.c_str());
       return 1;

@@ -4,11 +4,20 @@
 # box), on the route's profile:
 #   the master and the slave simulators conform (exit 0, every check PASS);
 #   a node breaking the contract does not, and the failing check names the rule:
-#     --bad ignore_hold (master, slave)  -> hold
-#     --bad ignore_watchdog (slave)      -> watchdog
+#     --bad ignore_hold (master, slave)  -> hold (and bound: its probes rest on Enable = 0)
+#     --bad ignore_watchdog (slave)      -> watchdog (and what needs the watchdog to
+#                                           expire: latch, baseline, cycle, answers)
 #     --bad wrong_echo (master)          -> answers (and what is judged per
 #                                           answer: na reads the next phase's)
-#   each with exit 1 and (but wrong_echo) every other check still PASS.
+#   and the stricter contract of CONTROL_SPEC 7 (issue 11):
+#     --bad resume_without_disable (master, slave) -> latch
+#     --bad old_cycle (slave)            -> cycle
+#     --bad no_wrench_bound (master, slave) -> bound (and limited: it never bounds)
+#     --bad no_limited_bit (master)      -> limited
+#     a slave declaring its limits (--force-limit 20 --force-rate-limit 1000 on
+#     the simulator, --node-force-limit 20 --node-rate-limit 1000 on the tool)
+#     conforms; the tool holding a slave bounded at 40 N to a declared 15 N -> bound
+#   each with exit 1 and (but where "and" is said above) every other check still PASS.
 set -uo pipefail
 BUS_NAME=bus_conformance_test
 . "$(dirname "$0")/../../host_tools/vcan/buslib.sh"
@@ -21,17 +30,19 @@ BUS_PERIOD_US=$(bus_param_of "$params" loop.period_us)  # what the box runs on
 failed=0
 bus_log "route $BUS_ROUTE, period $BUS_PERIOD_US us, parameters $params"
 
-run_case() { # role bad want_fail_check
-  local role=$1 bad=$2 want=$3 ifn name
+run_case() { # role bad want_fail_check [label]; SIM_ARGS / CONF_ARGS: extra arguments of either
+  local role=$1 bad=$2 want=$3 label=${4:-} ifn name
   ifn=$([[ $role == master ]] && echo vcan0 || echo vcan1)
-  name="$role${bad:+ --bad $bad}"
+  name="$role${bad:+ --bad $bad}${label:+ $label}"
+  # shellcheck disable=SC2086 # SIM_ARGS is a list of words
   bus_start node "$BUS_BIN/cutbox-sim" --role "$role" --if "$ifn" --priority "$BUS_SIM_PRIO" --shape hold \
-    --params "$params" ${bad:+--bad "$bad"}
+    --params "$params" ${bad:+--bad "$bad"} ${SIM_ARGS:-}
   sleep 0.5
-  local json=$BUS_DIR/conf-$role-${bad:-good}.json rc=0 c0 c1
+  local json=$BUS_DIR/conf-$role-${bad:-good}${label:+-$label}.json rc=0 c0 c1
   c0=$(date +%s.%N)
+  # shellcheck disable=SC2086 # CONF_ARGS is a list of words
   "$BUS_BIN/cutbox-conformance" --role "$role" --if "$ifn" --params "$params" --seconds 2 --json "$json" \
-    --priority "$BUS_BOX_PRIO" \
+    --priority "$BUS_BOX_PRIO" ${CONF_ARGS:-} \
     >"$BUS_DIR/conf.out" 2>&1 || rc=$?
   c1=$(date +%s.%N)
   bus_stop node
@@ -59,16 +70,27 @@ sys.exit(0 if ok else 1)
 EOF
   bus_log "measure: $name: $(awk -v a="$c0" -v b="$c1" 'BEGIN { printf "%.1f", b - a }') s; $(/usr/bin/python3 -c '
 import json, sys; r = json.load(open(sys.argv[1]))
-print("free-running %.1f / %.1f frames/s, node safe %.1f ms after the box fell silent, move %.2f mm, hold %.3f mm" % (
-    r["rate_listen_fps"], r["rate_silent_fps"], r["watchdog_safe_ms"], r["move_mm"], r["hold_mm"]))' "$json" 2>/dev/null)"
+print("free-running %.1f / %.1f frames/s, node safe %.1f ms after the box fell silent, move %.2f mm, hold %.3f mm, "
+      "bound ratio %.2f (force) %.2f (torque)" % (
+    r["rate_listen_fps"], r["rate_silent_fps"], r["watchdog_safe_ms"], r["move_mm"], r["hold_mm"],
+    r["bound_ratio_force"], r["bound_ratio_torque"]))' "$json" 2>/dev/null)"
 }
 
 run_case master "" -
 run_case slave "" -
-run_case master ignore_hold hold
-run_case slave ignore_hold hold
-run_case slave ignore_watchdog watchdog
+run_case master ignore_hold hold+
+run_case slave ignore_hold hold+
+run_case slave ignore_watchdog watchdog+
 run_case master wrong_echo answers+
+run_case master resume_without_disable latch
+run_case slave resume_without_disable latch
+run_case slave old_cycle cycle
+run_case master no_wrench_bound bound+
+run_case slave no_wrench_bound bound+
+run_case master no_limited_bit limited
+SIM_ARGS="--force-limit 20 --force-rate-limit 1000" CONF_ARGS="--node-force-limit 20 --node-rate-limit 1000" \
+  run_case slave "" - declared-limits
+CONF_ARGS="--node-force-limit 15" run_case slave "" bound+ over-its-declared-limit
 bus_log "measure: wall time $(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }') s (inside the harness)"
 if [[ $failed != 0 ]]; then
   keep=1
