@@ -7,8 +7,15 @@
 //   cutbox-param flash IMAGE --store FILE   into the A/B store (created when missing)
 //   cutbox-param read --store FILE -o IMAGE the image the box would boot with
 //
+// A cell image (image.target = cell) must also lie inside the safety envelope
+// (firmware/include/cutbox/envelope.h, docs/envelope.md): compile, verify, show
+// and flash refuse one outside it, naming the parameter, its value, the bound and
+// the derivation. An emulator image is not held to the envelope (the box boots it
+// only with the daemon's --emulator); the tool says so.
+//
 // Exit codes: 0 success (diff: no difference), 1 failure or invalid input (diff:
 // different), 2 usage error (diff: trouble reading an input, as diff(1)).
+#include <algorithm>
 #include <cerrno>
 #include <cstdint>
 #include <cstdio>
@@ -17,6 +24,8 @@
 #include <utility>
 #include <vector>
 
+#include "cutbox/core.h"
+#include "cutbox/envelope.h"
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/param_image.h"
 #include "cutbox/params_generated.h"
@@ -118,8 +127,70 @@ std::string value_text(const Params& p, std::size_t i) {
   if (kParamInfo[i].type == ParamType::kBool) {
     return v == 1.0 ? "true" : "false";
   }
+  if (const char* name = cutbox::param_value_name(i, v)) {
+    return name;  // a field with value names (image.target): the name, as a source writes it
+  }
   return cutbox::format_number(v);
 }
+
+bool is_emulator_image(const Params& p) { return p.image.target == cutbox::kImageTargetEmulator; }
+
+// The envelope violations of a cell image as "<path>: <key> = <value> is above the
+// safety envelope's <bound> (cell images): <derivation>" lines; none for an
+// emulator image.
+std::vector<std::string> envelope_problems(const std::string& path, const Params& p) {
+  std::vector<std::string> out;
+  if (is_emulator_image(p)) {
+    return out;
+  }
+  std::vector<cutbox::EnvelopeViolation> v(cutbox::kEnvelopeCount + cutbox::kEnvelopeRuleCount);
+  v.resize(std::min(v.size(), cutbox::envelope_violations(p, v.data(), v.size())));
+  for (const cutbox::EnvelopeViolation& e : v) {
+    if (e.field >= kParamCount) {
+      out.push_back(path + ": the safety envelope names a parameter this schema does not have (rule '" +
+                    std::string(e.rule) + "'): " + e.derivation);
+      continue;
+    }
+    const cutbox::ParamInfo& info = kParamInfo[e.field];
+    // A row's bound is a written constant (exact); a rule's is computed (4 digits).
+    std::string bound = cutbox::format_number(e.bound);
+    if (e.rule[0] != '\0') {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.4g", e.bound);
+      bound = buf;
+    }
+    std::string line = path;
+    line += ": ";
+    line += info.key;
+    line += " = " + cutbox::format_number(e.value);
+    line += unit_of(info);
+    line += e.above ? " is above" : " is below";
+    line += " the safety envelope's " + bound;
+    line += unit_of(info);
+    if (e.rule[0] != '\0') {
+      line += " (rule ";
+      line += e.rule;
+      line += ", cell images): ";
+    } else {
+      line += " (cell images): ";
+    }
+    line += e.derivation;
+    out.push_back(std::move(line));
+  }
+  return out;
+}
+
+std::uint16_t envelope_code(const Params& p) {
+  cutbox::EnvelopeViolation v{};
+  if (is_emulator_image(p) || cutbox::check_envelope(p, &v)) {
+    return 0;
+  }
+  return cutbox::envelope_subcode(v);
+}
+
+constexpr const char* kEmulatorNote =
+    "emulator image: the safety envelope does not apply; the box boots it only when the daemon runs with "
+    "--emulator (virtual CAN only)";
 
 // Byte offset of field i in the payload.
 std::size_t field_offset(std::size_t i) {
@@ -176,8 +247,7 @@ std::vector<std::string> integrity_problems(const std::vector<std::uint8_t>& b) 
   }
   std::uint32_t crc = 0;
   if (cutbox::compute_param_image_crc(b.data(), b.size(), &crc) && crc != h.crc32) {
-    out.push_back("CRC-32/ISO-HDLC mismatch: stored " + hex8(h.crc32) + ", computed " + hex8(crc) +
-                  " (corrupt image)");
+    out.push_back("CRC-32/ISO-HDLC mismatch: stored " + hex8(h.crc32) + ", computed " + hex8(crc) + " (corrupt image)");
   }
   if (h.schema_hash != cutbox::kParamSchemaHash) {
     out.push_back("schema hash " + hex8(h.schema_hash) + ", this build's is " + hex8(cutbox::kParamSchemaHash) +
@@ -198,8 +268,7 @@ std::vector<std::string> integrity_problems(const std::vector<std::uint8_t>& b) 
       }
       const std::uint8_t byte = b[cutbox::kParamImageHeaderSize + field_offset(i)];
       if (byte > 1) {
-        out.push_back(std::string(kParamInfo[i].key) + " (bool) byte is " + std::to_string(byte) +
-                      ", expected 0 or 1");
+        out.push_back(std::string(kParamInfo[i].key) + " (bool) byte is " + std::to_string(byte) + ", expected 0 or 1");
       }
     }
   }
@@ -288,6 +357,15 @@ int cmd_compile(const std::string& src, const std::string& out_path) {
                  l.problems.size() == 1 ? "" : "s");
     return 1;
   }
+  const std::vector<std::string> outside = envelope_problems(src, l.params);
+  if (!outside.empty()) {
+    print_lines(outside);
+    std::fprintf(stderr,
+                 "cutbox-param: %s: a cell image outside the safety envelope (%zu violation%s; the box would stay in "
+                 "FAULT(PARAM_INVALID), sub-code %s), no image written\n",
+                 src.c_str(), outside.size(), outside.size() == 1 ? "" : "s", hex4(envelope_code(l.params)).c_str());
+    return 1;
+  }
   std::vector<std::uint8_t> image(cutbox::kParamImageMaxSize);
   image.resize(cutbox::encode_param_image(l.params, 0, image.data(), image.size()));
   std::string error;
@@ -297,8 +375,11 @@ int cmd_compile(const std::string& src, const std::string& out_path) {
   }
   cutbox::ParamImageHeader h;
   cutbox::read_param_image_header(image.data(), image.size(), &h);
-  std::printf("%s -> %s: %zu bytes, schema hash %s, CRC-32/ISO-HDLC %s\n", src.c_str(), out_path.c_str(),
-              image.size(), hex8(h.schema_hash).c_str(), hex8(h.crc32).c_str());
+  std::printf("%s -> %s: %zu bytes, schema hash %s, CRC-32/ISO-HDLC %s\n", src.c_str(), out_path.c_str(), image.size(),
+              hex8(h.schema_hash).c_str(), hex8(h.crc32).c_str());
+  if (is_emulator_image(l.params)) {
+    std::printf("%s: %s\n", out_path.c_str(), kEmulatorNote);
+  }
   return 0;
 }
 
@@ -311,8 +392,8 @@ int cmd_show(const std::string& path) {
   cutbox::ParamImageHeader h;
   if (!cutbox::read_param_image_header(l.bytes.data(), l.bytes.size(), &h) || l.decode_code != 0) {
     print_lines(l.problems);
-    std::fprintf(stderr, "%s: cannot show: PARAM_INVALID sub-code %s (%s)\n", path.c_str(),
-                 hex4(l.decode_code).c_str(), cutbox::describe_param_subcode(l.decode_code).c_str());
+    std::fprintf(stderr, "%s: cannot show: PARAM_INVALID sub-code %s (%s)\n", path.c_str(), hex4(l.decode_code).c_str(),
+                 cutbox::describe_param_subcode(l.decode_code).c_str());
     return 1;
   }
   const Params defaults = cutbox::default_params();
@@ -350,6 +431,18 @@ int cmd_show(const std::string& path) {
                  hex4(cutbox::param_error_subcode(cutbox::validate(l.params))).c_str());
     return 1;
   }
+  if (is_emulator_image(l.params)) {
+    std::printf("target    emulator (%s)\n", kEmulatorNote);
+    return 0;
+  }
+  const std::vector<std::string> outside = envelope_problems(path, l.params);
+  if (!outside.empty()) {
+    print_lines(outside);
+    std::fprintf(stderr, "%s: outside the safety envelope: the box would stay in FAULT(PARAM_INVALID), sub-code %s\n",
+                 path.c_str(), hex4(envelope_code(l.params)).c_str());
+    return 1;
+  }
+  std::printf("target    cell, inside the safety envelope\n");
   return 0;
 }
 
@@ -396,6 +489,16 @@ bool verify_image(const std::string& path, Loaded* out) {
                  hex4(code).c_str(), cutbox::describe_param_subcode(code).c_str());
     return false;
   }
+  const std::vector<std::string> outside = envelope_problems(path, out->params);
+  if (!outside.empty()) {
+    print_lines(outside);
+    const std::uint16_t code = envelope_code(out->params);
+    std::fprintf(stderr,
+                 "%s: a cell image outside the safety envelope: the box would stay in FAULT(PARAM_INVALID), "
+                 "sub-code %s (%s)\n",
+                 path.c_str(), hex4(code).c_str(), cutbox::describe_param_subcode(code).c_str());
+    return false;
+  }
   return true;
 }
 
@@ -408,6 +511,8 @@ int cmd_verify(const std::string& path) {
   cutbox::read_param_image_header(l.bytes.data(), l.bytes.size(), &h);
   std::printf("%s: valid (sequence %u, %zu bytes, schema hash %s, CRC-32/ISO-HDLC %s)\n", path.c_str(),
               static_cast<unsigned>(h.sequence), l.bytes.size(), hex8(h.schema_hash).c_str(), hex8(h.crc32).c_str());
+  std::printf("%s: %s\n", path.c_str(),
+              is_emulator_image(l.params) ? kEmulatorNote : "cell image, inside the safety envelope");
   return 0;
 }
 
@@ -423,6 +528,9 @@ int cmd_flash(const std::string& path, const std::string& store) {
     return 1;
   }
   std::printf("%s -> %s: %s\n", path.c_str(), store.c_str(), r.message.c_str());
+  if (is_emulator_image(l.params)) {
+    std::printf("%s: %s\n", path.c_str(), kEmulatorNote);
+  }
   return 0;
 }
 

@@ -167,6 +167,8 @@ class CompileShowRoundTrip(ToolCase):
             want = values[key]
             if f["type"] == "bool":
                 self.assertEqual(text, fmt(want), key)
+            elif "names" in f:
+                self.assertEqual(text, f["names"][want], f"{key}: a named value is shown by its name")
             elif f["type"] == "u32":
                 self.assertEqual(int(text), want, key)
             else:
@@ -536,6 +538,125 @@ class BuildProducts(ToolCase):
             self.assertGreaterEqual(int(shown[key][1]), 40, key)
         # The overrun window still spans about one second of cycles.
         self.assertEqual(int(shown["loop.overrun_window"][1]) * period, 1_000_000)
+
+
+FIELD_INDEX = {f["key"]: i for i, f in enumerate(FIELDS)}
+UNIT = {f["key"]: ("" if f["unit"] == "1" else " " + f["unit"]) for f in FIELDS}
+
+# Issue 11's unsafe-but-valid cell images: (what, values, key judged, value text, "above"/"below", bound text).
+UNSAFE = [
+    ("20 ms period", {"loop.period_us": 20000, "watchdog.master_timeout_ms": 40, "watchdog.slave_timeout_ms": 40,
+                      "engage.enable_ack_ms": 80}, "loop.period_us", "20000", "above", "2000"),
+    ("2 s slave timeout", {"watchdog.slave_timeout_ms": 2000}, "watchdog.slave_timeout_ms", "2000", "above", "20"),
+    ("2 s master timeout", {"watchdog.master_timeout_ms": 2000}, "watchdog.master_timeout_ms", "2000", "above", "20"),
+    ("999 of 1000 bad frames", {"e2e.window": 1000, "e2e.bad_max": 999}, "e2e.bad_max", "999", "above", "20"),
+    ("zero damping at the envelope's maximum stiffness", {"gains.K_x": 4000.0, "gains.D_x": 0.0}, "gains.D_x", "0",
+     "below", "55.67"),
+    ("slave rate limit at the schema's maximum", {"limits.F_s_rate_max_Nps": 100000.0}, "limits.F_s_rate_max_Nps",
+     "100000", "above", "5000"),
+    ("0.5 m tracking bound", {"faults.track_max_m": 0.5}, "faults.track_max_m", "0.5", "above", "0.05"),
+]
+
+
+def set_target(data, target):
+    """The image with image.target (the last field, u32) set and the CRC recomputed:
+    a cell image outside the envelope that compile would not have written."""
+    assert FIELDS[-1]["key"] == "image.target"
+    data = bytearray(data)
+    struct.pack_into("<I", data, len(data) - 4, target)
+    return with_crc(data)
+
+
+class Envelope(ToolCase):
+    """A cell image outside the safety envelope (docs/envelope.md) is refused by
+    compile, verify, show and flash, naming the parameter, value, bound and
+    derivation; an emulator image is not held to it but is told to be one."""
+
+    def test_compile_refuses_each_unsafe_cell_image(self):
+        for what, values, key, value, side, bound in UNSAFE:
+            with self.subTest(what):
+                err, src = self.compile_fails(source_text(values))
+                want = f"{src}: {key} = {value}{UNIT[key]} is {side} the safety envelope's {bound}{UNIT[key]} ("
+                self.assertIn(want, err)
+                line = next(l for l in err.splitlines() if l.startswith(want))
+                self.assertRegex(line, r"cell images\): \S.{20,}", "the derivation follows")
+                self.assertIn(f"sub-code 0x{0x3000 | FIELD_INDEX[key]:04X}", err)
+                self.assertIn("a cell image outside the safety envelope", err)
+
+    def test_a_row_names_its_derivation(self):
+        err, src = self.compile_fails("[watchdog]\nslave_timeout_ms = 2000\n")
+        self.assertIn(f"{src}: watchdog.slave_timeout_ms = 2000 ms is above the safety envelope's 20 ms "
+                      "(cell images): at most 20 ms:", err)
+        self.assertIn("d = F t^2 / (2 m)", err)
+
+    def test_the_same_values_compile_as_an_emulator_image(self):
+        for what, values, *_ in UNSAFE:
+            with self.subTest(what):
+                src = self.write("emu.toml", source_text(values) + '\n[image]\ntarget = "emulator"\n')
+                out = self.tmp / "emu.cbp"
+                rc, stdout, err = run("compile", src, "-o", out)
+                self.assertEqual(rc, 0, err)
+                self.assertIn("emulator image: the safety envelope does not apply", stdout)
+                self.assertIn("--emulator", stdout)
+
+    def test_emulator_image_keeps_the_schema_ranges(self):
+        err, src = self.compile_fails('[image]\ntarget = "emulator"\n\n[unicycle]\nK_lm = -3.0\n')
+        self.assertIn(f"{src}:5: unicycle.K_lm = -3 is out of range [0, 5000] N/m", err)
+
+    def test_target_by_name_or_number(self):
+        for text, shown in (('"cell"', "cell"), ("0", "cell"), ('"emulator"', "emulator"), ("1", "emulator")):
+            with self.subTest(text):
+                image = self.compile_ok(self.write("t.toml", f"[image]\ntarget = {text}\n"))
+                rc, out, err = run("show", image)
+                self.assertEqual(rc, 0, err)
+                self.assertIn(parse_show(self, out)["image.target"][1], shown)
+        err, src = self.compile_fails('[image]\ntarget = "bench"\n')
+        self.assertIn(f'{src}:2: image.target = "bench" is not a name of its values (allowed [0, 1] '
+                      "(0 cell, 1 emulator))", err)
+
+    def test_flash_verify_and_show_refuse_a_cell_image_outside(self):
+        # Built as an emulator image, then retargeted to cell by hand (compile would refuse it).
+        src = self.write("u.toml", '[faults]\ntrack_max_m = 0.5\n\n[image]\ntarget = "emulator"\n')
+        emu = self.compile_ok(src, "emu.cbp")
+        cell = self.tmp / "cell.cbp"
+        cell.write_bytes(set_target(emu.read_bytes(), 0))
+        code = f"0x{0x3000 | FIELD_INDEX['faults.track_max_m']:04X}"
+        store = self.tmp / "params.store"
+        rc, out, err = run("flash", cell, "--store", store)
+        self.assertEqual(rc, 1, out)
+        self.assertIn(f"{cell}: faults.track_max_m = 0.5 m is above the safety envelope's 0.05 m (cell images): ", err)
+        self.assertIn(f"sub-code {code}", err)
+        self.assertIn("refused", err)
+        self.assertFalse(store.exists(), "a refused flash creates no store")
+        rc, _, err = run("verify", cell)
+        self.assertEqual(rc, 1)
+        self.assertIn(f"sub-code {code} (faults.track_max_m outside the safety envelope (cell image))", err)
+        rc, out, err = run("show", cell)
+        self.assertEqual(rc, 1, "show exits 1: the box would not run it")
+        self.assertIn("faults.track_max_m = 0.5", out)
+        self.assertIn("outside the safety envelope", err)
+        # The emulator image itself flashes, and says what it is.
+        rc, out, err = run("flash", emu, "--store", store)
+        self.assertEqual(rc, 0, err)
+        self.assertIn("slot A, sequence 1", out)
+        self.assertIn("emulator image", out)
+        rc, out, err = run("verify", emu)
+        self.assertEqual(rc, 0, err)
+        self.assertIn("emulator image", out)
+
+    def test_default_and_expert_are_cell_images_inside(self):
+        for src in (SCHEMA_PATH, SOURCE_DIR / "config" / "profiles" / "expert.toml"):
+            with self.subTest(str(src)):
+                image = self.compile_ok(src)
+                rc, out, err = run("verify", image)
+                self.assertEqual(rc, 0, err)
+                self.assertIn("cell image, inside the safety envelope", out)
+
+    def test_emulator_profile_is_an_emulator_image(self):
+        rc, out, err = run("show", IMAGE_DIR / "emulator.cbp")
+        self.assertEqual(rc, 0, err)
+        self.assertEqual(parse_show(self, out)["image.target"][:2], (True, "emulator"))
+        self.assertIn("target    emulator", out)
 
 
 class DemoBootsFromTheStore(ToolCase):

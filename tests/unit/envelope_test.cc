@@ -140,6 +140,26 @@ TEST(Envelope, EveryRowIsLiveAndDerived) {
   }
 }
 
+TEST(Envelope, TheDocsTableListsEveryRowAndRuleWithItsDerivation) {
+  std::FILE* f = std::fopen(CUTBOX_SOURCE_DIR "/docs/envelope.md", "rb");
+  ASSERT_NE(f, nullptr) << "docs/envelope.md";
+  std::string doc;
+  char buf[4096];
+  std::size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) {
+    doc.append(buf, n);
+  }
+  std::fclose(f);
+  for (std::size_t i = 0; i < kEnvelopeCount; ++i) {
+    EXPECT_NE(doc.find(std::string("| `") + kEnvelope[i].key + "` |"), std::string::npos) << kEnvelope[i].key;
+    EXPECT_NE(doc.find(kEnvelope[i].derivation), std::string::npos) << kEnvelope[i].key << ": derivation drifted";
+  }
+  for (std::size_t i = 0; i < kEnvelopeRuleCount; ++i) {
+    EXPECT_NE(doc.find(std::string("| `") + kEnvelopeRules[i].id + "` |"), std::string::npos) << kEnvelopeRules[i].id;
+    EXPECT_NE(doc.find(kEnvelopeRules[i].derivation), std::string::npos) << kEnvelopeRules[i].id;
+  }
+}
+
 TEST(Envelope, EveryRuleNamesFieldsAndJudgesOneOfThem) {
   for (std::size_t i = 0; i < kEnvelopeRuleCount; ++i) {
     const EnvelopeRule& r = kEnvelopeRules[i];
