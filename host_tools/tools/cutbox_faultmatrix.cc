@@ -1111,6 +1111,9 @@ void add_v2_rows(std::vector<Row>& v) {
       // box's timeout cannot catch it, the slave's own word can.
       Setup s;
       s.params.watchdog.slave_timeout_ms = 1000;
+      // Outside a cell's envelope (20 ms): shown on an emulator image, the box as with --emulator.
+      s.params.image.target = kImageTargetEmulator;
+      s.box.emulator = true;
       auto end_us = std::make_shared<std::uint64_t>(0);
       Row row = setup_row(
           "lunge: box timeout above the node's watchdog",
@@ -1603,6 +1606,9 @@ void add_v2_rows(std::vector<Row>& v) {
   for (int tripped = 0; tripped < 2; ++tripped) {
     Setup s;
     s.params.loop.overrun_max = 100;  // config/profiles/emulator.toml's bound: 49 missed deadlines tolerated
+    // Outside a cell's envelope (50): an emulator image, the box as with --emulator.
+    s.params.image.target = kImageTargetEmulator;
+    s.box.emulator = true;
     s.node_watchdog_ms = tripped == 1 ? 20 : 100;
     const Outcome ex =
         tripped == 1 ? fault(FaultCode::kMasterDisabled, sub::kDisabledDropped, 1) : no_fault(State::kActive);

@@ -45,6 +45,15 @@ NodeConfig node_config(const Params& p) {
   return c;
 }
 
+// The in-memory bus is a simulator: like the vcan harness, it runs the box as
+// the daemon's --emulator does whenever the image is an emulator image (a test
+// that needs values outside the cell envelope says so with image.target).
+BoxConfig box_config(const Params& p) {
+  BoxConfig c;
+  c.emulator = p.image.target == kImageTargetEmulator;
+  return c;
+}
+
 class BusSim {
   Params params_;  // first: the members below are built from it
 
@@ -52,7 +61,7 @@ class BusSim {
   explicit BusSim(const Params& p = default_params(), const NodeConfig* master_cfg = nullptr,
                   const NodeConfig* slave_cfg = nullptr)
       : params_(p),
-        box(p),
+        box(p, 0, box_config(p)),
         master(master_cfg != nullptr ? *master_cfg : node_config(p), plant::MasterParams{}, plant::OperatorParams{},
                hold_still(kMasterStart), kMasterStart),
         slave(slave_cfg != nullptr ? *slave_cfg : node_config(p), plant::SlaveParams{}, plant::ClayParams{}, true,
@@ -703,6 +712,9 @@ TEST(BoxBusV2, AnOldEchoSayingEnabledZeroFaultsEvenWithALongBoxTimeout) {
   // commands come back and a v1 node would re-enable with a step.
   Params p = default_params();
   p.watchdog.slave_timeout_ms = 1000;
+  // A box timeout above the node's watchdog is outside a cell's envelope (20 ms,
+  // docs/envelope.md): the defence in depth is shown on an emulator image.
+  p.image.target = kImageTargetEmulator;
   BusSim bus(p);
   bus.run(20);
   ASSERT_TRUE(bus.engage(Mode::kT));

@@ -42,7 +42,8 @@ class Scene {
  public:
   Scene(const Params& p, plant::Shape shape)
       : p_(p),
-        box_(p, 0, BoxConfig{false, false, kSession, 0}),
+        // An emulator image runs as under the daemon's --emulator (the vcan harness passes it).
+        box_(p, 0, BoxConfig{false, false, kSession, 0, p.image.target == kImageTargetEmulator}),
         shape_(plant::OperatorParams{}, shape_params(p, shape), scene_.master_start),
         master_(tools::node_config(p, tools::default_node_watchdog_ms(p)), scene_.master, plant::OperatorParams{},
                 plant::TimedPath(), scene_.master_start),

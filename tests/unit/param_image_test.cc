@@ -68,7 +68,8 @@ double distinct_value(std::size_t i) {
     case ParamType::kU32: {
       double v = info.default_value + 1.0 + static_cast<double>(i % 3);
       if (v > info.max) {
-        v = info.default_value - 1.0;
+        // A narrow range (image.target: 0..1): the neighbour that fits.
+        v = info.default_value + 1.0 <= info.max ? info.default_value + 1.0 : info.default_value - 1.0;
       }
       return v;
     }
@@ -176,8 +177,8 @@ TEST(ParamImage, EachFieldAloneRoundTrips) {
     Params q = default_params();
     ASSERT_EQ(decode_param_image(b.data(), b.size(), &q, nullptr), 0);
     for (std::size_t k = 0; k < kParamCount; ++k) {
-      EXPECT_EQ(bits(param_get(q, k)), bits(param_get(p, k))) << "set " << kParamInfo[i].key << ", read "
-                                                              << kParamInfo[k].key;
+      EXPECT_EQ(bits(param_get(q, k)), bits(param_get(p, k)))
+          << "set " << kParamInfo[i].key << ", read " << kParamInfo[k].key;
     }
   }
 }

@@ -1043,7 +1043,7 @@ TEST(BoxV2, AFloodOnOneBusDoesNotStarveTheOther) {
 
 TEST(BoxV2, StallBacklogIsDroppedNotBad) {
   Params p = default_params();
-  p.loop.overrun_max = 100;  // a stall within the bound: no fault at all
+  p.loop.overrun_max = 50;  // a stall of 49 within the bound (the cell envelope's largest): no fault at all
   BoxRig r(p);
   rig_active(r);
   // 50 ms without a cycle: 50 queued free-running states of each node.

@@ -767,7 +767,7 @@ TEST(SupervisorV2, AfterAStallLoopOverrunIsJudgedFirst) {
   // With an overrun bound above 49 the stall is no fault at all (the backlog is
   // the Box's to drop: see BoxV2.StallBacklogIsDroppedNotBad).
   Params lenient = default_params();
-  lenient.loop.overrun_max = 100;
+  lenient.loop.overrun_max = 50;  // the cell envelope's largest (5 % of the window)
   lenient.loop.overrun_window = 1000;
   Rig q(lenient);
   ASSERT_TRUE(q.go_active(Mode::kT));
