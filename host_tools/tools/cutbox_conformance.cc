@@ -94,6 +94,7 @@
 
 #include "clock.h"
 #include "cutbox/box.h"
+#include "cutbox/envelope.h"
 #include "cutbox/node_codec.h"
 #include "rt_setup.h"
 #include "socketcan_port.h"
@@ -1048,6 +1049,20 @@ int main(int argc, char** argv) {
           std::to_string(enabled_free_frames) + " free-running frames still Enabled = 1 (at most " +
           std::to_string(frames_allowed) + " for a " + std::to_string(wd_ms) + " ms watchdog; not before " +
           fmt("%.0f", min_ms) + " ms); " + std::to_string(silent_frames) + " frames while silent");
+
+  // envelope: a node for a cell image must stop by its own watchdog within the
+  // safety envelope's bound (docs/envelope.md, kNodeWatchdogMaxMs: the slave's
+  // travel at its force limit); an emulator image is not held to it.
+  const bool cell = lp.params.image.target == cutbox::kImageTargetCell;
+  const double wd_bound_ms = static_cast<double>(cutbox::kNodeWatchdogMaxMs);
+  add("envelope",
+      !cell || (wd_ms <= cutbox::kNodeWatchdogMaxMs && first_safe_us > 0 &&
+                safe_ms <= wd_bound_ms + static_cast<double>(period_us) * 1e-3),
+      cell ? "cell image: node watchdog " + std::to_string(wd_ms) + " ms, safe after " +
+                 (first_safe_us > 0 ? fmt("%.1f", safe_ms) + " ms" : std::string("never")) + " (envelope: at most " +
+                 std::to_string(cutbox::kNodeWatchdogMaxMs) + " ms + one period)"
+           : std::string("emulator image: the node watchdog is not held to the cell envelope (") +
+                 std::to_string(cutbox::kNodeWatchdogMaxMs) + " ms)");
 
   // baseline: after its watchdog the node takes the next Cycle (here 100000
   // behind, as a restarted box) as its baseline: it answers it (safe), and after

@@ -11,6 +11,8 @@
 #include <sstream>
 #include <vector>
 
+#include "cutbox/core.h"
+#include "cutbox/envelope.h"
 #include "cutbox/param_image.h"
 #include "cutbox/protocol.h"
 #include "param_store.h"
@@ -144,11 +146,19 @@ bool load_params(const ParamsChoice& choice, LoadedParams* out, std::string* err
 std::uint32_t default_node_watchdog_ms(const Params& p) noexcept {
   const std::uint32_t box_ms = std::max(p.watchdog.master_timeout_ms, p.watchdog.slave_timeout_ms);
   const std::uint32_t four_periods_ms = (4U * p.loop.period_us + 999U) / 1000U;
+  std::uint32_t wd_ms = 0;
   if (p.loop.period_us <= 1000U) {
-    return std::max({20U, 2U * box_ms, four_periods_ms});
+    wd_ms = std::max({20U, 2U * box_ms, four_periods_ms});
+  } else {
+    const auto two_and_a_half = static_cast<std::uint32_t>(std::ceil(2.5 * static_cast<double>(box_ms)));
+    wd_ms = std::max({100U, two_and_a_half, four_periods_ms});
   }
-  const auto two_and_a_half = static_cast<std::uint32_t>(std::ceil(2.5 * static_cast<double>(box_ms)));
-  return std::max({100U, two_and_a_half, four_periods_ms});
+  // A node of a cell stops by its own watchdog within the safety envelope's bound
+  // (docs/envelope.md); every box timeout inside the envelope is at most that.
+  if (p.image.target == kImageTargetCell) {
+    wd_ms = std::min(wd_ms, kNodeWatchdogMaxMs);
+  }
+  return wd_ms;
 }
 
 const char* value_name(const char* table, std::int64_t value) noexcept {

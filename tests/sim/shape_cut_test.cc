@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "cutbox/box.h"
+#include "cutbox/envelope.h"
 #include "cutbox/node_codec.h"
 #include "params/param_source.h"
 #include "plant/shape_operator.h"
@@ -243,12 +244,37 @@ TEST(ShapeOperator, StartsFromThePoseItIsGivenAtRestAndEndsThere) {
 TEST(NodeWatchdog, DefaultsFollowTheContract) {
   EXPECT_EQ(tools::default_node_watchdog_ms(default_params()), 20U) << "20 ms at 1 kHz";
   Params p = default_params();
+  p.image.target = kImageTargetEmulator;  // the emulator class below is outside a cell's envelope
   p.loop.period_us = 4000;
   p.watchdog.master_timeout_ms = 40;
   p.watchdog.slave_timeout_ms = 40;
   EXPECT_EQ(tools::default_node_watchdog_ms(p), 100U) << "emulator class: 100 ms at least";
   p.watchdog.slave_timeout_ms = 400;
   EXPECT_EQ(tools::default_node_watchdog_ms(p), 1000U) << "2.5 x the larger box timeout";
+}
+
+TEST(NodeWatchdog, ACellNodeStopsWithinTheEnvelopeAndNotBeforeTheBox) {
+  // For every box timeout a cell image may carry (the envelope's rows and its
+  // travel rule), the simulators' node watchdog is within kNodeWatchdogMaxMs and
+  // not shorter than the box's own timeout, so the box sees a silent node first.
+  for (std::uint32_t period_us : {250U, 500U, 1000U, 2000U}) {
+    for (std::uint32_t box_ms = 1; box_ms <= 40; ++box_ms) {
+      Params p = default_params();
+      p.loop.period_us = period_us;
+      p.watchdog.master_timeout_ms = box_ms;
+      p.watchdog.slave_timeout_ms = box_ms;
+      EnvelopeViolation v{};
+      if (!check_envelope(p, &v)) {
+        continue;
+      }
+      const std::uint32_t wd = tools::default_node_watchdog_ms(p);
+      EXPECT_LE(wd, kNodeWatchdogMaxMs) << period_us << " us, " << box_ms << " ms";
+      EXPECT_GE(wd, box_ms) << period_us << " us, " << box_ms << " ms";
+    }
+  }
+  Params p = default_params();
+  p.watchdog.slave_timeout_ms = 15;
+  EXPECT_EQ(tools::default_node_watchdog_ms(p), kNodeWatchdogMaxMs) << "2 x 15 ms clamped to the envelope";
 }
 
 }  // namespace
