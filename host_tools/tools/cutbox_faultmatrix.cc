@@ -58,6 +58,7 @@
 #include <vector>
 
 #include "cutbox/box.h"
+#include "cutbox/envelope.h"
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/node_codec.h"
 #include "cutbox/param_image.h"
@@ -2164,18 +2165,34 @@ std::vector<Row> rows() {
   struct ParamCase {
     const char* name;
     const char* injection;
-    int kind;  // 0 corrupt CRC, 1 out of range, 2 flash cut on blank store, 3 flash cut over a valid image
+    int kind;  // 0 corrupt CRC, 1 out of range, 2 flash cut on blank store, 3 flash cut over a valid image,
+               // 4 a valid cell image outside the safety envelope in the store, 5 an emulator image in the store
   };
   const ParamCase pcs[] = {
       {"corrupt parameter image", "one payload byte of a flashed image flipped (CRC-32 fails)", 0},
       {"parameter out of range", "image with a valid CRC, limits.F_m_max_N = 1e6", 1},
       {"flash interrupted, no previous image", "power cut after 2000 of the 4100 bytes of the first flash", 2},
       {"flash interrupted over a valid image", "power cut after 2000 bytes of a second flash", 3},
+      {"unsafe image in the store",
+       "cell image, every value in its schema range, watchdog.slave_timeout_ms = 2000 "
+       "(outside the safety envelope), written into the store past cutbox-param",
+       4},
+      {"emulator image on a cell",
+       "the emulator profile's target (image.target = emulator) in the store, the box "
+       "started without --emulator",
+       5},
   };
-  for (const ParamCase& pc : pcs) {
+  // Rows 4 and 5 (issue 11) go after the v2 rows, so the numbers the hazard log
+  // cites stay what they were.
+  const auto add_param_row = [&v](const ParamCase& pc) {
     Outcome ex;
     if (pc.kind == 3) {
       ex = no_fault(State::kActive);
+    } else if (pc.kind == 4) {
+      ex = fault(FaultCode::kParamInvalid,
+                 static_cast<std::uint16_t>(kEnvelopeSubcodeBase | param_index("watchdog.slave_timeout_ms")), 0);
+    } else if (pc.kind == 5) {
+      ex = fault(FaultCode::kParamInvalid, sub::kParamTarget, 0);
     } else {
       ex = fault_any_sub(FaultCode::kParamInvalid, 0);
     }
@@ -2186,6 +2203,10 @@ std::vector<Row> rows() {
       Params p = default_params();
       if (kind == 1) {
         p.limits.F_m_max_N = 1e6;
+      } else if (kind == 4) {
+        p.watchdog.slave_timeout_ms = 2000;
+      } else if (kind == 5) {
+        p.image.target = kImageTargetEmulator;
       }
       img.resize(encode_param_image(p, 0, img.data(), img.size()));
       std::vector<std::uint8_t> blank(kStoreSize, kStoreErasedByte);
@@ -2211,7 +2232,9 @@ std::vector<Row> rows() {
           img.resize(kParamImageMaxSize);
           img.resize(encode_param_image(second, 0, img.data(), img.size()));
         }
-        dev.cut_after_bytes(2000);
+        if (kind == 2 || kind == 3) {
+          dev.cut_after_bytes(2000);
+        }
         const FlashResult fr = flash_store(dev, img.data(), img.size());
         MemBlockDevice after(dev.current());
         const StoreView view = read_store(after);
@@ -2234,6 +2257,11 @@ std::vector<Row> rows() {
       }
     };
     v.push_back(row);
+  };
+  for (const ParamCase& pc : pcs) {
+    if (pc.kind <= 3) {
+      add_param_row(pc);
+    }
   }
   // ---- saturation through the whole path (no fault: the limit holds)
   {
@@ -2325,6 +2353,11 @@ std::vector<Row> rows() {
     v.push_back(row);
   }
   add_v2_rows(v);
+  for (const ParamCase& pc : pcs) {
+    if (pc.kind > 3) {
+      add_param_row(pc);
+    }
+  }
   return v;
 }
 
