@@ -237,7 +237,11 @@ bool rule_holds(const EnvelopeRule& r, const Params& p, EnvelopeViolation* v) no
     case EnvelopeRuleKind::kTravel: {
       // Longest timeout: sqrt(2 m d / F) - 2 T, in ms.
       const double f = a;
-      const double t_total = (f > 0.0) ? std::sqrt(2.0 * r.c1 * r.c2 / f) : kEnvNone;
+      if (!(f > 0.0)) {  // NaN or no force limit: fail closed, never an infinite bound
+        *v = violation(ia, f, 0.0, false, r.id, r.derivation);
+        return false;
+      }
+      const double t_total = std::sqrt(2.0 * r.c1 * r.c2 / f);
       const double bound_ms = (t_total - 2.0 * period_s) * 1000.0;
       if (b <= bound_ms) {
         return true;

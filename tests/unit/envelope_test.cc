@@ -10,6 +10,8 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -281,9 +283,14 @@ TEST(Envelope, EachUnsafeImageOfTheIssueIsRefusedWithItsSubcode) {
     EnvelopeViolation v{};
     EXPECT_EQ(first_violation(p, &v), env_sub(u.judged));
     EXPECT_NE(v.derivation, nullptr);
-    // The emulator target skips the envelope (its schema ranges still hold).
+    // The emulator target skips the envelope (its schema ranges still hold):
+    // under --emulator the same values boot into IDLE.
     p.image.target = kImageTargetEmulator;
     EXPECT_EQ(validate(p).count, 0u);
+    CoreBoot boot;
+    boot.emulator = true;
+    const Core core(p, 0, boot);
+    EXPECT_EQ(core.param_error(), 0u);
   }
 }
 
@@ -296,6 +303,18 @@ TEST(Envelope, NotFiniteIsNeverInside) {
   EnvelopeViolation v{};
   EXPECT_FALSE(check_envelope(p, &v));
   EXPECT_EQ(v.field, param_index("faults.track_max_m"));
+  // A NaN force limit must not turn the travel rule's timeout bound infinite:
+  // every violation listed, the travel rules among them.
+  p = default_params();
+  p.limits.F_s_max_N = std::nan("");
+  std::array<EnvelopeViolation, 16> all{};
+  const std::size_t n = envelope_violations(p, all.data(), all.size());
+  ASSERT_GE(n, 2u) << "the force row and the slave travel rule";
+  bool travel = false;
+  for (std::size_t i = 0; i < std::min(n, all.size()); ++i) {
+    travel = travel || std::string(all[i].rule).find("travel") != std::string::npos;
+  }
+  EXPECT_TRUE(travel);
 }
 
 TEST(Envelope, ViolationsAreListedInTableOrder) {
@@ -384,9 +403,11 @@ class Cell {
     return c;
   }
 
-  void request_engage(Mode mode) {
+  void request_engage(Mode mode) { request(RequestKind::kEngage, mode); }
+
+  void request(RequestKind kind, Mode mode) {
     proto::OperatorView o;
-    o.request = RequestKind::kEngage;
+    o.request = kind;
     o.mode = mode;
     o.seq = ++seq_;
     o.session = kSession;
@@ -483,13 +504,15 @@ class EnvelopeStore : public ::testing::Test {
     ASSERT_TRUE(r.ok) << r.message;
   }
 
-  // Boots a Box from the store, asks to engage (twice, with both nodes present
-  // and answering) and runs `cycles`; returns the number of commands with
-  // Enable = 1 it sent.
+  // Boots a Box from the store, asks to engage, then to reset and to engage
+  // again (with both nodes present and answering) and runs `cycles`; returns
+  // the number of commands with Enable = 1 it sent.
   static int enables_sent(Cell& cell, int cycles) {
     for (int i = 0; i < cycles; ++i) {
-      if (i == 5 || i == cycles / 2) {
+      if (i == 5 || i == cycles / 2 + 5) {
         cell.request_engage(Mode::kU);
+      } else if (i == cycles / 2) {
+        cell.request(RequestKind::kReset, Mode::kU);
       }
       cell.cycle();
     }
