@@ -165,8 +165,14 @@ std::vector<std::string> envelope_problems(const std::string& path, const Params
     line += " = " + cutbox::format_number(e.value);
     line += unit_of(info);
     line += e.above ? " is above" : " is below";
-    line += " the safety envelope's " + bound;
-    line += unit_of(info);
+    if (e.above && e.bound < 0.0) {
+      // A rule whose bound is negative (a travel rule at a long period): no
+      // value of this parameter is short enough with the other fields as they are.
+      line += " the safety envelope's " + bound + unit_of(info) + ", i.e. no value is inside with the other fields";
+    } else {
+      line += " the safety envelope's " + bound;
+      line += unit_of(info);
+    }
     if (e.rule[0] != '\0') {
       line += " (rule ";
       line += e.rule;
