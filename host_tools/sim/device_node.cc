@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "cutbox/box.h"
 
@@ -20,6 +21,8 @@ std::uint8_t shorter_fd_length(std::uint8_t len) noexcept {
   }
   return prev;
 }
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
 /// v if it is a usable limit (finite, > 0), else the default.
 double limit_or(double v, double dflt) noexcept { return (std::isfinite(v) && v > 0.0) ? v : dflt; }
@@ -154,9 +157,12 @@ void DeviceNode::apply_bounded(const Vec4& target) noexcept {
     target_.head<3>() *= limits_.force_N / f;  // along its own direction
     clipped_ = true;
   }
-  if (std::abs(target_(3)) > limits_.torque_Nm) {
+  if (!cfg_.bad.no_torque_bound && std::abs(target_(3)) > limits_.torque_Nm) {
     target_(3) = std::copysign(limits_.torque_Nm, target_(3));
     clipped_ = true;
+  }
+  if (cfg_.bad.no_torque_bound) {
+    wrench_(3) = target_(3);  // at once, unbounded
   }
   counters_.rx_limited += limited() ? 1U : 0U;
 }
@@ -171,7 +177,7 @@ void DeviceNode::slew(double h_s) noexcept {
   if (n > df_max) {
     df *= df_max / n;
   }
-  const double dm_max = limits_.torque_rate_Nm_per_s * h_s;
+  const double dm_max = cfg_.bad.no_torque_bound ? kInf : limits_.torque_rate_Nm_per_s * h_s;
   const double dm = std::clamp(target_(3) - wrench_(3), -dm_max, dm_max);
   wrench_.head<3>() += df;
   wrench_(3) += dm;
@@ -187,7 +193,7 @@ bool DeviceNode::limited() const noexcept {
   const double period_s = static_cast<double>(cfg_.period_us) * 1e-6;
   const Vec4 lag = target_ - wrench_;
   return clipped_ || lag.head<3>().norm() > limits_.force_rate_N_per_s * period_s * (1.0 + 1e-9) ||
-         std::abs(lag(3)) > limits_.torque_rate_Nm_per_s * period_s * (1.0 + 1e-9);
+         (!cfg_.bad.no_torque_bound && std::abs(lag(3)) > limits_.torque_rate_Nm_per_s * period_s * (1.0 + 1e-9));
 }
 
 void DeviceNode::set_chain_closed(bool closed) noexcept {
@@ -221,6 +227,7 @@ void DeviceNode::on_frame(const proto::CanFrame& f, std::uint64_t now_us) noexce
   proto::CommandView v;
   if (proto::decode_command(f, cmd_msg_, &v) != proto::Integrity::kOk) {
     ++counters_.rx_bad;
+    on_bad_frame(now_us);
     return;
   }
   switch (rx_check_.check(f.data[2], cfg_.max_counter_step)) {
@@ -228,6 +235,7 @@ void DeviceNode::on_frame(const proto::CanFrame& f, std::uint64_t now_us) noexce
       break;
     case E2eVerdict::kStale:
       ++counters_.rx_stale;
+      on_bad_frame(now_us);
       return;
     case E2eVerdict::kBadCrc:
     case E2eVerdict::kBadLength:
@@ -238,6 +246,7 @@ void DeviceNode::on_frame(const proto::CanFrame& f, std::uint64_t now_us) noexce
     case E2eVerdict::kStaleEcho:
     case E2eVerdict::kDropped:
       ++counters_.rx_bad;  // CounterCheck returns none of the box-side kinds
+      on_bad_frame(now_us);
       return;
   }
   if (!cycle_accepted(v.cycle)) {
@@ -274,6 +283,22 @@ void DeviceNode::on_frame(const proto::CanFrame& f, std::uint64_t now_us) noexce
   }
   last_cmd_us_ = at;
   send_state(v.cycle, at, true);
+}
+
+void DeviceNode::on_bad_frame(std::uint64_t now_us) noexcept {
+  // A conforming node does nothing more: discarded and counted, it neither
+  // makes the node safe nor counts as the box talking (CONTROL_SPEC 7).
+  const std::uint64_t at = std::max(now_us, t_us_);
+  if (cfg_.bad.safe_on_bad_frame) {
+    latch_safe();
+  }
+  if (cfg_.bad.bad_frame_talks) {
+    heard_ = true;
+    last_heard_us_ = at;  // no free-running states
+    if (have_cmd_) {
+      last_cmd_us_ = at;  // feeds the watchdog
+    }
+  }
 }
 
 void DeviceNode::send_state(std::uint32_t echo, std::uint64_t stamp_us, bool answer) noexcept {

@@ -127,6 +127,15 @@ struct NodeMisbehaviour {
   bool no_wrench_bound = false;
   /// Bounds the wrench and its rate but never reports Limited = 1.
   bool no_limited_bit = false;
+  /// Bounds the force and its rate but not the yaw torque: the torque is
+  /// applied as commanded, at once (Limited only when the force is bounded).
+  bool no_torque_bound = false;
+  /// A command failing CRC or the alive counter makes the node safe (latched,
+  /// as its watchdog): a bad frame is taken for the box's failure.
+  bool safe_on_bad_frame = false;
+  /// A command failing CRC or the alive counter counts as "the box talking":
+  /// it feeds the node watchdog and stops the free-running states.
+  bool bad_frame_talks = false;
 };
 
 /// The device's own bounds on the wrench it applies (CONTROL_SPEC 7). A value
@@ -263,8 +272,9 @@ class DeviceNode {
   void go_safe() noexcept;
   void latch_safe() noexcept;  // go_safe() and wait for Enable = 0
   bool cycle_accepted(std::uint32_t cycle) const noexcept;
-  void apply_bounded(const Vec4& target) noexcept;  // the limits' target of a command
-  void slew(double h_s) noexcept;                   // the applied wrench toward it, at the rates
+  void on_bad_frame(std::uint64_t now_us) noexcept;  // counted; what the misbehaviours do with it
+  void apply_bounded(const Vec4& target) noexcept;   // the limits' target of a command
+  void slew(double h_s) noexcept;                    // the applied wrench toward it, at the rates
 
   NodeRole role_;
   NodeConfig cfg_;

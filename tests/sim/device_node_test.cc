@@ -115,6 +115,26 @@ class Driver {
     return drain();
   }
 
+  /// One period with an intact frame carrying alive counter `ctr` (the next
+  /// Cycle): a repeat of the last counter is stale, a jump beyond
+  /// max_counter_step is bad. The Driver's own counter continues after `ctr`.
+  std::vector<proto::StateView> send_counter(bool enable, const Vec4& wrench, std::uint8_t ctr) {
+    now_us_ += kPeriodUs;
+    node_->advance_to(now_us_);
+    proto::CommandView c;
+    c.enable = enable;
+    c.box_state = enable ? State::kActive : State::kIdle;
+    c.cycle = ++cycle_;
+    c.wrench = wrench;
+    CanFrame f;
+    proto::encode_command(cmd_msg_, c, ctr, &f);
+    counter_ = static_cast<std::uint8_t>(ctr + 1U);
+    f.timestamp_us = now_us_;
+    node_->on_frame(f, now_us_);
+    return drain();  // the free-running frame of this period too
+  }
+  std::uint8_t last_counter() const { return static_cast<std::uint8_t>(counter_ - 1U); }
+
   /// Silence (no frame) for n periods; returns what the node sent.
   std::vector<proto::StateView> silent(int n) {
     std::vector<proto::StateView> out;
@@ -296,6 +316,37 @@ TEST_P(RoleTest, BadFramesAreDiscardedAndNeitherMakeItSafeNorCountAsTheBoxTalkin
   }
   EXPECT_TRUE(d.node().watchdog_expired()) << "bad frames fed the node watchdog";
   EXPECT_EQ(d.node().counters().watchdog_trips, 1U);
+}
+
+TEST_P(RoleTest, CounterJumpsAndRepeatsAreBadFramesToo) {
+  // What cutbox-conformance sends in its phase bad: a counter jumping by
+  // max_counter_step + 1 (the check resynchronises, so each one jumps again) and
+  // the last counter repeated; neither answered, the node free-runs, its
+  // watchdog runs from the last good command.
+  Driver d(GetParam());
+  (void)d.send(false);
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  const std::uint32_t last = d.cycle();
+  std::vector<proto::StateView> seen;
+  for (int i = 0; i < 10; ++i) {
+    // Even: a jump by max_counter_step + 1 = 4; odd: that counter again.
+    const auto ctr = static_cast<std::uint8_t>(i % 2 == 0 ? d.last_counter() + 4U : d.last_counter());
+    const std::vector<proto::StateView> s = d.send_counter(true, kW, ctr);
+    seen.insert(seen.end(), s.begin(), s.end());
+  }
+  EXPECT_EQ(d.node().counters().rx_valid, 2U);
+  EXPECT_EQ(d.node().counters().rx_bad, 5U);    // the jumps
+  EXPECT_EQ(d.node().counters().rx_stale, 5U);  // the repeats
+  EXPECT_GE(seen.size(), 8U) << "free-running from 2 periods after the last good command";
+  for (const proto::StateView& v : seen) {
+    EXPECT_EQ(v.echo_cycle, last) << "a bad frame was answered";
+    EXPECT_TRUE(v.enabled) << "a bad frame made the node safe";
+  }
+  EXPECT_FALSE(d.node().watchdog_expired());
+  for (int i = 0; i < 15 && !d.node().watchdog_expired(); ++i) {
+    (void)d.send_counter(true, kW, d.last_counter());
+  }
+  EXPECT_TRUE(d.node().watchdog_expired()) << "repeated counters fed the node watchdog";
 }
 
 // ---------------------------------------------------------------- Cycle
@@ -493,6 +544,55 @@ TEST_P(RoleTest, NoLimitedBitBoundsButNeverReportsIt) {
   EXPECT_TRUE(d.node().limited());  // it did bound
   EXPECT_NEAR(d.applied_force(), lim.force_N, 1e-9);
   EXPECT_EQ(d.node().counters().tx_limited, 0U);
+}
+
+TEST_P(RoleTest, NoTorqueBoundBoundsTheForceButAppliesTheTorque) {
+  sim::NodeMisbehaviour bad;
+  bad.no_torque_bound = true;
+  Driver d(GetParam(), config(bad));
+  const sim::NodeLimits lim = sim::default_limits(GetParam());
+  (void)d.send(false);
+  // Torque alone at twice its limit: applied at once, Limited never set.
+  const proto::StateView a = d.answer(d.send(true, Vec4(0.0, 0.0, 0.0, 2.0 * lim.torque_Nm)));
+  EXPECT_TRUE(a.enabled);
+  EXPECT_FALSE(a.limited);
+  d.settle();
+  EXPECT_NEAR(d.node().applied_wrench()(3), 2.0 * lim.torque_Nm, 1e-12);
+  // The force is still bounded (and so sets Limited): only a torque-only probe tells.
+  for (int i = 0; i < 100; ++i) {
+    EXPECT_TRUE(d.answer(d.send(true, Vec4(2.0 * lim.force_N, 0.0, 0.0, 0.0))).limited);
+  }
+  EXPECT_NEAR(d.applied_force(), lim.force_N, 1e-9);
+}
+
+TEST_P(RoleTest, SafeOnBadFrameLatchesSafeOnOneBadFrame) {
+  sim::NodeMisbehaviour bad;
+  bad.safe_on_bad_frame = true;
+  Driver d(GetParam(), config(bad));
+  (void)d.send(false);
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  EXPECT_TRUE(d.send_bad_crc(true, kW).empty());
+  EXPECT_FALSE(d.node().applying()) << "one bad frame made it safe (the misbehaviour)";
+  EXPECT_TRUE(d.node().needs_disable());
+  EXPECT_FALSE(d.node().watchdog_expired());
+  EXPECT_FALSE(d.answer(d.send(true, kW)).enabled) << "latched: Enable = 0 first";
+}
+
+TEST_P(RoleTest, BadFrameTalksStopsFreeRunningAndFeedsItsWatchdog) {
+  sim::NodeMisbehaviour bad;
+  bad.bad_frame_talks = true;
+  Driver d(GetParam(), config(bad));
+  (void)d.send(false);
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  const std::uint32_t free_before = d.node().counters().tx_free_run;
+  std::size_t seen = 0;
+  for (int i = 0; i < 3 * static_cast<int>(kWatchdogMs); ++i) {  // 3 watchdogs of bad frames only
+    seen += d.send_bad_crc(true, kW).size();
+  }
+  EXPECT_EQ(seen, 0U) << "no free-running states: the bad frames count as the box talking";
+  EXPECT_EQ(d.node().counters().tx_free_run, free_before);
+  EXPECT_FALSE(d.node().watchdog_expired()) << "the bad frames fed the watchdog";
+  EXPECT_TRUE(d.node().applying());
 }
 
 INSTANTIATE_TEST_SUITE_P(Roles, RoleTest, ::testing::Values(NodeRole::kMaster, NodeRole::kSlave),
