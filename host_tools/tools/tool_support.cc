@@ -1,9 +1,11 @@
 #include "tools/tool_support.h"
 
 #include <algorithm>
+#include <array>
 #include <cctype>
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
@@ -73,6 +75,9 @@ constexpr Misbehaviour kMisbehaviours[] = {
     {"old_cycle", &sim::NodeMisbehaviour::old_cycle},
     {"no_wrench_bound", &sim::NodeMisbehaviour::no_wrench_bound},
     {"no_limited_bit", &sim::NodeMisbehaviour::no_limited_bit},
+    {"no_torque_bound", &sim::NodeMisbehaviour::no_torque_bound},
+    {"safe_on_bad_frame", &sim::NodeMisbehaviour::safe_on_bad_frame},
+    {"bad_frame_talks", &sim::NodeMisbehaviour::bad_frame_talks},
 };
 
 const proto::ValueTable* find_table(const char* table) noexcept {
@@ -159,6 +164,41 @@ std::uint32_t default_node_watchdog_ms(const Params& p) noexcept {
     wd_ms = std::min(wd_ms, kNodeWatchdogMaxMs);
   }
   return wd_ms;
+}
+
+std::vector<std::string> node_limits_outside_envelope(sim::NodeRole role, const sim::NodeLimits& limits) {
+  const bool master = role == sim::NodeRole::kMaster;
+  struct Item {
+    const char* what;
+    double value;
+    const char* unit;
+    const char* key;
+  };
+  const std::array<Item, 4> items = {{
+      {"force limit", limits.force_N, "N", master ? "limits.F_m_max_N" : "limits.F_s_max_N"},
+      {"torque limit", limits.torque_Nm, "Nm", master ? "limits.M_m_max_Nm" : "limits.M_s_max_Nm"},
+      {"force rate limit", limits.force_rate_N_per_s, "N/s",
+       master ? "limits.F_m_rate_max_Nps" : "limits.F_s_rate_max_Nps"},
+      {"torque rate limit", limits.torque_rate_Nm_per_s, "Nm/s",
+       master ? "limits.M_m_rate_max_Nmps" : "limits.M_s_rate_max_Nmps"},
+  }};
+  std::vector<std::string> out;
+  for (const Item& it : items) {
+    const EnvelopeRow* row = nullptr;
+    for (std::size_t i = 0; i < kEnvelopeCount && row == nullptr; ++i) {
+      row = std::strcmp(kEnvelope[i].key, it.key) == 0 ? &kEnvelope[i] : nullptr;
+    }
+    char b[256];
+    if (row == nullptr) {  // fail closed: a bound the tool cannot find is not met
+      std::snprintf(b, sizeof b, "%s %.6g %s: no row %s in the envelope", it.what, it.value, it.unit, it.key);
+      out.emplace_back(b);
+    } else if (!(it.value <= row->max)) {
+      std::snprintf(b, sizeof b, "%s %.6g %s above the envelope's %.6g %s (%s)", it.what, it.value, it.unit, row->max,
+                    it.unit, it.key);
+      out.emplace_back(b);
+    }
+  }
+  return out;
 }
 
 const char* value_name(const char* table, std::int64_t value) noexcept {

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "cutbox/core_io.h"
 #include "cutbox/params_generated.h"
@@ -53,6 +54,17 @@ bool load_params(const ParamsChoice& choice, LoadedParams* out, std::string* err
 /// The box timeout is the larger of watchdog.master_timeout_ms and slave_timeout_ms.
 std::uint32_t default_node_watchdog_ms(const Params& p) noexcept;
 
+/// A node's declared limits against the safety envelope of a cell image
+/// (firmware/src/envelope.cc, docs/envelope.md): while its watchdog runs a node
+/// applies the last command bounded by its own limits, and the envelope's travel
+/// derivations assume those are at most the box's output bounds for its role
+/// (limits.F_m_max_N, M_m_max_Nm, F_m_rate_max_Nps, M_m_rate_max_Nmps for the
+/// master; F_s_..., M_s_... for the slave). One line per limit above its bound,
+/// naming the value, the bound and the row ("force limit 60 N above the
+/// envelope's 50 N (limits.F_s_max_N)"); empty when every one is inside. A row
+/// missing from the envelope is a violation (fail closed).
+std::vector<std::string> node_limits_outside_envelope(sim::NodeRole role, const sim::NodeLimits& limits);
+
 // ----------------------------------------------------------------- names
 
 /// The name of `value` in the protocol's value table `table` ("State",
@@ -72,7 +84,9 @@ bool parse_double(const char* s, double lo, double hi, double* out) noexcept;
 
 /// Parses a comma-separated list of NodeMisbehaviour names ("ignore_hold",
 /// "lie_enabled", "ignore_watchdog", "bad_crc", "frozen_counter", "wrong_echo", "no_free_run",
-/// "classic_frames", "short_frames", "flip_wrench_sign", "unwrapped_yaw").
+/// "classic_frames", "short_frames", "flip_wrench_sign", "unwrapped_yaw", and
+/// the contract's: "resume_without_disable", "old_cycle", "no_wrench_bound",
+/// "no_limited_bit", "no_torque_bound", "safe_on_bad_frame", "bad_frame_talks").
 /// False with *error naming the unknown one.
 bool parse_misbehaviour(const std::string& list, sim::NodeMisbehaviour* out, std::string* error);
 /// Every misbehaviour name joined with '|'.

@@ -277,5 +277,31 @@ TEST(NodeWatchdog, ACellNodeStopsWithinTheEnvelopeAndNotBeforeTheBox) {
   EXPECT_EQ(tools::default_node_watchdog_ms(p), kNodeWatchdogMaxMs) << "2 x 15 ms clamped to the envelope";
 }
 
+TEST(NodeWatchdog, ACellNodeDeclaresLimitsWithinTheEnvelope) {
+  // cutbox-conformance's 'envelope' check for a cell image: the reference nodes'
+  // limits are inside the envelope's output bounds of their role; one above a
+  // bound is named with its value, the bound and the row.
+  for (const sim::NodeRole role : {sim::NodeRole::kMaster, sim::NodeRole::kSlave}) {
+    EXPECT_TRUE(tools::node_limits_outside_envelope(role, sim::default_limits(role)).empty());
+  }
+  sim::NodeLimits m = sim::default_limits(sim::NodeRole::kMaster);
+  m.force_N = 15.5;
+  const std::vector<std::string> vm = tools::node_limits_outside_envelope(sim::NodeRole::kMaster, m);
+  ASSERT_EQ(vm.size(), 1U);
+  EXPECT_EQ(vm[0], "force limit 15.5 N above the envelope's 15 N (limits.F_m_max_N)");
+  sim::NodeLimits s = sim::default_limits(sim::NodeRole::kSlave);
+  s.force_N = kEnvSlaveForceMaxN + 10.0;
+  s.torque_Nm = 6.0;
+  s.torque_rate_Nm_per_s = 1000.0;
+  const std::vector<std::string> vs = tools::node_limits_outside_envelope(sim::NodeRole::kSlave, s);
+  ASSERT_EQ(vs.size(), 3U);
+  EXPECT_EQ(vs[0], "force limit 60 N above the envelope's 50 N (limits.F_s_max_N)");
+  EXPECT_EQ(vs[1], "torque limit 6 Nm above the envelope's 5 Nm (limits.M_s_max_Nm)");
+  EXPECT_EQ(vs[2], "torque rate limit 1000 Nm/s above the envelope's 500 Nm/s (limits.M_s_rate_max_Nmps)");
+  // The slave's 40 N is inside its own bound but not the master's.
+  EXPECT_FALSE(
+      tools::node_limits_outside_envelope(sim::NodeRole::kMaster, sim::default_limits(sim::NodeRole::kSlave)).empty());
+}
+
 }  // namespace
 }  // namespace cutbox
