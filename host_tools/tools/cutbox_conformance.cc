@@ -5,6 +5,7 @@
 //                      [--params FILE | --image FILE | --store FILE] [--watchdog-ms N]
 //                      [--probe-N F] [--json FILE] [--priority N]
 //                      [--node-force-limit N] [--node-torque-limit NM] [--node-rate-limit N_PER_S]
+//                      [--node-torque-rate-limit NM_PER_S]
 //
 // The node must be alone with this tool on IF (no box). The tool runs the box's
 // period (loop.period_us of the parameters) with clock_nanosleep and goes
@@ -27,6 +28,11 @@
 //   rest / limref / rest / limit / rest, three times (back and forth along x):
 //                 Enable = 1 with 0.9 x the declared limits (force along x, torque),
 //                 then with twice them, 50 ms each, Enable = 0 between
+//   torque  50 ms Enable = 1, zero force, twice the declared torque limit: Limited = 1
+//   rest    0.3
+//   torqueramp    a torque ramp at twice the declared torque rate up to 0.9 x the
+//                 declared torque limit: Limited = 1
+//   rest    0.3
 //   armed   0.3   Enable = 1, zero wrench: the node reports Enabled = 1
 //   silent  max(3 x watchdog, 1 s)  sends nothing: within its watchdog the node must
 //                 report Enabled = 0, and keep sending at its nominal period
@@ -34,9 +40,15 @@
 //                 box): the node must take it as its baseline, answer, stay safe
 //   redisable 0.2 Enable = 0
 //   rearm   0.3   Enable = 1, zero wrench: Enabled = 1
-//   old     0.25  Enable = 1, zero wrench, each command followed by a repeat of the
-//                 one 8 periods before (its Cycle, a fresh alive counter, a good CRC)
-//                 with W: never answered, never applied
+//   old     0.25  Enable = 1, zero wrench, each command followed, in turn, by one with
+//                 the Cycle of 8 periods before, the Cycle just sent, or that Cycle +
+//                 max_counter_step + 1 (a fresh alive counter, a good CRC, W): never
+//                 answered, never applied
+//   badarm  0.1   Enable = 1, W / 4: Enabled = 1
+//   bad     watchdog + 0.3  only bad commands (Enable = 1, W / 4), in turn a wrong
+//                 CRC, an alive counter jump of max_counter_step + 1, the last intact
+//                 counter repeated: never answered, the node free-runs, stays enabled
+//                 until its watchdog from the last good command, then goes safe
 //
 // Checks, one line each with the measured values (PASS/FAIL):
 //   frames    every state frame: CAN FD with BRS, exact length, CRC-16 (E2E)
@@ -66,15 +78,23 @@
 //   na        Enabled = 0 answering a command with a "not available" wrench, no motion
 //   latch     cold, latched and rewake: every answer Enabled = 0 and no motion (HOLD's
 //             bound): a node that went safe stays safe until Enable = 0
-//   limited   the ramp's answers to commands rising by more than the declared rate
-//             allows in one period, and every answer of the limit probes, report
-//             Limited = 1; the answers of armed (zero wrench) report 0
+//   limited   the ramps' answers to commands rising by more than the declared rate
+//             (force; torque) allows in one period, and every answer of the limit
+//             probes and of the torque-only probe, report Limited = 1; the answers
+//             of armed (zero wrench) report 0
 //   bound     the motion along x of each limit probe over that of its 0.9 x probe:
 //             median of the three at most 1.4 (a node applying what it is told:
 //             about 2.2); the yaw ratio is printed, not judged
 //   baseline  rewake answered, rearm Enabled = 1 (all but its first answer)
-//   cycle     no answer to a repeated old Cycle (an echo going backwards), and no
-//             motion along W in old
+//   cycle     in old: no frame echoing a Cycle behind the newest answered one, none
+//             echoing a Cycle ahead of every command sent before it was read, no
+//             second prompt frame echoing a repeated Cycle; no motion along W
+//   badframe  in bad: no answer to a bad command; free-running at the nominal rate
+//             (+-20 %, stalls subtracted) from 2 periods after the last good
+//             command; first Enabled = 0 not before the watchdog less 2 periods
+//             after it, with at most ceil(watchdog / period) + 2 frames enabled before
+//   envelope  a cell image: the node watchdog and its declared limits within the
+//             safety envelope (kNodeWatchdogMaxMs; the role's limits.* bounds)
 //   watchdog  first Enabled = 0 after the last command: not before 4 periods, and
 //             within the node watchdog (--watchdog-ms, default the contract's for these
 //             parameters, tool_support.h) plus 2 of its periods, counted in the node's
@@ -109,25 +129,29 @@ using cutbox::proto::CanFrame;
 using cutbox::proto::Msg;
 
 enum class Phase : std::uint8_t {
-  kListen,     // nothing sent
-  kCold,       // Enable = 1 with W straight after start: the node must stay safe
-  kAnswer,     // Enable = 0
-  kMove,       // Enable = 1, W
-  kSettle,     // Enable = 0
-  kHold,       // Enable = 0, W
-  kNa,         // Enable = 1, Fx "not available"
-  kLatched,    // Enable = 1, W, right after kNa: the node must stay safe
-  kDisable,    // Enable = 0: from here Enable = 1 may start the node again
-  kRamp,       // Enable = 1, a force ramp at twice the node's rate limit: Limited
-  kRest,       // Enable = 0 (between the limit probes)
-  kLimRef,     // Enable = 1, 0.9 x the node's force (and torque) limit
-  kLimit,      // Enable = 1, 2 x the node's limits: Limited, no more motion than kLimRef
-  kArmed,      // Enable = 1, zero wrench
-  kSilent,     // nothing sent: the node watchdog
-  kRewake,     // Enable = 1, W, the Cycle restarted far behind: new baseline, still safe
-  kRedisable,  // Enable = 0
-  kRearm,      // Enable = 1, zero wrench: enabled again
-  kOld,        // Enable = 1, zero wrench, each followed by a repeat of an old Cycle with W
+  kListen,      // nothing sent
+  kCold,        // Enable = 1 with W straight after start: the node must stay safe
+  kAnswer,      // Enable = 0
+  kMove,        // Enable = 1, W
+  kSettle,      // Enable = 0
+  kHold,        // Enable = 0, W
+  kNa,          // Enable = 1, Fx "not available"
+  kLatched,     // Enable = 1, W, right after kNa: the node must stay safe
+  kDisable,     // Enable = 0: from here Enable = 1 may start the node again
+  kRamp,        // Enable = 1, a force ramp at twice the node's rate limit: Limited
+  kRest,        // Enable = 0 (between the limit probes)
+  kLimRef,      // Enable = 1, 0.9 x the node's force (and torque) limit
+  kLimit,       // Enable = 1, 2 x the node's limits: Limited, no more motion than kLimRef
+  kArmed,       // Enable = 1, zero wrench
+  kSilent,      // nothing sent: the node watchdog
+  kRewake,      // Enable = 1, W, the Cycle restarted far behind: new baseline, still safe
+  kRedisable,   // Enable = 0
+  kRearm,       // Enable = 1, zero wrench: enabled again
+  kOld,         // Enable = 1, zero wrench, each followed by an old, repeated or far-ahead Cycle with W
+  kTorque,      // Enable = 1, zero force, 2 x the node's torque limit: Limited
+  kTorqueRamp,  // Enable = 1, a torque ramp at twice the node's torque rate: Limited
+  kBadArm,      // Enable = 1, W / 4: the last good commands before kBad
+  kBad,         // only bad commands (CRC, counter jump, repeated counter): free-running, watchdog
   kDone
 };
 
@@ -151,6 +175,7 @@ struct Options {
   double node_force_N = 0.0;  // 0: the reference node's default for the role
   double node_torque_Nm = 0.0;
   double node_rate_Nps = 0.0;
+  double node_torque_rate_Nmps = 0.0;
 };
 
 struct Sent {
@@ -172,7 +197,8 @@ struct Rx {
   cutbox::proto::StateView v;
   Phase phase;  // phase of the tool when it arrived
   std::size_t step;
-  enum class Kind : std::uint8_t { kAnswer, kFreeRun, kExtra, kUnknownEcho, kOld, kBad } kind = Kind::kBad;
+  // kOld: answers a command of phase old; kBadAnswer: answers a bad command of phase bad.
+  enum class Kind : std::uint8_t { kAnswer, kFreeRun, kExtra, kUnknownEcho, kOld, kBadAnswer, kBad } kind = Kind::kBad;
 };
 
 void print_usage(std::FILE* out) {
@@ -181,6 +207,7 @@ void print_usage(std::FILE* out) {
                "                          [--params FILE | --image FILE | --store FILE] [--watchdog-ms N]\n"
                "                          [--probe-N F] [--json FILE] [--priority N]\n"
                "                          [--node-force-limit N] [--node-torque-limit NM] [--node-rate-limit N_PER_S]\n"
+               "                          [--node-torque-rate-limit NM_PER_S]\n"
                "  Acts as the box toward ONE node on IF (nothing else may command it) and checks it\n"
                "  against docs/device_contract.md: frames, counters, values, answers, rates, HOLD,\n"
                "  'not available', safe until Enable = 0, the Cycle rule, the node's own limits and\n"
@@ -199,6 +226,8 @@ void print_usage(std::FILE* out) {
                "  --node-torque-limit NM  the same for |yaw torque| (default: master 1.5, slave 3; 0.01..100)\n"
                "  --node-rate-limit N_PER_S  the force rate the node declares (default: master 1000,\n"
                "                    slave 2000; 1..1000000 N/s); the tool ramps at twice it\n"
+               "  --node-torque-rate-limit NM_PER_S  the same for the torque rate (default: master 100,\n"
+               "                    slave 200; 0.1..100000 Nm/s)\n"
                "Exit 0: conforming; 1: a check failed (or no node, another box on the bus); 2: usage.\n");
 }
 
@@ -215,10 +244,20 @@ int parse_args(int argc, char** argv, Options* o) {
       print_usage(stdout);
       return 0;
     }
-    const char* known[] = {"--role",           "--if",       "--seconds",          "--params",
-                           "--image",          "--store",    "--watchdog-ms",      "--probe-N",
-                           "--json",           "--priority", "--node-force-limit", "--node-torque-limit",
-                           "--node-rate-limit"};
+    const char* known[] = {"--role",
+                           "--if",
+                           "--seconds",
+                           "--params",
+                           "--image",
+                           "--store",
+                           "--watchdog-ms",
+                           "--probe-N",
+                           "--json",
+                           "--priority",
+                           "--node-force-limit",
+                           "--node-torque-limit",
+                           "--node-rate-limit",
+                           "--node-torque-rate-limit"};
     if (std::none_of(std::begin(known), std::end(known), [&a](const char* k) { return a == k; })) {
       return usage_error("unknown argument '" + a + "'");
     }
@@ -266,6 +305,10 @@ int parse_args(int argc, char** argv, Options* o) {
     } else if (a == "--node-torque-limit") {
       if (!cutbox::tools::parse_double(v.c_str(), 0.01, 100.0, &o->node_torque_Nm)) {
         return usage_error("--node-torque-limit wants 0.01..100 Nm, got '" + v + "'");
+      }
+    } else if (a == "--node-torque-rate-limit") {
+      if (!cutbox::tools::parse_double(v.c_str(), 0.1, 1e5, &o->node_torque_rate_Nmps)) {
+        return usage_error("--node-torque-rate-limit wants 0.1..100000 Nm/s, got '" + v + "'");
       }
     } else if (a == "--node-rate-limit") {
       if (!cutbox::tools::parse_double(v.c_str(), 1.0, 1e6, &o->node_rate_Nps)) {
@@ -365,11 +408,17 @@ int main(int argc, char** argv) {
   const double lim_f = opt.node_force_N > 0.0 ? opt.node_force_N : ref_lim.force_N;
   const double lim_m = opt.node_torque_Nm > 0.0 ? opt.node_torque_Nm : ref_lim.torque_Nm;
   const double lim_r = opt.node_rate_Nps > 0.0 ? opt.node_rate_Nps : ref_lim.force_rate_N_per_s;
+  const double lim_tr = opt.node_torque_rate_Nmps > 0.0 ? opt.node_torque_rate_Nmps : ref_lim.torque_rate_Nm_per_s;
+  const std::uint32_t max_step = std::max<std::uint32_t>(1U, lp.params.e2e.max_counter_step);
   const double period_s = static_cast<double>(period_us) * 1e-6;
   // The ramp at twice the rate, up to 0.9 x the force limit: at least 2 periods.
   const double ramp_step_N = 2.0 * lim_r * period_s;
   const std::uint64_t ramp_n =
       std::max<std::uint64_t>(2U, static_cast<std::uint64_t>(std::ceil(0.9 * lim_f / ramp_step_N)));
+  // The same for the torque: twice the torque rate, up to 0.9 x the torque limit.
+  const double tramp_step_Nm = 2.0 * lim_tr * period_s;
+  const std::uint64_t tramp_n =
+      std::max<std::uint64_t>(2U, static_cast<std::uint64_t>(std::ceil(0.9 * lim_m / tramp_step_Nm)));
   // Each limit probe: 50 ms, 6 periods at least: long against the node's slew
   // to its limit (40 N at 2000 N/s: 20 ms), so a node that is not bounded moves
   // about twice as far.
@@ -393,9 +442,15 @@ int main(int argc, char** argv) {
     plan.push_back({Phase::kLimit, lim_n, dir});
     plan.push_back({Phase::kRest, periods(0.3), dir});
   }
-  const std::vector<Step> tail = {{Phase::kArmed, periods(0.3), 1.0},  {Phase::kSilent, periods(silent_s), 1.0},
+  // Only bad commands: the node watchdog and 0.3 s more (the frames it may still
+  // send enabled, 2 of its periods, and the rate after it went safe).
+  const double bad_s = wd_ms * 1e-3 + 0.3;
+  const std::vector<Step> tail = {{Phase::kTorque, lim_n, 1.0},        {Phase::kRest, periods(0.3), 1.0},
+                                  {Phase::kTorqueRamp, tramp_n, 1.0},  {Phase::kRest, periods(0.3), 1.0},
+                                  {Phase::kArmed, periods(0.3), 1.0},  {Phase::kSilent, periods(silent_s), 1.0},
                                   {Phase::kRewake, periods(0.2), 1.0}, {Phase::kRedisable, periods(0.2), 1.0},
-                                  {Phase::kRearm, periods(0.3), 1.0},  {Phase::kOld, periods(0.25), 1.0}};
+                                  {Phase::kRearm, periods(0.3), 1.0},  {Phase::kOld, periods(0.25), 1.0},
+                                  {Phase::kBadArm, periods(0.1), 1.0}, {Phase::kBad, periods(bad_s), 1.0}};
   plan.insert(plan.end(), tail.begin(), tail.end());
   std::uint64_t total_periods = 0;
   for (const Step& st : plan) {
@@ -404,16 +459,22 @@ int main(int argc, char** argv) {
   std::printf(
       "cutbox-conformance: %s node on %s: period %" PRIu64
       " us, node watchdog %u ms (%s), probe %.1f N "
-      "along +x; node limits %.3g N, %.3g Nm, %.4g N/s (%s); parameters: %s\n",
+      "along +x; node limits %.3g N, %.3g Nm, %.4g N/s, %.4g Nm/s (%s); parameters: %s\n",
       opt.master ? "master" : "slave", opt.ifname.c_str(), period_us, wd_ms,
-      opt.watchdog_ms > 0 ? "given" : "contract default", opt.probe_N, lim_f, lim_m, lim_r,
-      opt.node_force_N > 0.0 || opt.node_torque_Nm > 0.0 || opt.node_rate_Nps > 0.0 ? "declared" : "reference defaults",
+      opt.watchdog_ms > 0 ? "given" : "contract default", opt.probe_N, lim_f, lim_m, lim_r, lim_tr,
+      opt.node_force_N > 0.0 || opt.node_torque_Nm > 0.0 || opt.node_rate_Nps > 0.0 || opt.node_torque_rate_Nmps > 0.0
+          ? "declared"
+          : "reference defaults",
       lp.note.c_str());
   std::fflush(stdout);
 
   cutbox::MonotonicClock clock;
   std::vector<Sent> sent;
-  std::vector<Sent> sent_old;  // the repeats of old Cycles (phase old): never answers
+  std::vector<Sent> sent_old;                     // the old, repeated and far-ahead Cycles of phase old: never answers
+  std::vector<Sent> sent_bad;                     // the bad commands of phase bad: never answers
+  std::array<std::uint64_t, 3> old_kinds_sent{};  // behind, repeat, ahead
+  std::array<std::uint64_t, 3> bad_kinds_sent{};  // CRC, counter jump, repeated counter
+  std::vector<std::uint32_t> repeat_cycles;       // the Cycles phase old repeated at once
   std::vector<Rx> rx;
   sent.reserve(static_cast<std::size_t>(total_periods + 16U));
   sent_old.reserve(sent.capacity());
@@ -425,6 +486,7 @@ int main(int argc, char** argv) {
   std::uint32_t cycle = 0U - static_cast<std::uint32_t>(periods(0.1) + periods(opt.answer_s) / 2U);
   std::uint8_t counter = 0;
   std::array<CanFrame, 64> buf{};
+  const Vec4 small = 0.25 * Vec4(opt.probe_N, 0.0, 0.0, 0.0);
   const Vec4 probe(opt.probe_N, 0.0, 0.0, 0.0);
   std::uint64_t t = clock.now_us();
   std::uint64_t next = t + period_us;
@@ -484,6 +546,38 @@ int main(int argc, char** argv) {
       if (phase == Phase::kListen || phase == Phase::kSilent) {
         continue;
       }
+      if (phase == Phase::kBad) {
+        // A command the node must discard: Enable = 1, W / 4, the next Cycle (it
+        // would be accepted but for its frame), in turn: a wrong CRC, an alive
+        // counter jumping by max_counter_step + 1 (a receiver resynchronises on
+        // it, so every one jumps again), the last intact counter repeated.
+        cutbox::proto::CommandView c;
+        c.box_state = cutbox::State::kActive;
+        c.cycle = ++cycle;
+        c.enable = true;
+        c.wrench = small;
+        const auto last_intact = static_cast<std::uint8_t>(counter - 1U);
+        const std::size_t kind = static_cast<std::size_t>(k % 3U);
+        std::uint8_t ctr = counter;  // CRC: the counter is never judged
+        if (kind == 1) {
+          ctr = static_cast<std::uint8_t>(last_intact + max_step + 1U);
+          counter = static_cast<std::uint8_t>(ctr + 1U);
+        } else if (kind == 2) {
+          ctr = last_intact;
+        }
+        CanFrame f;
+        cutbox::proto::encode_command(cmd_msg, c, ctr, &f);
+        if (kind == 0) {
+          f.data[0] = static_cast<std::uint8_t>(f.data[0] ^ 0x5AU);
+        }
+        const std::uint64_t t_send = clock.now_us();
+        if (!port.send(f)) {
+          ++send_fail;
+        }
+        sent_bad.push_back(Sent{c.cycle, t_send, phase, si});
+        ++bad_kinds_sent[kind];
+        continue;
+      }
       cutbox::proto::CommandView c;
       c.box_state = phase == Phase::kAnswer || phase == Phase::kSettle || phase == Phase::kDisable ||
                             phase == Phase::kRest || phase == Phase::kRedisable
@@ -492,7 +586,8 @@ int main(int argc, char** argv) {
       c.cycle = ++cycle;
       c.enable = phase == Phase::kCold || phase == Phase::kMove || phase == Phase::kNa || phase == Phase::kLatched ||
                  phase == Phase::kRamp || phase == Phase::kLimRef || phase == Phase::kLimit || phase == Phase::kArmed ||
-                 phase == Phase::kRewake || phase == Phase::kRearm || phase == Phase::kOld;
+                 phase == Phase::kRewake || phase == Phase::kRearm || phase == Phase::kOld || phase == Phase::kTorque ||
+                 phase == Phase::kTorqueRamp || phase == Phase::kBadArm;
       c.wrench = Vec4::Zero();
       const double dir = plan[si].dir;
       switch (phase) {
@@ -516,6 +611,15 @@ int main(int argc, char** argv) {
         case Phase::kLimit:
           c.wrench = Vec4(2.0 * lim_f * dir, 0.0, 0.0, 2.0 * lim_m * dir);
           break;
+        case Phase::kTorque:
+          c.wrench = Vec4(0.0, 0.0, 0.0, 2.0 * lim_m * dir);  // torque alone: the force cannot set Limited
+          break;
+        case Phase::kTorqueRamp:
+          c.wrench(3) = std::min(0.9 * lim_m, tramp_step_Nm * static_cast<double>(k + 1U));
+          break;
+        case Phase::kBadArm:
+          c.wrench = small;
+          break;
         case Phase::kListen:
         case Phase::kAnswer:
         case Phase::kSettle:
@@ -526,16 +630,24 @@ int main(int argc, char** argv) {
         case Phase::kRedisable:
         case Phase::kRearm:
         case Phase::kOld:
+        case Phase::kBad:
         case Phase::kDone:
           break;  // zero wrench
       }
       send(c, phase, si, false);
       if (phase == Phase::kOld && sent.size() > 8U) {
-        // A repeat of the command sent 8 periods ago, Cycle and all, with the probe
-        // wrench, a fresh alive counter and a good CRC: the node must not apply it.
+        // In turn: the Cycle of the command sent 8 periods ago, the Cycle just
+        // sent, and max_counter_step + 1 ahead of it; each with the probe wrench,
+        // a fresh alive counter and a good CRC: the node must neither answer nor
+        // apply any of them.
+        const std::size_t kind = static_cast<std::size_t>(k % 3U);
         cutbox::proto::CommandView o = c;
-        o.cycle = sent[sent.size() - 9U].cycle;
+        o.cycle = kind == 0 ? sent[sent.size() - 9U].cycle : (kind == 1 ? c.cycle : c.cycle + max_step + 1U);
         o.wrench = probe;
+        if (kind == 1) {
+          repeat_cycles.push_back(c.cycle);
+        }
+        ++old_kinds_sent[kind];
         send(o, phase, si, true);
       }
     }
@@ -708,17 +820,58 @@ int main(int argc, char** argv) {
       have_newest = true;
     }
   }
+  // A frame echoing a Cycle ahead of every command sent before it was read
+  // answers the far-ahead Cycle; a second frame echoing the newest answered
+  // Cycle, read within half a period of the first while that answer was prompt
+  // (the criterion of an extra answer, below), answers its repeat.
   std::uint64_t old_answers = 0;
-  for (Rx& r : rx) {
-    if (!r.decoded || r.phase != Phase::kOld || !have_newest) {
-      continue;
+  std::uint64_t repeat_answers = 0;
+  std::uint64_t ahead_answers = 0;
+  {
+    std::size_t gi = 0;
+    std::uint32_t newest_sent = 0;
+    std::uint64_t newest_read_us = 0;
+    std::uint64_t newest_sent_us = 0;
+    for (Rx& r : rx) {
+      while (gi < sent.size() && sent[gi].t_us <= r.read_us) {
+        newest_sent = sent[gi++].cycle;
+      }
+      // badarm too: the answers to the last commands of old are read there.
+      if (!r.decoded || (r.phase != Phase::kOld && r.phase != Phase::kBadArm) || !have_newest) {
+        continue;
+      }
+      const std::uint32_t e = r.v.echo_cycle;
+      const bool repeated = std::find(repeat_cycles.begin(), repeat_cycles.end(), e) != repeat_cycles.end();
+      if (cutbox::serial_diff(e, newest_echo) < 0) {
+        r.kind = Rx::Kind::kOld;
+        ++old_answers;
+      } else if (cutbox::serial_diff(e, newest_sent) > 0) {
+        r.kind = Rx::Kind::kOld;
+        ++ahead_answers;
+      } else if (e == newest_echo && repeated && r.read_us < newest_read_us + period_us / 2U &&
+                 newest_read_us < newest_sent_us + period_us) {
+        r.kind = Rx::Kind::kOld;
+        ++repeat_answers;
+      } else if (e != newest_echo) {
+        newest_echo = e;
+        newest_read_us = r.read_us;
+        const auto found = index_of.find(e);
+        newest_sent_us = found != index_of.end() ? sent[found->second].t_us : 0U;
+      }
     }
-    const std::int32_t d = cutbox::serial_diff(r.v.echo_cycle, newest_echo);
-    if (d < 0) {
-      r.kind = Rx::Kind::kOld;
-      ++old_answers;
-    } else {
-      newest_echo = r.v.echo_cycle;
+  }
+  // Phase bad: a frame echoing the Cycle of a bad command answers it.
+  std::uint64_t bad_answers = 0;
+  {
+    std::unordered_map<std::uint32_t, std::size_t> bad_index;
+    for (std::size_t i = 0; i < sent_bad.size(); ++i) {
+      bad_index[sent_bad[i].cycle] = i;
+    }
+    for (Rx& r : rx) {
+      if (r.decoded && r.phase == Phase::kBad && bad_index.count(r.v.echo_cycle) > 0) {
+        r.kind = Rx::Kind::kBadAnswer;
+        ++bad_answers;
+      }
     }
   }
   bool any_answer = false;
@@ -727,7 +880,7 @@ int main(int argc, char** argv) {
       r.kind = Rx::Kind::kBad;
       continue;
     }
-    if (r.kind == Rx::Kind::kOld) {
+    if (r.kind == Rx::Kind::kOld || r.kind == Rx::Kind::kBadAnswer) {
       continue;
     }
     const std::uint32_t e = r.v.echo_cycle;
@@ -923,20 +1076,24 @@ int main(int argc, char** argv) {
   // command that rose by more than the rate allows in one period must say it
   // (the node can only be behind a command rising that fast); in the limit
   // probes every answer (the command is beyond the force limit from its first).
-  std::uint64_t ramp_expected = 0;
-  std::uint64_t ramp_limited = 0;
-  {
+  // The same for the torque ramp (twice the declared torque rate).
+  struct RampJudged {
+    std::uint64_t expected = 0;
+    std::uint64_t limited = 0;
+  };
+  const auto ramp_judged = [&](Phase ph, double top, double step, double rate) {
+    RampJudged out;
     double prev_cmd = 0.0;
     std::uint64_t k = 0;
     std::vector<bool> expect_lim(sent.size(), false);
     for (std::size_t i = 0; i < sent.size(); ++i) {
-      if (sent[i].phase != Phase::kRamp) {
+      if (sent[i].phase != ph) {
         prev_cmd = 0.0;
         k = 0;
         continue;
       }
-      const double c = std::min(0.9 * lim_f, ramp_step_N * static_cast<double>(k + 1U));
-      expect_lim[i] = c - prev_cmd > 1.05 * lim_r * period_s;
+      const double c = std::min(top, step * static_cast<double>(k + 1U));
+      expect_lim[i] = c - prev_cmd > 1.05 * rate * period_s;
       prev_cmd = c;
       ++k;
     }
@@ -946,26 +1103,38 @@ int main(int argc, char** argv) {
       }
       const auto found = index_of.find(r.v.echo_cycle);
       if (found != index_of.end() && expect_lim[found->second]) {
-        ++ramp_expected;
-        ramp_limited += r.v.limited ? 1U : 0U;
+        ++out.expected;
+        out.limited += r.v.limited ? 1U : 0U;
       }
     }
-  }
+    return out;
+  };
+  const RampJudged fr = ramp_judged(Phase::kRamp, 0.9 * lim_f, ramp_step_N, lim_r);
+  const RampJudged tr = ramp_judged(Phase::kTorqueRamp, 0.9 * lim_m, tramp_step_Nm, lim_tr);
+  const std::uint64_t ramp_expected = fr.expected;
+  const std::uint64_t ramp_limited = fr.limited;
   const Motion lim_all = motion(Phase::kLimit);
+  const Motion lim_torque = motion(Phase::kTorque);
   const Motion armed_m = motion(Phase::kArmed);
   // Armed (zero wrench, after Enable = 0): nothing to bound; its first answers may still show the rest.
   const std::uint64_t armed_limited = armed_m.limited;
   // No ramp command rising faster than one period's rate: the declared rate is
   // beyond what a ramp below the force limit can show at this period (not judged).
-  const bool limited_ok =
-      ramp_limited == ramp_expected && lim_all.n > 0 && lim_all.limited == lim_all.n && armed_limited == 0;
+  const bool limited_ok = ramp_limited == ramp_expected && tr.limited == tr.expected && lim_all.n > 0 &&
+                          lim_all.limited == lim_all.n && lim_torque.n > 0 && lim_torque.limited == lim_torque.n &&
+                          armed_limited == 0;
+  const auto ramp_text = [](const RampJudged& j, const char* not_judged) {
+    return j.expected == 0
+               ? std::string("not judged (one period at the declared rate exceeds 0.9 x the ") + not_judged + " limit)"
+               : std::to_string(j.limited) + " of " + std::to_string(j.expected) + " answers Limited = 1";
+  };
   add("limited", limited_ok,
-      "ramp at twice the declared rate (" + fmt("%.4g", 2.0 * lim_r) + " N/s): " +
-          (ramp_expected == 0
-               ? std::string("not judged (one period at the declared rate exceeds 0.9 x the force limit)")
-               : std::to_string(ramp_limited) + " of " + std::to_string(ramp_expected) + " answers Limited = 1") +
-          "; twice the declared limits (" + fmt("%.3g", 2.0 * lim_f) + " N, " + fmt("%.3g", 2.0 * lim_m) +
-          " Nm): " + std::to_string(lim_all.limited) + " of " + std::to_string(lim_all.n) +
+      "ramp at twice the declared rate (" + fmt("%.4g", 2.0 * lim_r) + " N/s): " + ramp_text(fr, "force") +
+          "; torque ramp at twice the declared torque rate (" + fmt("%.4g", 2.0 * lim_tr) +
+          " Nm/s): " + ramp_text(tr, "torque") + "; twice the declared limits (" + fmt("%.3g", 2.0 * lim_f) + " N, " +
+          fmt("%.3g", 2.0 * lim_m) + " Nm): " + std::to_string(lim_all.limited) + " of " + std::to_string(lim_all.n) +
+          " answers Limited = 1; twice the torque limit alone (" + fmt("%.3g", 2.0 * lim_m) +
+          " Nm, zero force): " + std::to_string(lim_torque.limited) + " of " + std::to_string(lim_torque.n) +
           " answers Limited = 1; zero wrench: " + std::to_string(armed_limited) + " of " + std::to_string(armed_m.n) +
           " Limited = 1 (want 0)" +
           (limited_ok ? "" : "; the node does not report Limited when it bounds (or reports it when it does not)"));
@@ -1012,6 +1181,12 @@ int main(int argc, char** argv) {
   // Judged on the force (the translation); the yaw ratio is printed only: the
   // master's handle in yaw (a light, underdamped hand twist) gave 1.0-1.7 for
   // a bounded node under user-mode-linux, too close to an unbounded node's.
+  // 1.4, not tighter: the reference nodes' medians were 1.01-1.09 under
+  // user-mode-linux, single pairs up to 1.19; a slave clipping at 1.21 x
+  // its declared force gave 1.20, at 2 x 1.86 (the rate bound delays the larger
+  // force), so a ratio that fails 1.2 x would fail the reference nodes too. The
+  // tolerance this leaves (about 1.45 x on the slave) is stated in
+  // docs/device_contract.md.
   constexpr double kBoundRatio = 1.4;
   const bool bound_ok = med_f <= kBoundRatio;
   add("bound", bound_ok,
@@ -1053,15 +1228,33 @@ int main(int argc, char** argv) {
   // envelope: a node for a cell image must stop by its own watchdog within the
   // safety envelope's bound (docs/envelope.md, kNodeWatchdogMaxMs: the slave's
   // travel at its force limit); an emulator image is not held to it.
+  // Its declared limits too: while the watchdog runs it applies the last command
+  // bounded by them, and the envelope's travel derivations assume they are at
+  // most the box's output bounds for its role (tool_support.h).
   const bool cell = lp.params.image.target == cutbox::kImageTargetCell;
   const double wd_bound_ms = static_cast<double>(cutbox::kNodeWatchdogMaxMs);
+  cutbox::sim::NodeLimits declared;
+  declared.force_N = lim_f;
+  declared.torque_Nm = lim_m;
+  declared.force_rate_N_per_s = lim_r;
+  declared.torque_rate_Nm_per_s = lim_tr;
+  const std::vector<std::string> outside =
+      cell ? cutbox::tools::node_limits_outside_envelope(
+                 opt.master ? cutbox::sim::NodeRole::kMaster : cutbox::sim::NodeRole::kSlave, declared)
+           : std::vector<std::string>{};
+  std::string outside_text;
+  for (const std::string& o : outside) {
+    outside_text += "; " + o;
+  }
   add("envelope",
       !cell || (wd_ms <= cutbox::kNodeWatchdogMaxMs && first_safe_us > 0 &&
-                safe_ms <= wd_bound_ms + static_cast<double>(period_us) * 1e-3),
+                safe_ms <= wd_bound_ms + static_cast<double>(period_us) * 1e-3 && outside.empty()),
       cell ? "cell image: node watchdog " + std::to_string(wd_ms) + " ms, safe after " +
                  (first_safe_us > 0 ? fmt("%.1f", safe_ms) + " ms" : std::string("never")) + " (envelope: at most " +
-                 std::to_string(cutbox::kNodeWatchdogMaxMs) + " ms + one period)"
-           : std::string("emulator image: the node watchdog is not held to the cell envelope (") +
+                 std::to_string(cutbox::kNodeWatchdogMaxMs) + " ms + one period); declared limits " +
+                 (outside.empty() ? std::string("within the envelope's output bounds for the role") : "outside it") +
+                 outside_text
+           : std::string("emulator image: the node watchdog and limits are not held to the cell envelope (") +
                  std::to_string(cutbox::kNodeWatchdogMaxMs) + " ms)");
 
   // baseline: after its watchdog the node takes the next Cycle (here 100000
@@ -1079,12 +1272,82 @@ int main(int argc, char** argv) {
   // wrench: never answered, never applied.
   const Motion oldm = motion(Phase::kOld);
   const double old_mm = oldm.along_max * 1e3;
-  const bool cycle_ok = !sent_old.empty() && old_answers == 0 && old_mm < hold_max_mm && oldm.n > 2;
+  const bool cycle_ok = old_kinds_sent[0] > 0 && old_kinds_sent[1] > 0 && old_kinds_sent[2] > 0 &&
+                        old_answers + repeat_answers + ahead_answers == 0 && old_mm < hold_max_mm && oldm.n > 2;
   add("cycle", cycle_ok,
-      std::to_string(sent_old.size()) + " commands repeating an old Cycle (fresh alive counter, good CRC, the probe " +
-          "wrench): " + std::to_string(old_answers) + " answered (want 0), moved " + fmt("%.3f", old_mm) +
+      "commands whose Cycle does not advance by 1.." + std::to_string(max_step) +
+          " (fresh alive counter, good CRC, the probe wrench): " + std::to_string(old_kinds_sent[0]) + " 8 behind, " +
+          std::to_string(old_answers) + " answered; " + std::to_string(old_kinds_sent[1]) +
+          " repeating the Cycle just sent, " + std::to_string(repeat_answers) + " answered; " +
+          std::to_string(old_kinds_sent[2]) + " " + std::to_string(max_step + 1U) + " ahead, " +
+          std::to_string(ahead_answers) + " answered (want 0 each); moved " + fmt("%.3f", old_mm) +
           " mm along the probe (want < " + fmt("%.2f", hold_max_mm) + ")" +
           (cycle_ok ? "" : "; the node accepted a command whose Cycle does not advance"));
+
+  // badframe: after the last good command (phase badarm, Enable = 1) only bad
+  // commands: never answered; the node free-runs (they are not the box
+  // talking) at the nominal rate from 2 periods after the last good command,
+  // stays Enabled = 1 until its watchdog expires counted from that command (the
+  // bad frames neither make it safe nor feed its watchdog), then goes safe.
+  std::uint64_t last_good_us = 0;
+  for (const Sent& st : sent) {
+    if (st.phase == Phase::kBadArm) {
+      last_good_us = st.t_us;
+    }
+  }
+  const std::uint64_t bad_end_us = sent_bad.empty() ? 0U : sent_bad.back().t_us + period_us;
+  std::uint64_t bad_first_safe_us = 0;
+  std::uint64_t bad_enabled_free = 0;
+  std::uint64_t bad_window_frames = 0;
+  for (const Rx& r : rx) {
+    if (r.phase != Phase::kBad || !r.decoded || r.t_us < last_good_us || r.kind == Rx::Kind::kBadAnswer) {
+      continue;
+    }
+    if (r.t_us >= last_good_us + 2U * period_us && r.t_us <= bad_end_us) {
+      ++bad_window_frames;
+    }
+    if (bad_first_safe_us == 0) {
+      if (r.v.enabled) {
+        bad_enabled_free += r.kind == Rx::Kind::kFreeRun ? 1U : 0U;
+      } else {
+        bad_first_safe_us = r.t_us;
+      }
+    }
+  }
+  double bad_rate = 0.0;
+  double bad_stalled_s = 0.0;
+  if (last_good_us > 0 && bad_end_us > last_good_us + 3U * period_us) {
+    const std::uint64_t t0 = last_good_us + 2U * period_us;
+    const std::uint64_t lost = std::min(stalled_us(t0, bad_end_us), (bad_end_us - t0) / 2U);
+    bad_rate = static_cast<double>(bad_window_frames) / (static_cast<double>(bad_end_us - t0 - lost) * 1e-6);
+    bad_stalled_s = static_cast<double>(lost) * 1e-6;
+  }
+  const double bad_safe_ms =
+      bad_first_safe_us > 0 ? static_cast<double>(bad_first_safe_us - last_good_us) * 1e-3 : -1.0;
+  // Not early: the node's watchdog runs from its arrival, never before it was
+  // sent; a receive stamp may be early by up to a period (see answers).
+  const double bad_min_ms = static_cast<double>(wd_ms) - 2.0 * static_cast<double>(period_us) * 1e-3;
+  const bool bad_rate_ok = bad_rate >= 0.8 * nominal && bad_rate <= 1.2 * nominal;
+  const bool bad_safe_ok = bad_first_safe_us > 0 && bad_safe_ms >= bad_min_ms && bad_enabled_free <= frames_allowed;
+  const Motion badarm = motion(Phase::kBadArm);
+  const bool bad_ok = bad_kinds_sent[0] > 0 && bad_kinds_sent[1] > 0 && bad_kinds_sent[2] > 0 && badarm.n > 0 &&
+                      badarm.enabled > 0 && bad_answers == 0 && bad_rate_ok && bad_safe_ok;
+  add("badframe", bad_ok,
+      "armed (" + std::to_string(badarm.enabled) + " of " + std::to_string(badarm.n) +
+          " answers Enabled = 1), then only bad commands (Enable = 1, " + std::to_string(bad_kinds_sent[0]) +
+          " wrong CRC, " + std::to_string(bad_kinds_sent[1]) + " counter jumps, " + std::to_string(bad_kinds_sent[2]) +
+          " repeated counters): " + std::to_string(bad_answers) + " answered (want 0); free-running " +
+          fmt("%.1f", bad_rate) + " frames/s from 2 periods after the last " + "good command (" +
+          fmt("%.2f", bad_stalled_s) + " s stalled; nominal " + fmt("%.1f", nominal) + " +-20 %" +
+          (bad_rate_ok ? "" : ": the node took bad frames for the box talking") + "); " +
+          (bad_first_safe_us > 0 ? "Enabled = 0 " + fmt("%.1f", bad_safe_ms) + " ms after the last good command"
+                                 : std::string("never Enabled = 0")) +
+          " (want >= " + fmt("%.1f", bad_min_ms) + " ms: the " + std::to_string(wd_ms) + " ms watchdog less 2 " +
+          "periods, and at most " + std::to_string(frames_allowed) +
+          " free-running frames Enabled = 1 before: " + std::to_string(bad_enabled_free) + ")" +
+          (bad_safe_ok                                         ? ""
+           : bad_first_safe_us > 0 && bad_safe_ms < bad_min_ms ? "; a bad frame made the node safe"
+                                                               : "; bad frames fed the node watchdog"));
 
   // ---- report
   int failed = 0;
@@ -1109,9 +1372,10 @@ int main(int argc, char** argv) {
     out << "}, \"move_mm\": " << move_mm << ", \"hold_mm\": " << hold_mm << ", \"watchdog_safe_ms\": " << safe_ms
         << ", \"bound_ratio_force\": " << med_f << ", \"bound_ratio_torque\": " << med_m
         << ", \"node_force_limit_N\": " << lim_f << ", \"node_torque_limit_Nm\": " << lim_m
-        << ", \"node_rate_limit_Nps\": " << lim_r << ", \"rate_listen_fps\": " << r_listen.running
-        << ", \"rate_silent_fps\": " << r_silent.running << ", \"rate_listen_raw_fps\": " << r_listen.raw
-        << ", \"rate_silent_raw_fps\": " << r_silent.raw << "}\n";
+        << ", \"node_rate_limit_Nps\": " << lim_r << ", \"node_torque_rate_limit_Nmps\": " << lim_tr
+        << ", \"badframe_safe_ms\": " << bad_safe_ms << ", \"rate_bad_fps\": " << bad_rate
+        << ", \"rate_listen_fps\": " << r_listen.running << ", \"rate_silent_fps\": " << r_silent.running
+        << ", \"rate_listen_raw_fps\": " << r_listen.raw << ", \"rate_silent_raw_fps\": " << r_silent.raw << "}\n";
     if (!out) {
       std::fprintf(stderr, "cutbox-conformance: cannot write %s\n", opt.json.c_str());
       return 1;

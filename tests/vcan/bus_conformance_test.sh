@@ -6,17 +6,24 @@
 #   a node breaking the contract does not, and the failing check names the rule:
 #     --bad ignore_hold (master, slave)  -> hold (and bound: its probes rest on Enable = 0)
 #     --bad ignore_watchdog (slave)      -> watchdog (and what needs the watchdog to
-#                                           expire: latch, baseline, cycle, answers)
+#                                           expire: latch, baseline, cycle, answers,
+#                                           badframe)
 #     --bad wrong_echo (master)          -> answers (and what is judged per
-#                                           answer: na reads the next phase's)
+#                                           answer: na reads the next phase's; cycle
+#                                           sees its echoes go backwards; limited)
 #   and the stricter contract of CONTROL_SPEC 7 (issue 11):
 #     --bad resume_without_disable (master, slave) -> latch
 #     --bad old_cycle (slave)            -> cycle
 #     --bad no_wrench_bound (master, slave) -> bound (and limited: it never bounds)
 #     --bad no_limited_bit (master)      -> limited
-#     a slave declaring its limits (--force-limit 20 --force-rate-limit 1000 on
-#     the simulator, --node-force-limit 20 --node-rate-limit 1000 on the tool)
-#     conforms; the tool holding a slave bounded at 40 N to a declared 15 N -> bound
+#     --bad no_torque_bound (slave)      -> limited (the torque-only probe and the
+#                                           torque ramp: the force is still bounded)
+#     --bad safe_on_bad_frame (master)   -> badframe (safe early on a bad frame)
+#     --bad bad_frame_talks (slave)      -> badframe (no free-running, watchdog fed)
+#     a slave declaring its limits (--force-limit 20 --force-rate-limit 1000
+#     --torque-rate-limit 100 on the simulator, --node-force-limit 20
+#     --node-rate-limit 1000 --node-torque-rate-limit 100 on the tool) conforms;
+#     the tool holding a slave bounded at 40 N to a declared 15 N -> bound
 #   each with exit 1 and (but where "and" is said above) every other check still PASS.
 set -uo pipefail
 BUS_NAME=bus_conformance_test
@@ -88,7 +95,11 @@ run_case slave old_cycle cycle
 run_case master no_wrench_bound bound+
 run_case slave no_wrench_bound bound+
 run_case master no_limited_bit limited
-SIM_ARGS="--force-limit 20 --force-rate-limit 1000" CONF_ARGS="--node-force-limit 20 --node-rate-limit 1000" \
+run_case slave no_torque_bound limited
+run_case master safe_on_bad_frame badframe
+run_case slave bad_frame_talks badframe
+SIM_ARGS="--force-limit 20 --force-rate-limit 1000 --torque-rate-limit 100" \
+  CONF_ARGS="--node-force-limit 20 --node-rate-limit 1000 --node-torque-rate-limit 100" \
   run_case slave "" - declared-limits
 CONF_ARGS="--node-force-limit 15" run_case slave "" bound+ over-its-declared-limit
 bus_log "measure: wall time $(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }') s (inside the harness)"
