@@ -71,6 +71,7 @@
 #include "clock.h"
 #include "cutbox/box.h"
 #include "cutbox/core.h"
+#include "cutbox/envelope.h"
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/params_generated.h"
 #include "link_kind.h"
@@ -313,21 +314,16 @@ int main(int argc, char** argv) {
 
   // ---- the core's verdict on the image: 0, or the PARAM_INVALID sub-code its
   // first cycle latches for good (a load error, a range or rule, the target, the
-  // envelope). Asked of a core built the same way as the Box's below.
-  const std::uint16_t boot_error = [&] {
-    cutbox::CoreBoot boot;
-    boot.emulator = opt.emulator;
-    const auto probe = std::make_unique<cutbox::Core>(params, load_error, boot);
-    return probe->param_error();
-  }();
+  // envelope), judged as the Box's core below judges it (cutbox::boot_param_error).
+  const std::uint16_t boot_error = cutbox::boot_param_error(params, load_error, opt.emulator);
   const bool params_ok = boot_error == 0;
   if (boot_error == cutbox::sub::kParamTarget) {
     std::fprintf(stderr,
                  "cutbox: warning: image target is emulator: start with --emulator on a virtual CAN link; the "
                  "box stays in FAULT(PARAM_INVALID), sub-code 0x%04X (TARGET)\n",
                  static_cast<unsigned>(boot_error));
-  } else if (boot_error != 0 && load_error == 0 && cutbox::validate(params).count == 0) {
-    // What the store's warning above does not cover (e.g. the safety envelope).
+  } else if ((boot_error & 0xF000U) == cutbox::kEnvelopeSubcodeBase) {
+    // What the source's or the store's warning above does not cover: the safety envelope.
     std::fprintf(stderr, "cutbox: warning: parameters (%s): the box stays in FAULT(PARAM_INVALID), sub-code 0x%04X\n",
                  params_note.c_str(), static_cast<unsigned>(boot_error));
   }

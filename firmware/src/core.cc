@@ -36,33 +36,30 @@ std::uint16_t workspace_violation(const Params::Workspace& w, const Vec4& pose) 
 
 }  // namespace
 
-Core::Core(const Params& params, std::uint16_t load_error, const CoreBoot& boot) noexcept
-    : params_(params), load_error_(load_error), cycle_(boot.cycle_origin), session_(boot.session) {
+std::uint16_t boot_param_error(const Params& params, std::uint16_t load_error, bool emulator) noexcept {
+  if (load_error != 0) {
+    return load_error;
+  }
   const ParamErrors errors = validate(params);
+  if (errors.count != 0) {
+    return param_error_subcode(errors);
+  }
   // CONTROL_SPEC 7 "Image and start-up": an emulator image needs the daemon's
   // --emulator (and is not held to the envelope); a cell image keeps its envelope
   // whatever the daemon runs with.
-  std::uint16_t image_error = 0;
-  if (errors.count == 0 && load_error == 0) {
-    EnvelopeViolation violation{};
-    if (params.image.target == kImageTargetEmulator) {
-      if (!boot.emulator) {
-        image_error = sub::kParamTarget;
-      }
-    } else if (!check_envelope(params, &violation)) {
-      image_error = envelope_subcode(violation);
-    }
+  if (params.image.target == kImageTargetEmulator) {
+    return emulator ? 0 : sub::kParamTarget;
   }
-  params_valid_ = (load_error == 0) && (errors.count == 0) && (image_error == 0);
+  EnvelopeViolation violation{};
+  return check_envelope(params, &violation) ? 0 : envelope_subcode(violation);
+}
+
+Core::Core(const Params& params, std::uint16_t load_error, const CoreBoot& boot) noexcept
+    : params_(params), load_error_(load_error), cycle_(boot.cycle_origin), session_(boot.session) {
+  load_error_ = boot_param_error(params, load_error, boot.emulator);
+  params_valid_ = load_error_ == 0;
   if (!params_valid_) {
     // Keep the reason; run the (idle, zero-output) loop on known-good timing.
-    if (load_error != 0) {
-      load_error_ = load_error;
-    } else if (errors.count != 0) {
-      load_error_ = param_error_subcode(errors);
-    } else {
-      load_error_ = image_error;
-    }
     params_ = default_params();
   }
   overruns_.configure(params_.loop.overrun_window);

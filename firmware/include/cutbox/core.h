@@ -16,11 +16,19 @@
 
 namespace cutbox {
 
-/// What a boot hands the core besides the parameters (CONTROL_SPEC 7).
 /// Values of image.target (config/params.toml).
 inline constexpr std::uint32_t kImageTargetCell = 0;
 inline constexpr std::uint32_t kImageTargetEmulator = 1;
 
+/// The boot's verdict on an image, as Core's constructor judges it: 0 when it
+/// boots, else the PARAM_INVALID sub-code latched for good, first found of: the
+/// loader's error, a range or rule of validate(), TARGET (an emulator image
+/// without `emulator`), the safety envelope of a cell image (0x3000 | field).
+/// The daemon asks it before its loop (real time is required only of a box that
+/// can engage).
+std::uint16_t boot_param_error(const Params& params, std::uint16_t load_error, bool emulator) noexcept;
+
+/// What a boot hands the core besides the parameters (CONTROL_SPEC 7).
 struct CoreBoot {
   /// This boot's Session: 64 bits from the OS random source (the daemon), or
   /// any fixed value in simulated time. Requests must carry it.
@@ -97,8 +105,8 @@ class Core {
     bool have_still_enabled = false;
     std::uint64_t still_enabled_us = 0;  // last time it reported Enabled = 1 while commanded 0 (past the window)
     std::uint16_t disabled_sub = 0;      // this cycle: a *_DISABLED cause (NO_ACK, STILL_ENABLED, DROPPED)
-    std::uint32_t rise_cycle = 0;  // cycle of the last commanded 0 -> 1 edge
-    bool stale_released = false;   // this cycle: an old-echo frame reports Deadman = 0 / the chain open
+    std::uint32_t rise_cycle = 0;        // cycle of the last commanded 0 -> 1 edge
+    bool stale_released = false;         // this cycle: an old-echo frame reports Deadman = 0 / the chain open
   };
 
   void ingest(NodeTrack& n, const NodeInput& in, std::uint64_t now_us, Node which) noexcept;
