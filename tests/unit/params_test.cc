@@ -178,21 +178,23 @@ TEST(Params, SetRefusesUnrepresentableValues) {
   for (std::size_t i = 0; i < kParamCount; ++i) {
     const ParamInfo& info = kParamInfo[i];
     Params p = defaults;
+    // Assigned from temporaries: GCC 12 at -O3 warns (-Wnonnull, a false positive
+    // inside std::vector's copy-assignment) on `refused = {...}` into an empty vector.
     std::vector<double> refused;
     std::vector<double> accepted;
     switch (info.type) {
       case ParamType::kU32:
         ++n_u32;
-        refused = {1.5, -1.0, -0.5, 4294967296.0, 1e300, kNaN, kInf, -kInf};
-        accepted = {0.0, 1.0, kU32Max};
+        refused = std::vector<double>{1.5, -1.0, -0.5, 4294967296.0, 1e300, kNaN, kInf, -kInf};
+        accepted = std::vector<double>{0.0, 1.0, kU32Max};
         break;
       case ParamType::kBool:
         ++n_bool;
-        refused = {2.0, 0.5, -1.0, kNaN, kInf};
-        accepted = {0.0, 1.0};
+        refused = std::vector<double>{2.0, 0.5, -1.0, kNaN, kInf};
+        accepted = std::vector<double>{0.0, 1.0};
         break;
       case ParamType::kF64:
-        accepted = {kNaN, kInf, -kInf, -1e300, 1e-300};
+        accepted = std::vector<double>{kNaN, kInf, -kInf, -1e300, 1e-300};
         break;
     }
     for (const double v : refused) {
