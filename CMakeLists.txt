@@ -24,6 +24,9 @@ option(CUTBOX_BUILD_BENCH "Build the benchmarks" ON)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
+# AES-128-CMAC of authenticated frames (drivers/mac_nettle.cc): Debian's nettle-dev.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(NETTLE REQUIRED IMPORTED_TARGET nettle)
 
 # Warnings as errors for the project's own code only (an interface target each
 # project target links privately, so third-party headers are not judged).

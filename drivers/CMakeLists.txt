@@ -13,4 +13,6 @@ target_link_libraries(cutbox_drivers PUBLIC cutbox_firmware PRIVATE cutbox_warni
 target_sources(cutbox_drivers PRIVATE
   os_error.cc
   socketcan_port.cc
-  loopback_port.cc)
+  loopback_port.cc
+  mac_nettle.cc)
+target_link_libraries(cutbox_drivers PRIVATE PkgConfig::NETTLE)

@@ -23,6 +23,7 @@ add_custom_command(
   VERBATIM)
 
 add_library(cutbox_firmware STATIC
+  src/auth.cc  # frame MACs through an injected AES-CMAC
   src/core.cc
   src/envelope.cc  # --- safety envelope (issue 11)
   src/law.cc

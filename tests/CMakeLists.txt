@@ -75,6 +75,9 @@ cutbox_gtest(param_boot_test unit unit/param_boot_test.cc)
 target_link_libraries(param_boot_test PRIVATE cutbox_drivers cutbox_params_host)
 
 # --- safety envelope of a cell image (issue 11): docs/envelope.md.
+cutbox_gtest(auth_test unit unit/auth_test.cc)
+target_link_libraries(auth_test PRIVATE cutbox_firmware cutbox_drivers)
+
 cutbox_gtest(envelope_test unit unit/envelope_test.cc)
 target_link_libraries(envelope_test PRIVATE cutbox_firmware cutbox_drivers cutbox_params_host)
 
