@@ -14,5 +14,6 @@ target_sources(cutbox_drivers PRIVATE
   os_error.cc
   socketcan_port.cc
   loopback_port.cc
-  mac_nettle.cc)
+  mac_nettle.cc
+  key_store.cc)
 target_link_libraries(cutbox_drivers PRIVATE PkgConfig::NETTLE)

@@ -49,6 +49,13 @@ const EnvelopeRow kEnvelope[] = {
     {"e2e.echo_max_age", -kNo, 5.0,
      "at most 5 cycles: a state used as data is at most 5 T = 10 ms old at the period bound, half the timeout "
      "bound; the delay it adds to the loop stays below the one the stiffness bounds were set for"},
+    {"e2e.auth_bad_max", -kNo, static_cast<double>(kEnvAuthBadMax),
+     "at most 2 MAC failures per window: a frame whose CRC passed and whose MAC failed is not line noise (a "
+     "CRC-passing bit error is a residual-error event, far below one per window); more than a couple is a sender "
+     "without the key"},
+    {"e2e.keying_ms", -kNo, static_cast<double>(kEnvKeyingMaxMs),
+     "at most 500 ms: the time a node needs to adopt a session (a few key-exchange frames at 100 Hz plus a "
+     "retry); longer hands an attacker an unjudged window"},
     // ------------------------------------------------------------ bilateral gains (slave 2 kg, 0.02 kg m^2)
     {"gains.K_x", -kNo, 4000.0,
      "at most 4000 N/m: Colgate's K < 2 b / T with the slave's own damping b = 5 Ns/m at 1 kHz is 10000 N/m; "

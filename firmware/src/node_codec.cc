@@ -306,4 +306,67 @@ Integrity decode_trace(const CanFrame& f, TraceView* out) noexcept {
   return Integrity::kOk;
 }
 
+Msg key_hello_msg(std::uint8_t link) noexcept {
+  return link == 0 ? Msg::kKeyHelloMaster : (link == 1 ? Msg::kKeyHelloSlave : Msg::kKeyHelloConsole);
+}
+
+void encode_key_hello(const KeyHelloView& h, std::uint8_t counter, CanFrame* out) noexcept {
+  namespace k = sig::key;
+  std::array<double, k::kHelloCount> v{};
+  v[k::kLink] = static_cast<double>(h.link);
+  v[k::kKeyId] = static_cast<double>(h.key_id);
+  v[k::kNonceLo] = static_cast<double>(lo32(h.nonce));
+  v[k::kNonceHi] = static_cast<double>(hi32(h.nonce));
+  encode(key_hello_msg(h.link), v.data(), counter, out);
+}
+
+void encode_key_session(const KeySessionView& ks, std::uint8_t counter, CanFrame* out) noexcept {
+  namespace k = sig::key;
+  std::array<double, k::kSessionCount> v{};
+  v[k::kLink] = static_cast<double>(ks.link);
+  v[k::kKeyId] = static_cast<double>(ks.key_id);
+  v[k::kNonceLo] = static_cast<double>(lo32(ks.nonce));
+  v[k::kNonceHi] = static_cast<double>(hi32(ks.nonce));
+  v[k::kSessionLo] = static_cast<double>(lo32(ks.session));
+  v[k::kSessionHi] = static_cast<double>(hi32(ks.session));
+  v[k::kCycleHi] = static_cast<double>(ks.cycle_hi);
+  encode(Msg::kKeySession, v.data(), counter, out);
+}
+
+Integrity decode_key_hello(const CanFrame& f, KeyHelloView* out) noexcept {
+  const std::size_t i = message_index(f.id);
+  if (i != static_cast<std::size_t>(Msg::kKeyHelloMaster) && i != static_cast<std::size_t>(Msg::kKeyHelloSlave) &&
+      i != static_cast<std::size_t>(Msg::kKeyHelloConsole)) {
+    return Integrity::kBadLength;
+  }
+  const auto which = static_cast<Msg>(i);
+  const Integrity r = check(f, which);
+  if (r != Integrity::kOk) {
+    return r;
+  }
+  namespace k = sig::key;
+  std::array<double, k::kHelloCount> v{};
+  decode(which, f, v.data());
+  out->link = static_cast<std::uint8_t>(v[k::kLink]);
+  out->key_id = static_cast<std::uint8_t>(v[k::kKeyId]);
+  out->nonce = join64(v[k::kNonceLo], v[k::kNonceHi]);
+  return Integrity::kOk;
+}
+
+Integrity decode_key_session(const CanFrame& f, KeySessionView* out) noexcept {
+  const Integrity r = check(f, Msg::kKeySession);
+  if (r != Integrity::kOk) {
+    return r;
+  }
+  namespace k = sig::key;
+  std::array<double, k::kSessionCount> v{};
+  decode(Msg::kKeySession, f, v.data());
+  out->link = static_cast<std::uint8_t>(v[k::kLink]);
+  out->key_id = static_cast<std::uint8_t>(v[k::kKeyId]);
+  out->nonce = join64(v[k::kNonceLo], v[k::kNonceHi]);
+  out->session = join64(v[k::kSessionLo], v[k::kSessionHi]);
+  out->cycle_hi = static_cast<std::uint16_t>(v[k::kCycleHi]);
+  return Integrity::kOk;
+}
+
 }  // namespace cutbox::proto

@@ -245,6 +245,8 @@ constexpr SignalDef kKeySessionSignals[] = {
     CUTBOX_U("SessionLo", 128, 32, "the box's Session, low word"),
     CUTBOX_U("SessionHi", 160, 32, "Session, high word"),
     CUTBOX_MAC(192, kMuxAlways),
+    CUTBOX_U("CycleHi", 40, 16,
+             "high word of the box's 64-bit cycle when sent (a node rebuilds its command freshness from it)"),
 };
 
 #undef CUTBOX_E2E_HEADER

@@ -103,13 +103,35 @@ struct TraceView {
   Vec4 tare_bias = Vec4::Zero();
 };
 
-// Encoders set id, len, FD/BRS, the counter and the CRC.
+/// KEY_HELLO_{MASTER,SLAVE,CONSOLE} (the message follows `link`: 0, 1, 2).
+struct KeyHelloView {
+  std::uint8_t link = 0;  ///< 0 master, 1 slave, 2 console
+  std::uint8_t key_id = 0;
+  std::uint64_t nonce = 0;
+};
+
+/// KEY_SESSION, the box's answer to a KEY_HELLO.
+struct KeySessionView {
+  std::uint8_t link = 0;
+  std::uint8_t key_id = 0;
+  std::uint64_t nonce = 0;    ///< the Nonce of the KEY_HELLO answered
+  std::uint64_t session = 0;  ///< the box's Session
+  std::uint16_t cycle_hi = 0;  ///< high word of the box's 64-bit cycle
+};
+
+/// The KEY_HELLO message of a link (kKeyHelloMaster + link; link > 2: console).
+Msg key_hello_msg(std::uint8_t link) noexcept;
+
+// Encoders set id, len, FD/BRS, the counter and the CRC (MAC bytes zero:
+// auth::seal() fills them and recomputes the CRC).
 void encode_command(Msg which, const CommandView& c, std::uint8_t counter, CanFrame* out) noexcept;
 void encode_state(Msg which, const StateView& s, std::uint8_t counter, CanFrame* out) noexcept;
 void encode_operator(const OperatorView& o, std::uint8_t counter, CanFrame* out) noexcept;
 /// BOX_STATUS page s.page (0 or 1) and BOX_TRACE (its tare component t.tare_sel).
 void encode_status(const StatusView& s, std::uint8_t counter, CanFrame* out) noexcept;
 void encode_trace(const TraceView& t, std::uint8_t counter, CanFrame* out) noexcept;
+void encode_key_hello(const KeyHelloView& h, std::uint8_t counter, CanFrame* out) noexcept;
+void encode_key_session(const KeySessionView& k, std::uint8_t counter, CanFrame* out) noexcept;
 
 // Decoders check length and CRC first (not the counter: that is the receiver's
 // E2E state) and return kOk only when the frame is intact and of that message.
@@ -119,6 +141,9 @@ Integrity decode_operator(const CanFrame& f, OperatorView* out) noexcept;
 /// Fills the fields of the frame's page (out->page says which); the others keep their values.
 Integrity decode_status(const CanFrame& f, StatusView* out) noexcept;
 Integrity decode_trace(const CanFrame& f, TraceView* out) noexcept;
+/// Any of the three KEY_HELLO messages (out->link from the frame's Link signal).
+Integrity decode_key_hello(const CanFrame& f, KeyHelloView* out) noexcept;
+Integrity decode_key_session(const CanFrame& f, KeySessionView* out) noexcept;
 
 /// Receiver-side alive-counter check for one stream (what Box does per node).
 class CounterCheck {

@@ -176,8 +176,8 @@ inline constexpr std::size_t kCount = 22;
 namespace key {
 inline constexpr std::size_t kLink = 2, kKeyId = 3, kNonceLo = 4, kNonceHi = 5;
 inline constexpr std::size_t kHelloMacLo = 6, kHelloMacHi = 7, kHelloCount = 8;
-inline constexpr std::size_t kSessionLo = 6, kSessionHi = 7, kSessionMacLo = 8, kSessionMacHi = 9;
-inline constexpr std::size_t kSessionCount = 10;
+inline constexpr std::size_t kSessionLo = 6, kSessionHi = 7, kSessionMacLo = 8, kSessionMacHi = 9, kCycleHi = 10;
+inline constexpr std::size_t kSessionCount = 11;
 }  // namespace key
 }  // namespace sig
 
