@@ -8,6 +8,7 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "cutbox/auth.h"
 #include "cutbox/core.h"
 #include "cutbox/node_codec.h"
 #include "cutbox/protocol.h"
@@ -35,6 +36,13 @@ struct BoxConfig {
   std::uint32_t cycle_origin = 0;
   /// The daemon runs with --emulator (virtual CAN links only; CoreBoot::emulator).
   bool emulator = false;
+  /// AES-128-CMAC with the long-term link keys installed in their slots
+  /// (auth::slot_long_term) by the owner (the daemon: from the key store; rigs:
+  /// the TEST keys). The box derives and installs the session keys. Without a
+  /// valid provider nothing verifies: the box never engages.
+  auth::MacProvider mac{};
+  /// Key ID of each link's long-term key (0: the link has no key).
+  std::array<std::uint8_t, auth::kLinkCount> key_id{};
 };
 
 /// Bus indices of CanFrame::iface.
