@@ -31,7 +31,7 @@ std::string hex(const std::uint8_t* p, std::size_t n) {
 
 // 16 bytes each, ASCII, so a dump shows what they are.
 constexpr char kTestKeys[auth::kLinkCount][auth::kKeyBytes + 1] = {"TEST-KEY-master!", "TEST-KEY-slave!!",
-                                                                  "TEST-KEY-console"};
+                                                                   "TEST-KEY-console"};
 
 }  // namespace
 
@@ -191,6 +191,33 @@ bool load_key_store(const std::string& path, KeyStore* out, std::string* error, 
   return ok;
 }
 
+bool is_test_store(const KeyStore& s) noexcept {
+  for (std::size_t i = 0; i < auth::kLinkCount; ++i) {
+    const LinkKey& k = s.links[i];
+    if (!k.present || k.key_id != 1 || std::memcmp(k.key.data(), kTestKeys[i], auth::kKeyBytes) != 0) {
+      return false;
+    }
+  }
+  return true;
+}
+
+bool load_key_store_test_exempt(const std::string& path, KeyStore* out, std::string* error) {
+  if (load_key_store(path, out, error, true)) {
+    return true;
+  }
+  const std::string strict_error = *error;
+  KeyStore s;
+  std::string ignored;
+  if (load_key_store(path, &s, &ignored, false) && is_test_store(s)) {
+    *out = s;
+    error->clear();
+    return true;
+  }
+  auth::wipe(&s, sizeof s);
+  *error = strict_error;
+  return false;
+}
+
 KeyRing::KeyRing(const KeyStore& store) {
   for (std::size_t i = 0; i < auth::kLinkCount; ++i) {
     const auto l = static_cast<auth::Link>(i);
@@ -209,6 +236,62 @@ std::string KeyRing::fingerprint_hex(auth::Link l) {
   }
   const auto fp = auth::fingerprint(mac_.provider(), auth::slot_long_term(l));
   return hex(fp.data(), fp.size());
+}
+
+void attach_keys(KeyRing& ring, BoxConfig* cfg) noexcept {
+  cfg->mac = ring.provider();
+  for (std::size_t i = 0; i < auth::kLinkCount; ++i) {
+    cfg->key_id[i] = ring.key_id(static_cast<auth::Link>(i));
+  }
+}
+
+LinkEnd::LinkEnd(auth::Link link, const KeyStore& store, std::uint64_t nonce)
+    : link_(link), ring_(store), key_id_(ring_.key_id(link)), nonce_(nonce) {}
+
+void LinkEnd::set_nonce(std::uint64_t nonce) noexcept {
+  nonce_ = nonce;
+  keyed_ = false;
+}
+
+proto::CanFrame LinkEnd::hello(std::uint8_t counter) {
+  proto::KeyHelloView h;
+  h.link = static_cast<std::uint8_t>(link_);
+  h.key_id = key_id_;
+  h.nonce = nonce_;
+  proto::CanFrame f;
+  proto::encode_key_hello(h, counter, &f);
+  auth::seal(ring_.provider(), auth::slot_long_term(link_), proto::key_hello_msg(h.link), nonce_, &f);
+  return f;
+}
+
+bool LinkEnd::adopt(const proto::CanFrame& f) {
+  proto::KeySessionView k;
+  if (proto::decode_key_session(f, &k) != proto::Integrity::kOk || k.link != static_cast<std::uint8_t>(link_) ||
+      k.key_id != key_id_ || k.nonce != nonce_ ||
+      !auth::verify(ring_.provider(), auth::slot_long_term(link_), proto::Msg::kKeySession, k.nonce, f)) {
+    return false;
+  }
+  use_session(k.session, k.cycle_hi);
+  return true;
+}
+
+void LinkEnd::use_session(std::uint64_t session, std::uint16_t cycle_hi) {
+  const bool node = link_ != auth::Link::kConsole;
+  auth::install_session_key(ring_.provider(), auth::slot_long_term(link_), auth::slot_session(link_), link_, session,
+                            nonce_, node);
+  session_ = session;
+  cycle_hi_ = cycle_hi;
+  keyed_ = true;
+}
+
+void LinkEnd::seal(proto::Msg m, std::uint64_t freshness, proto::CanFrame* f) {
+  if (keyed_) {
+    auth::seal(ring_.provider(), auth::slot_session(link_), m, freshness, f);
+  }
+}
+
+bool LinkEnd::verify(proto::Msg m, std::uint64_t freshness, const proto::CanFrame& f) {
+  return keyed_ && auth::verify(ring_.provider(), auth::slot_session(link_), m, freshness, f);
 }
 
 }  // namespace cutbox

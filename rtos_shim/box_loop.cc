@@ -59,16 +59,10 @@ void BoxLoop::cycle() noexcept {
 
   const std::uint64_t now = loop_.clock().now_us();
   const Box::TxBatch& tx = box_.step(now, rx_.data(), n);
-  last_cycle_ = box_.outputs().status.cycle;
 
   std::uint32_t failed = 0;
   for (std::size_t i = 0; i < tx.count; ++i) {
     const proto::CanFrame& f = tx.frames[i];
-    if (f.id == proto::kIdMasterCmd || f.id == proto::kIdSlaveCmd) {
-      const std::size_t k = (f.id == proto::kIdMasterCmd) ? 0 : 1;
-      cmd_counter_[k] = f.data[2];  // E2E header: byte 2 is the alive counter
-      cmd_seen_[k] = true;
-    }
     Port* p = port_for(f.iface);
     if (p == nullptr) {
       ++counters_.no_port;
@@ -91,25 +85,12 @@ void BoxLoop::cycle() noexcept {
 }
 
 void BoxLoop::send_safe_commands() noexcept {
-  const State st = box_.outputs().status.state;
-  const bool ran = counters_.cycles > 0;
-  proto::CommandView c;
-  c.enable = false;
-  c.wrench = Vec4::Zero();
-  c.box_state = !ran ? State::kBoot : (st == State::kFault ? State::kFault : State::kIdle);
-  c.cycle = ran ? last_cycle_ + 1U : 0U;
-
+  // The box builds them (next Cycle, next alive counters, sealed like every command).
+  const Box::TxBatch& tx = box_.final_frames();
   std::uint32_t failed = 0;
-  const proto::Msg msgs[2] = {proto::Msg::kMasterCmd, proto::Msg::kSlaveCmd};
-  const std::uint8_t buses[2] = {kBusMaster, kBusSlave};
-  for (std::size_t k = 0; k < 2; ++k) {
-    const auto counter = static_cast<std::uint8_t>(cmd_seen_[k] ? cmd_counter_[k] + 1U : 0U);
-    proto::CanFrame f;
-    proto::encode_command(msgs[k], c, counter, &f);
-    f.iface = buses[k];
-    cmd_counter_[k] = counter;
-    cmd_seen_[k] = true;
-    Port* p = port_for(buses[k]);
+  for (std::size_t k = 0; k < tx.count; ++k) {
+    const proto::CanFrame& f = tx.frames[k];
+    Port* p = port_for(f.iface);
     if (p == nullptr || !p->send(f)) {
       ++failed;
     } else {

@@ -86,9 +86,6 @@ class BoxLoop {
   SdNotifier* notifier_;
   std::array<proto::CanFrame, Box::kMaxRxPerCycle> rx_{};
   // Alive counter of the last MASTER_CMD / SLAVE_CMD sent, and the box cycle.
-  std::array<std::uint8_t, 2> cmd_counter_{};
-  std::array<bool, 2> cmd_seen_{};
-  std::uint32_t last_cycle_ = 0;
   BoxLoopCounters counters_;
 };
 

@@ -16,7 +16,7 @@ void put_le64(std::uint8_t* out, std::uint64_t v) noexcept {
   }
 }
 
-constexpr char kKdfLabel[] = "cutbox session";         // 14 bytes, no terminator on the wire
+constexpr char kKdfLabel[] = "cutbox session";  // 14 bytes, no terminator on the wire
 constexpr char kFingerprintLabel[] = "cutbox key fingerprint v1";
 constexpr std::size_t kFingerprintLabelLen = sizeof(kFingerprintLabel) - 1;
 
@@ -27,7 +27,7 @@ bool authenticated(proto::Msg m) noexcept { return m != proto::Msg::kBoxTrace; }
 std::size_t mac_offset(proto::Msg m) noexcept { return static_cast<std::size_t>(proto::message(m).len) - kMacBytes; }
 
 std::array<std::uint8_t, kMacBytes> frame_mac(const MacProvider& p, std::uint8_t slot, proto::Msg m,
-                                             std::uint64_t freshness, const std::uint8_t* data) noexcept {
+                                              std::uint64_t freshness, const std::uint8_t* data) noexcept {
   const proto::MessageDef& def = proto::message(m);
   const std::size_t payload = mac_offset(m) - 2U;  // bytes 2 .. len-9: the counter and the signals
   std::array<std::uint8_t, kHeaderBytes + kMaxPayload> msg{};
@@ -42,8 +42,7 @@ std::array<std::uint8_t, kMacBytes> frame_mac(const MacProvider& p, std::uint8_t
   return out;
 }
 
-void seal(const MacProvider& p, std::uint8_t slot, proto::Msg m, std::uint64_t freshness,
-          proto::CanFrame* f) noexcept {
+void seal(const MacProvider& p, std::uint8_t slot, proto::Msg m, std::uint64_t freshness, proto::CanFrame* f) noexcept {
   const auto mac = frame_mac(p, slot, m, freshness, f->data.data());
   std::memcpy(f->data.data() + mac_offset(m), mac.data(), kMacBytes);
   const std::uint16_t crc = proto::e2e_crc(proto::message(m), f->data.data());

@@ -45,6 +45,131 @@ Box::Box(const Params& params, std::uint16_t load_error, const BoxConfig& config
   // BOX_STATUS at 100 Hz whatever the period (at least every cycle).
   const std::uint32_t period = core_.params().loop.period_us;
   status_every_ = std::max<std::uint32_t>(1U, (10000U + period / 2U) / period);
+  auth_ok_ = config_.mac.valid();
+  cycle64_ = config_.cycle_origin;
+  // The console key depends on the Session only (KDF(K_console, Session)): every
+  // console and BOX_STATUS on every bus use it from the first cycle on.
+  const auto console = static_cast<std::size_t>(auth::Link::kConsole);
+  if (auth_ok_ && config_.key_id[console] != 0) {
+    auth::install_session_key(config_.mac, auth::slot_long_term(auth::Link::kConsole),
+                              auth::slot_session(auth::Link::kConsole), auth::Link::kConsole, config_.session, 0,
+                              false);
+    link_[console].keyed = true;
+  }
+}
+
+void Box::seal(Msg m, auth::Link l, std::uint64_t freshness, CanFrame* f) const noexcept {
+  // A link without a key sends its MAC as zeros: no receiver can verify it.
+  if (auth_ok_ && link_[static_cast<std::size_t>(l)].keyed) {
+    auth::seal(config_.mac, auth::slot_session(l), m, freshness, f);
+  }
+}
+
+bool Box::link_live(auth::Link l, std::uint64_t now_us) const noexcept {
+  const LinkAuth& a = link_[static_cast<std::size_t>(l)];
+  const Params::Watchdog& w = core_.params().watchdog;
+  const std::uint32_t timeout_ms = (l == auth::Link::kMaster) ? w.master_timeout_ms : w.slave_timeout_ms;
+  return a.verified_any && now_us - a.verified_us <= static_cast<std::uint64_t>(timeout_ms) * 1000U;
+}
+
+E2eVerdict Box::authenticate_state(std::size_t msg, const CanFrame& f, std::uint32_t echo_cycle,
+                                   std::uint64_t now_us) noexcept {
+  // CONTROL_SPEC 7 "Authentication": before the counter, so a frame whose MAC
+  // fails changes no receiver state (counter, twin check, watchdog).
+  const auth::Link l = (msg == kIdxMasterState) ? auth::Link::kMaster : auth::Link::kSlave;
+  const auto li = static_cast<std::size_t>(l);
+  LinkAuth& a = link_[li];
+  const std::uint64_t freshness = auth::rebuild_freshness(cycle64_, echo_cycle);
+  if (a.keyed && auth::verify(config_.mac, auth::slot_session(l), static_cast<Msg>(msg), freshness, f)) {
+    a.window = false;
+    a.verified_any = true;
+    a.verified_us = now_us;
+    return E2eVerdict::kValid;
+  }
+  const std::uint64_t keying_us = static_cast<std::uint64_t>(core_.params().e2e.keying_ms) * 1000U;
+  if (a.window && now_us - a.window_us > keying_us) {
+    a.window = false;  // the node did not come within keying_ms: failures count again
+  }
+  if (!a.keyed || a.window) {
+    counters_.not_keyed[li] = sat_add(counters_.not_keyed[li], 1);
+    return E2eVerdict::kNotKeyed;
+  }
+  counters_.auth_bad[li] = sat_add(counters_.auth_bad[li], 1);
+  return E2eVerdict::kBadMac;
+}
+
+void Box::take_key_hello(std::size_t msg, const CanFrame& f, std::uint64_t now_us) noexcept {
+  if (f.iface != own_iface(msg)) {
+    counters_.rx_wrong_bus = sat_add(counters_.rx_wrong_bus, 1);
+    return;
+  }
+  proto::KeyHelloView h;
+  const auto li = msg - idx(Msg::kKeyHelloMaster);  // the message names the link
+  if (proto::decode_key_hello(f, &h) != proto::Integrity::kOk || h.link != li) {
+    counters_.rx_bad[msg] = sat_add(counters_.rx_bad[msg], 1);
+    return;
+  }
+  const auto l = static_cast<auth::Link>(li);
+  if (!auth_ok_ || config_.key_id[li] == 0 || h.key_id != config_.key_id[li]) {
+    counters_.hello_refused[li] = sat_add(counters_.hello_refused[li], 1);  // not our key: nothing to answer with
+    return;
+  }
+  if (!auth::verify(config_.mac, auth::slot_long_term(l), static_cast<Msg>(msg), h.nonce, f)) {
+    counters_.auth_bad[li] = sat_add(counters_.auth_bad[li], 1);
+    return;
+  }
+  counters_.hello_rx[li] = sat_add(counters_.hello_rx[li], 1);
+  const State st = core_.state();
+  if (st != State::kBoot && st != State::kIdle && st != State::kFault) {
+    counters_.hello_refused[li] = sat_add(counters_.hello_refused[li], 1);  // never while the laws run
+    return;
+  }
+  LinkAuth& a = link_[li];
+  if (l != auth::Link::kConsole && !(a.keyed && h.nonce == a.nonce)) {
+    if (a.keyed && link_live(l, now_us)) {
+      // A keyed node that keeps talking does not ask again: an old KEY_HELLO
+      // replayed cannot take a live link away from its node.
+      counters_.hello_refused[li] = sat_add(counters_.hello_refused[li], 1);
+      return;
+    }
+    auth::install_session_key(config_.mac, auth::slot_long_term(l), auth::slot_session(l), l, config_.session, h.nonce,
+                              true);
+    a.keyed = true;
+    a.nonce = h.nonce;
+    a.window = true;
+    a.window_us = now_us;
+    counters_.keyings[li] = sat_add(counters_.keyings[li], 1);
+  }
+  if (l == auth::Link::kConsole) {
+    a.nonce = h.nonce;  // the console's key is per Session; its answer just echoes its Nonce
+  }
+  a.answer = true;
+}
+
+void Box::emit_key_sessions() noexcept {
+  for (std::size_t li = 0; li < auth::kLinkCount; ++li) {
+    LinkAuth& a = link_[li];
+    if (!a.answer) {
+      continue;
+    }
+    a.answer = false;
+    CanFrame* f = next_tx();
+    if (f == nullptr) {
+      return;
+    }
+    const auto l = static_cast<auth::Link>(li);
+    proto::KeySessionView k;
+    k.link = static_cast<std::uint8_t>(li);
+    k.key_id = config_.key_id[li];
+    k.nonce = a.nonce;
+    k.session = config_.session;
+    k.cycle_hi = static_cast<std::uint16_t>(cycle64_ >> 32U);
+    const Msg m = Msg::kKeySession;
+    proto::encode_key_session(k, tx_counter_[idx(m)], f);
+    auth::seal(config_.mac, auth::slot_long_term(l), m, a.nonce, f);
+    const std::uint8_t slave_bus = config_.shared_bus ? kBusMaster : kBusSlave;
+    sent(m, l == auth::Link::kMaster ? kBusMaster : (l == auth::Link::kSlave ? slave_bus : console_iface()), f);
+  }
 }
 
 std::uint8_t Box::console_iface() const noexcept {
@@ -70,15 +195,8 @@ std::uint8_t Box::own_iface(std::size_t msg) const noexcept {
 }
 
 E2eVerdict Box::judge(std::size_t msg, const CanFrame& f, bool stalled) noexcept {
+  // The alive counter of an intact, authenticated frame.
   const proto::MessageDef& def = proto::messages()[msg];
-  switch (proto::check_integrity(def, f)) {
-    case proto::Integrity::kOk:
-      break;
-    case proto::Integrity::kBadLength:
-      return E2eVerdict::kBadLength;
-    case proto::Integrity::kBadCrc:
-      return E2eVerdict::kBadCrc;
-  }
   RxE2e& st = rx_e2e_[msg];
   const std::uint8_t counter = f.data[2];
   const std::size_t len = def.len;
@@ -114,6 +232,19 @@ void Box::take_operator(const CanFrame& f, Inputs& in) noexcept {
     return;
   }
   OperatorInput& op = in.ops[in.op_count++];
+  // A request for another Session is the core's REFUSED_SESSION; for this one
+  // the MAC must verify under the console key (REFUSED_AUTH; DISENGAGE aside).
+  if (ov.session == config_.session) {
+    const auth::Link c = auth::Link::kConsole;
+    const bool ok = auth_ok_ && link_[static_cast<std::size_t>(c)].keyed &&
+                    auth::verify(config_.mac, auth::slot_session(c), Msg::kOperatorCmd,
+                                 auth::operator_freshness(ov.console, ov.seq), f);
+    op.mac_failed = !ok;
+    if (!ok) {
+      const auto ci = static_cast<std::size_t>(c);
+      counters_.auth_bad[ci] = sat_add(counters_.auth_bad[ci], 1);
+    }
+  }
   op.present = true;
   op.console = ov.console;
   op.seq = ov.seq;
@@ -129,12 +260,24 @@ void Box::take_node_frame(std::size_t msg, const CanFrame& f, Inputs& in, std::u
   E2eVerdict v = E2eVerdict::kBadBus;
   proto::StateView view;
   if (f.iface == own_iface(msg)) {
-    v = judge(msg, f, stalled);
+    switch (proto::decode_state(f, static_cast<Msg>(msg), &view)) {
+      case proto::Integrity::kOk:
+        v = authenticate_state(msg, f, view.echo_cycle, now_us);
+        if (v == E2eVerdict::kValid) {
+          v = judge(msg, f, stalled);
+        }
+        break;
+      case proto::Integrity::kBadLength:
+        v = E2eVerdict::kBadLength;
+        break;
+      case proto::Integrity::kBadCrc:
+        v = E2eVerdict::kBadCrc;
+        break;
+    }
   } else {
     counters_.rx_wrong_bus = sat_add(counters_.rx_wrong_bus, 1);  // no receiver state changes
   }
   if (v == E2eVerdict::kValid) {
-    (void)proto::decode_state(f, static_cast<Msg>(msg), &view);  // intact: judged just above
     // Echo age (CONTROL_SPEC 7): in ENGAGE/ACTIVE a state must answer one of
     // the last echo_max_age commands; in BOOT/IDLE/FAULT any age keeps the
     // node present and the core judges freshness.
@@ -242,6 +385,13 @@ void Box::emit_status(const Status& st) noexcept {
   v.console_seq = st.console_seq;
   v.console_seq_valid = st.console_seq_valid;
   v.session = st.session;
+  v.master_key_id = config_.key_id[0];
+  v.slave_key_id = config_.key_id[1];
+  v.console_key_id = config_.key_id[2];
+  v.auth_bad_master = sat16(counters_.auth_bad[0]);
+  v.auth_bad_slave = sat16(counters_.auth_bad[1]);
+  v.auth_bad_console = sat16(counters_.auth_bad[2]);
+  v.not_keyed = sat16(sat_add(sat_add(counters_.not_keyed[0], counters_.not_keyed[1]), counters_.not_keyed[2]));
 
   const Msg m = Msg::kBoxStatus;
   const auto send_on = [&](std::uint8_t iface) {
@@ -250,6 +400,7 @@ void Box::emit_status(const Status& st) noexcept {
       return;
     }
     proto::encode_status(v, tx_counter_[idx(m)], f);
+    seal(m, auth::Link::kConsole, cycle64_, f);
     sent(m, iface, f);
   };
   // On the master, slave and console buses (CONTROL_SPEC 7 "Requests").
@@ -288,7 +439,30 @@ void Box::emit_command(Msg m, const proto::CommandView& c, std::uint8_t iface) n
     return;
   }
   proto::encode_command(m, c, tx_counter_[idx(m)], f);
+  seal(m, m == Msg::kMasterCmd ? auth::Link::kMaster : auth::Link::kSlave, cycle64_, f);
   sent(m, iface, f);
+}
+
+const Box::TxBatch& Box::final_frames() noexcept {
+  tx_.count = 0;
+  proto::CommandView c;
+  const State st = out_.status.state;
+  c.box_state = cycles_ == 0 ? State::kBoot : (st == State::kFault ? State::kFault : State::kIdle);
+  c.cycle = core_.next_cycle();
+  c.enable = false;
+  c.wrench = Vec4::Zero();
+  const std::uint64_t freshness = auth::rebuild_freshness(cycle64_, c.cycle);
+  const Msg msgs[2] = {Msg::kMasterCmd, Msg::kSlaveCmd};
+  for (const Msg m : msgs) {
+    CanFrame* f = next_tx();
+    if (f == nullptr) {
+      break;
+    }
+    proto::encode_command(m, c, tx_counter_[idx(m)], f);
+    seal(m, m == Msg::kMasterCmd ? auth::Link::kMaster : auth::Link::kSlave, freshness, f);
+    sent(m, m == Msg::kMasterCmd ? kBusMaster : kBusSlave, f);
+  }
+  return tx_;
 }
 
 const Box::TxBatch& Box::step(std::uint64_t now_us, const CanFrame* rx, std::size_t rx_count) noexcept {
@@ -322,10 +496,8 @@ const Box::TxBatch& Box::step(std::uint64_t now_us, const CanFrame* rx, std::siz
       continue;
     }
     if (key_hello(msg)) {
-      if (f.iface != own_iface(msg)) {
-        counters_.rx_wrong_bus = sat_add(counters_.rx_wrong_bus, 1);
-      }
-      continue;  // the key handshake is not implemented in this build
+      take_key_hello(msg, f, now_us);
+      continue;
     }
     if (msg == kIdxOperator) {
       if (f.iface != own_iface(msg)) {
@@ -341,6 +513,7 @@ const Box::TxBatch& Box::step(std::uint64_t now_us, const CanFrame* rx, std::siz
 
   out_ = core_.step(now_us, in);
   const Status& st = out_.status;
+  cycle64_ = auth::rebuild_freshness(cycle64_, st.cycle);
   tx_.count = 0;
   ++cycles_;
 
@@ -355,6 +528,7 @@ const Box::TxBatch& Box::step(std::uint64_t now_us, const CanFrame* rx, std::siz
   emit_command(Msg::kSlaveCmd, cmd, kBusSlave);  // the daemon maps it to the one port when shared
   emit_status(st);
   emit_trace(st);
+  emit_key_sessions();
   return tx_;
 }
 

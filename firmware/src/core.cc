@@ -65,6 +65,8 @@ Core::Core(const Params& params, std::uint16_t load_error, const CoreBoot& boot)
   overruns_.configure(params_.loop.overrun_window);
   master_.e2e.configure(params_.e2e.window);
   slave_.e2e.configure(params_.e2e.window);
+  master_.auth.configure(params_.e2e.window);
+  slave_.auth.configure(params_.e2e.window);
 }
 
 bool Core::stalled_at(std::uint64_t now_us) const noexcept {
@@ -111,6 +113,13 @@ void Core::ingest(NodeTrack& n, const NodeInput& in, std::uint64_t now_us, Node 
     if (v == E2eVerdict::kDropped) {
       continue;  // a stall's backlog: not judged at all
     }
+    if (v == E2eVerdict::kNotKeyed) {
+      continue;  // the link is being keyed: neither data nor a failure
+    }
+    n.auth.push(v == E2eVerdict::kBadMac ? 1U : 0U);
+    if (v == E2eVerdict::kBadMac) {
+      continue;  // an intrusion signal, judged as *_AUTH; not an E2E error
+    }
     const bool bad = is_bad(v);
     n.e2e.push(bad ? 1U : 0U);
     if (bad) {
@@ -120,6 +129,10 @@ void Core::ingest(NodeTrack& n, const NodeInput& in, std::uint64_t now_us, Node 
     if (v == E2eVerdict::kStaleEcho) {
       n.stale_echo = true;  // the node talks but answers no recent command
     }
+  }
+  if (n.auth.sum() > params_.e2e.auth_bad_max) {
+    n.have_auth_over = true;
+    n.auth_over_us = now_us;
   }
   if (in.frames_overflow > 0) {
     // A node sending more frames than a cycle can judge is babbling: each
@@ -385,8 +398,14 @@ bool Core::cause_present(FaultCode code, const Inputs& in, std::uint16_t* sub_co
       s = foreign_id_;
       break;
     case FaultCode::kMasterAuth:
-    case FaultCode::kSlaveAuth:
-      break;  // no authentication in this build: no frame can fail a MAC
+    case FaultCode::kSlaveAuth: {
+      // More than auth_bad_max MAC failures in the node's last e2e.window frames,
+      // and (for the engage guard and RESET) until block_hold_ms after that.
+      const NodeTrack& n = (code == FaultCode::kMasterAuth) ? master_ : slave_;
+      present = n.auth.sum() > params_.e2e.auth_bad_max || within_hold(n.have_auth_over, n.auth_over_us, now_us_);
+      s = static_cast<std::uint16_t>(std::min<std::uint32_t>(n.auth.sum(), 0xFFFFU));
+      break;
+    }
   }
   *sub_code = s;
   return present;
@@ -395,8 +414,8 @@ bool Core::cause_present(FaultCode code, const Inputs& in, std::uint16_t* sub_co
 bool Core::check_motion_faults(double dt_s) noexcept {
   // Detection in ENGAGE/ACTIVE, in this order (the first cause is latched).
   static constexpr FaultCode kOrder[] = {
-      FaultCode::kMasterTimeout,   FaultCode::kSlaveTimeout,   FaultCode::kNonFinite,
-      FaultCode::kMasterNodeFault, FaultCode::kSlaveNodeFault, FaultCode::kForeignSender,
+      FaultCode::kMasterTimeout, FaultCode::kSlaveTimeout,    FaultCode::kMasterAuth,     FaultCode::kSlaveAuth,
+      FaultCode::kNonFinite,     FaultCode::kMasterNodeFault, FaultCode::kSlaveNodeFault, FaultCode::kForeignSender,
   };
   const Inputs none{};
   std::uint16_t s = 0;
@@ -478,6 +497,8 @@ Event Core::engage_guards(Mode mode, const Inputs& in) const noexcept {
   if (cause_present(FaultCode::kMasterDisabled, in, &s)) return Event::kRefusedMasterEnabled;
   if (cause_present(FaultCode::kSlaveDisabled, in, &s)) return Event::kRefusedSlaveEnabled;
   if (cause_present(FaultCode::kForeignSender, in, &s)) return Event::kRefusedForeignSender;
+  if (cause_present(FaultCode::kMasterAuth, in, &s)) return Event::kRefusedAuth;
+  if (cause_present(FaultCode::kSlaveAuth, in, &s)) return Event::kRefusedAuth;
   if (cause_present(FaultCode::kBusError, in, &s)) return Event::kRefusedBusError;
   if (cause_present(FaultCode::kWorkspace, in, &s)) return Event::kRefusedWorkspace;
   if (cause_present(FaultCode::kExtForce, in, &s)) return Event::kRefusedExtForce;
@@ -501,7 +522,7 @@ void Core::handle_one(const OperatorInput& op, const Inputs& in) noexcept {
   if (op.kind == RequestKind::kDisengage) {
     // Honoured whatever its Session and Seq: it can only make the box safer.
     // Only a DISENGAGE that passes every rule moves the consumed Seq.
-    if (for_us && in_window && !repeat) {
+    if (for_us && in_window && !repeat && !op.mac_failed) {
       console_seq_[console] = op.seq;
       console_seq_valid_ = static_cast<std::uint8_t>(console_seq_valid_ | bit);
     }
@@ -512,6 +533,10 @@ void Core::handle_one(const OperatorInput& op, const Inputs& in) noexcept {
   }
   if (!for_us) {
     event_ = Event::kRefusedSession;  // not consumed
+    return;
+  }
+  if (op.mac_failed) {
+    event_ = Event::kRefusedAuth;  // not consumed: a sender without the console key
     return;
   }
   if (repeat) {

@@ -47,7 +47,9 @@ inline constexpr std::size_t kLinkCount = 3;
 /// Key slots of a MacProvider. The owner installs the long-term keys before
 /// the firmware runs; the firmware derives and installs the session keys.
 inline constexpr std::uint8_t slot_long_term(Link l) noexcept { return static_cast<std::uint8_t>(l); }
-inline constexpr std::uint8_t slot_session(Link l) noexcept { return static_cast<std::uint8_t>(3U + static_cast<unsigned>(l)); }
+inline constexpr std::uint8_t slot_session(Link l) noexcept {
+  return static_cast<std::uint8_t>(3U + static_cast<unsigned>(l));
+}
 inline constexpr std::uint8_t kSlotCount = 6;
 
 /// AES-128-CMAC behind two function pointers. `cmac` writes the full 16-byte
@@ -70,11 +72,10 @@ std::size_t mac_offset(proto::Msg m) noexcept;
 
 /// The 8 MAC bytes of frame `data` of message m under `slot` and `freshness`.
 std::array<std::uint8_t, kMacBytes> frame_mac(const MacProvider& p, std::uint8_t slot, proto::Msg m,
-                                             std::uint64_t freshness, const std::uint8_t* data) noexcept;
+                                              std::uint64_t freshness, const std::uint8_t* data) noexcept;
 
 /// Fills the MAC of an encoded frame and recomputes its E2E CRC.
-void seal(const MacProvider& p, std::uint8_t slot, proto::Msg m, std::uint64_t freshness,
-          proto::CanFrame* f) noexcept;
+void seal(const MacProvider& p, std::uint8_t slot, proto::Msg m, std::uint64_t freshness, proto::CanFrame* f) noexcept;
 
 /// True when the frame's MAC is the one `slot` gives for `freshness` (compared
 /// in constant time). The caller has checked length and CRC.

@@ -64,6 +64,13 @@ struct BoxCounters {
   std::array<std::uint32_t, kBusIndexCount> rx_dropped_bus{};  ///< of which beyond each bus's drain budget
   std::uint32_t rx_foreign = 0;    ///< frames with an ID only the box sends (another sender)
   std::uint32_t rx_wrong_bus = 0;  ///< frames on an interface that is not their own
+  // Authentication (CONTROL_SPEC 7), per link (auth::Link: master, slave, console).
+  std::array<std::uint32_t, auth::kLinkCount> auth_bad{};   ///< CRC good, MAC wrong (outside keying)
+  std::array<std::uint32_t, auth::kLinkCount> not_keyed{};  ///< MAC wrong inside the keying window / no key yet
+  std::array<std::uint32_t, auth::kLinkCount> hello_rx{};   ///< intact KEY_HELLOs with a good MAC
+  std::array<std::uint32_t, auth::kLinkCount>
+      hello_refused{};                                    ///< good KEY_HELLOs not answered (state, key ID, live link)
+  std::array<std::uint32_t, auth::kLinkCount> keyings{};  ///< KEY_SESSIONs that installed a session key
 };
 
 class Box {
@@ -75,7 +82,8 @@ class Box {
   static constexpr std::size_t kRxBudgetPerBus = 64;
   /// Master, slave and console buses (the trace interface is never read).
   static constexpr std::size_t kMaxRxPerCycle = 3 * kRxBudgetPerBus;
-  static constexpr std::size_t kMaxTxPerCycle = 8;
+  /// 2 commands + 3 status + 1 trace + 3 KEY_SESSION.
+  static constexpr std::size_t kMaxTxPerCycle = 10;
 
   struct TxBatch {
     std::array<proto::CanFrame, kMaxTxPerCycle> frames{};
@@ -97,6 +105,11 @@ class Box {
   /// steps the core and returns the frames to send this cycle.
   const TxBatch& step(std::uint64_t now_us, const proto::CanFrame* rx, std::size_t rx_count) noexcept;
 
+  /// The final safe commands (Enable = 0, zero wrench, BoxState IDLE or FAULT;
+  /// BOOT before any step) its owner sends when it stops: the next cycle's
+  /// number and alive counters, sealed like every command.
+  const TxBatch& final_frames() noexcept;
+
   const Outputs& outputs() const noexcept { return out_; }
   std::uint64_t session() const noexcept { return config_.session; }
   /// The interface index OPERATOR_CMD is accepted on (bus.console_bus).
@@ -113,7 +126,23 @@ class Box {
     std::uint8_t counter = 0;
     std::array<std::uint8_t, 64> last{};  ///< the last intact frame, for the twin check
   };
+  /// The box's side of one link's keys (CONTROL_SPEC 7 "Authentication").
+  struct LinkAuth {
+    bool keyed = false;           ///< a session key is in auth::slot_session(link)
+    std::uint64_t nonce = 0;      ///< the Nonce it was derived with (node links)
+    bool window = false;          ///< the keying window is open ...
+    std::uint64_t window_us = 0;  ///< ... since this time
+    bool verified_any = false;
+    std::uint64_t verified_us = 0;  ///< last frame of the link whose MAC verified
+    bool answer = false;            ///< a KEY_SESSION is due this cycle
+  };
   E2eVerdict judge(std::size_t msg, const proto::CanFrame& f, bool stalled) noexcept;
+  E2eVerdict authenticate_state(std::size_t msg, const proto::CanFrame& f, std::uint32_t echo_cycle,
+                                std::uint64_t now_us) noexcept;
+  void take_key_hello(std::size_t msg, const proto::CanFrame& f, std::uint64_t now_us) noexcept;
+  bool link_live(auth::Link l, std::uint64_t now_us) const noexcept;
+  void emit_key_sessions() noexcept;
+  void seal(proto::Msg m, auth::Link l, std::uint64_t freshness, proto::CanFrame* f) const noexcept;
   std::uint8_t own_iface(std::size_t msg) const noexcept;
   void take_operator(const proto::CanFrame& f, Inputs& in) noexcept;
   void take_node_frame(std::size_t msg, const proto::CanFrame& f, Inputs& in, std::uint64_t now_us, bool running,
@@ -139,6 +168,9 @@ class Box {
   State last_state_ = State::kBoot;
   FaultCode last_fault_ = FaultCode::kNone;
   std::uint32_t tx_failed_total_ = 0;
+  bool auth_ok_ = false;       ///< config_.mac is a provider
+  std::uint64_t cycle64_ = 0;  ///< the box's cycle as 64 bits (the last step's; freshness of its frames)
+  std::array<LinkAuth, auth::kLinkCount> link_{};
 };
 
 }  // namespace cutbox

@@ -88,6 +88,9 @@ class Core {
     std::uint16_t step_sub = 0;
     bool nonfinite = false;  // latest frame carried NaN/Inf
     SlidingCount<kE2eWindowCapacity> e2e;
+    SlidingCount<kE2eWindowCapacity> auth;  // 1 per frame whose MAC failed outside the keying window
+    bool have_auth_over = false;            // the auth window was above auth_bad_max ...
+    std::uint64_t auth_over_us = 0;         // ... last at this time (engage blocked block_hold_ms after)
     E2eVerdict last_bad = E2eVerdict::kValid;
     bool alive = false;  // armed and within its timeout this cycle
     std::uint32_t age_us = 0;

@@ -110,6 +110,9 @@ enum class E2eVerdict : std::uint8_t {
   kBadTwin = 8,    // the counter of the last intact frame repeated with another payload
   kStaleEcho = 9,  // in ENGAGE/ACTIVE: echo age above echo_max_age: not data, not bad
   kDropped = 10,   // beyond the fixed capacity in a cycle whose dt was clamped: not judged
+  // Authentication (CONTROL_SPEC 7): neither is data, neither is an E2E error.
+  kBadMac = 11,    // CRC good, MAC wrong, outside the keying window: an intrusion signal (*_AUTH)
+  kNotKeyed = 12,  // MAC wrong inside the link's keying window, or no session key yet
 };
 inline constexpr bool is_bad(E2eVerdict v) noexcept {
   return v == E2eVerdict::kBadCrc || v == E2eVerdict::kBadLength || v == E2eVerdict::kBadCounter ||
@@ -188,6 +191,9 @@ struct OperatorInput {
   RequestKind kind = RequestKind::kNone;
   Mode mode = Mode::kNone;  ///< for kEngage
   std::uint8_t arg = 0;     ///< for kProfile
+  /// Made for this Session, but its MAC failed (the frame layer verifies it):
+  /// refused (REFUSED_AUTH), except a DISENGAGE, which is honoured.
+  bool mac_failed = false;
 };
 /// Requests looked at per cycle (one per console is the nominal most).
 inline constexpr std::size_t kMaxRequestsPerCycle = 4;

@@ -114,8 +114,8 @@ struct KeyHelloView {
 struct KeySessionView {
   std::uint8_t link = 0;
   std::uint8_t key_id = 0;
-  std::uint64_t nonce = 0;    ///< the Nonce of the KEY_HELLO answered
-  std::uint64_t session = 0;  ///< the box's Session
+  std::uint64_t nonce = 0;     ///< the Nonce of the KEY_HELLO answered
+  std::uint64_t session = 0;   ///< the box's Session
   std::uint16_t cycle_hi = 0;  ///< high word of the box's 64-bit cycle
 };
 
