@@ -197,7 +197,7 @@ TEST(Envelope, NodeWatchdogBoundFollowsTheTravelDerivation) {
   EXPECT_GE(kNodeWatchdogMaxMs * 1000U, kNodeWatchdogMinPeriods * default_params().loop.period_us);
 }
 
-TEST(Envelope, ScalesOfSection8AndAuthHaveBoundsBeforeTheirParameters) {
+TEST(Envelope, ScalesOfSection8HaveBoundsBeforeTheirParametersAndAuthIsInside) {
   EXPECT_EQ(kEnvSigmaMin, 0.1);
   EXPECT_EQ(kEnvSigmaMax, 2.0);
   EXPECT_EQ(kEnvPhiMin, 0.1);
@@ -208,9 +208,11 @@ TEST(Envelope, ScalesOfSection8AndAuthHaveBoundsBeforeTheirParameters) {
   EXPECT_LE(1.0 * 1.0, kEnvSigmaPhiMax);
   EXPECT_LT(kEnvAuthBadMax, default_params().e2e.window);
   EXPECT_GT(kEnvKeyingMaxMs, 0u);
-  // No dummy parameter was added for them.
+  // No dummy parameter was added for section 8; the authentication parameters
+  // arrived (issue 12) inside the bounds fixed before them, with their rows.
   EXPECT_EQ(param_index("scale.sigma"), kParamCount);
-  EXPECT_EQ(param_index("e2e.auth_bad_max"), kParamCount);
+  EXPECT_LE(default_params().e2e.auth_bad_max, kEnvAuthBadMax);
+  EXPECT_LE(default_params().e2e.keying_ms, kEnvKeyingMaxMs);
 }
 
 // ---------------------------------------------------------------- issue 11's unsafe images
