@@ -294,4 +294,9 @@ bool LinkEnd::verify(proto::Msg m, std::uint64_t freshness, const proto::CanFram
   return keyed_ && auth::verify(ring_.provider(), auth::slot_session(link_), m, freshness, f);
 }
 
+BoxConfig with_keys(BoxConfig cfg, KeyRing& ring) noexcept {
+  attach_keys(ring, &cfg);
+  return cfg;
+}
+
 }  // namespace cutbox

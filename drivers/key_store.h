@@ -129,5 +129,7 @@ class LinkEnd {
 /// Hands a ring's keys to a Box: cfg->mac = ring.provider(), cfg->key_id from
 /// the ring. The ring must outlive the Box.
 void attach_keys(KeyRing& ring, BoxConfig* cfg) noexcept;
+/// `cfg` with the ring's keys attached (for member initialisers).
+BoxConfig with_keys(BoxConfig cfg, KeyRing& ring) noexcept;
 
 }  // namespace cutbox

@@ -7,6 +7,7 @@
 
 #include "cutbox/box.h"
 #include "cutbox/node_codec.h"
+#include "key_store.h"
 #include "sim/device_node.h"
 #include "tools/tool_support.h"
 
@@ -70,6 +71,8 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
   const sim::NodeConfig ncfg = tools::node_config(p, tools::default_node_watchdog_ms(p));
   BoxConfig bc;
   bc.session = trial_session(spec.phase_seed);
+  KeyRing keys(spec.keys);
+  attach_keys(keys, &bc);
   Box box(p, 0, bc);
   sim::MasterNode master(ncfg, m.master, plant::OperatorParams{}, plant::TimedPath(), master_start);
   sim::SlaveNode slave(ncfg, m.slave, m.clay, true, slave_start);

@@ -30,6 +30,7 @@
 #include "cutbox/core_io.h"
 #include "cutbox/params_generated.h"
 #include "cutbox/protocol.h"
+#include "key_store.h"
 #include "plant/study_operator.h"
 #include "plant/study_shapes.h"
 #include "study/model_config.h"
@@ -49,6 +50,8 @@ struct TrialSpec {
   double timeout_s = 120.0;
   double complete_margin_m = 0.0005;
   double slave_height_m = 0.005;  ///< blade tip above the first point at the start
+  /// The link keys of the box and both nodes (cutbox-trial --keys; default the TEST keys).
+  KeyStore keys = test_key_store();
 };
 
 /// One row per box cycle.

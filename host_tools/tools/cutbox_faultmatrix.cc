@@ -64,6 +64,7 @@
 #include "cutbox/param_image.h"
 #include "cutbox/protocol.h"
 #include "loopback_port.h"
+#include "key_store.h"
 #include "param_store.h"
 #include "sim/device_node.h"
 #include "tools/bus_load.h"
@@ -231,11 +232,13 @@ struct Setup {
 /// simulated time, with hooks for injection.
 class Bench {
   Params params_;
+  KeyRing keys_;  // the box's link keys (the TEST keys, as the nodes'); before `box`
 
  public:
   explicit Bench(const Setup& s)
       : params_(s.params),
-        box(s.params, s.load_error, s.box),
+        keys_(test_key_store()),
+        box(s.params, s.load_error, with_keys(s.box, keys_)),
         master(node_config(s.params, s.master_bad, s.node_watchdog_ms), plant::MasterParams{}, plant::OperatorParams{},
                operator_path(), kMasterStart),
         slave(node_config(s.params, s.slave_bad, s.node_watchdog_ms), plant::SlaveParams{}, plant::ClayParams{}, true,

@@ -36,6 +36,7 @@
 
 #include "cutbox/box.h"
 #include "cutbox/node_codec.h"
+#include "key_store.h"
 #include "study/candump.h"
 #include "tools/tool_support.h"
 
@@ -169,6 +170,8 @@ int run(int argc, char** argv) {
   BoxConfig bc;
   bc.trace_own_iface = trace_own;
   bc.session = session;
+  KeyRing keys(test_key_store());  // the recording's link keys (--keys: the TOOLS work adds it)
+  attach_keys(keys, &bc);
   Box box(lp.params, 0, bc);
   std::vector<proto::CanFrame> rx;
   std::vector<proto::CanFrame> recorded;  // the current group's recorded box frames

@@ -41,6 +41,7 @@
 #include <random>
 #include <string>
 
+#include "key_store.h"
 #include "cutbox/box.h"
 #include "cutbox/node_codec.h"
 #include "sim/device_node.h"
@@ -184,7 +185,7 @@ class Soak {
  public:
   Soak(const Params& p, std::uint64_t seed, bool quiet)
       : params_(p),
-        box_(p, 0, box_config(seed)),
+        box_(p, 0, with_keys(box_config(seed), keys_)),
         master_(node_config(p), plant::MasterParams{}, plant::OperatorParams{}, hold_still(kMasterStart), kMasterStart),
         slave_(node_config(p), plant::SlaveParams{}, plant::ClayParams{}, true, kSlaveStart),
         rng_(seed),
@@ -569,6 +570,7 @@ class Soak {
 
  private:
   Params params_;
+  KeyRing keys_{test_key_store()};  // the box's link keys (the TEST keys, as the nodes')
   Box box_;
   sim::MasterNode master_;
   sim::SlaveNode slave_;

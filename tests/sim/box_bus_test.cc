@@ -16,6 +16,7 @@
 #include "cutbox/box.h"
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/node_codec.h"
+#include "key_store.h"
 #include "sim/device_node.h"
 
 namespace cutbox {
@@ -55,13 +56,14 @@ BoxConfig box_config(const Params& p) {
 }
 
 class BusSim {
-  Params params_;  // first: the members below are built from it
+  Params params_;                   // first: the members below are built from it
+  KeyRing keys_{test_key_store()};  // the box's link keys (the TEST keys, as the nodes')
 
  public:
   explicit BusSim(const Params& p = default_params(), const NodeConfig* master_cfg = nullptr,
                   const NodeConfig* slave_cfg = nullptr)
       : params_(p),
-        box(p, 0, box_config(p)),
+        box(p, 0, with_keys(box_config(p), keys_)),
         master(master_cfg != nullptr ? *master_cfg : node_config(p), plant::MasterParams{}, plant::OperatorParams{},
                hold_still(kMasterStart), kMasterStart),
         slave(slave_cfg != nullptr ? *slave_cfg : node_config(p), plant::SlaveParams{}, plant::ClayParams{}, true,

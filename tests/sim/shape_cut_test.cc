@@ -15,6 +15,7 @@
 #include "cutbox/box.h"
 #include "cutbox/envelope.h"
 #include "cutbox/node_codec.h"
+#include "key_store.h"
 #include "params/param_source.h"
 #include "plant/shape_operator.h"
 #include "sim/device_node.h"
@@ -44,7 +45,7 @@ class Scene {
   Scene(const Params& p, plant::Shape shape)
       : p_(p),
         // An emulator image runs as under the daemon's --emulator (the vcan harness passes it).
-        box_(p, 0, BoxConfig{false, false, kSession, 0, p.image.target == kImageTargetEmulator}),
+        box_(p, 0, with_keys(BoxConfig{false, false, kSession, 0, p.image.target == kImageTargetEmulator}, keys_)),
         shape_(plant::OperatorParams{}, shape_params(p, shape), scene_.master_start),
         master_(tools::node_config(p, tools::default_node_watchdog_ms(p)), scene_.master, plant::OperatorParams{},
                 plant::TimedPath(), scene_.master_start),
@@ -147,6 +148,7 @@ class Scene {
  private:
   Params p_;
   tools::Scene scene_;
+  KeyRing keys_{test_key_store()};  // the box's link keys (the TEST keys, as the nodes')
   Box box_;
   plant::ShapeOperator shape_;
   sim::MasterNode master_;
