@@ -41,6 +41,10 @@ target_link_libraries(cutbox-demo PRIVATE cutbox_drivers)  # --- parameter image
 add_executable(cutbox-param tools/cutbox_param.cc)
 target_link_libraries(cutbox-param PRIVATE cutbox_params_host cutbox_drivers cutbox_firmware cutbox_warnings)
 
+# --- authenticated frames (issue 12): the link key store tool.
+add_executable(cutbox-keys tools/cutbox_keys.cc)
+target_link_libraries(cutbox-keys PRIVATE cutbox_drivers cutbox_warnings)
+
 set(CUTBOX_IMAGE_DIR ${CMAKE_BINARY_DIR}/config)
 set(cutbox_image_files)
 foreach(entry "default=config/params.toml" "emulator=config/profiles/emulator.toml"

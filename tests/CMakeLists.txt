@@ -87,6 +87,13 @@ add_test(NAME cutbox_param_py
 set_tests_properties(cutbox_param_py PROPERTIES LABELS tools
                      ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR};CUTBOX_IMAGE_DIR=${CMAKE_BINARY_DIR}/config")
 
+# --- authenticated frames (issue 12): the link key store tool.
+add_test(NAME cutbox_keys_py
+         COMMAND ${CUTBOX_PYTHON} -m unittest -v cutbox_keys_test
+         WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+set_tests_properties(cutbox_keys_py PROPERTIES LABELS tools
+                     ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+
 # The bus tools' command lines (usage errors, exit codes, the console's v2
 # flags) without a CAN interface.
 add_test(NAME bus_tools_cli_py
