@@ -5,11 +5,11 @@
 // Usage:
 //   cutbox --master-if IF --slave-if IF [--params FILE | --store FILE]
 //          [--trace-if IF] [--console-if IF] [--priority N] [--cpu N]
-//          [--cycles N] [--stats-json FILE] [--null-port] [--emulator]
+//          [--cycles N] [--stats-json FILE] [--null-port] [--emulator] [--keys FILE]
 //
 // Start: parameters (a TOML source through load_param_source(), or the A/B
 // store through load_boot_params(), read once) and the core's verdict on them
-// -> the boot's Session (64 bits from getrandom(2), see below) -> the Box ->
+// -> the link keys (below) -> the boot's Session (64 bits from getrandom(2), see below) -> the Box ->
 // with --emulator, the link kind of every interface -> ports (SocketCAN, or
 // LoopbackPort with --null-port) -> signal handlers -> sd_notify -> RT setup
 // and its report -> the loop (BoxLoop) -> at the end, safe commands, the
@@ -36,6 +36,21 @@
 // Session sends). The Session is printed at start: it is no secret (BOX_STATUS
 // page 1 carries it); keys are.
 //
+// Link keys (issue 12; DESIGN.md "Security profile", drivers/key_store.h): read
+// once at start, from --keys FILE, else from $CREDENTIALS_DIRECTORY/cutbox.keys
+// when that variable is set (systemd's LoadCredential=cutbox.keys:..., what
+// config/cutbox.service does), else, with --emulator only, the fixed public TEST
+// keys (a warning on stderr names them public). Without any of these the daemon
+// refuses to start (exit 4), and so it does for a store holding a TEST key
+// without --emulator (anyone can forge frames with them). A store that does
+// not load (missing, mode with group or other bits, a bad line) is exit 1 with
+// the loader's message (the line and field, never a key). The TEST store alone
+// is accepted whatever its file mode (its keys are public: config/test.keys is
+// 0644 in a checkout; load_key_store_test_exempt()). The keys go into a KeyRing
+// built before the Box and destroyed after it (BoxConfig::mac = its provider,
+// BoxConfig::key_id from the store); the store's copy is wiped. At start the
+// daemon prints each link's key ID and fingerprint, never a key.
+//
 // Buses: MASTER_* on --master-if, SLAVE_* on --slave-if (the same name: one
 // shared bus), OPERATOR_CMD on the bus named by bus.console_bus (0 master, 1
 // slave, 2 --console-if, an interface of its own: required then, refused
@@ -53,9 +68,12 @@
 // bus.console_bus and --priority 0 with a cell image without --emulator; 1 bad
 // parameter source (every error printed), no Session from the OS random
 // source, an interface that is missing, down or not CAN FD, --emulator on a
-// link that is not virtual CAN, or another start-up failure; 3 real time
-// refused: a cell image without --emulator and SCHED_FIFO or mlockall failed
-// (each failure named with its errno; no frame sent).
+// link that is not virtual CAN, a key store that does not load, or another
+// start-up failure; 3 real time refused: a cell image without --emulator and
+// SCHED_FIFO or mlockall failed (each failure named with its errno; no frame
+// sent); 4 no usable link keys: neither --keys nor $CREDENTIALS_DIRECTORY
+// without --emulator, or the public TEST keys without --emulator (before the
+// Session is drawn and any socket opened: no frame sent).
 #include <cerrno>
 #include <cinttypes>
 #include <cstdio>
@@ -74,6 +92,7 @@
 #include "cutbox/envelope.h"
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/params_generated.h"
+#include "key_store.h"
 #include "link_kind.h"
 #include "loop_report.h"
 #include "loopback_port.h"
@@ -101,6 +120,7 @@ struct Options {
   std::string params_path;
   std::string store_path;
   std::string stats_json;
+  std::string keys_path;
   int priority = 80;
   int cpu = -1;
   std::uint64_t cycles = 0;
@@ -110,12 +130,16 @@ struct Options {
 
 // Exit status of a real-time refusal (documented in docs/daemon.md).
 constexpr int kExitRealTime = 3;
+// Exit status when there are no link keys a cell may use (none given, or the TEST keys).
+constexpr int kExitNoKeys = 4;
+// The credential's name in $CREDENTIALS_DIRECTORY (config/cutbox.service, LoadCredential=).
+constexpr const char* kCredentialName = "cutbox.keys";
 
 void print_usage(std::FILE* out) {
   std::fprintf(out,
                "usage: cutbox --master-if IF --slave-if IF [--params FILE | --store FILE] [--trace-if IF]\n"
                "              [--console-if IF] [--priority N] [--cpu N] [--cycles N] [--stats-json FILE]\n"
-               "              [--null-port] [--emulator]\n"
+               "              [--null-port] [--emulator] [--keys FILE]\n"
                "  --master-if IF     CAN FD interface of the haptic master (e.g. can0, vcan0)\n"
                "  --slave-if IF      CAN FD interface of the slave robot; the same as --master-if: one shared bus\n"
                "  --params FILE      parameter source (TOML values over config/params.toml defaults)\n"
@@ -134,9 +158,13 @@ void print_usage(std::FILE* out) {
                "  --emulator         the emulator (tests, user-mode-linux): boots an image of target emulator,\n"
                "                     runs without real time (warnings); only on virtual CAN links (vcan, vxcan)\n"
                "                     or --null-port. Never on a cell\n"
+               "  --keys FILE        the link key store (cutbox-keys; owner-only mode). Default:\n"
+               "                     $CREDENTIALS_DIRECTORY/cutbox.keys (systemd LoadCredential=); neither: only\n"
+               "                     --emulator runs, on the public TEST keys, else exit 4\n"
                "The period is the parameters' loop.period_us. The box starts in IDLE (or FAULT) and never\n"
                "engages by itself. Its Session (64 bits from getrandom(2)) is printed at start. A cell image\n"
-               "without --emulator needs SCHED_FIFO and mlockall: else exit 3, before any frame is sent.\n");
+               "without --emulator needs SCHED_FIFO and mlockall: else exit 3, before any frame is sent.\n"
+               "Key IDs and fingerprints of the link keys are printed at start, never the keys.\n");
 }
 
 int usage_error(const std::string& msg) {
@@ -175,8 +203,8 @@ int parse_args(int argc, char** argv, Options* o) {
       o->emulator = true;
       continue;
     }
-    const char* flags_with_value[] = {"--master-if", "--slave-if", "--trace-if", "--console-if", "--params",
-                                      "--store",     "--priority", "--cpu",      "--cycles",     "--stats-json"};
+    const char* flags_with_value[] = {"--master-if", "--slave-if", "--trace-if", "--console-if", "--params", "--store",
+                                      "--priority",  "--cpu",      "--cycles",   "--stats-json", "--keys"};
     bool known = false;
     for (const char* f : flags_with_value) {
       known = known || a == f;
@@ -206,6 +234,11 @@ int parse_args(int argc, char** argv, Options* o) {
       o->store_path = v;
     } else if (a == "--stats-json") {
       o->stats_json = v;
+    } else if (a == "--keys") {
+      o->keys_path = v;
+      if (o->keys_path.empty()) {
+        return usage_error("--keys needs a key store file");
+      }
     } else if (a == "--priority") {
       if (parse_int(v, 99, 99, &n)) {
         return usage_error("--priority 99 is reserved for the kernel's own threads (watchdog, migration): use 1..98");
@@ -247,6 +280,98 @@ int parse_args(int argc, char** argv, Options* o) {
     }
   }
   return -1;
+}
+
+// The link keys of this run: a KeyRing that outlives the Box (built before it).
+struct LinkKeys {
+  std::unique_ptr<cutbox::KeyRing> ring;
+  std::string source;  ///< where they came from, for the start-up line
+};
+
+// The links whose key in s is its public TEST key ("master, slave"), or "".
+std::string test_key_links(const cutbox::KeyStore& s) {
+  const cutbox::KeyStore t = cutbox::test_key_store();
+  std::string names;
+  for (std::size_t i = 0; i < cutbox::auth::kLinkCount; ++i) {
+    if (s.links[i].present && s.links[i].key == t.links[i].key) {
+      names += std::string(names.empty() ? "" : ", ") + cutbox::link_name(static_cast<cutbox::auth::Link>(i));
+    }
+  }
+  return names;
+}
+
+// --keys FILE, else $CREDENTIALS_DIRECTORY/cutbox.keys, else (--emulator only)
+// the TEST keys. Returns -1 with *keys filled, else the exit code (the reason
+// printed: the loader's message names the file and the line, never a key).
+int load_link_keys(const Options& o, LinkKeys* keys) {
+  cutbox::KeyStore store;
+  std::string path;
+  if (!o.keys_path.empty()) {
+    path = o.keys_path;
+    keys->source = "--keys " + path;
+  } else if (const char* dir = std::getenv("CREDENTIALS_DIRECTORY"); dir != nullptr && *dir != '\0') {
+    path = std::string(dir) + "/" + kCredentialName;
+    keys->source = std::string("$CREDENTIALS_DIRECTORY/") + kCredentialName + " (" + path + ")";
+  }
+  if (path.empty()) {
+    if (!o.emulator) {
+      std::fprintf(stderr,
+                   "cutbox: no link keys: give --keys FILE, or start from the unit (LoadCredential=%s:"
+                   "/etc/cutbox/cutbox.keys sets $CREDENTIALS_DIRECTORY); 'cutbox-keys generate' and 'cutbox-keys "
+                   "install' make them; not starting (exit %d; only --emulator runs on the public TEST keys)\n",
+                   kCredentialName, kExitNoKeys);
+      return kExitNoKeys;
+    }
+    store = cutbox::test_key_store();
+    keys->source = "the public TEST keys (--emulator without --keys)";
+    std::fprintf(stderr,
+                 "cutbox: warning: --emulator without --keys or $CREDENTIALS_DIRECTORY: running on the public TEST "
+                 "keys (test_key_store(), config/test.keys): anyone can forge frames with them; never on a cell\n");
+  } else {
+    std::string err;
+    if (!cutbox::load_key_store_test_exempt(path, &store, &err)) {
+      std::fprintf(stderr, "cutbox: link keys: %s; not starting\n", err.c_str());
+      return 1;
+    }
+    const std::string test = test_key_links(store);
+    if (!test.empty() && !o.emulator) {
+      cutbox::auth::wipe(&store, sizeof store);
+      std::fprintf(stderr,
+                   "cutbox: link keys %s: the public TEST keys (%s) are refused without --emulator (anyone can forge "
+                   "frames with them); install keys made by 'cutbox-keys generate'; not starting (exit %d)\n",
+                   path.c_str(), test.c_str(), kExitNoKeys);
+      return kExitNoKeys;
+    }
+    if (!test.empty()) {
+      std::fprintf(stderr,
+                   "cutbox: warning: link keys %s: the public TEST keys (%s): anyone can forge frames with them "
+                   "(--emulator only)\n",
+                   path.c_str(), test.c_str());
+    }
+  }
+  for (std::size_t i = 0; i < cutbox::auth::kLinkCount; ++i) {
+    if (!store.links[i].present) {
+      std::fprintf(stderr,
+                   "cutbox: warning: link keys (%s): no key for the %s link: its frames cannot be verified, the box "
+                   "never engages\n",
+                   keys->source.c_str(), cutbox::link_name(static_cast<cutbox::auth::Link>(i)));
+    }
+  }
+  keys->ring = std::make_unique<cutbox::KeyRing>(store);
+  cutbox::auth::wipe(&store, sizeof store);
+  return -1;
+}
+
+// "master key ID 1 fingerprint 0123456789abcdef, slave ..., console (no key)".
+std::string describe_keys(cutbox::KeyRing& ring) {
+  std::string s;
+  for (std::size_t i = 0; i < cutbox::auth::kLinkCount; ++i) {
+    const auto l = static_cast<cutbox::auth::Link>(i);
+    s += std::string(s.empty() ? "" : ", ") + cutbox::link_name(l);
+    s += ring.has(l) ? " key ID " + std::to_string(ring.key_id(l)) + " fingerprint " + ring.fingerprint_hex(l)
+                     : std::string(" (no key)");
+  }
+  return s;
 }
 
 std::unique_ptr<cutbox::Port> make_port(const Options& o, const std::string& ifname, std::uint8_t bus, bool receives) {
@@ -363,8 +488,22 @@ int main(int argc, char** argv) {
     }
   }
 
+  // ---- the link keys (read once; before the Session is drawn and any socket
+  // opened). The ring is declared before the Box: it outlives it.
+  LinkKeys keys;
+  {
+    const int rc = load_link_keys(opt, &keys);
+    if (rc >= 0) {
+      return rc;
+    }
+  }
+
   // ---- the boot's Session, the box and its ports
   BoxConfig box_cfg;
+  box_cfg.mac = keys.ring->provider();
+  for (std::size_t i = 0; i < cutbox::auth::kLinkCount; ++i) {
+    box_cfg.key_id[i] = keys.ring->key_id(static_cast<cutbox::auth::Link>(i));
+  }
   {
     std::string why;
     if (!cutbox::draw_session(&box_cfg.session, &why)) {
@@ -511,6 +650,7 @@ int main(int argc, char** argv) {
   std::printf("cutbox: session 0x%016" PRIx64 " (this boot's, from getrandom); console on %s\n", box->session(),
               console_own ? (opt.console_if + " (its own interface)").c_str()
                           : (console_bus == 1 ? "the slave bus" : "the master bus"));
+  std::printf("cutbox: link keys from %s: %s\n", keys.source.c_str(), describe_keys(*keys.ring).c_str());
   std::printf("cutbox: watchdog %s; running%s\n",
               notifier.watchdog_interval_us() > 0
                   ? ("WATCHDOG=1 every " + std::to_string(notifier.watchdog_interval_us() / 1000U) + " ms").c_str()

@@ -10,6 +10,14 @@ kernel's link kind allows only on virtual CAN links (lo, a real link on any
 Linux, has none; a CAN controller's kind "can" is simulated in
 tests/unit/link_kind_test.cc). The installed unit never has --emulator.
 
+Issue 12: the link keys. --keys FILE, else $CREDENTIALS_DIRECTORY/cutbox.keys
+(systemd LoadCredential=), else the public TEST keys with --emulator only;
+without keys, or with the TEST keys, a cell run is refused (exit 4) before the
+Session is drawn; a store that does not load is exit 1 naming the mode or the
+line. Runs without --emulator here use a secret store made by the test (random
+keys, mode 0600); $CREDENTIALS_DIRECTORY is removed from the environment of
+every run that does not set it.
+
 Run with /usr/bin/python3 -m unittest -v cutbox_daemon_test (from tests/tools).
 The binary is $CUTBOX_BIN_DIR/cutbox (default: build/bin of this repository).
 """
@@ -35,6 +43,48 @@ CUTBOX = str(BIN_DIR / "cutbox")
 QUIET = ["--emulator", "--priority", "0"]
 EMULATOR_TOML = REPO / "config" / "profiles" / "emulator.toml"
 SUB_PARAM_TARGET = 0x0109  # firmware/include/cutbox/fault_subcodes.h kParamTarget
+TEST_KEYS = REPO / "config" / "test.keys"
+EXIT_NO_KEYS = 4  # rtos_shim/cutbox_main.cc kExitNoKeys
+LINKS = ("master", "slave", "console")
+# drivers/key_store.cc: the public TEST keys (ASCII by design).
+TEST_KEY_BYTES = {"master": b"TEST-KEY-master!", "slave": b"TEST-KEY-slave!!", "console": b"TEST-KEY-console"}
+
+
+def write_secret_store(path, links=LINKS, mode=0o600):
+    """A store of random keys (key ID 1) in the key store's text format: {link: key bytes}."""
+    keys = {link: os.urandom(16) for link in links}
+    path = pathlib.Path(path)
+    path.write_text("# made by cutbox_daemon_test\ncutbox-keys v1\n" +
+                    "".join(f"{link} 1 {key.hex()}\n" for link, key in keys.items()))
+    path.chmod(mode)
+    return keys
+
+
+_KEYS_DIR = tempfile.TemporaryDirectory(prefix="cutbox-daemon-keys-")
+SECRET_KEYS_PATH = pathlib.Path(_KEYS_DIR.name) / "cutbox.keys"
+SECRET_KEYS = write_secret_store(SECRET_KEYS_PATH)
+# A cell run (no --emulator) needs keys that are not the TEST keys.
+CELL_KEYS = ["--keys", str(SECRET_KEYS_PATH)]
+
+
+def key_fingerprint(key: bytes):
+    """auth::fingerprint, independently (python3-cryptography): the first 8
+    bytes of AES-128-CMAC(K, "cutbox key fingerprint v1"); None without it."""
+    try:
+        from cryptography.hazmat.primitives.ciphers import algorithms
+        from cryptography.hazmat.primitives.cmac import CMAC
+    except ImportError:
+        return None
+    c = CMAC(algorithms.AES(key))
+    c.update(b"cutbox key fingerprint v1")
+    return c.finalize()[:8].hex()
+
+
+def daemon_env(**extra):
+    """The test's environment without a $CREDENTIALS_DIRECTORY of its own, plus extra."""
+    env = {k: v for k, v in os.environ.items() if k != "CREDENTIALS_DIRECTORY"}
+    env.update(extra)
+    return env
 
 
 def assert_not_engaged(test, box):
@@ -45,8 +95,9 @@ def assert_not_engaged(test, box):
         test.assertEqual(box["fault"], 15, box)
 
 
-def run(args, timeout=120):
-    p = subprocess.run([CUTBOX, *args], capture_output=True, text=True, timeout=timeout)
+def run(args, timeout=120, env=None):
+    p = subprocess.run([CUTBOX, *args], capture_output=True, text=True, timeout=timeout,
+                       env=env if env is not None else daemon_env())
     return p.returncode, p.stdout, p.stderr
 
 
@@ -141,7 +192,7 @@ class Runs(unittest.TestCase):
         with tempfile.TemporaryDirectory() as d:
             stats = pathlib.Path(d) / "stats.json"
             p = subprocess.Popen([CUTBOX, "--null-port", "--stats-json", str(stats), *QUIET],
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=daemon_env())
             try:
                 line = ""
                 while "running" not in line:
@@ -167,7 +218,7 @@ class Runs(unittest.TestCase):
         sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         sock.bind("\0" + name)
         sock.settimeout(30)
-        env = dict(os.environ, NOTIFY_SOCKET="@" + name, WATCHDOG_USEC="20000")  # ping every 10 ms
+        env = daemon_env(NOTIFY_SOCKET="@" + name, WATCHDOG_USEC="20000")  # ping every 10 ms
         msgs = []
         try:
             # Read while it runs, as systemd does: a datagram queue holds only ~10.
@@ -223,7 +274,7 @@ def rights_dropped(sched=True, memlock=True):
     return pre
 
 
-def run_observed(prefix, args, timeout=120):
+def run_observed(prefix, args, timeout=120, env=None):
     """Runs prefix + cutbox --null-port --stats-json F ARGS with a NOTIFY_SOCKET
     (READY=1 is sent when the loop starts): (rc, out, err, datagrams, stats or None)."""
     name = f"cutbox-daemon-rt-{os.getpid()}-{time.monotonic_ns()}"
@@ -232,7 +283,7 @@ def run_observed(prefix, args, timeout=120):
     try:
         with tempfile.TemporaryDirectory() as d:
             stats = pathlib.Path(d) / "stats.json"
-            env = dict(os.environ, NOTIFY_SOCKET="@" + name)
+            env = dict(env if env is not None else daemon_env(), NOTIFY_SOCKET="@" + name)
             p = subprocess.run([*prefix, CUTBOX, "--null-port", "--stats-json", str(stats), *args], env=env,
                                capture_output=True, text=True, timeout=timeout)
             msgs = []
@@ -262,7 +313,7 @@ class RealTime(unittest.TestCase):
             self.skipTest("prlimit/setpriv missing: cannot take the rights away")
 
     def test_cell_image_without_the_rights_refuses_before_the_loop(self):
-        rc, out, err, msgs, stats = run_observed(self.dropped, ["--cycles", "50"])  # the defaults: a cell image
+        rc, out, err, msgs, stats = run_observed(self.dropped, ["--cycles", "50", *CELL_KEYS])  # a cell image
         self.assertEqual(rc, 3, err)
         self.assertIn(REFUSAL, err)
         self.assertIn("cutbox: error: " + SCHED_EPERM, err)  # each failure named with its errno
@@ -292,14 +343,14 @@ class RealTime(unittest.TestCase):
     def test_each_missing_right_alone_is_refused(self):
         if os.geteuid() != 0:
             self.skipTest("needs root: one right taken, the other kept")
-        rc, out, err, msgs, stats = run_observed(rights_dropped(memlock=False), ["--cycles", "50"])
+        rc, out, err, msgs, stats = run_observed(rights_dropped(memlock=False), ["--cycles", "50", *CELL_KEYS])
         self.assertEqual(rc, 3, err)
         self.assertIn(SCHED_EPERM, err)
         self.assertNotIn("mlockall(", err)
         self.assertEqual((msgs, stats), ([], None))
         if asan_build():
             return  # mlockall skipped: nothing to refuse
-        rc, out, err, msgs, stats = run_observed(rights_dropped(sched=False), ["--cycles", "50"])
+        rc, out, err, msgs, stats = run_observed(rights_dropped(sched=False), ["--cycles", "50", *CELL_KEYS])
         self.assertEqual(rc, 3, err)
         self.assertIn(MLOCK_ENOMEM, err)
         self.assertNotIn("sched_setscheduler", err)
@@ -309,7 +360,7 @@ class RealTime(unittest.TestCase):
     def test_with_the_rights_a_cell_image_runs_in_real_time(self):
         if os.geteuid() != 0:
             self.skipTest("needs root (or LimitRTPRIO and LimitMEMLOCK) for real time")
-        rc, out, err, msgs, stats = run_observed([], ["--cycles", "20"])
+        rc, out, err, msgs, stats = run_observed([], ["--cycles", "20", *CELL_KEYS])
         self.assertEqual(rc, 0, err)
         self.assertIn("scheduling SCHED_FIFO priority 80", out)
         self.assertIn("image target cell; real time in place", out)
@@ -327,7 +378,7 @@ class Targets(unittest.TestCase):
             # --priority 0 without --emulator: this image does not boot, the box
             # never engages, real time is not required of it.
             rc, out, err = run(["--null-port", "--cycles", "5", "--priority", "0", "--stats-json", str(stats),
-                                "--params", str(EMULATOR_TOML)])
+                                "--params", str(EMULATOR_TOML), *CELL_KEYS])
             self.assertEqual(rc, 0, err)
             s = json.loads(stats.read_text())
         self.assertEqual((s["box"]["state"], s["box"]["fault"], s["box"]["fault_sub"]),
@@ -358,11 +409,11 @@ class Targets(unittest.TestCase):
                 p = subprocess.run([str(param), *cmd], capture_output=True, text=True, timeout=60)
                 self.assertEqual(p.returncode, 0, p.stderr)
             got = {}
-            for flags in ([], ["--emulator"]):
+            for flags in (CELL_KEYS, ["--emulator"]):
                 rc, _, err = run(["--null-port", "--cycles", "5", "--priority", "0", "--store", str(store),
                                   "--stats-json", str(stats), *flags])
                 self.assertEqual(rc, 0, err)
-                got[bool(flags)] = json.loads(stats.read_text())["box"]
+                got["--emulator" in flags] = json.loads(stats.read_text())["box"]
         self.assertEqual((got[False]["state"], got[False]["fault_sub"]), ("FAULT", SUB_PARAM_TARGET))
         assert_not_engaged(self, got[True])
 
@@ -409,6 +460,171 @@ class EmulatorLinks(unittest.TestCase):
         self.assertIn("--emulator: in-process null ports", out)
 
 
+class Keys(unittest.TestCase):
+    """Issue 12: where the link keys come from, and what is refused."""
+
+    def assert_refused(self, args, rc_want, needle, env=None):
+        """Refused before the loop: no READY=1, no statistics, no Session drawn or printed."""
+        rc, out, err, msgs, stats = run_observed([], ["--cycles", "5", *args], env=env)
+        self.assertEqual(rc, rc_want, err)
+        self.assertIn(needle, err)
+        self.assertEqual((msgs, stats), ([], None))
+        self.assertNotIn("session", out)
+        self.assertNotIn("running", out)
+        return err
+
+    def assert_no_key_printed(self, text, keys):
+        for link, key in keys.items():
+            self.assertNotIn(key.hex(), text.lower(), f"the {link} key printed")
+            self.assertNotIn(key.hex()[:16], text.lower(), f"half of the {link} key printed")
+
+    def key_line(self, out):
+        lines = [ln for ln in out.splitlines() if ln.startswith("cutbox: link keys from ")]
+        self.assertEqual(len(lines), 1, out)
+        return lines[0]
+
+    def assert_fingerprints(self, line, keys):
+        for link, key in keys.items():
+            fp = key_fingerprint(key)
+            if fp is None:
+                self.assertRegex(line, rf"{link} key ID 1 fingerprint [0-9a-f]{{16}}")
+            else:
+                self.assertIn(f"{link} key ID 1 fingerprint {fp}", line)
+
+    def test_no_keys_without_emulator_is_refused(self):
+        # The defaults (a cell image) at the default priority: refused before real time is even tried.
+        err = self.assert_refused([], EXIT_NO_KEYS, "cutbox: no link keys: give --keys FILE")
+        self.assertIn("LoadCredential=cutbox.keys:/etc/cutbox/cutbox.keys", err)
+        self.assertIn(f"exit {EXIT_NO_KEYS}", err)
+        self.assertNotIn("sched_setscheduler", err)
+
+    def test_emulator_without_keys_runs_on_the_test_keys_with_a_warning(self):
+        rc, out, err = run(["--null-port", "--cycles", "3", *QUIET])
+        self.assertEqual(rc, 0, err)
+        self.assertIn("cutbox: warning: --emulator without --keys or $CREDENTIALS_DIRECTORY: running on the public "
+                      "TEST keys", err)
+        line = self.key_line(out)
+        self.assertIn("the public TEST keys", line)
+        self.assert_fingerprints(line, TEST_KEY_BYTES)
+        self.assert_no_key_printed(out + err, TEST_KEY_BYTES)
+
+    def test_the_test_keys_without_emulator_are_refused(self):
+        # config/test.keys as committed (0644: the TEST store alone is exempt from the mode check) ...
+        err = self.assert_refused(["--keys", str(TEST_KEYS)], EXIT_NO_KEYS,
+                                  "the public TEST keys (master, slave, console) are refused without --emulator")
+        self.assertIn(str(TEST_KEYS), err)
+        # ... a 0600 copy, and a store with one TEST key among secret ones.
+        with tempfile.TemporaryDirectory() as d:
+            copy = pathlib.Path(d) / "t.keys"
+            copy.write_text(TEST_KEYS.read_text())
+            copy.chmod(0o600)
+            self.assert_refused(["--keys", str(copy)], EXIT_NO_KEYS, "the public TEST keys (master, slave, console)")
+            mixed = pathlib.Path(d) / "m.keys"
+            keys = write_secret_store(mixed, links=("master", "console"))
+            mixed.write_text(mixed.read_text() + f"slave 1 {TEST_KEY_BYTES['slave'].hex()}\n")
+            err = self.assert_refused(["--keys", str(mixed)], EXIT_NO_KEYS, "the public TEST keys (slave)")
+            self.assert_no_key_printed(err, keys)
+
+    def test_the_test_keys_with_emulator_run_with_a_warning(self):
+        rc, out, err = run(["--null-port", "--cycles", "3", *QUIET, "--keys", str(TEST_KEYS)])
+        self.assertEqual(rc, 0, err)
+        self.assertIn(f"cutbox: warning: link keys {TEST_KEYS}: the public TEST keys (master, slave, console)", err)
+        self.assert_fingerprints(self.key_line(out), TEST_KEY_BYTES)
+
+    def test_a_secret_store_runs_and_only_its_fingerprints_are_printed(self):
+        with tempfile.TemporaryDirectory() as d:
+            stats = pathlib.Path(d) / "stats.json"
+            rc, out, err = run(["--null-port", "--cycles", "5", *QUIET, *CELL_KEYS, "--stats-json", str(stats)])
+            self.assertEqual(rc, 0, err)
+            assert_not_engaged(self, json.loads(stats.read_text())["box"])
+        line = self.key_line(out)
+        self.assertIn(f"--keys {SECRET_KEYS_PATH}", line)
+        self.assert_fingerprints(line, SECRET_KEYS)
+        self.assertNotIn("TEST", out + err)
+        self.assert_no_key_printed(out + err, SECRET_KEYS)
+
+    def test_a_store_others_can_read_is_refused_naming_the_mode(self):
+        with tempfile.TemporaryDirectory() as d:
+            path = pathlib.Path(d) / "open.keys"
+            keys = write_secret_store(path, mode=0o644)
+            for extra in ([], QUIET):  # with --emulator too: the mode protects a secret store everywhere
+                err = self.assert_refused(["--keys", str(path), *extra], 1,
+                                          f"cutbox: link keys: {path}: mode 0644 lets others read the link keys; "
+                                          f"allowed: owner only (chmod 600 {path}); not starting")
+                self.assert_no_key_printed(err, keys)
+            path.chmod(0o640)
+            self.assert_refused(["--keys", str(path)], 1, "mode 0640 lets others read the link keys")
+
+    def test_a_store_that_does_not_load_is_refused_naming_the_line(self):
+        with tempfile.TemporaryDirectory() as d:
+            path = pathlib.Path(d) / "bad.keys"
+            keys = write_secret_store(path)
+            lines = path.read_text().splitlines()
+            lines[3] = "slave 1 " + keys["slave"].hex()[:30] + "zz"  # line 4
+            path.write_text("\n".join(lines) + "\n")
+            err = self.assert_refused(["--keys", str(path)], 1,
+                                      f"cutbox: link keys: {path}: line 4: the key of slave has a character that is "
+                                      "not hex; not starting")
+            self.assert_no_key_printed(err, keys)
+            self.assert_refused(["--keys", str(pathlib.Path(d) / "none.keys")], 1,
+                                "none.keys: No such file or directory; not starting")
+
+    def test_credentials_directory_is_picked_up(self):
+        with tempfile.TemporaryDirectory() as d:
+            cred = pathlib.Path(d) / "credentials"
+            cred.mkdir(mode=0o500 | 0o200)
+            keys = write_secret_store(cred / "cutbox.keys", mode=0o400)  # as systemd writes a credential
+            env = daemon_env(CREDENTIALS_DIRECTORY=str(cred))
+            rc, out, err = run(["--null-port", "--cycles", "3", *QUIET], env=env)
+            self.assertEqual(rc, 0, err)
+            line = self.key_line(out)
+            self.assertIn(f"$CREDENTIALS_DIRECTORY/cutbox.keys ({cred}/cutbox.keys)", line)
+            self.assert_fingerprints(line, keys)
+            self.assertNotIn("TEST keys", out + err)
+            self.assert_no_key_printed(out + err, keys)
+            # --keys wins over the credential.
+            rc, out, _ = run(["--null-port", "--cycles", "3", *QUIET, *CELL_KEYS], env=env)
+            self.assertEqual(rc, 0)
+            self.assert_fingerprints(self.key_line(out), SECRET_KEYS)
+            # Without --emulator the credential is what is judged: a TEST store there is refused,
+            # a broken one is named with its path, an empty directory has no cutbox.keys.
+            (cred / "cutbox.keys").chmod(0o600)
+            (cred / "cutbox.keys").write_text(TEST_KEYS.read_text())
+            self.assert_refused([], EXIT_NO_KEYS, f"link keys {cred}/cutbox.keys: the public TEST keys", env=env)
+            (cred / "cutbox.keys").write_text("cutbox-keys v2\n")
+            self.assert_refused([], 1, f"{cred}/cutbox.keys: line 1: expected the header 'cutbox-keys v1'", env=env)
+            (cred / "cutbox.keys").unlink()
+            self.assert_refused([], 1, f"{cred}/cutbox.keys: No such file or directory", env=env)
+
+    def test_with_real_time_a_cell_runs_on_the_credential(self):
+        if os.geteuid() != 0:
+            self.skipTest("needs root (or LimitRTPRIO and LimitMEMLOCK) for a cell image in real time")
+        with tempfile.TemporaryDirectory() as d:
+            keys = write_secret_store(pathlib.Path(d) / "cutbox.keys", mode=0o400)
+            rc, out, err, msgs, stats = run_observed([], ["--cycles", "5"], env=daemon_env(CREDENTIALS_DIRECTORY=d))
+        self.assertEqual(rc, 0, err)
+        self.assertIn("real time in place", out)
+        self.assert_fingerprints(self.key_line(out), keys)
+        self.assertEqual(msgs[:1], ["READY=1"])
+
+    def test_a_link_without_a_key_is_warned_about(self):
+        with tempfile.TemporaryDirectory() as d:
+            path = pathlib.Path(d) / "two.keys"
+            write_secret_store(path, links=("master", "slave"))
+            rc, out, err = run(["--null-port", "--cycles", "3", *QUIET, "--keys", str(path)])
+        self.assertEqual(rc, 0, err)
+        self.assertIn("no key for the console link: its frames cannot be verified, the box never engages", err)
+        self.assertIn("console (no key)", self.key_line(out))
+
+    def test_keys_flag_needs_a_value(self):
+        rc, out, err = run(["--null-port", *QUIET, "--keys"])
+        self.assertEqual(rc, 2)
+        self.assertIn("--keys needs a value", err)
+        rc, out, err = run(["--null-port", *QUIET, "--keys", ""])
+        self.assertEqual(rc, 2)
+        self.assertIn("--keys needs a key store file", err)
+
+
 class InstalledUnit(unittest.TestCase):
     def test_the_installed_unit_never_runs_the_emulator(self):
         unit = (REPO / "config" / "cutbox.service").read_text()
@@ -419,6 +635,18 @@ class InstalledUnit(unittest.TestCase):
         self.assertEqual(words[0], "ExecStart=/usr/local/bin/cutbox")
         prio = int(words[words.index("--priority") + 1]) if "--priority" in words else 80
         self.assertTrue(1 <= prio <= 98, f"real time in the unit: --priority {prio}")
+
+    def test_the_installed_unit_loads_the_keys_as_a_credential(self):
+        # issue 12: the store reaches the daemon through LoadCredential= (it reads
+        # $CREDENTIALS_DIRECTORY/cutbox.keys), never as a path the daemon opens itself.
+        unit = (REPO / "config" / "cutbox.service").read_text()
+        creds = [line for line in unit.splitlines() if line.startswith("LoadCredential=")]
+        self.assertEqual(creds, ["LoadCredential=cutbox.keys:/etc/cutbox/cutbox.keys"])
+        execs = [line for line in unit.splitlines() if line.startswith("ExecStart=")]
+        words = execs[0].split()
+        if "--keys" in words:
+            self.assertIn(words[words.index("--keys") + 1], ("%d/cutbox.keys", "${CREDENTIALS_DIRECTORY}/cutbox.keys"))
+        self.assertNotIn("test.keys", unit)
 
 
 if __name__ == "__main__":
