@@ -61,6 +61,15 @@ CMD_LEN = 32
 
 failures = []
 
+# issue 12: a run without --emulator needs link keys that are not the public TEST
+# keys (else exit 4 before any socket): random ones, mode 0600, for this test only.
+_KEYS_DIR = tempfile.TemporaryDirectory(prefix="cutbox-vcan-keys-")
+CELL_KEYS_PATH = pathlib.Path(_KEYS_DIR.name) / "cutbox.keys"
+CELL_KEYS_PATH.write_text("cutbox-keys v1\n" + "".join(f"{link} 1 {os.urandom(16).hex()}\n"
+                                                         for link in ("master", "slave", "console")))
+CELL_KEYS_PATH.chmod(0o600)
+CELL_KEYS = ["--keys", str(CELL_KEYS_PATH)]
+
 
 def check(cond, what):
     print(("daemon_socketcan_test: ok: " if cond else "daemon_socketcan_test: FAIL: ") + what, flush=True)
@@ -91,7 +100,7 @@ def e2e_frame(length, data_id, counter, good_crc=True):
 
 
 def refused(args, needle, what, emulator=True):
-    flags = ["--emulator", "--priority", "0"] if emulator else []  # without: the default priority, real time
+    flags = ["--emulator", "--priority", "0"] if emulator else CELL_KEYS  # without: the default priority, real time
     p = subprocess.run([CUTBOX, *args, *flags, "--cycles", "3"], capture_output=True, text=True, timeout=300)
     check(p.returncode == 1 and needle in p.stderr, f"{what}: exit {p.returncode}, stderr {p.stderr.strip()!r}")
 
@@ -208,7 +217,7 @@ def realtime_refusal():
     bus0 = can.Bus(interface="socketcan", channel="vcan0", fd=True)
     bus1 = can.Bus(interface="socketcan", channel="vcan1", fd=True)
     try:
-        base = [*drop, CUTBOX, "--master-if", "vcan0", "--slave-if", "vcan1", "--cycles", "30"]  # the defaults: cell
+        base = [*drop, CUTBOX, "--master-if", "vcan0", "--slave-if", "vcan1", "--cycles", "30", *CELL_KEYS]  # cell
         p, frames = quiet_after([bus0, bus1], base, "cell image without the rights for real time")
         check(p.returncode == 3 and "refusing to run without real time" in p.stderr and
               "sched_setscheduler(SCHED_FIFO, 80) failed: Operation not permitted (EPERM)" in p.stderr and
