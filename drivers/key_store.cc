@@ -299,4 +299,11 @@ BoxConfig with_keys(BoxConfig cfg, KeyRing& ring) noexcept {
   return cfg;
 }
 
+proto::CanFrame sealed_request(LinkEnd& console, const proto::OperatorView& o, std::uint8_t counter) {
+  proto::CanFrame f;
+  proto::encode_operator(o, counter, &f);
+  console.seal(proto::Msg::kOperatorCmd, auth::operator_freshness(o.console, o.seq), &f);
+  return f;
+}
+
 }  // namespace cutbox

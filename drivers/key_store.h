@@ -126,6 +126,10 @@ class LinkEnd {
   std::uint16_t cycle_hi_ = 0;
 };
 
+/// An OPERATOR_CMD encoded and sealed by `console` (a console LinkEnd keyed
+/// for the box's Session; unkeyed: MAC zero), freshness = console ID and Seq.
+proto::CanFrame sealed_request(LinkEnd& console, const proto::OperatorView& o, std::uint8_t counter);
+
 /// Hands a ring's keys to a Box: cfg->mac = ring.provider(), cfg->key_id from
 /// the ring. The ring must outlive the Box.
 void attach_keys(KeyRing& ring, BoxConfig* cfg) noexcept;

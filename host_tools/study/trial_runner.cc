@@ -74,6 +74,8 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
   KeyRing keys(spec.keys);
   attach_keys(keys, &bc);
   Box box(p, 0, bc);
+  LinkEnd console(auth::Link::kConsole, spec.keys, 0);
+  console.use_session(box.session());
   sim::MasterNode master(ncfg, m.master, plant::OperatorParams{}, plant::TimedPath(), master_start);
   sim::SlaveNode slave(ncfg, m.slave, m.clay, true, slave_start);
   plant::CLawKnowledge c;
@@ -128,8 +130,7 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
       o.mode = box_mode(spec.mode);
       o.seq = ++op_seq;
       o.session = box.session();
-      proto::CanFrame f;
-      proto::encode_operator(o, op_counter++, &f);
+      proto::CanFrame f = sealed_request(console, o, op_counter++);
       f.iface = box.console_iface();
       f.timestamp_us = now;
       sink(f);

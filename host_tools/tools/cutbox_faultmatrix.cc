@@ -63,8 +63,8 @@
 #include "cutbox/node_codec.h"
 #include "cutbox/param_image.h"
 #include "cutbox/protocol.h"
-#include "loopback_port.h"
 #include "key_store.h"
+#include "loopback_port.h"
 #include "param_store.h"
 #include "sim/device_node.h"
 #include "tools/bus_load.h"
@@ -233,6 +233,7 @@ struct Setup {
 class Bench {
   Params params_;
   KeyRing keys_;  // the box's link keys (the TEST keys, as the nodes'); before `box`
+  LinkEnd console_{auth::Link::kConsole, test_key_store(), 0};  // the console, keyed for the box's Session
 
  public:
   explicit Bench(const Setup& s)
@@ -249,6 +250,7 @@ class Bench {
     port_m.open(&err);
     port_s.open(&err);
     next_box_us_ = now_us;
+    console_.use_session(box.session());
   }
   explicit Bench(const Params& p = default_params(), std::uint16_t load_error = 0,
                  const sim::NodeMisbehaviour& master_bad = {})
@@ -299,8 +301,7 @@ class Bench {
 
   /// Encodes `o` (the console's alive counter advancing) and puts it on bus `iface`.
   CanFrame send_request(const proto::OperatorView& o, std::uint8_t iface) {
-    CanFrame f;
-    proto::encode_operator(o, op_counter_++, &f);
+    const CanFrame f = sealed_request(console_, o, op_counter_++);
     send_frame(f, iface);
     return f;
   }

@@ -41,9 +41,9 @@
 #include <random>
 #include <string>
 
-#include "key_store.h"
 #include "cutbox/box.h"
 #include "cutbox/node_codec.h"
+#include "key_store.h"
 #include "sim/device_node.h"
 
 // ----------------------------------------------------------------- allocation counting
@@ -191,6 +191,7 @@ class Soak {
         rng_(seed),
         quiet_(quiet) {
     master_.set_operator(&op_);
+    console_.use_session(box_.session());
   }
 
   int run(std::uint64_t total_cycles) {
@@ -282,7 +283,7 @@ class Soak {
     o.mode = mode;
     o.seq = ++op_seq_;  // 16 bits: wraps in long runs (serial arithmetic at the box)
     o.session = box_.session();
-    proto::encode_operator(o, op_counter_++, &op_frame_);
+    op_frame_ = sealed_request(console_, o, op_counter_++);
     op_frame_.iface = box_.console_iface();
     op_frame_.timestamp_us = now_us_;
     op_pending_ = true;
@@ -570,7 +571,8 @@ class Soak {
 
  private:
   Params params_;
-  KeyRing keys_{test_key_store()};  // the box's link keys (the TEST keys, as the nodes')
+  KeyRing keys_{test_key_store()};                              // the box's link keys (the TEST keys, as the nodes')
+  LinkEnd console_{auth::Link::kConsole, test_key_store(), 0};  // the operator's console (keyed in the constructor)
   Box box_;
   sim::MasterNode master_;
   sim::SlaveNode slave_;

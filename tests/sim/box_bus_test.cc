@@ -56,8 +56,9 @@ BoxConfig box_config(const Params& p) {
 }
 
 class BusSim {
-  Params params_;                   // first: the members below are built from it
-  KeyRing keys_{test_key_store()};  // the box's link keys (the TEST keys, as the nodes')
+  Params params_;                                               // first: the members below are built from it
+  KeyRing keys_{test_key_store()};                              // the box's link keys (the TEST keys, as the nodes')
+  LinkEnd console_{auth::Link::kConsole, test_key_store(), 0};  // keyed for the box's Session in the constructor
 
  public:
   explicit BusSim(const Params& p = default_params(), const NodeConfig* master_cfg = nullptr,
@@ -67,7 +68,9 @@ class BusSim {
         master(master_cfg != nullptr ? *master_cfg : node_config(p), plant::MasterParams{}, plant::OperatorParams{},
                hold_still(kMasterStart), kMasterStart),
         slave(slave_cfg != nullptr ? *slave_cfg : node_config(p), plant::SlaveParams{}, plant::ClayParams{}, true,
-              kSlaveStart) {}
+              kSlaveStart) {
+    console_.use_session(box.session());
+  }
 
   /// One box cycle (or, with the box frozen, one period of the nodes alone).
   void cycle() {
@@ -114,8 +117,8 @@ class BusSim {
     o.request = kind;
     o.mode = mode;
     o.seq = ++op_seq_;
-    CanFrame f;
-    proto::encode_operator(o, op_counter_++, &f);
+    o.session = box.session();
+    CanFrame f = sealed_request(console_, o, op_counter_++);
     f.iface = kBusMaster;
     f.timestamp_us = now_us;
     to_box_.push_back(f);

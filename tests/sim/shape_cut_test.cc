@@ -52,6 +52,7 @@ class Scene {
         slave_(tools::node_config(p, tools::default_node_watchdog_ms(p)), scene_.slave, scene_.clay, true,
                scene_.slave_start) {
     master_.set_operator(&shape_);
+    console_.use_session(box_.session());
   }
 
   static plant::ShapeParams shape_params(const Params& p, plant::Shape shape) {
@@ -96,7 +97,7 @@ class Scene {
     o.mode = mode;
     o.seq = ++seq_;
     o.session = box_.session();
-    proto::encode_operator(o, counter_++, &op_frame_);
+    op_frame_ = sealed_request(console_, o, counter_++);
     op_frame_.iface = box_.console_iface();
     op_pending_ = true;
   }
@@ -148,7 +149,8 @@ class Scene {
  private:
   Params p_;
   tools::Scene scene_;
-  KeyRing keys_{test_key_store()};  // the box's link keys (the TEST keys, as the nodes')
+  KeyRing keys_{test_key_store()};                              // the box's link keys (the TEST keys, as the nodes')
+  LinkEnd console_{auth::Link::kConsole, test_key_store(), 0};  // keyed for the box's Session in the constructor
   Box box_;
   plant::ShapeOperator shape_;
   sim::MasterNode master_;
