@@ -118,7 +118,7 @@ set_tests_properties(vcan_harness vcan_exit_codes PROPERTIES LABELS vcan TIMEOUT
 # Box fed bad frames, the bus load count, the DBC (committed = generated, and
 # decoded by python3-canmatrix), and Box + device nodes on an in-memory bus.
 cutbox_gtest(protocol_test unit unit/protocol_test.cc)
-target_link_libraries(protocol_test PRIVATE cutbox_firmware)
+target_link_libraries(protocol_test PRIVATE cutbox_firmware cutbox_drivers)  # drivers: the TEST keys (issue 12)
 
 cutbox_gtest(bus_load_test unit tools/bus_load_test.cc)
 target_link_libraries(bus_load_test PRIVATE cutbox_bus_load cutbox_params_host)

@@ -1,7 +1,10 @@
 // The CAN FD protocol: the table (proto::messages()), the fixed-point codec,
 // the E2E header, the typed node codec, and Box fed bad frames (counted,
 // judged, faulted beyond e2e.bad_max, never crashing) plus a fuzz-ish loop of
-// random frames with the output invariants.
+// random frames with the output invariants. The Box runs keyed (issue 12,
+// tests/unit/box_keys_rig.h): its nodes key on the first step and seal every
+// state, the console seals its requests; the attacks on authentication are
+// tests/unit/box_auth_test.cc.
 #include <gtest/gtest.h>
 
 #include <array>
@@ -14,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "box_keys_rig.h"
 #include "cutbox/box.h"
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/node_codec.h"
@@ -494,87 +498,11 @@ TEST(NodeCodec, CounterCheckVerdicts) {
 
 // ----------------------------------------------------------------- Box fed bad frames
 
-/// Frames of a well-behaved master and slave node for Box tests.
-struct Nodes {
-  std::uint8_t master_counter = 0;
-  std::uint8_t slave_counter = 0;
-  std::uint8_t op_counter = 0;
-  std::uint16_t op_seq = 0;
-  proto::StateView master;
-  proto::StateView slave;
-  /// The box they talk to: conforming nodes answer its previous command (echo
-  /// age 1) with the Enabled it asked for; requests carry its Session.
-  const Box* box = nullptr;
-
-  void answer(proto::StateView& v, bool master_node) const {
-    if (box != nullptr) {
-      v.echo_cycle = box->core().next_cycle() - 1U;
-      v.enabled = master_node ? box->outputs().master.enable : box->outputs().slave.enable;
-    }
-  }
-
-  Nodes() {
-    master.state.pose = Vec4(0.0, 0.0, 0.05, 0.0);
-    master.state.deadman = true;
-    slave.state.pose = Vec4(0.0, 0.0, 0.01, 0.0);
-  }
-  CanFrame master_frame() {
-    CanFrame f;
-    answer(master, true);
-    proto::encode_state(Msg::kMasterState, master, master_counter++, &f);
-    f.iface = kBusMaster;
-    return f;
-  }
-  CanFrame slave_frame() {
-    CanFrame f;
-    answer(slave, false);
-    proto::encode_state(Msg::kSlaveState, slave, slave_counter++, &f);
-    f.iface = kBusSlave;
-    return f;
-  }
-  CanFrame op_frame(RequestKind kind, Mode mode) {
-    proto::OperatorView o;
-    o.request = kind;
-    o.mode = mode;
-    o.seq = ++op_seq;
-    o.session = box != nullptr ? box->session() : 0U;
-    CanFrame f;
-    proto::encode_operator(o, op_counter++, &f);
-    f.iface = kBusMaster;  // the console bus by default
-    return f;
-  }
-};
-
-/// A Box with a known Session, as a boot would give it.
-BoxConfig rig_config() {
-  BoxConfig c;
-  c.session = 0x5E5510A1B2C3D4E5ULL;
-  return c;
-}
-
-struct BoxRig {
-  explicit BoxRig(const Params& p = default_params(), const BoxConfig& cfg = rig_config()) : box(p, 0, cfg) {
-    nodes.box = &box;
-  }
-  Box box;
-  Nodes nodes;
-  std::uint64_t now_us = 1000000;
-
-  const Box::TxBatch& step(const std::vector<CanFrame>& rx) {
-    const Box::TxBatch& tx = box.step(now_us, rx.data(), rx.size());
-    now_us += box.core().params().loop.period_us;
-    return tx;
-  }
-  /// One cycle with one good frame of each node plus `extra`.
-  const Box::TxBatch& step_good(std::vector<CanFrame> extra = {}) {
-    std::vector<CanFrame> rx = {nodes.master_frame(), nodes.slave_frame()};
-    rx.insert(rx.end(), extra.begin(), extra.end());
-    return step(rx);
-  }
-  std::uint32_t bad(Msg m) const { return box.counters().rx_bad[static_cast<std::size_t>(m)]; }
-  std::uint32_t stale(Msg m) const { return box.counters().rx_stale[static_cast<std::size_t>(m)]; }
-  const Status& status() const { return box.outputs().status; }
-};
+// The rig (tests/unit/box_keys_rig.h): a keyed Box, nodes that key through
+// KEY_HELLO / KEY_SESSION on the first step and seal every later state, and a
+// console that seals its requests with the console key of the box's Session.
+using test::BoxRig;
+using test::Nodes;
 
 TEST(BoxBadFrames, EachKindIsCountedAndNeverValid) {
   BoxRig r;
@@ -707,7 +635,9 @@ TEST_P(BoxE2eFault, BeyondBadMaxInTheWindowLatchesWithTheSubCode) {
       case E2eVerdict::kStale:
       case E2eVerdict::kStaleEcho:
       case E2eVerdict::kDropped:
-        break;  // not parameters of this test (tests of their own below)
+      case E2eVerdict::kBadMac:
+      case E2eVerdict::kNotKeyed:
+        break;  // not parameters of this test (tests of their own below; the MAC ones: box_auth_test)
     }
     return f;
   };
@@ -795,9 +725,14 @@ INSTANTIATE_TEST_SUITE_P(Kinds, BoxE2eFault,
 TEST(BoxFuzz, HundredThousandRandomFramesKeepTheOutputsSafe) {
   std::mt19937_64 rng(20240603);
   BoxRig r;
-  const std::array<std::uint32_t, 8> ids = {
-      proto::kIdMasterCmd,   proto::kIdSlaveCmd,  proto::kIdMasterState, proto::kIdSlaveState,
-      proto::kIdOperatorCmd, proto::kIdBoxStatus, proto::kIdBoxTrace,    0x555};
+  r.step_good();  // the handshake: the two KEY_HELLOs, the nodes adopt their KEY_SESSIONs
+  const std::array<std::uint32_t, 10> ids = {
+      proto::kIdMasterCmd,      proto::kIdSlaveCmd,     proto::kIdMasterState, proto::kIdSlaveState,
+      proto::kIdOperatorCmd,    proto::kIdBoxStatus,    proto::kIdBoxTrace,    0x555,
+      proto::kIdKeyHelloMaster, proto::kIdKeyHelloSlave};
+  // An old KEY_HELLO of each node (another boot's Nonce), replayed now and then.
+  test::NodeLink old_master(auth::Link::kMaster, 0x0DDBA11ULL);
+  test::NodeLink old_slave(auth::Link::kSlave, 0x0DDBA12ULL);
   std::size_t frames = 0;
   std::size_t cycle = 0;
   std::array<std::size_t, 5> state_cycles{};
@@ -832,6 +767,9 @@ TEST(BoxFuzz, HundredThousandRandomFramesKeepTheOutputsSafe) {
         rx.push_back(r.nodes.op_frame(static_cast<RequestKind>(rng() % 4), static_cast<Mode>(rng() % 4)));
       }
       const std::size_t n = (rng() % 100 == 0) ? 80 : rng() % 8;  // now and then a burst
+      // A burst is on one bus, beyond its drain budget (the drop path); the
+      // few frames of other cycles are spread over the buses.
+      const auto burst_iface = static_cast<std::uint8_t>(rng() % 3);
       for (std::size_t k = 0; k < n; ++k) {
         CanFrame g;
         g.id = ids[rng() % ids.size()];
@@ -839,24 +777,33 @@ TEST(BoxFuzz, HundredThousandRandomFramesKeepTheOutputsSafe) {
         if (rng() % 3 == 0) g.len = proto::messages()[proto::message_index(g.id) % proto::kMessageCount].len;
         g.fd = rng() % 8 != 0;
         g.brs = g.fd;
-        g.iface = static_cast<std::uint8_t>(rng() % 3);
+        g.iface = n == 80 ? burst_iface : static_cast<std::uint8_t>(rng() % 3);
         g.timestamp_us = (rng() % 4 == 0) ? rng() : 0;  // sometimes nonsense receive times
         for (std::size_t b = 0; b < g.len; ++b) g.data[b] = static_cast<std::uint8_t>(rng());
         if (rng() % 4 == 0) {
-          // Valid CRC over random content: passes integrity, garbage values.
-          const std::size_t mi = proto::message_index(g.id);
-          if (mi < proto::kMessageCount && g.len == proto::messages()[mi].len) {
-            const std::uint16_t crc = proto::e2e_crc(proto::messages()[mi], g.data.data());
-            g.data[0] = static_cast<std::uint8_t>(crc & 0xFFU);
-            g.data[1] = static_cast<std::uint8_t>(crc >> 8U);
+          // Valid CRC over random content: passes integrity, garbage values
+          // (then a wrong MAC: not data, counted as an authentication failure).
+          test::fix_crc(&g);
+          if (rng() % 2 == 0) {
+            // ... and half of them with the MAC of the node's or the console's
+            // key over that content: garbage values past the MAC, into the box.
+            if (g.id == proto::kIdMasterState || g.id == proto::kIdSlaveState) {
+              r.nodes.seal_state(&g);
+            } else if (g.id == proto::kIdOperatorCmd) {
+              r.nodes.seal_op(&g);
+            }
           }
         }
         rx.push_back(g);
+      }
+      if (rng() % 40 == 0) {
+        rx.push_back(rng() % 2 == 0 ? old_master.hello(kBusMaster) : old_slave.hello(kBusSlave));
       }
     }
     frames += rx.size();
     const Box::TxBatch& tx = r.box.step(r.now_us, rx.data(), rx.size());
     ASSERT_TRUE(outputs_ok(r.box, tx)) << "cycle " << cycle;
+    r.nodes.take(tx);  // the nodes verify the commands (and adopt nothing: their links are live or refused)
     ++state_cycles[static_cast<std::size_t>(r.status().state)];
     // The nominal period; in phase 900..1099 sometimes late, early or even
     // backwards (missed deadlines: LOOP_OVERRUN, cleared from the window of
@@ -878,6 +825,14 @@ TEST(BoxFuzz, HundredThousandRandomFramesKeepTheOutputsSafe) {
     }
     ++cycle;
   }
+  // Through the garbage, every command the box sent verified at its node, and
+  // no replayed KEY_HELLO took a live link away (one keying per link).
+  EXPECT_EQ(r.nodes.master_link.cmd_failed, 0U);
+  EXPECT_EQ(r.nodes.slave_link.cmd_failed, 0U);
+  EXPECT_GT(r.nodes.master_link.cmd_verified, 10000U);
+  EXPECT_EQ(r.box.counters().keyings[0], 1U);
+  EXPECT_EQ(r.box.counters().keyings[1], 1U);
+  EXPECT_GT(r.auth_bad(auth::Link::kMaster) + r.auth_bad(auth::Link::kSlave), 0U);
   // The loop went through the running states, not only IDLE and FAULT.
   EXPECT_GT(state_cycles[static_cast<std::size_t>(State::kEngage)], 100U);
   EXPECT_GT(state_cycles[static_cast<std::size_t>(State::kActive)], 0U);
@@ -942,7 +897,8 @@ TEST(BoxV2, RequestsAreTakenOnlyOnTheConsoleBus) {
   bool status_on_console = false;
   const Box::TxBatch& tx = c.step_good({op2});
   for (std::size_t i = 0; i < tx.count; ++i) {
-    status_on_console = status_on_console || (tx.frames[i].id == proto::kIdBoxStatus && tx.frames[i].iface == kBusConsole);
+    status_on_console =
+        status_on_console || (tx.frames[i].id == proto::kIdBoxStatus && tx.frames[i].iface == kBusConsole);
   }
   EXPECT_EQ(c.status().state, State::kEngage);
   EXPECT_TRUE(status_on_console) << "the state change is reported on the console bus in the same cycle";
@@ -958,6 +914,10 @@ TEST(BoxV2, ASecondSenderWithTheSameCounterIsBadNotStale) {
   other.state.pose(0) += 0.01;
   proto::encode_state(Msg::kMasterState, other, real.data[2], &twin);
   twin.iface = kBusMaster;
+  // A second sender holding the link's key (a second node on the same link):
+  // its MAC verifies, so the twin rule is what catches it. Without the key its
+  // frame fails the MAC before the counter (box_auth_test).
+  r.nodes.seal_state(&twin);
   r.step({real, r.nodes.slave_frame()});
   r.step({twin, r.nodes.slave_frame()});
   EXPECT_EQ(r.bad(Msg::kMasterState), 1U);
@@ -970,7 +930,7 @@ TEST(BoxV2, ASecondSenderWithTheSameCounterIsBadNotStale) {
 
 TEST(BoxV2, IdsOnlyTheBoxSendsMeanAForeignSender) {
   const std::array<std::uint32_t, 5> box_ids = {proto::kIdMasterCmd, proto::kIdSlaveCmd, proto::kIdBoxStatus,
-                                               proto::kIdBoxTrace, proto::kIdKeySession};
+                                                proto::kIdBoxTrace, proto::kIdKeySession};
   for (const std::uint32_t id : box_ids) {
     BoxRig r;
     rig_active(r);
@@ -995,6 +955,7 @@ TEST(BoxV2, InEngageAndActiveAStateMustAnswerARecentCommand) {
   CanFrame f;
   proto::encode_state(Msg::kMasterState, ahead, r.nodes.master_counter++, &f);
   f.iface = kBusMaster;
+  r.nodes.seal_state(&f);  // the node's own MAC: the echo rule judges it, not the MAC
   r.step({f, r.nodes.slave_frame()});
   EXPECT_EQ(r.bad(Msg::kMasterState), 1U);
   // Old: it answers the command of 4 cycles ago (echo_max_age 3): not data, not bad.
@@ -1007,6 +968,7 @@ TEST(BoxV2, InEngageAndActiveAStateMustAnswerARecentCommand) {
     old.enabled = true;
     proto::encode_state(Msg::kSlaveState, old, r.nodes.slave_counter++, &f);
     f.iface = kBusSlave;
+    r.nodes.seal_state(&f);
     if (first == 0) first = r.box.core().next_cycle();
     r.step({r.nodes.master_frame(), f});
   }
@@ -1060,6 +1022,8 @@ TEST(BoxV2, StallBacklogIsDroppedNotBad) {
     proto::encode_state(Msg::kSlaveState, r.nodes.slave, r.nodes.slave_counter++, &s);
     m.iface = kBusMaster;
     s.iface = kBusSlave;
+    r.nodes.seal_state(&m);
+    r.nodes.seal_state(&s);
     backlog.push_back(m);
     backlog.push_back(s);
   }
