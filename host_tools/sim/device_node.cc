@@ -27,6 +27,27 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 /// v if it is a usable limit (finite, > 0), else the default.
 double limit_or(double v, double dflt) noexcept { return (std::isfinite(v) && v > 0.0) ? v : dflt; }
 
+/// splitmix64's output function (Steele, Lea, Flood 2014).
+std::uint64_t splitmix64_mix(std::uint64_t z) noexcept {
+  z = (z ^ (z >> 30U)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27U)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31U);
+}
+constexpr std::uint64_t kGolden = 0x9E3779B97F4A7C15ULL;
+constexpr std::uint64_t kSlaveStream = 0xD1B54A32D192ED03ULL;  // the slave's Nonces: another splitmix64 stream
+
+/// Where keeps_old_key keeps the previous session key: the console link's
+/// session slot, which a node never uses otherwise.
+constexpr std::uint8_t kOldSessionSlot = auth::slot_session(auth::Link::kConsole);
+
+auth::Link role_link(NodeRole role) noexcept {
+  return role == NodeRole::kMaster ? auth::Link::kMaster : auth::Link::kSlave;
+}
+
+LinkKey role_key(NodeRole role, const LinkKey& given) {
+  return given.present ? given : test_key_store().link(role_link(role));
+}
+
 }  // namespace
 
 NodeLimits default_limits(NodeRole role) noexcept {
@@ -45,15 +66,26 @@ NodeLimits default_limits(NodeRole role) noexcept {
   return l;
 }
 
-DeviceNode::DeviceNode(NodeRole role, const NodeConfig& cfg) noexcept
+DeviceNode::DeviceNode(NodeRole role, const NodeConfig& cfg)
     : role_(role),
       cfg_(cfg),
       cmd_msg_(role == NodeRole::kMaster ? proto::Msg::kMasterCmd : proto::Msg::kSlaveCmd),
       state_msg_(role == NodeRole::kMaster ? proto::Msg::kMasterState : proto::Msg::kSlaveState),
       iface_(cfg.iface >= 0 ? static_cast<std::uint8_t>(cfg.iface)
-                            : (role == NodeRole::kMaster ? kBusMaster : kBusSlave)) {
+                            : (role == NodeRole::kMaster ? kBusMaster : kBusSlave)),
+      link_(role_link(role)),
+      mac_p_(mac_.provider()) {
   cfg_.plant_step_us = std::max<std::uint32_t>(1U, cfg_.plant_step_us);
   cfg_.period_us = std::max(cfg_.period_us, cfg_.plant_step_us);
+  cfg_.hello_period_us = std::max(cfg_.hello_period_us, cfg_.plant_step_us);
+  LinkKey k = role_key(role, cfg.key);
+  key_id_ = k.key_id;
+  mac_.set_key(auth::slot_long_term(link_), k.key.data());
+  auth::wipe(k.key.data(), k.key.size());
+  cfg_.key.present = true;
+  cfg_.key.key_id = key_id_;
+  auth::wipe(cfg_.key.key.data(), cfg_.key.key.size());  // the node's copy of the config holds no key
+  nonce_ = draw_nonce();
   cfg_.max_counter_step = std::max<std::uint8_t>(1U, cfg_.max_counter_step);
   const NodeLimits d = default_limits(role);
   limits_.force_N = limit_or(cfg_.limits.force_N, d.force_N);
@@ -68,7 +100,8 @@ void DeviceNode::start(std::uint64_t now_us) noexcept {
   started_ = true;
   origin_us_ = now_us;
   t_us_ = now_us;
-  service(t_us_);  // the node boots safe and reports at once
+  next_hello_us_ = now_us;  // the first KEY_HELLO at start
+  service(t_us_);           // the node boots safe, unkeyed, and asks for a key at once
 }
 
 void DeviceNode::advance_to(std::uint64_t now_us) noexcept {
@@ -85,13 +118,54 @@ void DeviceNode::advance_to(std::uint64_t now_us) noexcept {
     check_watchdog(t_us_);
   }
   if (t_us_ != from_us) {
+    hello(t_us_);
     free_run(t_us_);
   }
 }
 
 void DeviceNode::service(std::uint64_t t_us) noexcept {
   check_watchdog(t_us);
+  hello(t_us);
   free_run(t_us);
+}
+
+std::uint64_t DeviceNode::draw_nonce() const noexcept {
+  const std::uint64_t stream = cfg_.nonce_seed ^ (role_ == NodeRole::kSlave ? kSlaveStream : 0U);
+  return splitmix64_mix(stream + kGolden * (static_cast<std::uint64_t>(rekey_count_) + 1U));
+}
+
+void DeviceNode::begin_rekey(std::uint64_t t_us) noexcept {
+  if (!cfg_.bad.reuses_nonce) {
+    ++rekey_count_;  // a fresh Nonce: every KEY_SESSION recorded before is worthless
+  }
+  nonce_ = draw_nonce();
+  nonce_open_ = true;
+  hello_active_ = true;
+  next_hello_us_ = t_us;  // the first at once
+  ++counters_.rekeys;
+}
+
+void DeviceNode::hello(std::uint64_t t_us) noexcept {
+  if (!hello_active_ || t_us < next_hello_us_) {
+    return;
+  }
+  // On the grid while less than a period late (as the free-running states).
+  const bool on_grid = next_hello_us_ + cfg_.hello_period_us > t_us;
+  const std::uint64_t next = on_grid ? next_hello_us_ + cfg_.hello_period_us : t_us + cfg_.hello_period_us;
+  proto::KeyHelloView h;
+  h.link = static_cast<std::uint8_t>(link_);
+  h.key_id = key_id_;
+  h.nonce = nonce_;
+  proto::CanFrame f;
+  proto::encode_key_hello(h, hello_counter_, &f);
+  hello_counter_ = static_cast<std::uint8_t>(hello_counter_ + 1U);
+  auth::seal(mac_p_, auth::slot_long_term(link_), proto::key_hello_msg(h.link), nonce_, &f);
+  std::fill(f.data.begin() + f.len, f.data.end(), std::uint8_t{0});
+  f.iface = iface_;
+  f.timestamp_us = t_us;
+  push_tx(f);
+  ++counters_.tx_hellos;
+  next_hello_us_ = next;
 }
 
 void DeviceNode::check_watchdog(std::uint64_t t_us) noexcept {
@@ -99,14 +173,16 @@ void DeviceNode::check_watchdog(std::uint64_t t_us) noexcept {
       t_us - last_cmd_us_ > static_cast<std::uint64_t>(cfg_.watchdog_ms) * 1000U) {
     watchdog_expired_ = true;
     ++counters_.watchdog_trips;
-    have_cycle_ = false;  // the next accepted command's Cycle is the baseline
     latch_safe();
+    if (keyed_) {
+      begin_rekey(t_us);  // the Cycle baseline stays: only a session resets it
+    }
   }
 }
 
 void DeviceNode::free_run(std::uint64_t t_us) noexcept {
-  if (cfg_.bad.no_free_run) {
-    return;
+  if (cfg_.bad.no_free_run || !keyed_) {
+    return;  // unkeyed: nothing it could authenticate
   }
   const bool box_silent = !heard_ || t_us - last_heard_us_ >= 2U * static_cast<std::uint64_t>(cfg_.period_us);
   const bool due = !sent_any_ || t_us >= next_free_us_;
@@ -134,12 +210,60 @@ void DeviceNode::latch_safe() noexcept {
   }
 }
 
-bool DeviceNode::cycle_accepted(std::uint32_t cycle) const noexcept {
+bool DeviceNode::cycle_accepted(std::uint64_t cycle) const noexcept {
   if (!have_cycle_ || cfg_.bad.old_cycle) {
+    return true;  // the first command under a session: the baseline
+  }
+  if (cycle <= last_cycle_) {
+    return false;  // repeated or old: under one key the box's cycle never goes back
+  }
+  // After the watchdog the box's cycle went on meanwhile: any advance.
+  return watchdog_expired_ || cycle - last_cycle_ <= cfg_.max_counter_step;
+}
+
+std::uint64_t DeviceNode::command_freshness(std::uint32_t cycle) const noexcept {
+  if (!have_cycle_) {
+    return (static_cast<std::uint64_t>(cycle_hi_) << 32U) | cycle;  // the baseline: the KEY_SESSION's high word
+  }
+  return auth::rebuild_freshness(last_cycle_, cycle);
+}
+
+bool DeviceNode::command_authentic(const proto::CanFrame& f, std::uint64_t freshness) noexcept {
+  if (cfg_.bad.no_mac_check) {
     return true;
   }
-  const std::uint32_t d = cycle - last_cycle_;  // serial arithmetic (RFC 1982), 32 bits
-  return d >= 1U && d <= cfg_.max_counter_step;
+  if (auth::verify(mac_p_, auth::slot_session(link_), cmd_msg_, freshness, f)) {
+    return true;
+  }
+  return cfg_.bad.keeps_old_key && have_old_key_ && auth::verify(mac_p_, kOldSessionSlot, cmd_msg_, freshness, f);
+}
+
+void DeviceNode::on_key_session(const proto::CanFrame& f) noexcept {
+  proto::KeySessionView k;
+  const bool mine = proto::decode_key_session(f, &k) == proto::Integrity::kOk &&
+                    k.link == static_cast<std::uint8_t>(link_) && k.key_id == key_id_;
+  const bool asked = cfg_.bad.any_key_session || (nonce_open_ && k.nonce == nonce_);
+  if (!mine || !asked || applying_ ||
+      !auth::verify(mac_p_, auth::slot_long_term(link_), proto::Msg::kKeySession, k.nonce, f)) {
+    ++counters_.rx_key_ignored;
+    return;
+  }
+  if (cfg_.bad.keeps_old_key && keyed_) {
+    auth::install_session_key(mac_p_, auth::slot_long_term(link_), kOldSessionSlot, link_, session_, key_nonce_, true);
+    have_old_key_ = true;
+  }
+  auth::install_session_key(mac_p_, auth::slot_long_term(link_), auth::slot_session(link_), link_, k.session, k.nonce,
+                            true);
+  keyed_ = true;
+  session_ = k.session;
+  cycle_hi_ = k.cycle_hi;
+  key_nonce_ = k.nonce;
+  nonce_open_ = false;  // one adoption per Nonce: a second copy is a replay
+  hello_active_ = false;
+  have_cycle_ = false;  // the next verified command sets the baseline
+  rx_check_.reset();    // and the alive counter's
+  latch_safe();
+  ++counters_.sessions_adopted;
 }
 
 void DeviceNode::apply_bounded(const Vec4& target) noexcept {
@@ -213,6 +337,10 @@ void DeviceNode::set_node_fault(bool fault, std::uint8_t code) noexcept {
 
 void DeviceNode::on_frame(const proto::CanFrame& f, std::uint64_t now_us) noexcept {
   advance_to(now_us);
+  if (f.id == proto::kIdKeySession) {
+    on_key_session(f);
+    return;
+  }
   if (f.id != proto::message(cmd_msg_).id) {
     proto::StatusView st;
     if (f.id == proto::kIdBoxStatus && proto::decode_status(f, &st) == proto::Integrity::kOk) {
@@ -230,31 +358,29 @@ void DeviceNode::on_frame(const proto::CanFrame& f, std::uint64_t now_us) noexce
     on_bad_frame(now_us);
     return;
   }
-  switch (rx_check_.check(f.data[2], cfg_.max_counter_step)) {
-    case E2eVerdict::kValid:
-      break;
-    case E2eVerdict::kStale:
-      ++counters_.rx_stale;
-      on_bad_frame(now_us);
-      return;
-    case E2eVerdict::kBadCrc:
-    case E2eVerdict::kBadLength:
-    case E2eVerdict::kBadCounter:
-    case E2eVerdict::kBadEcho:
-    case E2eVerdict::kBadBus:
-    case E2eVerdict::kBadTwin:
-    case E2eVerdict::kStaleEcho:
-    case E2eVerdict::kDropped:
-      ++counters_.rx_bad;  // CounterCheck returns none of the box-side kinds
-      on_bad_frame(now_us);
-      return;
+  if (!keyed_) {
+    ++counters_.rx_unkeyed;  // no key to verify it with: discarded (not a bad frame, not the box talking)
+    return;
   }
-  if (!cycle_accepted(v.cycle)) {
+  const std::uint64_t cycle = command_freshness(v.cycle);
+  if (!command_authentic(f, cycle)) {
+    ++counters_.rx_bad_mac;  // before the counter and Cycle rules: a forged frame changes no state
+    on_bad_frame(now_us);
+    return;
+  }
+  const E2eVerdict counter = rx_check_.check(f.data[2], cfg_.max_counter_step);
+  if (counter != E2eVerdict::kValid) {
+    // kStale (a repeat) or kBadCounter (a jump): CounterCheck returns none of the box-side kinds.
+    ++(counter == E2eVerdict::kStale ? counters_.rx_stale : counters_.rx_bad);
+    on_bad_frame(now_us);
+    return;
+  }
+  if (!cycle_accepted(cycle)) {
     ++counters_.rx_old_cycle;  // discarded like a bad frame: neither safe nor "the box talking"
     return;
   }
   have_cycle_ = true;
-  last_cycle_ = v.cycle;
+  last_cycle_ = cycle;
   const std::uint64_t at = std::max(now_us, t_us_);
   heard_ = true;
   last_heard_us_ = at;  // the box is talking (free-running frames stop), even when the value is unusable
@@ -263,13 +389,14 @@ void DeviceNode::on_frame(const proto::CanFrame& f, std::uint64_t now_us) noexce
     // not a valid one for the watchdog either; safe until Enable = 0.
     ++counters_.rx_invalid_value;
     latch_safe();
-    send_state(v.cycle, at, true);
+    send_state(cycle, at, true);
     return;
   }
   ++counters_.rx_valid;
   cmd_ = v;
   have_cmd_ = true;
   watchdog_expired_ = false;
+  hello_active_ = false;  // a command under the current key ends a re-key (the same box session)
   const bool able = !node_fault_ && chain_closed_;
   if (able && !v.enable) {
     need_disable_ = false;  // the box deliberately commanded Enable = 0: Enable = 1 may start the node again
@@ -282,7 +409,7 @@ void DeviceNode::on_frame(const proto::CanFrame& f, std::uint64_t now_us) noexce
     go_safe();  // Enable = 0 (HOLD / zero force), latched safe, or a fault of the node's own
   }
   last_cmd_us_ = at;
-  send_state(v.cycle, at, true);
+  send_state(cycle, at, true);
 }
 
 void DeviceNode::on_bad_frame(std::uint64_t now_us) noexcept {
@@ -301,7 +428,7 @@ void DeviceNode::on_bad_frame(std::uint64_t now_us) noexcept {
   }
 }
 
-void DeviceNode::send_state(std::uint32_t echo, std::uint64_t stamp_us, bool answer) noexcept {
+void DeviceNode::send_state(std::uint64_t echo, std::uint64_t stamp_us, bool answer) noexcept {
   DeviceState s = sample_state(time_s());
   if (!cfg_.bad.unwrapped_yaw) {
     s.pose(3) = wrap(s.pose(3));
@@ -317,7 +444,9 @@ void DeviceNode::send_state(std::uint32_t echo, std::uint64_t stamp_us, bool ans
   view.state = s;
   // A node reports what it applies; one that lies claims what the box asked for.
   view.enabled = cfg_.bad.lie_enabled ? (applying_ && cmd_.enable) : applying_;
-  view.echo_cycle = cfg_.bad.wrong_echo ? echo - 1U : echo;
+  // wrong_echo: an authentic frame answering from a stale sample (sealed for the Cycle it echoes).
+  const std::uint64_t echoed = (cfg_.bad.wrong_echo && echo > 0U) ? echo - 1U : echo;
+  view.echo_cycle = static_cast<std::uint32_t>(echoed & 0xFFFFFFFFU);
   view.limited = limited() && !cfg_.bad.no_limited_bit;
   counters_.tx_limited += view.limited ? 1U : 0U;
 
@@ -326,6 +455,7 @@ void DeviceNode::send_state(std::uint32_t echo, std::uint64_t stamp_us, bool ans
   if (!cfg_.bad.frozen_counter) {
     tx_counter_ = static_cast<std::uint8_t>(tx_counter_ + 1U);
   }
+  auth::seal(mac_p_, auth::slot_session(link_), state_msg_, echoed, &f);  // the frame misbehaviours below come after
   if (cfg_.bad.short_frames) {
     proto::MessageDef shorter = proto::message(state_msg_);
     shorter.len = shorter_fd_length(shorter.len);

@@ -21,11 +21,14 @@
 //   it). A frame failing any of these is discarded and counted (rx_bad,
 //   rx_stale): it does not make the node safe and it is not "the box talking"
 //   (the node keeps free-running its states while only such frames arrive).
-// - Cycle: an intact command is accepted only when its Cycle advances over the
-//   last accepted one by 1..max_counter_step (32-bit serial arithmetic, RFC
-//   1982); any other Cycle (repeated, old, a jump) is discarded and counted
-//   (rx_old_cycle), like a bad frame. The first command after start, and the
-//   first after the node watchdog expired, sets the baseline whatever its Cycle.
+// - Cycle: an intact, verified command is accepted only when its Cycle
+//   advances over the last accepted one by 1..max_counter_step (on the 64-bit
+//   cycle rebuilt from the wire's 32 bits, so it crosses the wrap); any other
+//   Cycle (repeated, old, a jump) is discarded and counted (rx_old_cycle), like
+//   a bad frame. The first command after adopting a session sets the baseline
+//   whatever its Cycle; after the node watchdog expired any advance is
+//   accepted (the box's cycle went on meanwhile), never a Cycle at or behind
+//   the last accepted one (see Authentication).
 // - An accepted command carrying "not available" (NaN) in its wrench has
 //   invalid content: the node goes safe and answers Enabled = 0.
 // - Latched safe: the node starts safe and goes safe on its watchdog, on a
@@ -49,8 +52,8 @@
 //   Limited = 1; a box whose own output moves at or below the rates never
 //   makes the node report it.
 // - Node watchdog: no accepted finite command for more than watchdog_ms ->
-//   safe and Enabled = 0 (latched, see above), and the next command's Cycle is
-//   the baseline.
+//   safe and Enabled = 0 (latched, see above), and a re-key (see
+//   Authentication).
 // - While the box is silent (no accepted command for 2 periods) the node sends
 //   its state every period_us, echoing the last Cycle it answered (0 before
 //   any), so the box sees it alive in IDLE. The free-running frames keep to a
@@ -69,6 +72,45 @@
 // - Yaw reported wrapped to (-pi, pi] (the box unwraps); the slave reports
 //   the clay's wrench ON the blade (CONTROL_SPEC 1: pressing in gives fz > 0).
 //
+//
+// Authentication (docs/device_contract.md "Authentication", CONTROL_SPEC 7,
+// DESIGN.md "Security profile"); link = master 0 / slave 1 (auth::Link):
+// - Unkeyed (at start) the node sends no state frame (it could authenticate
+//   none) and accepts no command (counted rx_unkeyed); it sends KEY_HELLO_<role>
+//   {Link, KeyId, Nonce} every hello_period_us (the first at start), sealed
+//   under its long-term key, freshness = the Nonce. Its Nonces are a
+//   deterministic function of (nonce_seed, role, re-key count) (splitmix64):
+//   one per boot and one per re-key; the caller gives a random seed per boot.
+// - It adopts a KEY_SESSION only when all of: intact (length, FD, CRC), Link
+//   == its link, KeyId == its key ID, Nonce == its current Nonce and that Nonce
+//   not yet answered (one adoption per Nonce: a second copy of the same
+//   KEY_SESSION is a replay), MAC good under its long-term key (freshness = the
+//   Nonce), and the node safe (not applying). Then: it installs the session key
+//   KDF(K_link, link || Session || Nonce) (auth::install_session_key), keeps
+//   Session and CycleHi, forgets its Cycle baseline and its alive-counter
+//   state, latches safe (until a command with Enable = 0) and stops sending
+//   KEY_HELLO. Every other KEY_SESSION is ignored and counted (rx_key_ignored).
+// - Keyed: an intact command is verified (auth::verify, the session key) BEFORE
+//   the alive counter and the Cycle rules, with freshness CycleHi << 32 | Cycle
+//   for the first command after adopting (the baseline), afterwards
+//   auth::rebuild_freshness around the last accepted 64-bit cycle. A MAC
+//   failure is discarded and counted (rx_bad_mac) like a bad frame: no state
+//   changes (counter, Cycle, watchdog, free-running), it is not the box talking.
+//   The Cycle rule works on the 64-bit cycle: it advances by
+//   1..max_counter_step, or (after the node watchdog expired) by any amount
+//   but never goes back under one key: a command recorded under the current
+//   key is refused after the watchdog too; only adopting a session resets it.
+// - Every state frame is sealed under the session key, freshness = the 64-bit
+//   cycle of the command answered (free-running: the last answered, 0 before
+//   any).
+// - Re-key: when its watchdog expires, a keyed node draws a fresh Nonce once
+//   and sends KEY_HELLO every hello_period_us while it stays expired, and keeps
+//   free-running its states under its current key; an accepted command under
+//   the current key ends the hellos (the same box session); an adopted
+//   KEY_SESSION replaces the key.
+// - BOX_STATUS is MAC'd under the console link's key, which a node does not
+//   hold: last_status() is CRC-checked only and the node never acts on it.
+//
 // NodeMisbehaviour breaks one rule each, for the conformance tool's negative
 // tests and for the box's fault tests.
 #pragma once
@@ -77,9 +119,12 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "cutbox/auth.h"
 #include "cutbox/core_io.h"
 #include "cutbox/node_codec.h"
 #include "cutbox/protocol.h"
+#include "key_store.h"
+#include "mac_nettle.h"
 #include "plant/clay.h"
 #include "plant/master_device.h"
 #include "plant/scripted_operator.h"
@@ -136,6 +181,25 @@ struct NodeMisbehaviour {
   /// A command failing CRC or the alive counter counts as "the box talking":
   /// it feeds the node watchdog and stops the free-running states.
   bool bad_frame_talks = false;
+  // Both bad-frame misbehaviours above treat a command failing its MAC the same way.
+
+  // Authentication (cutbox-conformance --bad cases):
+  /// "wrong key": a keyed node accepts commands whatever their MAC (a command
+  /// sealed under another key, or a forged one with a valid CRC, is applied).
+  bool no_mac_check = false;
+  /// "replayed command": after adopting a further session the node still
+  /// accepts commands under the previous session key, so a command recorded
+  /// before the re-key is taken again.
+  bool keeps_old_key = false;
+  /// "replayed KEY_SESSION": adopts any authentic KEY_SESSION for its link and
+  /// key ID while safe, without checking the echoed Nonce (nor that it is
+  /// still unanswered): a replayed KEY_SESSION re-keys it, to the key of the
+  /// recorded handshake.
+  bool any_key_session = false;
+  /// "old Session": re-keys with the Nonce of its previous handshake instead
+  /// of a fresh one, so the KEY_SESSION of an earlier session (old Session,
+  /// that Nonce) is accepted again.
+  bool reuses_nonce = false;
 };
 
 /// The device's own bounds on the wrench it applies (CONTROL_SPEC 7). A value
@@ -164,6 +228,15 @@ struct NodeConfig {
   int iface = -1;
   NodeLimits limits;  ///< zero fields: the role's default_limits()
   NodeMisbehaviour bad;
+  /// The role's long-term link key (master link 0, slave link 1) with its key
+  /// ID. Not present: the role's fixed, public TEST key from test_key_store()
+  /// (key ID 1), never secret. Installed at construction; the node's config()
+  /// keeps the key ID, the key bytes are wiped there.
+  LinkKey key;
+  /// Seed of the node's Nonces (splitmix64 of seed, role and re-key count):
+  /// deterministic in simulated time; cutbox-sim passes a random one per boot.
+  std::uint64_t nonce_seed = 0;
+  std::uint32_t hello_period_us = 10000;  ///< KEY_HELLO period while unkeyed or re-keying (>= plant step)
 };
 
 /// Counters since construction (saturating is not needed at 32 bits in tests;
@@ -183,6 +256,12 @@ struct NodeCounters {
   std::uint32_t rx_limited = 0;        ///< accepted commands the node bounded (force, torque or rate)
   std::uint32_t tx_limited = 0;        ///< state frames sent with Limited = 1
   std::uint32_t enable_refused = 0;    ///< accepted Enable = 1 commands not applied: latched safe
+  std::uint32_t rx_bad_mac = 0;        ///< intact commands whose MAC failed (discarded, no state change)
+  std::uint32_t rx_unkeyed = 0;        ///< intact commands before any session (nothing to verify them with)
+  std::uint32_t rx_key_ignored = 0;    ///< KEY_SESSION frames not adopted (any condition failed)
+  std::uint32_t tx_hellos = 0;         ///< KEY_HELLO frames sent
+  std::uint32_t sessions_adopted = 0;  ///< KEY_SESSION frames adopted (session keys installed)
+  std::uint32_t rekeys = 0;            ///< re-keys started by the node watchdog (Nonces drawn after the first)
 };
 
 class DeviceNode {
@@ -248,13 +327,26 @@ class DeviceNode {
   bool started() const noexcept { return started_; }
   std::uint64_t origin_us() const noexcept { return origin_us_; }
   std::uint64_t physics_us() const noexcept { return t_us_; }
+  /// True once a session key is installed (state frames are sent only then).
+  bool keyed() const noexcept { return keyed_; }
+  /// The Session of the adopted KEY_SESSION (0 before any).
+  std::uint64_t session() const noexcept { return session_; }
+  /// The CycleHi of the adopted KEY_SESSION (0 before any).
+  std::uint16_t cycle_hi() const noexcept { return cycle_hi_; }
+  /// The node's current Nonce (the one its KEY_HELLO carries).
+  std::uint64_t nonce() const noexcept { return nonce_; }
+  /// True while it sends KEY_HELLO (unkeyed, or re-keying after its watchdog).
+  bool sending_hellos() const noexcept { return hello_active_; }
+  /// The key ID of the node's link key.
+  std::uint8_t key_id() const noexcept { return key_id_; }
+  auth::Link link() const noexcept { return link_; }
   /// Seconds since the origin at the physics time.
   double time_s() const noexcept { return static_cast<double>(t_us_ - origin_us_) * 1e-6; }
   /// What the next state frame would report (yaw continuous, not yet wrapped).
   DeviceState sample() const noexcept { return sample_state(time_s()); }
 
  protected:
-  DeviceNode(NodeRole role, const NodeConfig& cfg) noexcept;
+  DeviceNode(NodeRole role, const NodeConfig& cfg);  // allocates its MAC contexts, once
 
   /// Integrates the plant from t_s over h_s with the box's wrench (apply:
   /// master renders `wrench`, slave applies it; !apply: master zero, slave HOLD).
@@ -267,14 +359,20 @@ class DeviceNode {
   void service(std::uint64_t t_us) noexcept;  // check_watchdog + free_run
   void check_watchdog(std::uint64_t t_us) noexcept;
   void free_run(std::uint64_t t_us) noexcept;  // a free-running state frame when due
-  void send_state(std::uint32_t echo, std::uint64_t stamp_us, bool answer) noexcept;
+  void send_state(std::uint64_t echo, std::uint64_t stamp_us, bool answer) noexcept;  // echo: 64-bit cycle
+  void hello(std::uint64_t t_us) noexcept;                                            // a KEY_HELLO when one is due
+  void begin_rekey(std::uint64_t t_us) noexcept;  // the watchdog expired on a keyed node
+  void on_key_session(const proto::CanFrame& f) noexcept;
+  std::uint64_t draw_nonce() const noexcept;  // f(seed, role, rekey_count_)
+  std::uint64_t command_freshness(std::uint32_t cycle) const noexcept;
+  bool command_authentic(const proto::CanFrame& f, std::uint64_t freshness) noexcept;
   void push_tx(const proto::CanFrame& f) noexcept;
   void go_safe() noexcept;
-  void latch_safe() noexcept;  // go_safe() and wait for Enable = 0
-  bool cycle_accepted(std::uint32_t cycle) const noexcept;
-  void on_bad_frame(std::uint64_t now_us) noexcept;  // counted; what the misbehaviours do with it
-  void apply_bounded(const Vec4& target) noexcept;   // the limits' target of a command
-  void slew(double h_s) noexcept;                    // the applied wrench toward it, at the rates
+  void latch_safe() noexcept;                               // go_safe() and wait for Enable = 0
+  bool cycle_accepted(std::uint64_t cycle) const noexcept;  // the 64-bit (rebuilt) cycle
+  void on_bad_frame(std::uint64_t now_us) noexcept;         // counted; what the misbehaviours do with it
+  void apply_bounded(const Vec4& target) noexcept;          // the limits' target of a command
+  void slew(double h_s) noexcept;                           // the applied wrench toward it, at the rates
 
   NodeRole role_;
   NodeConfig cfg_;
@@ -289,11 +387,11 @@ class DeviceNode {
   std::uint64_t last_heard_us_ = 0;
   bool applying_ = false;
   bool watchdog_expired_ = false;
-  bool need_disable_ = true;  ///< latched safe until an accepted Enable = 0 (the node starts so)
-  bool have_cycle_ = false;   ///< a Cycle baseline exists (cleared by the watchdog)
-  std::uint32_t last_cycle_ = 0;
-  bool clipped_ = false;        ///< the latest command's force or torque was beyond the limit
-  Vec4 target_ = Vec4::Zero();  ///< the latest command after the force and torque limits
+  bool need_disable_ = true;      ///< latched safe until an accepted Enable = 0 (the node starts so)
+  bool have_cycle_ = false;       ///< a Cycle baseline exists (cleared on adopting a session)
+  std::uint64_t last_cycle_ = 0;  ///< the last accepted command's 64-bit cycle
+  bool clipped_ = false;          ///< the latest command's force or torque was beyond the limit
+  Vec4 target_ = Vec4::Zero();    ///< the latest command after the force and torque limits
   NodeLimits limits_;
   Vec4 wrench_ = Vec4::Zero();  ///< applied wrench after the limits (meaningful while applying_)
   proto::StatusView status_;
@@ -309,8 +407,26 @@ class DeviceNode {
   /// the caller's wake-ups jitter; after a stall, from the late frame on.
   std::uint64_t next_free_us_ = 0;
   bool sent_any_ = false;
-  std::uint32_t last_echo_ = 0;
+  std::uint64_t last_echo_ = 0;  ///< 64-bit cycle of the last command answered
   std::uint8_t tx_counter_ = 0;
+  // Authentication. Slots of mac_: the link's long-term and session keys, and
+  // (keeps_old_key only) the previous session key in the console session slot,
+  // which a node never uses otherwise.
+  auth::Link link_;
+  std::uint8_t key_id_ = 0;
+  NettleMac mac_;
+  auth::MacProvider mac_p_;
+  bool keyed_ = false;
+  bool have_old_key_ = false;  ///< keeps_old_key: the previous session key is installed
+  std::uint64_t session_ = 0;
+  std::uint16_t cycle_hi_ = 0;
+  std::uint64_t key_nonce_ = 0;  ///< the Nonce of the installed session key
+  std::uint64_t nonce_ = 0;      ///< current Nonce
+  bool nonce_open_ = true;       ///< the current Nonce is not yet answered (adoptable)
+  std::uint32_t rekey_count_ = 0;
+  bool hello_active_ = true;  ///< sending KEY_HELLO (unkeyed at start)
+  std::uint64_t next_hello_us_ = 0;
+  std::uint8_t hello_counter_ = 0;
   std::array<proto::CanFrame, kTxCapacity> tx_{};
   std::size_t tx_head_ = 0;  ///< oldest
   std::size_t tx_count_ = 0;

@@ -3,12 +3,17 @@
 // watchdog, after invalid content, after a fault of its own or the chain
 // opening), bad frames discarded without making the node safe or silencing its
 // free-running states, the Cycle check with its baseline after the watchdog,
-// the node's own wrench and rate bounds with the Limited bit, and each
-// NodeMisbehaviour of those rules breaking its rule.
+// the node's own wrench and rate bounds with the Limited bit, authentication
+// (KEY_HELLO while unkeyed, the conditions for adopting a KEY_SESSION, MAC
+// before the counter and Cycle rules, sealed states, the 64-bit freshness
+// across the wrap, re-keying after the watchdog, forged and replayed commands
+// and KEY_SESSIONs), and each NodeMisbehaviour of those rules breaking its rule.
 //
-// A Driver plays the box: it encodes commands by hand (Cycle, alive counter,
-// CRC under its control), hands them to one node at a simulated time and
-// decodes what the node answers. Assertions are on frames, bits and counters.
+// A Driver plays the box: it keys the node (answering its KEY_HELLO with a
+// KEY_SESSION, under the fixed public TEST keys unless told otherwise),
+// encodes and seals commands by hand (Cycle, alive counter, CRC and MAC under
+// its control), hands them to one node at a simulated time and decodes and
+// verifies what the node answers. Assertions are on frames, bits and counters.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -16,8 +21,10 @@
 #include <memory>
 #include <vector>
 
+#include "cutbox/auth.h"
 #include "cutbox/box.h"
 #include "cutbox/node_codec.h"
+#include "key_store.h"
 #include "sim/device_node.h"
 
 namespace cutbox {
@@ -59,81 +66,181 @@ std::unique_ptr<DeviceNode> make_node(NodeRole role, const NodeConfig& cfg) {
   return std::make_unique<sim::SlaveNode>(cfg, plant::SlaveParams{}, plant::ClayParams{}, false, kSlaveStart);
 }
 
-/// The box's side toward one node.
+/// The box's side toward one node (a tiny box, not a second rig): it answers
+/// the node's KEY_HELLO with a KEY_SESSION, encodes and seals commands by hand
+/// (Cycle, alive counter, CRC and MAC under its control), hands them to the
+/// node at a simulated time, and decodes and verifies what the node sends.
+/// Every state frame the node sends must verify under the box's session key
+/// (checked when the Driver goes, unless lenient()).
 class Driver {
  public:
-  explicit Driver(NodeRole role, const NodeConfig& cfg = config())
+  enum class Start : std::uint8_t { kKeyed, kUnkeyed };
+
+  explicit Driver(NodeRole role, const NodeConfig& cfg = config(), Start start = Start::kKeyed,
+                  const KeyStore& box_keys = test_key_store())
       : role_(role),
         node_(make_node(role, cfg)),
         cmd_msg_(role == NodeRole::kMaster ? Msg::kMasterCmd : Msg::kSlaveCmd),
-        state_msg_(role == NodeRole::kMaster ? Msg::kMasterState : Msg::kSlaveState) {
+        state_msg_(role == NodeRole::kMaster ? Msg::kMasterState : Msg::kSlaveState),
+        link_(role == NodeRole::kMaster ? auth::Link::kMaster : auth::Link::kSlave),
+        ring_(box_keys) {
     node_->advance_to(now_us_);
-    drain();
+    (void)drain();
+    if (start == Start::kKeyed) {
+      EXPECT_TRUE(key()) << "the node did not adopt the box's KEY_SESSION";
+    }
+  }
+  Driver(const Driver&) = delete;
+  Driver& operator=(const Driver&) = delete;
+  Driver(Driver&&) = delete;
+  Driver& operator=(Driver&&) = delete;
+  ~Driver() {
+    if (!lenient_) {
+      EXPECT_EQ(bad_states_, 0U) << "state frames that do not verify under the session key";
+      EXPECT_EQ(bad_hellos_, 0U) << "KEY_HELLO frames that do not verify under the long-term key";
+    }
   }
 
   DeviceNode& node() { return *node_; }
+  /// The node's state frames may fail verification from now on (a misbehaving
+  /// node that switched to a replayed key): they are returned too, and counted.
+  void lenient() { lenient_ = true; }
+  std::uint32_t bad_states() const { return bad_states_; }
+
+  // ---------------------------------------------------------- the handshake
+
+  /// The KEY_SESSION the box sends for the newest KEY_HELLO (its Nonce, the
+  /// box's Session and the high word of its cycle).
+  proto::KeySessionView key_session() const {
+    EXPECT_FALSE(hellos_.empty()) << "no KEY_HELLO to answer";
+    proto::KeySessionView k;
+    k.link = static_cast<std::uint8_t>(link_);
+    k.key_id = ring_.key_id(link_);
+    k.nonce = hellos_.empty() ? 0 : hellos_.back().nonce;
+    k.session = session_;
+    k.cycle_hi = static_cast<std::uint16_t>(cycle_ >> 32U);
+    return k;
+  }
+  /// A KEY_SESSION frame sealed under the box's long-term key of the link
+  /// (freshness: the Nonce), or under `slot`.
+  CanFrame key_session_frame(const proto::KeySessionView& k, int slot = -1) {
+    CanFrame f;
+    proto::encode_key_session(k, ks_counter_++, &f);
+    auth::seal(ring_.provider(), slot < 0 ? auth::slot_long_term(link_) : static_cast<std::uint8_t>(slot),
+               Msg::kKeySession, k.nonce, &f);
+    f.iface = bus();
+    return f;
+  }
+  /// Hands one frame to the node now (no time passes); returns what it sent.
+  std::vector<proto::StateView> deliver(const CanFrame& f) {
+    CanFrame g = f;
+    g.timestamp_us = now_us_;
+    node_->on_frame(g, now_us_);
+    return drain();
+  }
+  /// The box answers the newest KEY_HELLO: sends `k` and, when it is its own
+  /// (as a box does), switches its commands to the key of that handshake.
+  bool key(const proto::KeySessionView& k) {
+    (void)deliver(key_session_frame(k));
+    install_box_key(k.session, k.nonce);
+    return node_->keyed() && node_->session() == k.session;
+  }
+  bool key() { return key(key_session()); }
+  /// The box derives the session key of (session, nonce) for its commands.
+  void install_box_key(std::uint64_t session, std::uint64_t nonce) {
+    auth::install_session_key(ring_.provider(), auth::slot_long_term(link_), auth::slot_session(link_), link_, session,
+                              nonce, true);
+  }
+  /// A box that restarted: another Session, its cycle from `cycle`, its alive
+  /// counters from 0; it holds no key for the node until the next handshake.
+  void reboot_box(std::uint64_t session, std::uint64_t cycle) {
+    session_ = session;
+    cycle_ = cycle;
+    counter_ = 0;
+    install_box_key(0xDEADU, 0xDEADU);  // no key the node could hold
+  }
+  /// KEY_HELLO frames received (verified under the long-term key), oldest first.
+  const std::vector<proto::KeyHelloView>& hellos() const { return hellos_; }
+  const std::vector<std::uint64_t>& hello_stamps() const { return hello_stamps_; }
+
+  // ---------------------------------------------------------- commands
+
+  /// An encoded, sealed command (the next alive counter): the box's session
+  /// key and the 64-bit cycle as freshness, or `slot` and `freshness`.
+  CanFrame command(bool enable, const Vec4& wrench, std::uint64_t cycle, int slot = -1, int counter = -1) {
+    proto::CommandView c;
+    c.enable = enable;
+    c.box_state = enable ? State::kActive : State::kIdle;
+    c.cycle = static_cast<std::uint32_t>(cycle & 0xFFFFFFFFU);
+    c.wrench = wrench;
+    CanFrame f;
+    const auto ctr = counter < 0 ? counter_ : static_cast<std::uint8_t>(counter);
+    proto::encode_command(cmd_msg_, c, ctr, &f);
+    counter_ = static_cast<std::uint8_t>(ctr + 1U);
+    auth::seal(ring_.provider(), slot < 0 ? auth::slot_session(link_) : static_cast<std::uint8_t>(slot), cmd_msg_,
+               cycle, &f);
+    f.iface = bus();
+    return f;
+  }
 
   /// Advances one period and sends a command with the next Cycle and alive
   /// counter; returns the states the node sent in reply (answers and any
-  /// free-running frame), decoded.
+  /// free-running frame), decoded and verified.
   std::vector<proto::StateView> send(bool enable, const Vec4& wrench = Vec4::Zero()) {
     return send_cycle(enable, wrench, ++cycle_);
   }
 
-  /// As send() with a given Cycle (the alive counter still advances: a fresh,
-  /// intact frame); does not move the Driver's own Cycle.
-  std::vector<proto::StateView> send_cycle(bool enable, const Vec4& wrench, std::uint32_t cycle) {
+  /// As send() with a given 64-bit Cycle (the alive counter still advances: a
+  /// fresh, intact, authentic frame); does not move the Driver's own Cycle.
+  std::vector<proto::StateView> send_cycle(bool enable, const Vec4& wrench, std::uint64_t cycle) {
+    return send_frame(command(enable, wrench, cycle));
+  }
+
+  /// One period, then frame `f` (any frame: a recorded one, a forged one);
+  /// returns what the node sent in reply (with free_run: and what it sent
+  /// during the period before it).
+  std::vector<proto::StateView> send_frame(const CanFrame& f, bool free_run = false) {
     now_us_ += kPeriodUs;
     node_->advance_to(now_us_);
-    drain();
-    proto::CommandView c;
-    c.enable = enable;
-    c.box_state = enable ? State::kActive : State::kIdle;
-    c.cycle = cycle;
-    c.wrench = wrench;
-    CanFrame f;
-    proto::encode_command(cmd_msg_, c, counter_++, &f);
-    f.iface = role_ == NodeRole::kMaster ? kBusMaster : kBusSlave;
-    f.timestamp_us = now_us_;
-    node_->on_frame(f, now_us_);
-    return drain();
+    std::vector<proto::StateView> out = drain();
+    if (!free_run) {
+      out.clear();
+    }
+    last_sent_ = f;
+    const std::vector<proto::StateView> s = deliver(f);
+    out.insert(out.end(), s.begin(), s.end());
+    return out;
+  }
+  /// The last command frame sent (to replay it later).
+  const CanFrame& last_sent() const { return last_sent_; }
+
+  /// A key the node does not hold (another Session's), in a slot of the box's
+  /// ring it does not otherwise use: a forger's "wrong key".
+  static constexpr std::uint8_t kForeignSlot = auth::slot_session(auth::Link::kConsole);
+  void install_foreign_key(std::uint64_t session, std::uint64_t nonce) {
+    auth::install_session_key(ring_.provider(), auth::slot_long_term(link_), kForeignSlot, link_, session, nonce, true);
+  }
+  /// As send(), sealed under the foreign key (the next Cycle and counter).
+  std::vector<proto::StateView> send_foreign(bool enable, const Vec4& wrench = Vec4::Zero()) {
+    return send_frame(command(enable, wrench, ++cycle_, kForeignSlot));
   }
 
   /// One period with a frame that fails its CRC (alive counter advanced).
   std::vector<proto::StateView> send_bad_crc(bool enable, const Vec4& wrench = Vec4::Zero()) {
-    now_us_ += kPeriodUs;
-    node_->advance_to(now_us_);
-    proto::CommandView c;
-    c.enable = enable;
-    c.cycle = ++cycle_;
-    c.wrench = wrench;
-    CanFrame f;
-    proto::encode_command(cmd_msg_, c, counter_++, &f);
+    CanFrame f = command(enable, wrench, ++cycle_);
     f.data[0] = static_cast<std::uint8_t>(f.data[0] ^ 0x5AU);
-    f.timestamp_us = now_us_;
-    node_->on_frame(f, now_us_);
-    return drain();
+    return send_frame(f, true);
   }
 
   /// One period with an intact frame carrying alive counter `ctr` (the next
   /// Cycle): a repeat of the last counter is stale, a jump beyond
   /// max_counter_step is bad. The Driver's own counter continues after `ctr`.
   std::vector<proto::StateView> send_counter(bool enable, const Vec4& wrench, std::uint8_t ctr) {
-    now_us_ += kPeriodUs;
-    node_->advance_to(now_us_);
-    proto::CommandView c;
-    c.enable = enable;
-    c.box_state = enable ? State::kActive : State::kIdle;
-    c.cycle = ++cycle_;
-    c.wrench = wrench;
-    CanFrame f;
-    proto::encode_command(cmd_msg_, c, ctr, &f);
-    counter_ = static_cast<std::uint8_t>(ctr + 1U);
-    f.timestamp_us = now_us_;
-    node_->on_frame(f, now_us_);
-    return drain();  // the free-running frame of this period too
+    return send_frame(command(enable, wrench, ++cycle_, -1, ctr), true);  // the free-running frame of this period too
   }
   std::uint8_t last_counter() const { return static_cast<std::uint8_t>(counter_ - 1U); }
+  std::uint8_t next_counter() const { return counter_; }
+  void set_counter(std::uint8_t c) { counter_ = c; }
 
   /// Silence (no frame) for n periods; returns what the node sent.
   std::vector<proto::StateView> silent(int n) {
@@ -158,21 +265,48 @@ class Driver {
     return node_->watchdog_expired();
   }
 
-  std::uint32_t cycle() const { return cycle_; }
+  std::uint64_t cycle() const { return cycle_; }
   /// The answer echoing the last Cycle sent, among `s` (fails the test if none).
   proto::StateView answer(const std::vector<proto::StateView>& s) const;
-  void set_cycle(std::uint32_t c) { cycle_ = c; }
+  void set_cycle(std::uint64_t c) { cycle_ = c; }
+  std::uint64_t session() const { return session_; }
   double applied_force() const { return node_->applied_wrench().head<3>().norm(); }
+  std::uint64_t now_us() const { return now_us_; }
+  auth::Link link() const { return link_; }
 
  private:
+  std::uint8_t bus() const { return role_ == NodeRole::kMaster ? kBusMaster : kBusSlave; }
+
+  /// The node's frames: states verified under the box's session key
+  /// (freshness: the echo rebuilt around the box's cycle) and returned;
+  /// KEY_HELLOs verified under the long-term key and kept in hellos().
   std::vector<proto::StateView> drain() {
     std::vector<proto::StateView> out;
     std::array<CanFrame, DeviceNode::kTxCapacity> tx{};
     const std::size_t n = node_->take_tx(tx.data(), tx.size());
     for (std::size_t i = 0; i < n; ++i) {
       proto::StateView v;
+      proto::KeyHelloView h;
       if (proto::decode_state(tx[i], state_msg_, &v) == proto::Integrity::kOk) {
-        out.push_back(v);
+        // The freshness of a state is the 64-bit cycle it answers, rebuilt
+        // around the box's cycle; a free-running state before any answer
+        // echoes 0 with freshness 0, which the rebuild misses when the box's
+        // cycle is just below a multiple of 2^32: tried too.
+        const std::uint64_t fresh = auth::rebuild_freshness(cycle_, v.echo_cycle);
+        const auth::MacProvider p = ring_.provider();
+        const bool ok = auth::verify(p, auth::slot_session(link_), state_msg_, fresh, tx[i]) ||
+                        (v.echo_cycle == 0U && auth::verify(p, auth::slot_session(link_), state_msg_, 0U, tx[i]));
+        bad_states_ += ok ? 0U : 1U;
+        if (ok || lenient_) {
+          out.push_back(v);
+        }
+      } else if (proto::decode_key_hello(tx[i], &h) == proto::Integrity::kOk) {
+        if (auth::verify(ring_.provider(), auth::slot_long_term(link_), proto::key_hello_msg(h.link), h.nonce, tx[i])) {
+          hellos_.push_back(h);
+          hello_stamps_.push_back(tx[i].timestamp_us);
+        } else {
+          ++bad_hellos_;
+        }
       }
     }
     return out;
@@ -182,15 +316,25 @@ class Driver {
   std::unique_ptr<DeviceNode> node_;
   Msg cmd_msg_;
   Msg state_msg_;
+  auth::Link link_;
+  KeyRing ring_;
   std::uint64_t now_us_ = 1'000'000;
-  std::uint32_t cycle_ = 5000;
+  std::uint64_t cycle_ = 5000;
+  std::uint64_t session_ = 0x5E55'1011'0000'0001ULL;
   std::uint8_t counter_ = 0;
+  std::uint8_t ks_counter_ = 0;
+  CanFrame last_sent_{};
+  std::vector<proto::KeyHelloView> hellos_;
+  std::vector<std::uint64_t> hello_stamps_;
+  std::uint32_t bad_states_ = 0;
+  std::uint32_t bad_hellos_ = 0;
+  bool lenient_ = false;
 };
 
-/// The only answer among the frames (echoing `cycle`); fails the test if none.
-proto::StateView answer(const std::vector<proto::StateView>& s, std::uint32_t cycle) {
+/// The only answer among the frames (echoing `cycle`'s low word); fails the test if none.
+proto::StateView answer(const std::vector<proto::StateView>& s, std::uint64_t cycle) {
   for (const proto::StateView& v : s) {
-    if (v.echo_cycle == cycle) {
+    if (v.echo_cycle == static_cast<std::uint32_t>(cycle & 0xFFFFFFFFU)) {
       return v;
     }
   }
@@ -290,7 +434,7 @@ TEST_P(RoleTest, BadFramesAreDiscardedAndNeitherMakeItSafeNorCountAsTheBoxTalkin
   Driver d(GetParam());
   (void)d.send(false);
   ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
-  const std::uint32_t answered = d.cycle();
+  const std::uint64_t answered = d.cycle();
   // A bad frame among good ones: counted, not answered, the node still applies.
   EXPECT_TRUE(d.send_bad_crc(false).empty());
   EXPECT_EQ(d.node().counters().rx_bad, 1U);
@@ -298,7 +442,7 @@ TEST_P(RoleTest, BadFramesAreDiscardedAndNeitherMakeItSafeNorCountAsTheBoxTalkin
   EXPECT_TRUE(d.answer(d.send(true, kW)).enabled);
   // Only bad frames from now on: the node free-runs (every period, echoing the
   // last answered Cycle) as if the box were silent, and its watchdog runs.
-  const std::uint32_t last = d.cycle();
+  const std::uint64_t last = d.cycle();
   const std::uint32_t free_before = d.node().counters().tx_free_run;
   std::vector<proto::StateView> seen;
   for (int i = 0; i < 10; ++i) {
@@ -326,7 +470,7 @@ TEST_P(RoleTest, CounterJumpsAndRepeatsAreBadFramesToo) {
   Driver d(GetParam());
   (void)d.send(false);
   ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
-  const std::uint32_t last = d.cycle();
+  const std::uint64_t last = d.cycle();
   std::vector<proto::StateView> seen;
   for (int i = 0; i < 10; ++i) {
     // Even: a jump by max_counter_step + 1 = 4; odd: that counter again.
@@ -355,10 +499,10 @@ TEST_P(RoleTest, ACommandWhoseCycleDoesNotAdvanceIsDiscarded) {
   Driver d(GetParam());
   (void)d.send(false);
   ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
-  const std::uint32_t c = d.cycle();
+  const std::uint64_t c = d.cycle();
   const Vec4 other(0.0, 0.6, 0.0, 0.0);
   // Repeated, old, too far ahead (beyond max_counter_step = 3): not applied, not answered.
-  for (const std::uint32_t bad : {c, c - 1U, c - 100U, c + 4U, c + 0x80000000U}) {
+  for (const std::uint64_t bad : {c, c - 1U, c - 100U, c + 4U, c + 0x80000000U}) {
     EXPECT_TRUE(d.send_cycle(true, other, bad).empty()) << "Cycle " << bad << " after " << c;
     EXPECT_NEAR(d.node().applied_wrench()(1), 0.0, 1e-12) << "Cycle " << bad << " was applied";
   }
@@ -382,15 +526,43 @@ TEST_P(RoleTest, TheCycleCheckCrossesTheWrap) {
   EXPECT_TRUE(d.send_cycle(true, kW, 0xFFFFFFFFU).empty()) << "a Cycle before the wrap accepted after it";
 }
 
-TEST_P(RoleTest, AfterItsWatchdogTheNextCycleIsTheBaselineButTheNodeStaysSafe) {
+TEST_P(RoleTest, AfterItsWatchdogTheCycleMayJumpAheadUnderTheSameKeyButNeverBack) {
   Driver d(GetParam());
   (void)d.send(false);
   ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  const std::uint64_t before = d.cycle();
   // Without the watchdog, a Cycle far away is old.
   EXPECT_TRUE(d.send_cycle(true, kW, d.cycle() + 1000U).empty());
   ASSERT_TRUE(d.until_watchdog());
-  // A restarted box: its Cycle far behind. Accepted as the baseline, answered, safe.
-  d.set_cycle(d.cycle() - 100000U);
+  // Under the same key the box's 64-bit cycle never goes back: a Cycle at or
+  // behind the last accepted one (a command recorded under this key) is old
+  // after the watchdog too.
+  const std::uint32_t old_before = d.node().counters().rx_old_cycle;
+  EXPECT_TRUE(d.send_cycle(false, Vec4::Zero(), before).empty());
+  EXPECT_TRUE(d.send_cycle(false, Vec4::Zero(), before - 50U).empty());
+  EXPECT_EQ(d.node().counters().rx_old_cycle, old_before + 2U);
+  // The same box went on meanwhile: its Cycle 1000 ahead is accepted, answered, safe.
+  d.set_cycle(d.cycle() + 1000U);
+  const proto::StateView a = d.answer(d.send(true, kW));
+  EXPECT_FALSE(a.enabled);
+  EXPECT_FALSE(d.node().watchdog_expired());
+  EXPECT_FALSE(d.node().sending_hellos()) << "an accepted command under the current key ends the re-key";
+  (void)d.send(false);
+  EXPECT_TRUE(d.answer(d.send(true, kW)).enabled);
+  EXPECT_EQ(d.node().counters().rx_old_cycle, old_before + 2U);
+  // And within the watchdog the step is 1..max_counter_step again.
+  EXPECT_TRUE(d.send_cycle(true, kW, d.cycle() + 4U).empty());
+}
+
+TEST_P(RoleTest, AfterAReKeyTheNextCycleIsTheBaselineButTheNodeStaysSafe) {
+  Driver d(GetParam());
+  (void)d.send(false);
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  ASSERT_TRUE(d.until_watchdog());
+  // A restarted box: another Session, its Cycle far behind. After the
+  // handshake its first command is the baseline: answered, safe.
+  d.reboot_box(0x5E55'1011'0000'0002ULL, 100U);
+  ASSERT_TRUE(d.key());
   const proto::StateView a = d.answer(d.send(true, kW));
   EXPECT_FALSE(a.enabled);
   const std::uint32_t old_before = d.node().counters().rx_old_cycle;
@@ -399,6 +571,7 @@ TEST_P(RoleTest, AfterItsWatchdogTheNextCycleIsTheBaselineButTheNodeStaysSafe) {
   EXPECT_EQ(d.node().counters().rx_old_cycle, old_before);
   // The baseline holds from then on: the Cycle before it is old again.
   EXPECT_TRUE(d.send_cycle(true, kW, d.cycle() - 2U).empty());
+  EXPECT_EQ(d.node().counters().rx_old_cycle, old_before + 1U);
 }
 
 // ---------------------------------------------------------------- node limits
@@ -491,6 +664,417 @@ TEST(DeviceNodeTest, TheReferenceLimitsSitAboveTheBoxDefaults) {
   EXPECT_GT(s.torque_rate_Nm_per_s, p.limits.M_s_rate_max_Nmps);
 }
 
+// ---------------------------------------------------------------- authentication
+
+/// `f` with its MAC bytes zero and its CRC recomputed: a forger without the key.
+CanFrame with_zero_mac(CanFrame f, Msg m) {
+  std::fill(f.data.begin() + static_cast<std::ptrdiff_t>(auth::mac_offset(m)),
+            f.data.begin() + static_cast<std::ptrdiff_t>(auth::mac_offset(m) + auth::kMacBytes), std::uint8_t{0});
+  const std::uint16_t crc = proto::e2e_crc(proto::message(m), f.data.data());
+  f.data[0] = static_cast<std::uint8_t>(crc & 0xFFU);
+  f.data[1] = static_cast<std::uint8_t>(crc >> 8U);
+  return f;
+}
+
+Msg cmd_msg(NodeRole r) { return r == NodeRole::kMaster ? Msg::kMasterCmd : Msg::kSlaveCmd; }
+constexpr std::uint64_t kSession2 = 0x5E55'1011'0000'0002ULL;
+
+TEST_P(RoleTest, AnUnkeyedNodeSendsOnlyKeyHellosAtTheirPeriod) {
+  Driver d(GetParam(), config(), Driver::Start::kUnkeyed);
+  EXPECT_FALSE(d.node().keyed());
+  EXPECT_TRUE(d.node().sending_hellos());
+  EXPECT_TRUE(d.silent(100).empty()) << "a state frame before any key";
+  // Commands (sealed under whatever key) are neither answered nor applied:
+  // the node has nothing to verify them with.
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_TRUE(d.send(i % 2 == 1, kW).empty());
+  }
+  const sim::NodeCounters& c = d.node().counters();
+  EXPECT_EQ(c.rx_unkeyed, 4U);
+  EXPECT_EQ(c.rx_valid, 0U);
+  EXPECT_EQ(c.tx_answers + c.tx_free_run, 0U);
+  EXPECT_FALSE(d.node().applying());
+  // 104 ms since the start: KEY_HELLO at 0, 10, ..., 100 ms, each verified
+  // under the link's long-term key with the Nonce as freshness (drain()).
+  ASSERT_EQ(d.hellos().size(), 11U);
+  EXPECT_EQ(c.tx_hellos, 11U);
+  EXPECT_EQ(d.hello_stamps().front(), 1'000'000U) << "the first KEY_HELLO at start";
+  for (std::size_t i = 0; i < d.hellos().size(); ++i) {
+    EXPECT_EQ(d.hellos()[i].link, static_cast<std::uint8_t>(d.link()));
+    EXPECT_EQ(d.hellos()[i].key_id, 1U) << "the TEST key's ID";
+    EXPECT_EQ(d.hellos()[i].nonce, d.node().nonce()) << "one Nonce per boot";
+    EXPECT_EQ(d.hello_stamps()[i], d.hello_stamps().front() + 10'000U * i) << "hello " << i;
+  }
+}
+
+TEST_P(RoleTest, ItAdoptsAProperKeySessionThenAnswersSealedCommandsWithSealedStates) {
+  Driver d(GetParam(), config(), Driver::Start::kUnkeyed);
+  (void)d.silent(25);
+  ASSERT_FALSE(d.hellos().empty());
+  const std::uint64_t nonce = d.node().nonce();
+  const proto::KeySessionView k = d.key_session();
+  ASSERT_EQ(k.nonce, nonce);
+  ASSERT_TRUE(d.key(k));
+  EXPECT_EQ(d.node().session(), d.session());
+  EXPECT_EQ(d.node().nonce(), nonce);
+  EXPECT_EQ(d.node().counters().sessions_adopted, 1U);
+  EXPECT_EQ(d.node().counters().rx_key_ignored, 0U);
+  EXPECT_FALSE(d.node().sending_hellos());
+  EXPECT_TRUE(d.node().needs_disable()) << "latched safe until Enable = 0";
+  // Keyed and the box silent: free-running states (each verified by the
+  // Driver under the session key), no more KEY_HELLO.
+  const std::size_t hellos = d.hellos().size();
+  const std::vector<proto::StateView> fr = d.silent(50);
+  EXPECT_GE(fr.size(), 48U);
+  EXPECT_EQ(d.hellos().size(), hellos) << "KEY_HELLO after adopting";
+  EXPECT_FALSE(d.answer(d.send(true, kW)).enabled) << "Enable = 1 straight after adopting";
+  (void)d.send(false);
+  const proto::StateView a = d.answer(d.send(true, kW));
+  EXPECT_TRUE(a.enabled);
+  d.settle();
+  EXPECT_NEAR(d.applied_force(), 0.8, 1e-12);
+  EXPECT_EQ(d.bad_states(), 0U);
+  EXPECT_EQ(d.node().counters().rx_bad_mac, 0U);
+  EXPECT_GE(d.node().counters().tx_answers, 3U);
+}
+
+TEST_P(RoleTest, AKeySessionIsIgnoredUnlessEveryConditionHolds) {
+  Driver d(GetParam(), config(), Driver::Start::kUnkeyed);
+  const proto::KeySessionView good = d.key_session();
+  struct Case {
+    const char* what;
+    proto::KeySessionView k;
+    int slot;  // -1: the link's long-term key
+    bool bad_crc;
+  };
+  std::vector<Case> cases;
+  cases.push_back({"another Nonce", good, -1, false});
+  cases.back().k.nonce ^= 1U;
+  cases.push_back({"another key ID", good, -1, false});
+  cases.back().k.key_id = 2;
+  cases.push_back({"another link", good, -1, false});
+  cases.back().k.link = d.link() == auth::Link::kMaster ? 1U : 0U;
+  cases.push_back({"the console link", good, -1, false});
+  cases.back().k.link = 2;
+  cases.push_back({"a MAC under another key", good, auth::slot_long_term(auth::Link::kConsole), false});
+  cases.push_back({"a bad CRC", good, -1, true});
+  std::uint32_t n = 0;
+  for (const Case& c : cases) {
+    CanFrame f = d.key_session_frame(c.k, c.slot);
+    if (c.bad_crc) {
+      f.data[0] = static_cast<std::uint8_t>(f.data[0] ^ 0x5AU);
+    }
+    (void)d.deliver(f);
+    ++n;
+    EXPECT_FALSE(d.node().keyed()) << c.what;
+    EXPECT_EQ(d.node().counters().rx_key_ignored, n) << c.what;
+    EXPECT_TRUE(d.node().sending_hellos()) << c.what;
+  }
+  EXPECT_EQ(d.node().counters().sessions_adopted, 0U);
+  const std::size_t hellos = d.hellos().size();
+  (void)d.silent(20);
+  EXPECT_EQ(d.hellos().size(), hellos + 2U) << "still asking, at its period";
+  EXPECT_TRUE(d.key(good)) << "every condition holds";
+}
+
+TEST_P(RoleTest, AKeySessionWhileApplyingIsIgnored) {
+  Driver d(GetParam());
+  (void)d.send(false);
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  ASSERT_TRUE(d.until_watchdog());  // re-keying: a fresh Nonce, not yet answered
+  ASSERT_TRUE(d.node().sending_hellos());
+  const proto::KeySessionView k = d.key_session();
+  ASSERT_EQ(k.nonce, d.node().nonce());
+  // The same box is back before answering: its commands end the re-key, and
+  // Enable = 0 then 1 starts the node again.
+  (void)d.send(false);
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  EXPECT_FALSE(d.node().sending_hellos());
+  // A KEY_SESSION for that Nonce while the node applies: ignored, nothing changes.
+  (void)d.deliver(d.key_session_frame(k));
+  EXPECT_EQ(d.node().counters().rx_key_ignored, 1U);
+  EXPECT_EQ(d.node().counters().sessions_adopted, 1U);
+  EXPECT_TRUE(d.node().applying());
+  EXPECT_TRUE(d.answer(d.send(true, kW)).enabled) << "the current key still in force";
+  // Safe again (Enable = 0): the same KEY_SESSION is adopted; only applying stopped it.
+  (void)d.send(false);
+  EXPECT_TRUE(d.key(k));
+  EXPECT_EQ(d.node().counters().sessions_adopted, 2U);
+  EXPECT_FALSE(d.answer(d.send(true, kW)).enabled) << "latched safe after adopting";
+  (void)d.send(false);
+  EXPECT_TRUE(d.answer(d.send(true, kW)).enabled);
+}
+
+TEST_P(RoleTest, AReplayedKeySessionIsIgnored) {
+  Driver d(GetParam(), config(), Driver::Start::kUnkeyed);
+  const proto::KeySessionView k = d.key_session();
+  const CanFrame recorded = d.key_session_frame(k);
+  (void)d.deliver(recorded);
+  d.install_box_key(k.session, k.nonce);
+  ASSERT_TRUE(d.node().keyed());
+  (void)d.send(false);
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  const std::uint64_t c = d.cycle();
+  (void)d.send(false);  // safe, as in IDLE: the condition "safe" holds
+  // The same KEY_SESSION again: its Nonce was answered once. Ignored, and the
+  // Cycle baseline kept (a replay cannot make the node take an old Cycle).
+  (void)d.deliver(recorded);
+  EXPECT_EQ(d.node().counters().rx_key_ignored, 1U);
+  EXPECT_EQ(d.node().counters().sessions_adopted, 1U);
+  EXPECT_TRUE(d.send_cycle(true, kW, c).empty()) << "the baseline was forgotten";
+  // After the watchdog the node asks with a fresh Nonce: the recording is worthless.
+  ASSERT_TRUE(d.until_watchdog());
+  EXPECT_NE(d.node().nonce(), k.nonce);
+  (void)d.deliver(recorded);
+  EXPECT_EQ(d.node().counters().rx_key_ignored, 2U);
+  EXPECT_EQ(d.node().counters().sessions_adopted, 1U);
+}
+
+TEST(DeviceNodeTest, ANodeWithItsOwnKeyIgnoresTheTestKeysAndAdoptsItsBoxs) {
+  KeyStore store = test_key_store();
+  LinkKey& own = store.link(auth::Link::kSlave);
+  own.key_id = 7;
+  for (std::size_t i = 0; i < own.key.size(); ++i) {
+    own.key[i] = static_cast<std::uint8_t>(0xA0U + i);
+  }
+  NodeConfig cfg = config();
+  cfg.key = own;
+  {
+    // A box holding the TEST keys cannot verify the node's KEY_HELLO, and its
+    // KEY_SESSION (TEST key, key ID 1 or 7) is ignored.
+    Driver d(NodeRole::kSlave, cfg, Driver::Start::kUnkeyed);
+    d.lenient();
+    EXPECT_TRUE(d.hellos().empty());
+    EXPECT_EQ(d.node().key_id(), 7U);
+    proto::KeySessionView k;
+    k.link = 1;
+    k.nonce = d.node().nonce();
+    k.session = d.session();
+    for (const std::uint8_t id : {std::uint8_t{1}, std::uint8_t{7}}) {
+      k.key_id = id;
+      (void)d.deliver(d.key_session_frame(k));
+      EXPECT_FALSE(d.node().keyed()) << "key ID " << int{id};
+    }
+    EXPECT_EQ(d.node().counters().rx_key_ignored, 2U);
+  }
+  Driver d(NodeRole::kSlave, cfg, Driver::Start::kKeyed, store);
+  ASSERT_TRUE(d.node().keyed());
+  EXPECT_EQ(d.hellos().back().key_id, 7U);
+  (void)d.send(false);
+  EXPECT_TRUE(d.answer(d.send(true, kW)).enabled);
+  // The node's copy of its config keeps the key ID, not the key.
+  EXPECT_EQ(d.node().config().key.key_id, 7U);
+  for (const std::uint8_t b : d.node().config().key.key) {
+    EXPECT_EQ(b, 0U);
+  }
+}
+
+TEST(DeviceNodeTest, NoncesFollowTheSeedTheRoleAndTheReKeyCount) {
+  NodeConfig a = config();
+  a.nonce_seed = 0x1234;
+  NodeConfig b = config();
+  b.nonce_seed = 0x1235;
+  const std::uint64_t ma = make_node(NodeRole::kMaster, a)->nonce();
+  EXPECT_EQ(make_node(NodeRole::kMaster, a)->nonce(), ma) << "deterministic";
+  EXPECT_NE(make_node(NodeRole::kMaster, b)->nonce(), ma) << "another seed (another boot)";
+  EXPECT_NE(make_node(NodeRole::kSlave, a)->nonce(), ma) << "the other role";
+  // Re-keys draw further Nonces, the same sequence for the same seed.
+  std::vector<std::uint64_t> seq[2];
+  for (auto& s : seq) {
+    Driver d(NodeRole::kMaster, a);
+    s.push_back(d.node().nonce());
+    for (int i = 0; i < 3; ++i) {
+      (void)d.send(false);
+      EXPECT_TRUE(d.until_watchdog());
+      s.push_back(d.node().nonce());
+      EXPECT_TRUE(d.key());
+    }
+  }
+  EXPECT_EQ(seq[0], seq[1]);
+  for (std::size_t i = 1; i < seq[0].size(); ++i) {
+    for (std::size_t j = 0; j < i; ++j) {
+      EXPECT_NE(seq[0][i], seq[0][j]) << "Nonce " << i << " repeats Nonce " << j;
+    }
+  }
+}
+
+TEST_P(RoleTest, AForgedCommandWithAValidCrcAndCycleButAWrongMacChangesNothing) {
+  // The attack of issue 12 on the slave: 500 N, Enable = 1, the next alive
+  // counter and Cycle, a good CRC; the MAC zero, or under a key the node does
+  // not hold. The box commands HOLD (Enable = 0) meanwhile.
+  Driver d(GetParam());
+  d.install_foreign_key(kSession2, 42);
+  (void)d.send(false);
+  (void)d.send(false);
+  const Vec4 push(500.0, 0.0, 0.0, 0.0);
+  const std::uint8_t ctr = d.next_counter();
+  const std::uint64_t next = d.cycle() + 1U;
+  const Msg m = cmd_msg(GetParam());
+  const CanFrame zero_mac = with_zero_mac(d.command(true, push, next, -1, ctr), m);
+  const CanFrame wrong_key = d.command(true, push, next, Driver::kForeignSlot, ctr);
+  for (const CanFrame& f : {zero_mac, wrong_key}) {
+    EXPECT_TRUE(proto::check_integrity(proto::message(m), f) == proto::Integrity::kOk) << "the CRC is good";
+    EXPECT_TRUE(d.send_frame(f).empty()) << "a forged command was answered";
+    EXPECT_FALSE(d.node().applying());
+    EXPECT_EQ(d.node().applied_wrench(), Vec4::Zero());
+  }
+  const sim::NodeCounters& c = d.node().counters();
+  EXPECT_EQ(c.rx_bad_mac, 2U);
+  EXPECT_EQ(c.rx_valid, 2U);
+  EXPECT_EQ(c.rx_stale + c.rx_bad + c.rx_old_cycle, 0U);
+  // The box's own command with that very alive counter and Cycle is still
+  // new: the forged frames consumed neither.
+  d.set_counter(ctr);
+  d.set_cycle(next);
+  EXPECT_FALSE(answer(d.send_cycle(false, Vec4::Zero(), next), next).enabled);
+  EXPECT_EQ(c.rx_valid, 3U);
+  EXPECT_EQ(c.rx_stale + c.rx_bad + c.rx_old_cycle, 0U);
+  // Only forged frames (Enable = 1, 500 N) from now on: not the box talking.
+  // The node free-runs, echoing the last real Cycle, and its watchdog runs.
+  std::vector<proto::StateView> seen;
+  for (int i = 0; i < 30; ++i) {
+    const std::vector<proto::StateView> s =
+        d.send_frame(with_zero_mac(d.command(true, push, d.cycle() + 1U + static_cast<unsigned>(i)), m), true);
+    seen.insert(seen.end(), s.begin(), s.end());
+    EXPECT_EQ(d.node().applied_wrench(), Vec4::Zero());
+  }
+  EXPECT_GE(seen.size(), 27U);
+  for (const proto::StateView& v : seen) {
+    EXPECT_EQ(v.echo_cycle, next);
+    EXPECT_FALSE(v.enabled);
+  }
+  EXPECT_EQ(c.rx_bad_mac, 32U);
+  EXPECT_TRUE(d.node().watchdog_expired()) << "forged frames fed the watchdog";
+}
+
+TEST_P(RoleTest, ACommandRecordedBeforeAReKeyFailsAfterIt) {
+  Driver d(GetParam());
+  (void)d.send(false);
+  const CanFrame rec_disable = d.last_sent();
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  const CanFrame rec_enable = d.last_sent();
+  ASSERT_TRUE(d.until_watchdog());
+  // The box (the same Session: it lost the link, not its boot) answers the fresh Nonce.
+  ASSERT_TRUE(d.key());
+  EXPECT_EQ(d.node().counters().sessions_adopted, 2U);
+  const std::uint32_t bad = d.node().counters().rx_bad_mac;
+  EXPECT_TRUE(d.send_frame(rec_disable).empty());
+  EXPECT_TRUE(d.send_frame(rec_enable).empty());
+  EXPECT_EQ(d.node().counters().rx_bad_mac, bad + 2U);
+  EXPECT_FALSE(d.node().applying());
+  (void)d.send(false);
+  EXPECT_TRUE(d.answer(d.send(true, kW)).enabled) << "the box's commands under the new key";
+}
+
+TEST_P(RoleTest, ACommandRecordedUnderTheCurrentKeyIsRefusedAfterTheWatchdog) {
+  // No re-key answered yet (the node asks, keeps its key): the recorded
+  // Enable = 0 / Enable = 1 pair is authentic but old.
+  Driver d(GetParam());
+  (void)d.send(false);
+  const CanFrame rec_disable = d.last_sent();
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  const CanFrame rec_enable = d.last_sent();
+  ASSERT_TRUE(d.until_watchdog());
+  const sim::NodeCounters& c = d.node().counters();
+  const std::uint32_t old = c.rx_old_cycle;
+  const std::uint32_t bad = c.rx_bad;
+  EXPECT_TRUE(d.send_frame(rec_disable).empty());  // its alive counter is behind: a jump (bad)
+  EXPECT_TRUE(d.send_frame(rec_enable).empty());   // the counter after it: valid, the Cycle old
+  EXPECT_EQ(c.rx_bad, bad + 1U);
+  EXPECT_EQ(c.rx_old_cycle, old + 1U);
+  EXPECT_EQ(d.node().counters().rx_bad_mac, 0U);
+  EXPECT_FALSE(d.node().applying());
+  EXPECT_TRUE(d.node().sending_hellos());
+}
+
+TEST_P(RoleTest, AKeySessionOfAnEarlierSessionAndItsCommandsAreRefused) {
+  // A recording of session 1 (its KEY_SESSION and commands), replayed after
+  // the box restarted and keyed the node in session 2.
+  Driver d(GetParam(), config(), Driver::Start::kUnkeyed);
+  const proto::KeySessionView k1 = d.key_session();
+  const CanFrame ks1 = d.key_session_frame(k1);
+  (void)d.deliver(ks1);
+  d.install_box_key(k1.session, k1.nonce);
+  (void)d.send(false);
+  const CanFrame rec_disable = d.last_sent();
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  const CanFrame rec_enable = d.last_sent();
+  ASSERT_TRUE(d.until_watchdog());
+  d.reboot_box(kSession2, d.cycle() + 10U);
+  ASSERT_TRUE(d.key());
+  (void)d.send(false);
+  (void)d.deliver(ks1);
+  EXPECT_EQ(d.node().session(), kSession2);
+  EXPECT_EQ(d.node().counters().rx_key_ignored, 1U);
+  const std::uint32_t bad = d.node().counters().rx_bad_mac;
+  EXPECT_TRUE(d.send_frame(rec_disable).empty());
+  EXPECT_TRUE(d.send_frame(rec_enable).empty());
+  EXPECT_EQ(d.node().counters().rx_bad_mac, bad + 2U);
+  EXPECT_FALSE(d.node().applying());
+}
+
+TEST_P(RoleTest, CommandFreshnessCarriesTheBoxCycleHighWordAcrossTheWrap) {
+  {
+    Driver d(GetParam(), config(), Driver::Start::kUnkeyed);
+    d.set_cycle(0x2'FFFF'FFFCULL);  // the box's 64-bit cycle; KEY_SESSION carries CycleHi = 2
+    ASSERT_TRUE(d.key());
+    EXPECT_EQ(d.node().cycle_hi(), 2U);
+    (void)d.answer(d.send(false));  // 0x2'FFFFFFFD, the baseline: freshness CycleHi << 32 | Cycle
+    for (int i = 0; i < 6; ++i) {   // 0x2'FFFFFFFE .. 0x3'00000003, across the wrap of the wire's Cycle
+      EXPECT_FALSE(d.answer(d.send(false)).enabled) << "cycle " << std::hex << d.cycle();
+    }
+    EXPECT_EQ(d.node().counters().rx_valid, 7U);
+    EXPECT_EQ(d.node().counters().rx_bad_mac, 0U);
+    // The same wire Cycle one epoch earlier (2^32 cycles ago): the 64-bit
+    // freshness is authenticated, not the wire's 32 bits.
+    const std::uint64_t c = d.cycle();
+    EXPECT_TRUE(d.send_cycle(false, Vec4::Zero(), c + 1U - (1ULL << 32U)).empty());
+    EXPECT_EQ(d.node().counters().rx_bad_mac, 1U);
+    EXPECT_FALSE(answer(d.send_cycle(false, Vec4::Zero(), c + 1U), c + 1U).enabled);
+  }
+  // A KEY_SESSION whose CycleHi is not the box's: its commands fail their MAC.
+  Driver d(GetParam(), config(), Driver::Start::kUnkeyed);
+  d.set_cycle(0x2'0000'1000ULL);
+  proto::KeySessionView k = d.key_session();
+  k.cycle_hi = 1;
+  ASSERT_TRUE(d.key(k));
+  EXPECT_TRUE(d.send(false).empty());
+  EXPECT_EQ(d.node().counters().rx_bad_mac, 1U);
+}
+
+TEST_P(RoleTest, AfterItsWatchdogAKeyedNodeReKeysWithAFreshNonce) {
+  Driver d(GetParam());
+  const std::uint64_t first = d.node().nonce();
+  (void)d.send(false);
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  const std::size_t hellos = d.hellos().size();
+  (void)d.silent(10);  // within the watchdog: no KEY_HELLO
+  EXPECT_EQ(d.hellos().size(), hellos);
+  ASSERT_TRUE(d.until_watchdog());
+  EXPECT_TRUE(d.node().sending_hellos());
+  EXPECT_EQ(d.node().counters().rekeys, 1U);
+  EXPECT_NE(d.node().nonce(), first);
+  // Re-keying: states free-running under the current key (verified by the
+  // Driver), KEY_HELLO every 10 ms, the first at the watchdog, one Nonce.
+  const std::vector<proto::StateView> fr = d.silent(40);
+  EXPECT_GE(fr.size(), 38U);
+  for (const proto::StateView& v : fr) {
+    EXPECT_FALSE(v.enabled);
+  }
+  ASSERT_GE(d.hellos().size(), hellos + 5U);
+  for (std::size_t i = hellos; i < d.hellos().size(); ++i) {
+    EXPECT_EQ(d.hellos()[i].nonce, d.node().nonce());
+  }
+  EXPECT_EQ(d.node().counters().rekeys, 1U) << "one Nonce per expiry";
+  // The box answers: the fresh key replaces the old one.
+  ASSERT_TRUE(d.key());
+  EXPECT_EQ(d.node().counters().sessions_adopted, 2U);
+  EXPECT_FALSE(d.node().sending_hellos());
+  EXPECT_FALSE(d.answer(d.send(true, kW)).enabled);
+  (void)d.send(false);
+  EXPECT_TRUE(d.answer(d.send(true, kW)).enabled);
+}
+
 // ---------------------------------------------------------------- misbehaviours
 
 TEST_P(RoleTest, ResumeWithoutDisableEnablesAtStartAndAfterItsWatchdog) {
@@ -510,7 +1094,7 @@ TEST_P(RoleTest, OldCycleAppliesARepeatedCycle) {
   Driver d(GetParam(), config(bad));
   (void)d.send(false);
   (void)d.send(true, kW);
-  const std::uint32_t c = d.cycle();
+  const std::uint64_t c = d.cycle();
   const proto::StateView a = answer(d.send_cycle(true, Vec4(0.0, 0.6, 0.0, 0.0), c - 10U), c - 10U);
   EXPECT_TRUE(a.enabled);
   d.settle();
@@ -592,6 +1176,87 @@ TEST_P(RoleTest, BadFrameTalksStopsFreeRunningAndFeedsItsWatchdog) {
   EXPECT_EQ(seen, 0U) << "no free-running states: the bad frames count as the box talking";
   EXPECT_EQ(d.node().counters().tx_free_run, free_before);
   EXPECT_FALSE(d.node().watchdog_expired()) << "the bad frames fed the watchdog";
+  EXPECT_TRUE(d.node().applying());
+}
+
+TEST_P(RoleTest, NoMacCheckAppliesACommandUnderAWrongKey) {
+  sim::NodeMisbehaviour bad;
+  bad.no_mac_check = true;
+  Driver d(GetParam(), config(bad));
+  d.install_foreign_key(kSession2, 42);
+  EXPECT_FALSE(d.answer(d.send_foreign(false)).enabled);
+  EXPECT_TRUE(d.answer(d.send_foreign(true, kW)).enabled) << "a command under a wrong key applied";
+  d.settle();
+  EXPECT_NEAR(d.applied_force(), 0.8, 1e-12);
+  EXPECT_EQ(d.node().counters().rx_bad_mac, 0U);
+}
+
+TEST_P(RoleTest, KeepsOldKeyTakesACommandRecordedBeforeAReKey) {
+  sim::NodeMisbehaviour bad;
+  bad.keeps_old_key = true;
+  Driver d(GetParam(), config(bad));
+  (void)d.send(false);
+  const CanFrame rec_disable = d.last_sent();
+  const std::uint64_t c0 = d.cycle();
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  const CanFrame rec_enable = d.last_sent();
+  ASSERT_TRUE(d.until_watchdog());
+  ASSERT_TRUE(d.key());  // a further session
+  (void)answer(d.send_frame(rec_disable), c0);
+  EXPECT_TRUE(answer(d.send_frame(rec_enable), c0 + 1U).enabled) << "the replayed command was applied";
+  EXPECT_TRUE(d.node().applying());
+  EXPECT_EQ(d.node().counters().rx_bad_mac, 0U);
+}
+
+TEST_P(RoleTest, AnyKeySessionAdoptsAReplayedKeySession) {
+  sim::NodeMisbehaviour bad;
+  bad.any_key_session = true;
+  Driver d(GetParam(), config(bad), Driver::Start::kUnkeyed);
+  const proto::KeySessionView k1 = d.key_session();
+  const CanFrame ks1 = d.key_session_frame(k1);
+  (void)d.deliver(ks1);
+  d.install_box_key(k1.session, k1.nonce);
+  (void)d.send(false);
+  const CanFrame rec_disable = d.last_sent();
+  const std::uint64_t c0 = d.cycle();
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  const CanFrame rec_enable = d.last_sent();
+  ASSERT_TRUE(d.until_watchdog());
+  d.reboot_box(kSession2, d.cycle() + 10U);
+  ASSERT_TRUE(d.key());
+  (void)d.send(false);
+  d.lenient();  // from here on the node seals under the replayed session's key
+  (void)d.deliver(ks1);
+  EXPECT_EQ(d.node().session(), k1.session) << "the replayed KEY_SESSION re-keyed it";
+  EXPECT_EQ(d.node().counters().sessions_adopted, 3U);
+  (void)answer(d.send_frame(rec_disable), c0);
+  EXPECT_TRUE(answer(d.send_frame(rec_enable), c0 + 1U).enabled) << "the recorded session's command was applied";
+  EXPECT_TRUE(d.node().applying());
+}
+
+TEST_P(RoleTest, ReusesNonceAcceptsTheKeySessionOfAnEarlierSession) {
+  sim::NodeMisbehaviour bad;
+  bad.reuses_nonce = true;
+  Driver d(GetParam(), config(bad), Driver::Start::kUnkeyed);
+  const proto::KeySessionView k1 = d.key_session();
+  const CanFrame ks1 = d.key_session_frame(k1);
+  (void)d.deliver(ks1);
+  d.install_box_key(k1.session, k1.nonce);
+  (void)d.send(false);
+  const CanFrame rec_disable = d.last_sent();
+  const std::uint64_t c0 = d.cycle();
+  ASSERT_TRUE(d.answer(d.send(true, kW)).enabled);
+  const CanFrame rec_enable = d.last_sent();
+  ASSERT_TRUE(d.until_watchdog());
+  EXPECT_EQ(d.node().nonce(), k1.nonce) << "re-keys with the Nonce of its previous handshake";
+  // The box restarted (session 2); before it answers, the recording of session 1 is replayed.
+  d.reboot_box(kSession2, d.cycle() + 10U);
+  d.lenient();
+  (void)d.deliver(ks1);
+  EXPECT_EQ(d.node().counters().sessions_adopted, 2U) << "the old Session's KEY_SESSION was accepted again";
+  EXPECT_EQ(d.node().session(), k1.session);
+  (void)answer(d.send_frame(rec_disable), c0);
+  EXPECT_TRUE(answer(d.send_frame(rec_enable), c0 + 1U).enabled) << "the old Session's command was applied";
   EXPECT_TRUE(d.node().applying());
 }
 
