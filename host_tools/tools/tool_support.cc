@@ -10,9 +10,12 @@
 #include <cstring>
 #include <fstream>
 #include <iterator>
+#include <memory>
 #include <sstream>
+#include <utility>
 #include <vector>
 
+#include "cutbox/auth.h"
 #include "cutbox/core.h"
 #include "cutbox/envelope.h"
 #include "cutbox/param_image.h"
@@ -309,6 +312,121 @@ sim::NodeConfig node_config(const Params& p, std::uint32_t watchdog_ms) noexcept
   c.watchdog_ms = watchdog_ms;
   c.max_counter_step = static_cast<std::uint8_t>(std::min<std::uint32_t>(255U, p.e2e.max_counter_step));
   return c;
+}
+
+// ----------------------------------------------------------------- link keys
+
+bool load_keys(const std::string& path, LoadedKeys* out, std::string* error) {
+  LoadedKeys k;
+  if (!path.empty() && !load_key_store_test_exempt(path, &k.store, error)) {
+    return false;
+  }
+  k.test = holds_test_key(k.store);
+  std::string ids;
+  for (std::size_t i = 0; i < auth::kLinkCount; ++i) {
+    const LinkKey& l = k.store.links[i];
+    ids += std::string(i == 0 ? "" : ", ") + link_name(static_cast<auth::Link>(i)) + " " +
+           (l.present ? std::to_string(l.key_id) : std::string("none"));
+  }
+  k.note = (path.empty() ? std::string("the public TEST keys (no --keys)") : "keys " + path) + " (key IDs " + ids +
+           (k.test && !path.empty() ? "; public TEST keys among them" : "") + ")";
+  *out = k;
+  auth::wipe(&k.store, sizeof k.store);
+  return true;
+}
+
+std::string test_keys_warning(const char* tool, const LoadedKeys& keys) {
+  if (!keys.test) {
+    return "";
+  }
+  return std::string(tool) + ": warning: " + keys.note +
+         ": public keys, for virtual CAN and tests only (--keys FILE: the cell's store)";
+}
+
+StatusAuth::StatusAuth(const KeyStore& store)
+    : has_key_(store.link(auth::Link::kConsole).present),
+      current_(std::make_unique<LinkEnd>(auth::Link::kConsole, store, 0)),
+      candidate_(std::make_unique<LinkEnd>(auth::Link::kConsole, store, 0)) {
+  held_.reserve(kHeld);
+}
+
+bool StatusAuth::verify(LinkEnd& end, const proto::CanFrame& f, std::uint32_t wire_cycle, bool* have_ref,
+                        std::uint64_t* ref) {
+  if (*have_ref) {
+    const std::uint64_t fr = auth::rebuild_freshness(*ref, wire_cycle);
+    if (!end.verify(proto::Msg::kBoxStatus, fr, f)) {
+      return false;
+    }
+    *ref = std::max(*ref, fr);
+    return true;
+  }
+  for (std::uint32_t hi = 0; hi < kCycleHiSearch; ++hi) {
+    const std::uint64_t fr = (static_cast<std::uint64_t>(hi) << 32U) | wire_cycle;
+    if (end.verify(proto::Msg::kBoxStatus, fr, f)) {
+      *have_ref = true;
+      *ref = fr;
+      return true;
+    }
+  }
+  return false;
+}
+
+void StatusAuth::hold(const proto::CanFrame& f, const proto::StatusView& v) {
+  if (held_.size() >= kHeld) {
+    held_.erase(held_.begin());  // no page 1 vouched for it in time
+    ++failed_;
+  }
+  held_.push_back(Frame{f, v});
+}
+
+void StatusAuth::take(const proto::CanFrame& f, const proto::StatusView& v, std::vector<Frame>* out) {
+  if (!has_key_) {
+    ++failed_;  // nothing to verify with
+    return;
+  }
+  if (v.page != 1) {
+    if (trusted_ && verify(*current_, f, v.cycle, &have_ref_, &ref_)) {
+      ++verified_;
+      out->push_back(Frame{f, v});
+    } else {
+      hold(f, v);
+    }
+    return;
+  }
+  if (trusted_ && v.session == session_) {
+    if (!verify(*current_, f, v.cycle, &have_ref_, &ref_)) {
+      ++failed_;
+      return;
+    }
+  } else {
+    // A Session not trusted yet: its key, and this frame under it.
+    if (!candidate_->keyed() || candidate_->session() != v.session) {
+      candidate_->use_session(v.session);
+    }
+    bool have = false;
+    std::uint64_t ref = 0;
+    if (!verify(*candidate_, f, v.cycle, &have, &ref)) {
+      ++failed_;
+      return;
+    }
+    std::swap(current_, candidate_);
+    trusted_ = true;
+    session_ = v.session;
+    have_ref_ = have;
+    ref_ = ref;
+  }
+  // The held page 0 frames, judged again under this (verified) Session.
+  for (const Frame& h : held_) {
+    if (verify(*current_, h.frame, h.view.cycle, &have_ref_, &ref_)) {
+      ++verified_;
+      out->push_back(h);
+    } else {
+      ++failed_;
+    }
+  }
+  held_.clear();
+  ++verified_;
+  out->push_back(Frame{f, v});
 }
 
 }  // namespace cutbox::tools

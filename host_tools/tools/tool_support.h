@@ -5,12 +5,16 @@
 // Host side: allocates, prints; never used inside the box.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "cutbox/core_io.h"
+#include "cutbox/node_codec.h"
 #include "cutbox/params_generated.h"
+#include "key_store.h"
 #include "plant/clay.h"
 #include "plant/master_device.h"
 #include "plant/slave_robot.h"
@@ -107,5 +111,90 @@ struct Scene {
 /// A node configuration for the parameters the box runs on: nominal period =
 /// loop.period_us, max counter step = e2e.max_counter_step, the given watchdog.
 sim::NodeConfig node_config(const Params& p, std::uint32_t watchdog_ms) noexcept;
+
+// ----------------------------------------------------------------- link keys
+
+/// The link keys a tool runs on (--keys PATH of the console, recorder, replay
+/// and trial; drivers/key_store.h).
+struct LoadedKeys {
+  KeyStore store = test_key_store();
+  bool test = true;  ///< any link holds its public TEST key (holds_test_key)
+  std::string note;  ///< one line naming the source and the key IDs, never a key
+};
+
+/// --keys PATH: load_key_store_test_exempt() (owner-only mode, unless the file
+/// holds exactly the TEST store, whose keys are public); an empty path: the
+/// public TEST keys (test_key_store()). False with *error naming the file and
+/// what is wrong (the loader's message: never a key byte).
+bool load_keys(const std::string& path, LoadedKeys* out, std::string* error);
+
+/// The line a tool that talks to a bus prints once on stderr when it runs on
+/// the TEST keys ("TOOL: warning: ..."); empty otherwise.
+std::string test_keys_warning(const char* tool, const LoadedKeys& keys);
+
+/// BOX_STATUS as a console verifies it (DESIGN.md "Security profile"): the box
+/// seals every BOX_STATUS under KDF(K_console, link || Session) with its 64-bit
+/// cycle as freshness (the wire's Cycle is the low 32 bits).
+/// - Page 1 names the Session: the key of that Session is derived and the frame
+///   verified under it. Whatever Session a forged page 1 claims, it cannot
+///   verify without K_console, so a Session is trusted only once a page 1
+///   carrying it verified. The cycle's high word comes from the last verified
+///   frame of that Session; for the first one it is searched in
+///   0..kCycleHiSearch-1 (at most 256 x 2^32 cycles: 34 years at 1 kHz; a
+///   forger's odds go from 2^-64 to 2^-56 per frame, once per Session).
+/// - Page 0 carries no Session: it is verified under the trusted Session's key.
+///   A page 0 that does not verify (no trusted Session yet, or the box restarted
+///   with another one) is held, at most kHeld frames, until the next page 1
+///   that verifies, and judged again under that page 1's Session.
+/// Frames that verify are released in receive order; those that cannot (a
+/// page 1 that fails, a held page 0 that fails under a verified page 1, or one
+/// pushed out of the held queue) are counted as failures: a wrong console key
+/// or a forged status. Without a console key in the store nothing verifies.
+class StatusAuth {
+ public:
+  static constexpr std::size_t kHeld = 32;
+  static constexpr std::uint32_t kCycleHiSearch = 256;
+
+  struct Frame {
+    proto::CanFrame frame;
+    proto::StatusView view;
+  };
+
+  explicit StatusAuth(const KeyStore& store);
+  /// The store holds a console key (else nothing can verify).
+  bool has_key() const noexcept { return has_key_; }
+  /// Takes one intact BOX_STATUS (`f`, decoded into `v`) and appends to *out
+  /// the frames that are verified now, in receive order (none, `f`, or frames
+  /// held before it and then `f`).
+  void take(const proto::CanFrame& f, const proto::StatusView& v, std::vector<Frame>* out);
+  /// A Session is trusted (a page 1 carrying it verified).
+  bool trusted() const noexcept { return trusted_; }
+  std::uint64_t session() const noexcept { return session_; }
+  std::uint64_t verified() const noexcept { return verified_; }
+  std::uint64_t failed() const noexcept { return failed_; }
+  /// Page 0 frames still held (unverified so far).
+  std::size_t held() const noexcept { return held_.size(); }
+
+ private:
+  /// Verifies f under `end` (keyed for its Session): freshness rebuilt around
+  /// *ref when *have_ref, else searched over the high word; updates both.
+  static bool verify(LinkEnd& end, const proto::CanFrame& f, std::uint32_t wire_cycle, bool* have_ref,
+                     std::uint64_t* ref);
+  void hold(const proto::CanFrame& f, const proto::StatusView& v);
+
+  bool has_key_ = false;
+  std::unique_ptr<LinkEnd> current_;    ///< keyed for the trusted Session
+  std::unique_ptr<LinkEnd> candidate_;  ///< keyed for a page 1's Session under test
+  bool trusted_ = false;
+  std::uint64_t session_ = 0;
+  bool have_ref_ = false;
+  std::uint64_t ref_ = 0;  ///< the 64-bit cycle of the last frame verified under current_
+  std::vector<Frame> held_;
+  std::uint64_t verified_ = 0;
+  std::uint64_t failed_ = 0;
+};
+
+/// The message a tool prints for frames that failed StatusAuth.
+inline constexpr const char* kStatusMacFailure = "BOX_STATUS failed its MAC: wrong console key or a forged status";
 
 }  // namespace cutbox::tools
