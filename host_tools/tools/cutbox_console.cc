@@ -4,7 +4,7 @@
 //
 //   cutbox-console --if IF [--console N] engage --mode T|U|C | disengage | reset | status
 //                  [--wait-state STATE --timeout S] [--json] [--state-file FILE]
-//                  [--session HEX] [--seq N]
+//                  [--session HEX] [--seq N] [--keys FILE]
 //
 // Session and Seq. The box accepts a request (other than DISENGAGE) only when
 // it carries the box's Session of this boot, and acts on it only when its
@@ -49,9 +49,26 @@
 // page 0 merged with the next page 1. --wait-state STATE keeps reading until
 // the box reports STATE (exit 0) or --timeout S passes (exit 1).
 //
+// Authentication (issue 12, DESIGN.md "Security profile"). --keys FILE is the
+// link key store (cutbox-keys; owner-only mode unless it holds exactly the
+// public TEST store); without it the public TEST keys, said once on stderr.
+// Only the console key is used, never printed. Every OPERATOR_CMD is sealed
+// under KDF(K_console, link || Session) of the Session it carries (the box's,
+// learned from a verified page 1, or the state file's / --session's),
+// freshness operator_freshness(console, Seq). Every BOX_STATUS is verified
+// under the same key before the console believes it (tools::StatusAuth: a
+// page 1 vouches for its own Session, page 0 is verified under the Session
+// of a verified page 1, the cycle's high word is found once per Session);
+// frames that fail are counted and reported on stderr ("BOX_STATUS failed its
+// MAC: wrong console key or a forged status") and never used. A DISENGAGE is
+// sent even without a Session or a console key (then unsealed): the box
+// honours it whatever its MAC. The status printed gains page 1's
+// authentication fields: key IDs, MAC failures per link, not-yet-keyed count.
+//
 // Exit: 0 done; 1 no BOX_STATUS (or no page 1 before a request) within
-// --timeout (box not running?), the state not reached, the interface cannot be
-// opened, every send failed; 2 usage.
+// --timeout (box not running?), none verified (wrong console key?), the state
+// not reached, the interface cannot be opened, the key store cannot be read or
+// has no console key, every send failed; 2 usage.
 #include <algorithm>
 #include <array>
 #include <cinttypes>
@@ -64,8 +81,10 @@
 #include <vector>
 
 #include "clock.h"
+#include "cutbox/auth.h"
 #include "cutbox/box.h"
 #include "cutbox/node_codec.h"
+#include "key_store.h"
 #include "socketcan_port.h"
 #include "tools/tool_support.h"
 
@@ -94,13 +113,14 @@ struct Options {
   std::uint64_t session = 0;
   bool force_seq = false;
   std::uint16_t seq = 0;
+  std::string keys_path;
 };
 
 void print_usage(std::FILE* out) {
   std::fprintf(out,
                "usage: cutbox-console --if IF [--console N] engage --mode T|U|C | disengage | reset | status\n"
                "                      [--wait-state STATE --timeout S] [--json] [--state-file FILE]\n"
-               "                      [--session HEX] [--seq N]\n"
+               "                      [--session HEX] [--seq N] [--keys FILE]\n"
                "  engage/reset: wait for BOX_STATUS page 1 (the box's Session and this console's last\n"
                "                consumed Seq), send OPERATOR_CMD (a new Seq, 3 times), print BOX_STATUS\n"
                "  disengage:    send OPERATOR_CMD at once (honoured whatever its Session), print BOX_STATUS\n"
@@ -112,7 +132,9 @@ void print_usage(std::FILE* out) {
                "  --state-file FILE   where Seq, alive counter and the last Session continue from, per\n"
                "                      interface and console (default ${TMPDIR:-/tmp}/cutbox-console.IF.state)\n"
                "  --session HEX       send this Session (up to 16 hex digits) instead of the box's (tests)\n"
-               "  --seq N             send this Seq (0..65535) instead of the next one (tests)\n",
+               "  --seq N             send this Seq (0..65535) instead of the next one (tests)\n"
+               "  --keys FILE         the link key store (cutbox-keys): requests are sealed and BOX_STATUS\n"
+               "                      verified under its console key (default: the public TEST keys)\n",
                cutbox::tools::value_names("State").c_str());
 }
 
@@ -167,8 +189,8 @@ int parse_args(int argc, char** argv, Options* o) {
       o->json = true;
       continue;
     }
-    const char* known[] = {"--if",         "--mode",    "--wait-state", "--timeout",
-                           "--state-file", "--console", "--session",    "--seq"};
+    const char* known[] = {"--if",      "--mode",    "--wait-state", "--timeout", "--state-file",
+                           "--console", "--session", "--seq",        "--keys"};
     if (std::none_of(std::begin(known), std::end(known), [&a](const char* k) { return a == k; })) {
       return usage_error("unknown argument '" + a + "'");
     }
@@ -212,6 +234,11 @@ int parse_args(int argc, char** argv, Options* o) {
       }
       o->seq = static_cast<std::uint16_t>(u);
       o->force_seq = true;
+    } else if (a == "--keys") {
+      if (v.empty()) {
+        return usage_error("--keys wants a key store file");
+      }
+      o->keys_path = v;
     } else {
       o->state_file = v;
     }
@@ -313,6 +340,8 @@ struct Seen {
   cutbox::proto::StatusView v;
   bool page0 = false;
   bool page1 = false;
+  std::uint64_t verified = 0;        ///< BOX_STATUS frames whose MAC verified (the only ones merged)
+  std::uint64_t mac_failed = 0;      ///< BOX_STATUS frames that failed their MAC (never merged)
   bool page1_after_request = false;  ///< a page 1 computed after the box read this run's request
   bool any() const { return page0 || page1; }
   /// 1: the box consumed `seq` from `console` (page 1 after the request), 0: not, -1: unknown.
@@ -330,9 +359,9 @@ std::string json_bool(bool b) { return b ? "true" : "false"; }
 
 std::string status_text(const Seen& seen, unsigned console, bool sent, std::uint16_t sent_seq) {
   const cutbox::proto::StatusView& s = seen.v;
-  char buf[1400];
+  char buf[1600];
   const unsigned bit = 1U << console;
-  char page1[200];
+  char page1[400];
   if (seen.page1) {
     char seq[32];
     if ((s.console_seq_valid & bit) != 0) {
@@ -340,7 +369,14 @@ std::string status_text(const Seen& seen, unsigned console, bool sent, std::uint
     } else {
       std::snprintf(seq, sizeof seq, "none");
     }
-    std::snprintf(page1, sizeof page1, "session 0x%016" PRIx64 " console %u Seq %s", s.session, console, seq);
+    std::snprintf(page1, sizeof page1,
+                  "session 0x%016" PRIx64
+                  " console %u Seq %s key-ids master %u slave %u console %u auth-failures master %u slave %u "
+                  "console %u not-keyed %u",
+                  s.session, console, seq, static_cast<unsigned>(s.master_key_id),
+                  static_cast<unsigned>(s.slave_key_id), static_cast<unsigned>(s.console_key_id),
+                  static_cast<unsigned>(s.auth_bad_master), static_cast<unsigned>(s.auth_bad_slave),
+                  static_cast<unsigned>(s.auth_bad_console), static_cast<unsigned>(s.not_keyed));
   } else {
     std::snprintf(page1, sizeof page1, "session unknown (no page 1) console %u Seq unknown", console);
   }
@@ -410,36 +446,59 @@ std::string status_json(const Seen& seen, unsigned console, bool sent, std::uint
   out += std::string(", \"seq_sent\": ") + seq + ", \"consumed\": " + consumed;
   if (seen.page1) {
     const unsigned bit = 1U << console;
-    char b1[400];
+    char b1[700];
     std::snprintf(b1, sizeof b1,
                   ", \"page1\": true, \"session\": \"0x%016" PRIx64
-                  "\", \"console_seq\": %s, \"console_seq_valid\": %u, \"console_seqs\": [%u, %u, %u, %u]",
+                  "\", \"console_seq\": %s, \"console_seq_valid\": %u, \"console_seqs\": [%u, %u, %u, %u], "
+                  "\"master_key_id\": %u, \"slave_key_id\": %u, \"console_key_id\": %u, \"auth_bad_master\": %u, "
+                  "\"auth_bad_slave\": %u, \"auth_bad_console\": %u, \"not_keyed\": %u",
                   s.session, (s.console_seq_valid & bit) != 0 ? std::to_string(s.console_seq[console]).c_str() : "null",
                   static_cast<unsigned>(s.console_seq_valid), static_cast<unsigned>(s.console_seq[0]),
                   static_cast<unsigned>(s.console_seq[1]), static_cast<unsigned>(s.console_seq[2]),
-                  static_cast<unsigned>(s.console_seq[3]));
+                  static_cast<unsigned>(s.console_seq[3]), static_cast<unsigned>(s.master_key_id),
+                  static_cast<unsigned>(s.slave_key_id), static_cast<unsigned>(s.console_key_id),
+                  static_cast<unsigned>(s.auth_bad_master), static_cast<unsigned>(s.auth_bad_slave),
+                  static_cast<unsigned>(s.auth_bad_console), static_cast<unsigned>(s.not_keyed));
     out += b1;
   } else {
-    out += ", \"page1\": false, \"session\": null, \"console_seq\": null, \"console_seq_valid\": null";
+    out +=
+        ", \"page1\": false, \"session\": null, \"console_seq\": null, \"console_seq_valid\": null, "
+        "\"master_key_id\": null, \"slave_key_id\": null, \"console_key_id\": null, \"auth_bad_master\": null, "
+        "\"auth_bad_slave\": null, \"auth_bad_console\": null, \"not_keyed\": null";
   }
+  char b2[160];
+  std::snprintf(b2, sizeof b2, ", \"status_verified\": %" PRIu64 ", \"status_mac_failed\": %" PRIu64, seen.verified,
+                seen.mac_failed);
+  out += b2;
   return out + "}";
 }
 
-/// Reads BOX_STATUS frames (merged into *seen) until `enough(frame page, receive time us)`
-/// holds or the deadline passes; true when it held.
+/// Reads BOX_STATUS frames until `enough(frame page, receive time us)` holds
+/// or the deadline passes; true when it held. Only frames whose MAC verified
+/// (StatusAuth, in receive order) are merged into *seen and shown to `enough`.
 template <typename Pred>
-bool read_status(cutbox::SocketCanPort& port, cutbox::Clock& clock, std::uint64_t deadline_us, Seen* seen,
-                 Pred enough) {
+bool read_status(cutbox::SocketCanPort& port, cutbox::Clock& clock, std::uint64_t deadline_us,
+                 cutbox::tools::StatusAuth& auth, Seen* seen, Pred enough) {
   std::array<cutbox::proto::CanFrame, 64> rx{};
+  std::vector<cutbox::tools::StatusAuth::Frame> good;
   while (true) {
     const std::size_t n = port.recv_all(rx.data(), rx.size());
     for (std::size_t i = 0; i < n; ++i) {
-      cutbox::proto::StatusView s = seen->v;  // the other page's fields stay
-      if (rx[i].id == cutbox::proto::kIdBoxStatus &&
-          cutbox::proto::decode_status(rx[i], &s) == cutbox::proto::Integrity::kOk) {
-        seen->v = s;
-        (s.page == 1 ? seen->page1 : seen->page0) = true;
-        if (enough(s.page, rx[i].timestamp_us)) {
+      cutbox::proto::StatusView s;
+      if (rx[i].id != cutbox::proto::kIdBoxStatus ||
+          cutbox::proto::decode_status(rx[i], &s) != cutbox::proto::Integrity::kOk) {
+        continue;
+      }
+      good.clear();
+      auth.take(rx[i], s, &good);
+      seen->verified = auth.verified();
+      seen->mac_failed = auth.failed();
+      for (const cutbox::tools::StatusAuth::Frame& g : good) {
+        cutbox::proto::StatusView m = seen->v;  // the other page's fields stay
+        (void)cutbox::proto::decode_status(g.frame, &m);
+        seen->v = m;
+        (m.page == 1 ? seen->page1 : seen->page0) = true;
+        if (enough(m.page, g.frame.timestamp_us)) {
           return true;
         }
       }
@@ -504,17 +563,46 @@ int main(int argc, char** argv) {
   if (rc >= 0) {
     return rc;
   }
+  cutbox::tools::LoadedKeys keys;
+  std::string err;
+  if (!cutbox::tools::load_keys(opt.keys_path, &keys, &err)) {
+    std::fprintf(stderr, "cutbox-console: %s\n", err.c_str());
+    return 1;
+  }
+  const bool console_key = keys.store.link(cutbox::auth::Link::kConsole).present;
+  if (!console_key && opt.cmd != Command::kDisengage) {
+    std::fprintf(stderr,
+                 "cutbox-console: %s has no console key: BOX_STATUS cannot be verified and a request would be "
+                 "refused (REFUSED_AUTH); only disengage works without it\n",
+                 opt.keys_path.c_str());
+    return 1;
+  }
+  // The console link's end: the key of the Session a request carries (sealing)
+  // and the BOX_STATUS verifier; the store's copy of the keys is wiped.
+  cutbox::LinkEnd sealer(cutbox::auth::Link::kConsole, keys.store, 0);
+  cutbox::tools::StatusAuth auth(keys.store);
+  cutbox::auth::wipe(&keys.store, sizeof keys.store);
   cutbox::SocketCanConfig pc;
   pc.ifname = opt.ifname;
   pc.rx_ids = {cutbox::proto::kIdBoxStatus};
   pc.rx_id_count = 1;
   pc.error_frames = false;
   cutbox::SocketCanPort port(pc);
-  std::string err;
   if (!port.open(&err)) {
     std::fprintf(stderr, "cutbox-console: %s\n", err.c_str());
     return 1;
   }
+  const std::string warning = cutbox::tools::test_keys_warning("cutbox-console", keys);
+  if (!warning.empty()) {
+    std::fprintf(stderr, "%s\n", warning.c_str());
+  }
+  // Said once, when the run ends: frames that failed their MAC were never believed.
+  const auto report_failures = [&auth, &opt]() {
+    if (auth.failed() > 0) {
+      std::fprintf(stderr, "cutbox-console: %" PRIu64 " %s on %s (%" PRIu64 " verified)\n", auth.failed(),
+                   cutbox::tools::kStatusMacFailure, opt.ifname.c_str(), auth.verified());
+    }
+  };
   cutbox::MonotonicClock clock;
   const auto timeout_us = static_cast<std::uint64_t>(opt.timeout_s * 1e6);
   const std::uint64_t deadline = clock.now_us() + timeout_us;
@@ -524,8 +612,13 @@ int main(int argc, char** argv) {
 
   // Engage and reset need this boot's Session and the console's consumed Seq (page 1).
   if (request && !disengage) {
-    if (!read_status(port, clock, deadline, &seen, [](std::uint8_t page, std::uint64_t) { return page == 1; })) {
-      if (seen.any()) {
+    if (!read_status(port, clock, deadline, auth, &seen, [](std::uint8_t page, std::uint64_t) { return page == 1; })) {
+      report_failures();
+      if (!seen.any() && seen.mac_failed > 0) {
+        std::fprintf(stderr,
+                     "cutbox-console: BOX_STATUS on %s but none verified within %.1f s: not believed, nothing sent\n",
+                     opt.ifname.c_str(), opt.timeout_s);
+      } else if (seen.any()) {
         std::fprintf(stderr,
                      "cutbox-console: BOX_STATUS on %s but no page 1 (the box's Session and Seq) within %.1f s: "
                      "cannot make a request for this boot (a box before frames v2?)\n",
@@ -567,10 +660,16 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "cutbox-console: warning: cannot write %s: the next run takes its Seq from the box only\n",
                    opt.state_file.c_str());
     }
+    // Sealed under the key of the Session the request carries (a DISENGAGE
+    // without a console key goes unsealed: the box honours it anyway).
+    if (console_key) {
+      sealer.use_session(ov.session);
+    }
     int sent = 0;
     for (int k = 0; k < 3; ++k) {
       cutbox::proto::CanFrame f;
       cutbox::proto::encode_operator(ov, c, &f);
+      sealer.seal(cutbox::proto::Msg::kOperatorCmd, cutbox::auth::operator_freshness(ov.console, ov.seq), &f);
       if (port.send(f)) {
         ++sent;
       }
@@ -592,11 +691,12 @@ int main(int argc, char** argv) {
       if (known_session) {
         std::snprintf(session, sizeof session, "0x%016" PRIx64, ov.session);
       }
-      std::printf("cutbox-console: sent %s%s%s Seq %u (%s) console %u session %s%s (%d frames) on %s\n",
+      std::printf("cutbox-console: sent %s%s%s Seq %u (%s) console %u session %s%s (%d frames%s) on %s\n",
                   value_name("Request", static_cast<int>(ov.request)), opt.mode != cutbox::Mode::kNone ? " mode " : "",
                   opt.mode != cutbox::Mode::kNone ? value_name("Mode", static_cast<int>(opt.mode)) : "",
                   static_cast<unsigned>(ov.seq), ch.why.c_str(), static_cast<unsigned>(opt.console), session,
-                  opt.force_session ? " (forced)" : "", sent, opt.ifname.c_str());
+                  opt.force_session ? " (forced)" : "", sent, console_key ? ", sealed" : ", unsealed: no console key",
+                  opt.ifname.c_str());
       std::fflush(stdout);
     }
   }
@@ -608,7 +708,13 @@ int main(int argc, char** argv) {
   int statuses = 0;
   const int want = request ? 2 : 1;
   const std::uint64_t status_deadline = sent_at + timeout_us;
-  const bool got = read_status(port, clock, status_deadline, &seen,
+  if (!console_key) {
+    std::fprintf(stderr,
+                 "cutbox-console: the DISENGAGE was sent unsealed (no console key; the box honours it): BOX_STATUS "
+                 "cannot be verified without the console key\n");
+    return 1;
+  }
+  const bool got = read_status(port, clock, status_deadline, auth, &seen,
                                [&statuses, want, sent_at, request, &seen](std::uint8_t page, std::uint64_t t_us) {
                                  if (page == 0 && (t_us == 0 || t_us >= sent_at)) {
                                    ++statuses;
@@ -617,8 +723,12 @@ int main(int argc, char** argv) {
                                  }
                                  return statuses >= want && (request ? seen.page1_after_request : seen.page1);
                                });
+  report_failures();
   if (!got && statuses < want) {
-    if (!seen.any()) {
+    if (!seen.any() && seen.mac_failed > 0) {
+      std::fprintf(stderr, "cutbox-console: BOX_STATUS on %s but none verified within %.1f s: not believed%s\n",
+                   opt.ifname.c_str(), opt.timeout_s, disengage ? " (the DISENGAGE was sent)" : "");
+    } else if (!seen.any()) {
       std::fprintf(stderr, "cutbox-console: no BOX_STATUS on %s within %.1f s: is the box running on this bus?%s\n",
                    opt.ifname.c_str(), opt.timeout_s, disengage ? " (the DISENGAGE was sent)" : "");
     } else {
@@ -650,8 +760,14 @@ int main(int argc, char** argv) {
   bool reached = true;
   if (opt.wait && seen.v.state != opt.wait_state) {
     const std::uint64_t wait_deadline = clock.now_us() + timeout_us;
-    reached = read_status(port, clock, wait_deadline, &seen,
+    const std::uint64_t failed_before = auth.failed();
+    reached = read_status(port, clock, wait_deadline, auth, &seen,
                           [&seen, &opt](std::uint8_t, std::uint64_t) { return seen.v.state == opt.wait_state; });
+    if (auth.failed() > failed_before) {
+      std::fprintf(stderr, "cutbox-console: %" PRIu64 " more %s on %s while waiting for %s\n",
+                   auth.failed() - failed_before, cutbox::tools::kStatusMacFailure, opt.ifname.c_str(),
+                   value_name("State", static_cast<int>(opt.wait_state)));
+    }
   }
   if (opt.json) {
     std::printf("%s\n", status_json(seen, opt.console, request, sent_seq).c_str());
