@@ -2,6 +2,7 @@
 // candump -L compatible log (issue 3):
 //
 //   cutbox-record --if IF[,IF2...] -o FILE [--seconds N] [--batch-ms N]
+//                 [--verify [--keys FILE]]
 //
 // One line per frame, in the format of can-utils' `candump -L`, which
 // canplayer, python-can and host_tools/analysis/cutbox_analysis/canlog.py read:
@@ -22,8 +23,20 @@
 //
 // Lines are written in blocks; the file is complete when the recorder exits
 // (SIGTERM/SIGINT or --seconds), and then it prints, per interface, the frames
-// recorded and dropped. Exit 0; 1 an interface cannot be opened or the file
-// written; 2 bad flags.
+// recorded and dropped.
+//
+// --verify (issue 12): also checks the MAC of every intact BOX_STATUS it
+// records, per interface, under the console key of --keys FILE (cutbox-keys;
+// default the public TEST keys, said once on stderr), as cutbox-console does
+// (tools::StatusAuth: a page 1 vouches for its Session, page 0 is verified
+// under the Session of a verified page 1, a daemon restart's new Session
+// included), and prints per interface how many verified, failed ("BOX_STATUS
+// failed its MAC: wrong console key or a forged status", with the time of the
+// first) or were left unverified (page 0 after the last page 1). The log is
+// the same with or without it: frames as received, never a key.
+//
+// Exit 0; 1 an interface cannot be opened, the file written or the key store
+// read; 2 bad flags.
 #include <linux/can.h>
 #include <linux/can/raw.h>
 #include <net/if.h>
@@ -38,10 +51,14 @@
 #include <cstdio>
 #include <cstring>
 #include <ctime>
+#include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "clock.h"
+#include "cutbox/node_codec.h"
+#include "cutbox/protocol.h"
 #include "stop_signal.h"
 #include "tools/tool_support.h"
 
@@ -57,14 +74,19 @@ struct Iface {
   std::uint64_t kernel_drops = 0;  // SO_RXQ_OVFL: cumulative count the kernel reports
   std::uint64_t read_errors = 0;
   int rcvbuf = 0;
+  std::unique_ptr<cutbox::tools::StatusAuth> auth;         ///< --verify: its BOX_STATUS verifier
+  std::uint64_t first_failure_us = 0;                      ///< receive time of the first failed BOX_STATUS
+  std::vector<cutbox::tools::StatusAuth::Frame> verified;  ///< scratch of StatusAuth::take
 };
 
 void print_usage(std::FILE* out) {
   std::fprintf(out,
-               "usage: cutbox-record --if IF[,IF2...] -o FILE [--seconds N] [--batch-ms N]\n"
+               "usage: cutbox-record --if IF[,IF2...] -o FILE [--seconds N] [--batch-ms N] [--verify [--keys FILE]]\n"
                "  Records every frame of the interfaces into FILE in candump -L format (kernel receive\n"
                "  time, CAN FD flags nibble), until SIGTERM/SIGINT or N seconds.\n"
-               "  --batch-ms N   read the queues every N ms (default 10; 1..1000)\n");
+               "  --batch-ms N   read the queues every N ms (default 10; 1..1000)\n"
+               "  --verify       check the MAC of every BOX_STATUS recorded (console key) and report\n"
+               "  --keys FILE    the link key store for --verify (cutbox-keys; default the public TEST keys)\n");
 }
 
 int usage_error(const std::string& msg) {
@@ -155,6 +177,27 @@ void append_line(std::string* out, const timespec& ts, const std::string& iface,
   out->push_back('\n');
 }
 
+/// --verify: one received BOX_STATUS through the interface's StatusAuth.
+void verify_status(Iface* f, const canfd_frame& k, const timespec& ts) {
+  cutbox::proto::CanFrame c;
+  c.id = k.can_id & CAN_SFF_MASK;
+  c.len = std::min<std::uint8_t>(k.len, CANFD_MAX_DLEN);
+  c.fd = true;
+  c.brs = (k.flags & CANFD_BRS) != 0;
+  c.timestamp_us = static_cast<std::uint64_t>(ts.tv_sec) * 1000000U + static_cast<std::uint64_t>(ts.tv_nsec / 1000);
+  std::memcpy(c.data.data(), k.data, c.len);
+  cutbox::proto::StatusView v;
+  if (cutbox::proto::decode_status(c, &v) != cutbox::proto::Integrity::kOk) {
+    return;  // not intact: the CRC's business, not the MAC's
+  }
+  f->verified.clear();
+  const std::uint64_t failed = f->auth->failed();
+  f->auth->take(c, v, &f->verified);
+  if (f->auth->failed() > failed && f->first_failure_us == 0) {
+    f->first_failure_us = c.timestamp_us;
+  }
+}
+
 /// Reads everything queued on `f` (recvmmsg batches) into `out`.
 void drain(Iface* f, std::string* out) {
   std::array<canfd_frame, kBatch> frames{};
@@ -204,6 +247,10 @@ void drain(Iface* f, std::string* out) {
       }
       append_line(out, ts, f->name, frames[idx], nbytes);
       ++f->frames;
+      if (f->auth && nbytes == CANFD_MTU && (frames[idx].can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG)) == 0U &&
+          (frames[idx].can_id & CAN_SFF_MASK) == cutbox::proto::kIdBoxStatus) {
+        verify_status(f, frames[idx], ts);
+      }
     }
     if (got < static_cast<int>(kBatch)) {
       return;
@@ -218,13 +265,19 @@ int main(int argc, char** argv) {
   std::string path;
   double seconds = 0.0;
   std::uint64_t batch_ms = 10;
+  bool verify = false;
+  std::string keys_path;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "-h" || a == "--help") {
       print_usage(stdout);
       return 0;
     }
-    if (a != "--if" && a != "-o" && a != "--seconds" && a != "--batch-ms") {
+    if (a == "--verify") {
+      verify = true;
+      continue;
+    }
+    if (a != "--if" && a != "-o" && a != "--seconds" && a != "--batch-ms" && a != "--keys") {
       return usage_error("unknown argument '" + a + "'");
     }
     if (i + 1 >= argc) {
@@ -240,11 +293,16 @@ int main(int argc, char** argv) {
         if (f.name.empty()) {
           return usage_error("--if: empty interface name in '" + v + "'");
         }
-        ifaces.push_back(f);
+        ifaces.push_back(std::move(f));
         pos = comma + 1;
       }
     } else if (a == "-o") {
       path = v;
+    } else if (a == "--keys") {
+      if (v.empty()) {
+        return usage_error("--keys wants a key store file");
+      }
+      keys_path = v;
     } else if (a == "--seconds") {
       if (!cutbox::tools::parse_double(v.c_str(), 0.001, 1e7, &seconds)) {
         return usage_error("--seconds wants a positive number, got '" + v + "'");
@@ -259,7 +317,26 @@ int main(int argc, char** argv) {
   if (path.empty()) {
     return usage_error("-o FILE is required");
   }
+  if (!keys_path.empty() && !verify) {
+    return usage_error("--keys is for --verify (the recorder uses the keys only to check BOX_STATUS)");
+  }
   std::string err;
+  cutbox::tools::LoadedKeys keys;
+  if (verify) {
+    if (!cutbox::tools::load_keys(keys_path, &keys, &err)) {
+      std::fprintf(stderr, "cutbox-record: %s\n", err.c_str());
+      return 1;
+    }
+    if (!keys.store.link(cutbox::auth::Link::kConsole).present) {
+      std::fprintf(stderr, "cutbox-record: %s has no console key: --verify has nothing to check BOX_STATUS with\n",
+                   keys_path.c_str());
+      return 1;
+    }
+    for (Iface& f : ifaces) {
+      f.auth = std::make_unique<cutbox::tools::StatusAuth>(keys.store);
+    }
+    cutbox::auth::wipe(&keys.store, sizeof keys.store);
+  }
   for (Iface& f : ifaces) {
     if (!open_iface(&f, &err)) {
       std::fprintf(stderr, "cutbox-record: %s\n", err.c_str());
@@ -280,8 +357,13 @@ int main(int argc, char** argv) {
   for (const Iface& f : ifaces) {
     names += (names.empty() ? "" : ",") + f.name + " (rcvbuf " + std::to_string(f.rcvbuf / 1024) + " KiB)";
   }
-  std::printf("cutbox-record: recording %s into %s every %" PRIu64 " ms\n", names.c_str(), path.c_str(), batch_ms);
+  std::printf("cutbox-record: recording %s into %s every %" PRIu64 " ms%s\n", names.c_str(), path.c_str(), batch_ms,
+              verify ? "; verifying BOX_STATUS MACs" : "");
   std::fflush(stdout);
+  const std::string warning = verify ? cutbox::tools::test_keys_warning("cutbox-record", keys) : std::string();
+  if (!warning.empty()) {
+    std::fprintf(stderr, "%s\n", warning.c_str());
+  }
 
   cutbox::MonotonicClock clock;
   const std::uint64_t t0 = clock.now_us();
@@ -319,6 +401,17 @@ int main(int argc, char** argv) {
     std::printf("cutbox-record: %s: %" PRIu64 " frames, %" PRIu64 " dropped by the kernel (receive queue full)%s\n",
                 f.name.c_str(), f.frames, f.kernel_drops,
                 f.read_errors > 0 ? (", " + std::to_string(f.read_errors) + " read errors").c_str() : "");
+    if (f.auth) {
+      std::printf("cutbox-record: %s: BOX_STATUS MAC: %" PRIu64 " verified, %" PRIu64
+                  " failed, %zu unverified (page 0 "
+                  "after the last verified page 1)\n",
+                  f.name.c_str(), f.auth->verified(), f.auth->failed(), f.auth->held());
+      if (f.auth->failed() > 0) {
+        std::fprintf(stderr, "cutbox-record: %s: %" PRIu64 " %s (the first at %.6f)\n", f.name.c_str(),
+                     f.auth->failed(), cutbox::tools::kStatusMacFailure,
+                     static_cast<double>(f.first_failure_us) * 1e-6);
+      }
+    }
     ::close(f.fd);
   }
   if (write_failed) {
