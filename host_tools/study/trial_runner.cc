@@ -76,8 +76,14 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
   Box box(p, 0, bc);
   LinkEnd console(auth::Link::kConsole, spec.keys, 0);
   console.use_session(box.session());
-  sim::MasterNode master(ncfg, m.master, plant::OperatorParams{}, plant::TimedPath(), master_start);
-  sim::SlaveNode slave(ncfg, m.slave, m.clay, true, slave_start);
+  sim::NodeConfig master_cfg = ncfg;  // each node holds its own link's key of the trial's store
+  master_cfg.key = spec.keys.link(auth::Link::kMaster);
+  sim::NodeConfig slave_cfg = ncfg;
+  slave_cfg.key = spec.keys.link(auth::Link::kSlave);
+  sim::MasterNode master(master_cfg, m.master, plant::OperatorParams{}, plant::TimedPath(), master_start);
+  sim::SlaveNode slave(slave_cfg, m.slave, m.clay, true, slave_start);
+  auth::wipe(&master_cfg.key, sizeof master_cfg.key);
+  auth::wipe(&slave_cfg.key, sizeof slave_cfg.key);
   plant::CLawKnowledge c;
   c.k = p.carlike.curv_k;
   c.n = p.carlike.curv_n;

@@ -1,14 +1,15 @@
 // cutbox-replay: feeds a recorded candump -L log into Box::step() and writes
 // the box's frames (issue 5, point 7):
 //
-//   cutbox-replay IN.log [--params FILE | --image FILE] [--compare] > OUT.log
+//   cutbox-replay IN.log [--params FILE | --image FILE] [--keys FILE] [--compare] > OUT.log
 //
 // Cycles. The box's own frames in the log (MASTER_CMD, SLAVE_CMD, BOX_STATUS,
-// BOX_TRACE) mark the cycle boundaries: a run of consecutive box frames with
-// one timestamp, none repeating its (ID, interface), is one cycle, stepped at
-// that timestamp with every other frame read since the previous cycle (device
-// states, OPERATOR_CMD, anything else) in log order, each with its interface
-// (vcanN / canN -> bus N) and timestamp. The recorded box frames themselves are
+// BOX_TRACE, KEY_SESSION) mark the cycle boundaries: a run of consecutive box
+// frames with one timestamp, none repeating its (ID, interface; for
+// KEY_SESSION its Link too), is one cycle, stepped at that timestamp with
+// every other frame read since the previous cycle (device states, the nodes'
+// and consoles' KEY_HELLO, OPERATOR_CMD, anything else) in log order, each
+// with its interface (vcanN / canN -> bus N) and timestamp. The recorded box frames themselves are
 // not fed back (the box never receives its own frames). The box runs on the
 // same parameters as the recording (--params / --image; default the schema
 // defaults); BOX_TRACE on interface 2 selects the trace's own interface. The
@@ -16,16 +17,26 @@
 // recording's: read from the log's first BOX_STATUS page 1 (SessionLo/Hi)
 // before replaying, else from its first intact OPERATOR_CMD (a log shorter
 // than one page 1 period), else 0 (said on stderr).
+// Keys (issue 12, DESIGN.md "Security profile"). The box runs on the link keys
+// of --keys FILE (cutbox-keys; owner-only mode unless it holds exactly the
+// public TEST store), default the public TEST keys (named in the summary); no
+// key is ever printed. The recorded handshake is replayed like any other
+// input: the nodes' KEY_HELLO frames reach the box again, so with the
+// recording's Session and the same store it derives the same session keys
+// (KDF(K_link, link || Session || Nonce)) and the console key, and its
+// KEY_SESSION, commands and BOX_STATUS carry the recorded MACs. Another store
+// gives other MACs from the first KEY_SESSION on (and states that fail theirs).
 // Output: the replayed box's frames in candump -L, stamped with the cycle's
 // timestamp, on the interfaces it sends them to. Replaying a cutbox-trial log
-// with the same build and parameters reproduces its box frames bit for bit.
+// with the same build, parameters and key store reproduces its box frames bit
+// for bit.
 // --compare: also compares the replayed frames with the recorded ones, cycle by
 // cycle, and reports the count of cycles that differ (exit 1 when any does).
 //
 // Malformed lines are counted (by reason, first examples with their line
 // numbers) and skipped; the summary goes to stderr. Exit 0; 1 the log cannot
-// be read, the parameters are invalid, or --compare found a difference;
-// 2 usage.
+// be read, the parameters are invalid, the key store cannot be read, or
+// --compare found a difference; 2 usage.
 #include <cinttypes>
 #include <cstdint>
 #include <cstdio>
@@ -44,11 +55,12 @@ namespace cutbox {
 namespace {
 
 constexpr const char* kUsage =
-    "usage: cutbox-replay IN.log [--params FILE | --image FILE] [--compare] > OUT.log\n"
+    "usage: cutbox-replay IN.log [--params FILE | --image FILE] [--keys FILE] [--compare] > OUT.log\n"
     "  feeds the device and operator frames of a candump -L log into Box::step(), one cycle per\n"
     "  group of the box's own frames in the log, and prints the box's frames (candump -L)\n"
     "  --params FILE  the box's parameter source (as the recording ran)\n"
     "  --image FILE   a compiled parameter image\n"
+    "  --keys FILE    the link key store the recording ran on (cutbox-keys; default the public TEST keys)\n"
     "  --compare      compare with the recorded box frames; exit 1 when a cycle differs\n";
 
 int usage_error(const std::string& msg) {
@@ -57,7 +69,15 @@ int usage_error(const std::string& msg) {
 }
 
 bool is_box_frame(std::uint32_t id) {
-  return id == proto::kIdMasterCmd || id == proto::kIdSlaveCmd || id == proto::kIdBoxStatus || id == proto::kIdBoxTrace;
+  return id == proto::kIdMasterCmd || id == proto::kIdSlaveCmd || id == proto::kIdBoxStatus ||
+         id == proto::kIdBoxTrace || id == proto::kIdKeySession;
+}
+
+/// Two box frames the box sends at most once per cycle: the same ID on the same
+/// interface (KEY_SESSION: and the same Link, byte 3; a shared bus carries the
+/// master's and the slave's in one cycle).
+bool same_slot(const proto::CanFrame& a, const proto::CanFrame& b) {
+  return a.id == b.id && a.iface == b.iface && (a.id != proto::kIdKeySession || a.data[3] == b.data[3]);
 }
 
 bool same_frame(const proto::CanFrame& a, const proto::CanFrame& b) {
@@ -75,6 +95,7 @@ bool same_frame(const proto::CanFrame& a, const proto::CanFrame& b) {
 int run(int argc, char** argv) {
   std::string in_path;
   tools::ParamsChoice choice;
+  std::string keys_path;
   bool compare = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -87,6 +108,11 @@ int run(int argc, char** argv) {
         return usage_error(a + " needs a value");
       }
       (a == "--params" ? choice.params_path : choice.image_path) = argv[++i];
+    } else if (a == "--keys") {
+      if (i + 1 >= argc || argv[i + 1][0] == '\0') {
+        return usage_error("--keys needs a key store file");
+      }
+      keys_path = argv[++i];
     } else if (a == "--compare") {
       compare = true;
     } else if (!a.empty() && a[0] == '-') {
@@ -106,6 +132,11 @@ int run(int argc, char** argv) {
   tools::LoadedParams lp;
   std::string err;
   if (!tools::load_params(choice, &lp, &err)) {
+    std::fprintf(stderr, "cutbox-replay: %s\n", err.c_str());
+    return 1;
+  }
+  tools::LoadedKeys lk;
+  if (!tools::load_keys(keys_path, &lk, &err)) {
     std::fprintf(stderr, "cutbox-replay: %s\n", err.c_str());
     return 1;
   }
@@ -170,7 +201,8 @@ int run(int argc, char** argv) {
   BoxConfig bc;
   bc.trace_own_iface = trace_own;
   bc.session = session;
-  KeyRing keys(test_key_store());  // the recording's link keys (--keys: the TOOLS work adds it)
+  KeyRing keys(lk.store);  // the recording's link keys; the ring outlives the box
+  auth::wipe(&lk.store, sizeof lk.store);
   attach_keys(keys, &bc);
   Box box(lp.params, 0, bc);
   std::vector<proto::CanFrame> rx;
@@ -233,7 +265,7 @@ int run(int argc, char** argv) {
     if (is_box_frame(f.id)) {
       bool repeat = false;
       for (const proto::CanFrame& g : recorded) {
-        repeat = repeat || (g.id == f.id && g.iface == f.iface);
+        repeat = repeat || same_slot(g, f);
       }
       if (in_group && (f.timestamp_us != group_ts || repeat)) {
         close_group();
@@ -257,8 +289,8 @@ int run(int argc, char** argv) {
   for (const auto& [why, n] : malformed) {
     std::fprintf(stderr, " [%s: %" PRIu64 "]", why.c_str(), n);
   }
-  std::fprintf(stderr, "; %" PRIu64 " cycles, %" PRIu64 " box frames written (%s; Session 0x%016" PRIx64 ")\n", cycles,
-               box_frames, lp.note.c_str(), session);
+  std::fprintf(stderr, "; %" PRIu64 " cycles, %" PRIu64 " box frames written (%s; Session 0x%016" PRIx64 "; %s)\n",
+               cycles, box_frames, lp.note.c_str(), session, lk.note.c_str());
   for (const std::string& e : examples) {
     std::fprintf(stderr, "cutbox-replay:   malformed %s\n", e.c_str());
   }

@@ -2,7 +2,7 @@
 //
 //   cutbox-trial --mode T|U|C --shape L|B|S|FILE.csv --subject K --out DIR
 //                [--seed S] [--models FILE] [--set KEY=VALUE]... [--params FILE]
-//                [--timeout-s X] [--no-metrics] [--discard-log] [--quiet]
+//                [--timeout-s X] [--no-metrics] [--discard-log] [--quiet] [--keys FILE]
 //   cutbox-trial --list-models [--models FILE] [--set KEY=VALUE]...
 //
 // Runs the trial in-process in simulated time (host_tools/study/trial_runner.h)
@@ -23,13 +23,18 @@
 // Subject K of seed S (default 1) draws its parameters from the models file's
 // population: the same K and S give the same subject every time, and the same
 // arguments give a byte-identical trial.log.
+// --keys FILE: the link keys of the box, both nodes and the operator's console
+// (cutbox-keys; owner-only mode unless it holds exactly the public TEST
+// store); default the public TEST keys. trial.log holds the handshake
+// (KEY_HELLO, KEY_SESSION) and the MACs, never a key: cutbox-replay with the
+// same --keys reproduces it bit for bit. metrics.json names the key IDs.
 // The analysis runs as $CUTBOX_PYTHON (default /usr/bin/python3) on
 // $CUTBOX_SOURCE_DIR/host_tools/analysis/cutbox-analyze (default: the source
 // tree this binary was configured from).
 //
 // Exit: 0 completed; 3 timeout; 4 fault (the box faulted, or left ACTIVE);
-// 1 bad input (models, parameters, shape, output directory) or the analysis
-// failed; 2 usage (an unknown --set key included).
+// 1 bad input (models, parameters, key store, shape, output directory) or the
+// analysis failed; 2 usage (an unknown --set key included).
 #include <sys/stat.h>
 
 #include <cerrno>
@@ -62,7 +67,7 @@ namespace {
 constexpr const char* kUsage =
     "usage: cutbox-trial --mode T|U|C --shape L|B|S|FILE.csv --subject K --out DIR\n"
     "                    [--seed S] [--models FILE] [--set KEY=VALUE]... [--params FILE]\n"
-    "                    [--timeout-s X] [--no-metrics] [--discard-log] [--quiet]\n"
+    "                    [--timeout-s X] [--no-metrics] [--discard-log] [--quiet] [--keys FILE]\n"
     "       cutbox-trial --list-models [--models FILE] [--set KEY=VALUE]...\n"
     "  --mode M         control mode of the box: T (teleoperation), U (unicycle), C (car-like)\n"
     "  --shape S        target shape: L (line), B (bent), S (sinusoid), or a CSV (x_m,y_m or x_mm,y_mm)\n"
@@ -76,6 +81,7 @@ constexpr const char* kUsage =
     "  --no-metrics     do not run the analysis (no metrics.json)\n"
     "  --discard-log    delete trial.log after the analysis (keeps trial.csv, metrics.json)\n"
     "  --quiet          no summary line\n"
+    "  --keys FILE      link keys of the box, the nodes and the console (default: the public TEST keys)\n"
     "  --list-models    print every model constant: key value unit sensitivity(0/1)\n"
     "exit: 0 completed, 3 timeout, 4 fault, 1 bad input or analysis failure, 2 usage\n";
 
@@ -177,6 +183,7 @@ struct Args {
   std::string out_dir;
   std::string models_path;
   std::string params_path;
+  std::string keys_path;
   std::vector<std::string> sets;
   std::uint64_t subject = 0;
   std::uint64_t seed = 1;
@@ -206,7 +213,7 @@ int parse_args(int argc, char** argv, Args* a) {
     } else if (k == "--list-models") {
       a->list_models = true;
     } else if (k == "--mode" || k == "--shape" || k == "--subject" || k == "--out" || k == "--seed" ||
-               k == "--models" || k == "--set" || k == "--params" || k == "--timeout-s") {
+               k == "--models" || k == "--set" || k == "--params" || k == "--timeout-s" || k == "--keys") {
       if (!has_value) {
         return usage_error(k + " needs a value");
       }
@@ -232,6 +239,11 @@ int parse_args(int argc, char** argv, Args* a) {
         a->sets.emplace_back(v);
       } else if (k == "--params") {
         a->params_path = v;
+      } else if (k == "--keys") {
+        if (v[0] == '\0') {
+          return usage_error("--keys needs a key store file");
+        }
+        a->keys_path = v;
       } else {
         if (!tools::parse_double(v, 0.1, 1e6, &a->timeout_s)) {
           return usage_error(std::string("--timeout-s ") + v + ": expected a number of seconds in [0.1, 1e6]");
@@ -295,7 +307,14 @@ int run(int argc, char** argv) {
     return input_error(perr);
   }
 
+  tools::LoadedKeys keys;
+  if (!tools::load_keys(a.keys_path, &keys, &perr)) {
+    return input_error(perr);
+  }
+
   study::TrialSpec spec;
+  spec.keys = keys.store;
+  auth::wipe(&keys.store, sizeof keys.store);
   spec.params = lp.params;
   spec.models = models.config;
   spec.timeout_s = a.timeout_s;
@@ -366,6 +385,7 @@ int run(int argc, char** argv) {
   const auto wall0 = std::chrono::steady_clock::now();
   const std::clock_t cpu0 = std::clock();
   const study::TrialResult res = study::run_trial(spec, frame_sink, row_sink);
+  auth::wipe(&spec.keys, sizeof spec.keys);
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   const double cpu_s = static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
   flush();
@@ -431,6 +451,7 @@ int run(int argc, char** argv) {
          ",\n  \"cycles\": " + std::to_string(res.cycles) + ",\n  \"frames\": " + std::to_string(res.frames) +
          ",\n  \"analysis\": " + json_string(analysis_note.empty() ? "ok" : analysis_note) +
          ",\n  \"models\": " + json_string(models_path) + ",\n  \"params\": " + json_string(lp.note) +
+         ",\n  \"keys\": " + json_string(keys.note) +
          ",\n  \"subject_params\": {\"delay_s\": " + json_number(spec.subject.delay_s) +
          ", \"lookahead_m\": " + json_number(spec.subject.lookahead_m) +
          ", \"speed_mps\": " + json_number(spec.subject.speed_mps) +

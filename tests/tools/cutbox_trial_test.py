@@ -1,6 +1,8 @@
 """Tests of cutbox-trial and cutbox-replay (issue 5; host_tools/tools/cutbox_trial.cc,
 cutbox_replay.cc): exit codes, files, determinism of trial.log, the metrics
-file, and replay reproducing the box's frames bit for bit.
+file, and replay reproducing the box's frames bit for bit; with link keys
+(issue 12, --keys): the handshake in the log and the same key store are what
+bit-exact replay needs, and no key is ever written.
 
 Run with /usr/bin/python3 -m unittest -v cutbox_trial_test (from tests/tools).
 The binaries are in $CUTBOX_BIN_DIR (default build/bin of this repository).
@@ -17,7 +19,16 @@ REPO = pathlib.Path(__file__).resolve().parents[2]
 BIN_DIR = pathlib.Path(os.environ.get("CUTBOX_BIN_DIR", str(REPO / "build" / "bin")))
 TRIAL = str(BIN_DIR / "cutbox-trial")
 REPLAY = str(BIN_DIR / "cutbox-replay")
-BOX_IDS = ("100", "101", "130", "140")
+BOX_IDS = ("100", "101", "130", "140", "158")  # ... and KEY_SESSION
+OTHER_KEYS = {"master": (3, "00112233445566778899aabbccddeeff"), "slave": (4, "0f0e0d0c0b0a09080706050403020100"),
+              "console": (5, "a0a1a2a3a4a5a6a7a8a9aaabacadaeaf")}
+TEST_KEY_TEXT = (b"TEST-KEY-master!", b"TEST-KEY-slave!!", b"TEST-KEY-console")
+
+
+def write_store(path, keys=OTHER_KEYS, mode=0o600):
+    pathlib.Path(path).write_text("cutbox-keys v1\n" + "".join(f"{n} {i} {k}\n" for n, (i, k) in keys.items()))
+    os.chmod(path, mode)
+    return str(path)
 
 
 def run(*args, **kw):
@@ -85,6 +96,32 @@ class Usage(unittest.TestCase):
         r = run(TRIAL, "--list-models", "--set", "clay.c_lat_Ns_per_m2=-5")
         self.assertEqual(r.returncode, 2)
         self.assertIn("clay.c_lat_Ns_per_m2", r.stderr)
+
+    def test_keys_flag_usage_and_bad_stores(self):
+        with tempfile.TemporaryDirectory() as d:
+            base = ["--mode", "T", "--shape", "L", "--subject", "1", "--out", os.path.join(d, "o"), "--no-metrics"]
+            r = run(TRIAL, *base, "--keys")
+            self.assertEqual(r.returncode, 2, r.stderr)
+            self.assertIn("usage:", r.stderr)
+            r = run(TRIAL, *base, "--keys", os.path.join(d, "missing.keys"))
+            self.assertEqual(r.returncode, 1, r.stderr)
+            self.assertIn("missing.keys", r.stderr)
+            loose = write_store(os.path.join(d, "loose.keys"), mode=0o644)
+            for tool, args in ((TRIAL, base), (REPLAY, [os.path.join(d, "none.log")])):
+                with self.subTest(tool=tool):
+                    r = run(tool, *args, "--keys", loose)
+                    self.assertEqual(r.returncode, 1, r.stderr)
+                    self.assertIn("mode 0644", r.stderr)  # others could read the keys: refused
+                    for _, (_, k) in OTHER_KEYS.items():
+                        self.assertNotIn(k, r.stderr.lower())
+            bad = os.path.join(d, "bad.keys")
+            pathlib.Path(bad).write_text("cutbox-keys v1\nmaster 1 00zz\n")
+            os.chmod(bad, 0o600)
+            r = run(REPLAY, os.path.join(d, "none.log"), "--keys", bad)
+            self.assertEqual(r.returncode, 1, r.stderr)
+            self.assertIn("line 2", r.stderr)
+            r = run(REPLAY, os.path.join(d, "none.log"), "--keys")
+            self.assertEqual(r.returncode, 2, r.stderr)
 
     def test_replay_usage(self):
         self.assertEqual(run(REPLAY).returncode, 2)
@@ -262,6 +299,88 @@ class ShortTrial(unittest.TestCase):
             r = run(TRIAL, "--mode", "C", "--shape", bad, "--subject", "1", "--out", out)
             self.assertEqual(r.returncode, 1)
             self.assertIn("header", r.stderr)
+
+
+class KeyedTrial(unittest.TestCase):
+    """Trials on a store of other keys (--keys) and on the TEST store file."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        cls.store = write_store(os.path.join(cls.tmp.name, "other.keys"))
+        cls.dir_other = os.path.join(cls.tmp.name, "other")
+        cls.dir_test = os.path.join(cls.tmp.name, "test")
+        cls.dir_default = os.path.join(cls.tmp.name, "default")
+        common = ["--mode", "U", "--shape", "S", "--subject", "2", "--seed", "5", "--timeout-s", "3"]
+        cls.r_other = run(TRIAL, *common, "--out", cls.dir_other, "--keys", cls.store)
+        cls.r_test = run(TRIAL, *common, "--out", cls.dir_test, "--no-metrics", "--quiet", "--keys",
+                         str(REPO / "config" / "test.keys"))
+        cls.r_default = run(TRIAL, *common, "--out", cls.dir_default, "--no-metrics", "--quiet")
+        cls.log_other = os.path.join(cls.dir_other, "trial.log")
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def test_a_trial_runs_on_other_keys(self):
+        self.assertEqual(self.r_other.returncode, 3, self.r_other.stderr)  # the timeout: it engaged and cut
+        text = pathlib.Path(self.log_other).read_text()
+        hellos = frames(text, "150") + frames(text, "151")
+        sessions = frames(text, "158")
+        self.assertEqual(len(hellos), 2)  # one per node: the first KEY_SESSION answers it
+        self.assertEqual(len(sessions), 2)
+        self.assertEqual(sorted(d[4] for _, _, d in hellos), [3, 4])  # KeyId (bits 32-39): the store's
+        states = frames(text, "111")
+        self.assertGreater(len(states), 2000)
+        m = json.loads(pathlib.Path(self.dir_other, "metrics.json").read_text())
+        self.assertIn("master 3, slave 4, console 5", m["trial"]["keys"])
+
+    def test_no_key_is_ever_written(self):
+        blobs = [pathlib.Path(self.dir_other, f).read_bytes() for f in os.listdir(self.dir_other)]
+        blobs += [self.r_other.stdout.encode(), self.r_other.stderr.encode()]
+        blobs += [pathlib.Path(self.dir_test, "trial.log").read_bytes()]
+        for b in blobs:
+            for _, (_, k) in OTHER_KEYS.items():
+                self.assertNotIn(k.encode(), b.lower())
+                self.assertNotIn(bytes.fromhex(k).hex().upper().encode(), b)
+            for t in TEST_KEY_TEXT:
+                self.assertNotIn(t, b)
+                self.assertNotIn(t.hex().upper().encode(), b)
+
+    def test_the_test_store_file_is_the_default(self):
+        self.assertEqual(self.r_test.returncode, 3, self.r_test.stderr)
+        self.assertEqual(pathlib.Path(self.dir_test, "trial.log").read_bytes(),
+                         pathlib.Path(self.dir_default, "trial.log").read_bytes())
+        other = pathlib.Path(self.log_other).read_bytes()
+        self.assertNotEqual(other, pathlib.Path(self.dir_default, "trial.log").read_bytes())
+
+    def test_replay_needs_the_same_store(self):
+        r = run(REPLAY, self.log_other, "--compare", "--keys", self.store)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn(" 0 of", r.stderr)
+        self.assertIn("keys " + self.store, r.stderr)
+        self.assertEqual(box_lines(pathlib.Path(self.log_other).read_text()), r.stdout.splitlines())
+        # The TEST keys: the first KEY_SESSION's MAC already differs, and the
+        # nodes' KEY_HELLO fails under them, so the box never keys the links.
+        r = run(REPLAY, self.log_other, "--compare")
+        self.assertEqual(r.returncode, 1, r.stderr)
+        self.assertIn("(first: cycle 1)", r.stderr)
+        self.assertFalse(any(d[3] & 0x0F in (2, 3) for _, _, d in frames(r.stdout, "130")))  # never engaged
+
+    def test_replay_needs_the_recorded_handshake(self):
+        # KEY_HELLO lines removed: the replayed box never answers, derives no
+        # node key, so every state fails (not yet keyed), commands go out with
+        # MAC 0 and the engage is refused.
+        lines = pathlib.Path(self.log_other).read_text().splitlines()
+        kept = [ln for ln in lines if ln.split()[2].split("#")[0] not in ("150", "151")]
+        self.assertEqual(len(lines) - len(kept), 2)
+        with tempfile.TemporaryDirectory() as d:
+            p = os.path.join(d, "no_hello.log")
+            pathlib.Path(p).write_text("\n".join(kept) + "\n")
+            r = run(REPLAY, p, "--compare", "--keys", self.store)
+        self.assertEqual(r.returncode, 1, r.stderr)
+        self.assertEqual(frames(r.stdout, "158"), [])  # no KEY_SESSION: nothing asked for one
+        self.assertFalse(any(d[3] & 0x0F in (2, 3) for _, _, d in frames(r.stdout, "130")))
 
 
 class FullTrial(unittest.TestCase):
