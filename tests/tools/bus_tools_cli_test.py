@@ -1,8 +1,10 @@
 """Command lines of the bus tools that need no CAN bus to judge (issue 3, requests
 v2): cutbox-console's and cutbox-sim's flags, usage errors (exit 2 with the
 usage) and the exit code when the interface cannot be opened (exit 1, nothing
-sent, the console's state file untouched). What they do on a bus is the vcan
-tests' (tests/vcan/*).
+sent, the console's state file untouched); the link keys (issue 12): --keys of
+the console and the recorder (--verify), a store that cannot be used is exit 1
+naming it (never a key), before any interface is opened. What they do on a bus
+is the vcan tests' (tests/vcan/*).
 
 Run with /usr/bin/python3 -m unittest -v bus_tools_cli_test (from tests/tools).
 The binaries are in $CUTBOX_BIN_DIR (default build/bin of this repository).
@@ -18,6 +20,15 @@ REPO = pathlib.Path(os.environ.get("CUTBOX_SOURCE_DIR", pathlib.Path(__file__).r
 BIN_DIR = pathlib.Path(os.environ.get("CUTBOX_BIN_DIR", str(REPO / "build" / "bin")))
 CONSOLE = str(BIN_DIR / "cutbox-console")
 SIM = str(BIN_DIR / "cutbox-sim")
+RECORD = str(BIN_DIR / "cutbox-record")
+KEY_HEX = "00112233445566778899aabbccddeeff"
+
+
+def store(d, lines, mode=0o600, name="x.keys"):
+    p = pathlib.Path(d) / name
+    p.write_text("cutbox-keys v1\n" + "".join(f"{ln}\n" for ln in lines))
+    p.chmod(mode)
+    return str(p)
 NO_IF = "cbxnone0"  # an interface that does not exist
 
 
@@ -45,7 +56,8 @@ class Console(unittest.TestCase):
         r = run(CONSOLE, "--help")
         self.assertEqual(r.returncode, 0)
         for flag in ("--console N", "--session HEX", "--seq N", "--state-file FILE", "--wait-state STATE",
-                     "--timeout S", "--json", "engage --mode T|U|C", "disengage", "reset", "status"):
+                     "--timeout S", "--json", "engage --mode T|U|C", "disengage", "reset", "status",
+                     "--keys FILE"):
             self.assertIn(flag, r.stdout)
         self.assertIn("page 1", r.stdout)  # requests wait for the box's Session and Seq
 
@@ -70,6 +82,42 @@ class Console(unittest.TestCase):
         self.assert_usage(["--if", NO_IF, "--session", "ab", "status"], "--session and --seq are for a request")
         self.assert_usage(["--if", NO_IF, "status", "--timeout", "0"], "--timeout wants a positive number")
         self.assert_usage(["--if", NO_IF, "status", "--wait-state", "RUNNING"], "--wait-state wants one of")
+        self.assert_usage(["--if", NO_IF, "status", "--keys"], "--keys needs a value")
+        self.assert_usage(["--if", NO_IF, "status", "--keys", ""], "--keys wants a key store file")
+
+    def test_key_stores_that_cannot_be_used_exit_1_before_the_bus(self):
+        with tempfile.TemporaryDirectory() as d:
+            state = pathlib.Path(d) / "console.state"
+            loose = store(d, [f"console 1 {KEY_HEX}"], mode=0o640, name="loose.keys")
+            no_console = store(d, [f"master 1 {KEY_HEX}"], name="master_only.keys")
+            garbled = store(d, ["console 1 nothex"], name="garbled.keys")
+            cases = [
+                (["--keys", str(pathlib.Path(d) / "missing.keys"), "status"], "missing.keys"),
+                (["--keys", loose, "status"], "mode 0640"),
+                (["--keys", garbled, "reset"], "line 2"),
+                (["--keys", no_console, "engage", "--mode", "T"], "has no console key"),
+                (["--keys", no_console, "status"], "has no console key"),
+            ]
+            for args, needle in cases:
+                with self.subTest(args=args):
+                    r = run(CONSOLE, "--if", NO_IF, "--state-file", str(state), "--timeout", "0.05", *args)
+                    self.assertEqual(r.returncode, 1, r.stderr)
+                    self.assertIn(needle, r.stderr)
+                    self.assertNotIn(NO_IF, r.stderr)  # judged before any interface
+                    self.assertNotIn(KEY_HEX, r.stdout + r.stderr)
+                    self.assertFalse(state.exists())
+            # Without a console key a DISENGAGE still goes out (unsealed): it reaches the interface.
+            r = run(CONSOLE, "--if", NO_IF, "--state-file", str(state), "--timeout", "0.05", "--keys", no_console,
+                    "disengage")
+            cannot_open(self, r)
+            # A good store, and the committed TEST store (0644 in a checkout, accepted: public keys).
+            for keys in (store(d, [f"master 2 {KEY_HEX}", f"slave 2 {KEY_HEX}", f"console 2 {KEY_HEX}"]),
+                         str(REPO / "config" / "test.keys")):
+                with self.subTest(keys=keys):
+                    r = run(CONSOLE, "--if", NO_IF, "--state-file", str(state), "--timeout", "0.05", "--keys", keys,
+                            "status")
+                    cannot_open(self, r)
+                    self.assertNotIn(KEY_HEX, r.stdout + r.stderr)
 
     def test_valid_flags_reach_the_interface_and_send_nothing_when_it_cannot_open(self):
         with tempfile.TemporaryDirectory() as d:
@@ -95,6 +143,32 @@ class Console(unittest.TestCase):
             r = run(CONSOLE, "--if", NO_IF, "--state-file", str(state), "--timeout", "0.05", "disengage")
             cannot_open(self, r)
             self.assertEqual(state.read_text(), text)
+
+
+class Record(unittest.TestCase):
+    def test_keys_and_verify(self):
+        with tempfile.TemporaryDirectory() as d:
+            out = str(pathlib.Path(d) / "bus.log")
+            r = run(RECORD, "--help")
+            self.assertEqual(r.returncode, 0)
+            self.assertIn("--verify", r.stdout)
+            self.assertIn("--keys FILE", r.stdout)
+            r = run(RECORD, "--if", NO_IF, "-o", out, "--keys", str(REPO / "config" / "test.keys"))
+            self.assertEqual(r.returncode, 2, r.stderr)
+            self.assertIn("--keys is for --verify", r.stderr)
+            r = run(RECORD, "--if", NO_IF, "-o", out, "--verify", "--keys", str(pathlib.Path(d) / "missing.keys"))
+            self.assertEqual(r.returncode, 1, r.stderr)
+            self.assertIn("missing.keys", r.stderr)
+            r = run(RECORD, "--if", NO_IF, "-o", out, "--verify", "--keys", store(d, [f"master 1 {KEY_HEX}"]))
+            self.assertEqual(r.returncode, 1, r.stderr)
+            self.assertIn("has no console key", r.stderr)
+            for extra in ([], ["--keys", store(d, [f"console 7 {KEY_HEX}"], name="c.keys")]):
+                with self.subTest(extra=extra):
+                    r = run(RECORD, "--if", NO_IF, "-o", out, "--seconds", "0.1", "--verify", *extra)
+                    self.assertEqual(r.returncode, 1, r.stderr)
+                    self.assertIn(NO_IF, r.stderr)
+                    self.assertNotIn(KEY_HEX, r.stdout + r.stderr)
+            self.assertFalse(pathlib.Path(out).exists())
 
 
 class Sim(unittest.TestCase):
