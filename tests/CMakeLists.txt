@@ -95,9 +95,17 @@ set_tests_properties(cutbox_keys_py PROPERTIES LABELS tools
                      ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 
 # --- authenticated frames (issue 12), the bus tools' side: tools::StatusAuth
-# (the console's and recorder's BOX_STATUS check) on a keyed Box.
+# (the console's and recorder's BOX_STATUS check) on a keyed Box, and the Python
+# MAC of tests/vcan/v2frames.py against frames the C++ side sealed (no CAN).
 cutbox_gtest(status_auth_test tools tools/status_auth_test.cc)
 target_link_libraries(status_auth_test PRIVATE cutbox_bus_tools)
+add_executable(seal_vectors tools/seal_vectors.cc)
+target_link_libraries(seal_vectors PRIVATE cutbox_drivers cutbox_firmware cutbox_warnings)
+add_test(NAME v2frames_mac_py
+         COMMAND ${CUTBOX_PYTHON} -m unittest -v v2frames_mac_test
+         WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+set_tests_properties(v2frames_mac_py PROPERTIES LABELS tools
+                     ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 
 # The bus tools' command lines (usage errors, exit codes, the console's v2
 # flags) without a CAN interface.
@@ -124,6 +132,9 @@ set_tests_properties(vcan_harness vcan_exit_codes PROPERTIES LABELS vcan TIMEOUT
 # decoded by python3-canmatrix), and Box + device nodes on an in-memory bus.
 cutbox_gtest(protocol_test unit unit/protocol_test.cc)
 target_link_libraries(protocol_test PRIVATE cutbox_firmware cutbox_drivers)  # drivers: the TEST keys (issue 12)
+# issue 12: the box's side of authentication, one test per attack.
+cutbox_gtest(box_auth_test unit unit/box_auth_test.cc)
+target_link_libraries(box_auth_test PRIVATE cutbox_firmware cutbox_drivers)
 
 cutbox_gtest(bus_load_test unit tools/bus_load_test.cc)
 target_link_libraries(bus_load_test PRIVATE cutbox_bus_load cutbox_params_host)

@@ -259,6 +259,12 @@ class Forger {
 /// asked for; requests carry its Session. Once keyed, every state and request
 /// is sealed.
 struct Nodes {
+  explicit Nodes(const KeyStore& s = test_key_store())
+      : master_link(auth::Link::kMaster, kMasterNonce, s), slave_link(auth::Link::kSlave, kSlaveNonce, s), console(s) {
+    master.state.pose = Vec4(0.0, 0.0, 0.05, 0.0);
+    master.state.deadman = true;
+    slave.state.pose = Vec4(0.0, 0.0, 0.01, 0.0);
+  }
   std::uint8_t master_counter = 0;
   std::uint8_t slave_counter = 0;
   std::uint8_t op_counter = 0;
@@ -266,8 +272,8 @@ struct Nodes {
   proto::StateView master;
   proto::StateView slave;
   const Box* box = nullptr;
-  NodeLink master_link{auth::Link::kMaster, kMasterNonce};
-  NodeLink slave_link{auth::Link::kSlave, kSlaveNonce};
+  NodeLink master_link;
+  NodeLink slave_link;
   ConsoleLink console;
   std::uint8_t slave_iface = kBusSlave;
   std::uint8_t console_iface = kBusMaster;
@@ -279,11 +285,6 @@ struct Nodes {
     }
   }
 
-  Nodes() {
-    master.state.pose = Vec4(0.0, 0.0, 0.05, 0.0);
-    master.state.deadman = true;
-    slave.state.pose = Vec4(0.0, 0.0, 0.01, 0.0);
-  }
   bool keyed() const { return master_link.keyed() && slave_link.keyed(); }
   proto::CanFrame master_frame() {
     proto::CanFrame f;
@@ -338,7 +339,7 @@ inline BoxConfig rig_config() {
 struct BoxRig {
   explicit BoxRig(const Params& p = default_params(), const BoxConfig& cfg = rig_config(),
                   const KeyStore& box_store = test_key_store())
-      : keys(box_store), box(p, 0, keys.attach(cfg)) {
+      : keys(box_store), box(p, 0, keys.attach(cfg)), nodes(box_store) {
     nodes.box = &box;
     nodes.console.use_session(box.session());
     nodes.slave_iface = cfg.shared_bus ? kBusMaster : kBusSlave;
@@ -348,6 +349,8 @@ struct BoxRig {
   Nodes nodes;
   std::uint64_t now_us = 1000000;
   bool hellos_sent = false;
+  /// When set, every cycle's received frames are appended (a recording of the bus).
+  std::vector<std::vector<proto::CanFrame>>* record = nullptr;
 
   /// One cycle with `rx` (after the two KEY_HELLOs on the very first one);
   /// the nodes and the console then take what the box sent.
@@ -359,6 +362,9 @@ struct BoxRig {
       hellos_sent = true;
     }
     all.insert(all.end(), rx.begin(), rx.end());
+    if (record != nullptr) {
+      record->push_back(all);
+    }
     const Box::TxBatch& tx = box.step(now_us, all.data(), all.size());
     nodes.take(tx);
     now_us += box.core().params().loop.period_us;
