@@ -196,6 +196,44 @@ void DeviceNode::free_run(std::uint64_t t_us) noexcept {
   }
 }
 
+void DeviceNode::reseal_state(proto::CanFrame* f) const noexcept {
+  if (!keyed_) {
+    return;
+  }
+  proto::StateView v;
+  if (proto::decode_state(*f, state_msg_, &v) != proto::Integrity::kOk) {
+    return;
+  }
+  auth::seal(mac_p_, auth::slot_session(link_), state_msg_, auth::rebuild_freshness(last_echo_, v.echo_cycle), f);
+}
+
+void DeviceNode::reboot(std::uint64_t now_us) noexcept {
+  latch_safe();
+  keyed_ = false;
+  have_old_key_ = false;
+  session_ = 0;
+  cycle_hi_ = 0;
+  have_cmd_ = false;
+  heard_ = false;
+  watchdog_expired_ = false;
+  have_cycle_ = false;
+  last_cycle_ = 0;
+  rx_check_.reset();
+  sent_any_ = false;
+  last_echo_ = 0;
+  tx_counter_ = 0;
+  hello_counter_ = 0;
+  tx_head_ = 0;
+  tx_count_ = 0;
+  if (!cfg_.bad.reuses_nonce) {
+    ++rekey_count_;  // a reboot draws a fresh Nonce like a re-key
+  }
+  nonce_ = draw_nonce();
+  nonce_open_ = true;
+  hello_active_ = true;
+  next_hello_us_ = now_us;
+}
+
 void DeviceNode::go_safe() noexcept {
   applying_ = false;
   clipped_ = false;

@@ -313,6 +313,16 @@ class DeviceNode {
   /// the limit, or the applied wrench behind it by more than the rate allows in
   /// one period (what Limited reports).
   bool limited() const noexcept;
+  /// Re-seals a state frame this node sent after a rig changed its signals (a
+  /// node that reports wrong values still signs them itself): the MAC under
+  /// its session key for the frame's EchoCycle (rebuilt around the last cycle
+  /// answered), then the CRC. No-op while unkeyed.
+  void reseal_state(proto::CanFrame* f) const noexcept;
+  /// A reboot of the node's controller (the plant keeps its motion state):
+  /// the session key, the Cycle baseline, the alive counters and the queued
+  /// frames are gone; a fresh Nonce (reuses_nonce: the previous one) and the
+  /// node starts again unkeyed, latched safe, sending KEY_HELLO at once.
+  void reboot(std::uint64_t now_us) noexcept;
   /// The limits in force (the config's, or the role's defaults).
   const NodeLimits& limits() const noexcept { return limits_; }
   /// The latest valid command (default: disabled, cycle 0).

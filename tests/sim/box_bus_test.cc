@@ -31,6 +31,51 @@ using sim::SlaveNode;
 const Vec4 kMasterStart(-0.05, 0.0, 0.08, 0.0);
 const Vec4 kSlaveStart(-0.05, 0.0, 0.02, 0.0);  // 2 cm above the clay slab
 
+/// The box's end of one node's link, for tests that drive a node by hand (the
+/// handshake of CONTROL_SPEC 7 "Authentication", as Box does it).
+struct BoxEnd {
+  KeyRing ring{test_key_store()};
+  std::uint64_t session = 0x5E55E55E;
+  auth::Link link = auth::Link::kMaster;
+  std::uint8_t counter = 0;
+
+  explicit BoxEnd(const sim::DeviceNode& n)
+      : link(n.role() == sim::NodeRole::kMaster ? auth::Link::kMaster : auth::Link::kSlave) {}
+  Msg cmd() const { return link == auth::Link::kMaster ? Msg::kMasterCmd : Msg::kSlaveCmd; }
+
+  /// Answers the node's queued KEY_HELLO with a sealed KEY_SESSION at t_us and
+  /// keys itself; the node's other queued frames are dropped. False when the
+  /// node sent no KEY_HELLO or did not adopt.
+  bool key(sim::DeviceNode& n, std::uint64_t t_us) {
+    std::array<CanFrame, sim::DeviceNode::kTxCapacity> out{};
+    const std::size_t k = n.take_tx(out.data(), out.size());
+    for (std::size_t i = 0; i < k; ++i) {
+      proto::KeyHelloView h;
+      if (proto::decode_key_hello(out[i], &h) != proto::Integrity::kOk) continue;
+      proto::KeySessionView ks;
+      ks.link = h.link;
+      ks.key_id = h.key_id;
+      ks.nonce = h.nonce;
+      ks.session = session;
+      CanFrame f;
+      proto::encode_key_session(ks, 0, &f);
+      auth::seal(ring.provider(), auth::slot_long_term(link), Msg::kKeySession, h.nonce, &f);
+      n.on_frame(f, t_us);
+      auth::install_session_key(ring.provider(), auth::slot_long_term(link), auth::slot_session(link), link, session,
+                                h.nonce, true);
+      return n.keyed();
+    }
+    return false;
+  }
+  /// A command sealed under the link's session key (freshness = its Cycle).
+  CanFrame command(const proto::CommandView& c) {
+    CanFrame f;
+    proto::encode_command(cmd(), c, counter++, &f);
+    auth::seal(ring.provider(), auth::slot_session(link), cmd(), c.cycle, &f);
+    return f;
+  }
+};
+
 plant::TimedPath hold_still(const Vec4& at) {
   plant::LineReference ref;
   ref.start = at;
@@ -259,7 +304,10 @@ TEST_P(EachMode, ReachesActiveThroughOperatorFramesAndDisengages) {
   // Each node answered each command exactly once.
   EXPECT_EQ(bus.master.counters().tx_answers, bus.master.counters().rx_valid);
   EXPECT_EQ(bus.slave.counters().tx_answers, bus.slave.counters().rx_valid);
-  EXPECT_EQ(bus.master.counters().rx_valid, bus.master_cmds.size());
+  // The box's first command went out before the node had adopted its key: not
+  // verifiable, so counted unkeyed and not answered (the KEY_SESSION follows it).
+  EXPECT_EQ(bus.master.counters().rx_valid + bus.master.counters().rx_unkeyed, bus.master_cmds.size());
+  EXPECT_LE(bus.master.counters().rx_unkeyed, 1U);
 
   bus.request(RequestKind::kDisengage);
   ASSERT_TRUE(bus.run_until_state(State::kIdle, 5));
@@ -469,14 +517,17 @@ double hold_probe(sim::DeviceNode& node, const Vec4& wrench, int cycles, bool* c
   Vec3 last = Vec3::Zero();
   bool have_first = false;
   *claimed_enabled = false;
+  BoxEnd box(node);
+  node.advance_to(t);
+  EXPECT_TRUE(box.key(node, t)) << "the node keys first (CONTROL_SPEC 7 'Authentication')";
+  (void)cmd;
   for (int k = 0; k < cycles; ++k) {
     proto::CommandView c;
     c.enable = false;
     c.box_state = State::kIdle;
     c.cycle = static_cast<std::uint32_t>(k + 1);
     c.wrench = wrench;
-    CanFrame f;
-    proto::encode_command(cmd, c, static_cast<std::uint8_t>(k), &f);
+    const CanFrame f = box.command(c);
     node.on_frame(f, t);
     std::array<CanFrame, sim::DeviceNode::kTxCapacity> out{};
     const std::size_t n = node.take_tx(out.data(), out.size());
@@ -532,13 +583,17 @@ TEST(DeviceNode, PhysicsDoesNotDependOnTheCallGranularity) {
   const NodeConfig cfg = node_config(default_params());
   auto run = [&](std::uint64_t granularity_us) {
     SlaveNode s(cfg, plant::SlaveParams{}, plant::ClayParams{}, true, Vec4(0.0, 0.0, 0.002, 0.3));
+    s.advance_to(0);
+    BoxEnd box(s);
+    EXPECT_TRUE(box.key(s, 0));
     proto::CommandView c;
-    c.enable = true;
     c.cycle = 1;
+    s.on_frame(box.command(c), 0);  // Enable = 0 first: a keyed node starts latched safe
+    c.enable = true;
+    c.cycle = 2;
     c.wrench = Vec4(1.0, -0.5, -4.0, 0.01);  // pushes down into the clay
-    CanFrame f;
-    proto::encode_command(Msg::kSlaveCmd, c, 0, &f);
-    s.on_frame(f, 0);
+    s.on_frame(box.command(c), 0);
+    EXPECT_TRUE(s.applying());
     for (std::uint64_t t = granularity_us; t <= 15000; t += granularity_us) {
       s.advance_to(t);
     }
@@ -553,25 +608,32 @@ TEST(DeviceNode, PhysicsDoesNotDependOnTheCallGranularity) {
 
 TEST(DeviceNode, ReportsWrappedYawAndTheWrenchOnTheBlade) {
   const NodeConfig cfg = node_config(default_params());
+  // The first state a keyed node sends (free-running: the box keyed it and is silent).
+  const auto first_state = [](SlaveNode& n) {
+    n.advance_to(0);
+    BoxEnd box(n);
+    EXPECT_TRUE(box.key(n, 0)) << "an unkeyed node sends KEY_HELLO only";
+    n.advance_to(1000);
+    std::array<CanFrame, 4> out{};
+    EXPECT_EQ(n.take_tx(out.data(), out.size()), 1U) << "keyed and the box silent: it free-runs its state";
+    return out[0];
+  };
   // 5 mm into the clay, yaw 3.5 rad (past +pi).
   SlaveNode s(cfg, plant::SlaveParams{}, plant::ClayParams{}, true, Vec4(0.0, 0.0, -0.005, 3.5));
-  s.advance_to(0);
-  std::array<CanFrame, 4> out{};
-  ASSERT_EQ(s.take_tx(out.data(), out.size()), 1U) << "a node reports at once when it boots";
+  CanFrame f = first_state(s);
   proto::StateView v;
-  ASSERT_EQ(proto::decode_state(out[0], Msg::kSlaveState, &v), proto::Integrity::kOk);
+  ASSERT_EQ(proto::decode_state(f, Msg::kSlaveState, &v), proto::Integrity::kOk);
   EXPECT_NEAR(v.state.pose(3), 3.5 - 2.0 * kPi, 1e-6);
   EXPECT_GT(v.state.wrench(2), 1.0) << "pressing into the clay gives fz > 0 (the wrench ON the blade)";
   EXPECT_FALSE(v.enabled) << "boots safe";
-  EXPECT_EQ(out[0].iface, kBusSlave);
+  EXPECT_EQ(f.iface, kBusSlave);
 
   NodeConfig flipped = cfg;
   flipped.bad.flip_wrench_sign = true;
   flipped.bad.unwrapped_yaw = true;
   SlaveNode b(flipped, plant::SlaveParams{}, plant::ClayParams{}, true, Vec4(0.0, 0.0, -0.005, 3.5));
-  b.advance_to(0);
-  ASSERT_EQ(b.take_tx(out.data(), out.size()), 1U);
-  ASSERT_EQ(proto::decode_state(out[0], Msg::kSlaveState, &v), proto::Integrity::kOk);
+  f = first_state(b);
+  ASSERT_EQ(proto::decode_state(f, Msg::kSlaveState, &v), proto::Integrity::kOk);
   EXPECT_LT(v.state.wrench(2), -1.0);
   EXPECT_NEAR(v.state.pose(3), 3.5, 1e-6);
 }
@@ -581,20 +643,21 @@ TEST(DeviceNode, JudgesCommandsAsTheContractSays) {
   MasterNode m(cfg, plant::MasterParams{}, plant::OperatorParams{}, hold_still(kMasterStart), kMasterStart);
   std::uint64_t t = 0;
   m.advance_to(t);
+  BoxEnd box(m);
+  ASSERT_TRUE(box.key(m, t));
+  box.counter = 4;
   std::array<CanFrame, 8> out{};
   m.take_tx(out.data(), out.size());
   proto::CommandView c;
   c.cycle = 9;  // a node starts safe until a command with Enable = 0 (CONTROL_SPEC 7)
-  CanFrame f0;
-  proto::encode_command(Msg::kMasterCmd, c, 4, &f0);
+  const CanFrame f0 = box.command(c);
   m.on_frame(f0, 300);
   EXPECT_FALSE(m.applying());
   m.take_tx(out.data(), out.size());
   c.enable = true;
   c.cycle = 10;
   c.wrench = Vec4(1.0, 0.0, 0.0, 0.0);
-  CanFrame f;
-  proto::encode_command(Msg::kMasterCmd, c, 5, &f);
+  CanFrame f = box.command(c);
   t += 500;  // between two of the node's own free-running frames (at 0 and 1000)
   m.on_frame(f, t);
   EXPECT_TRUE(m.applying());
@@ -621,7 +684,8 @@ TEST(DeviceNode, JudgesCommandsAsTheContractSays) {
 
   c.wrench(1) = std::nan("");  // "not available" in a command: safe
   c.cycle = 11;
-  proto::encode_command(Msg::kMasterCmd, c, 6, &f);
+  box.counter = 6;
+  f = box.command(c);
   m.on_frame(f, t + 1000);
   EXPECT_FALSE(m.applying());
   EXPECT_EQ(m.counters().rx_invalid_value, 1U);
@@ -632,7 +696,7 @@ TEST(DeviceNode, JudgesCommandsAsTheContractSays) {
   m.set_node_fault(true, 0x42);
   c.wrench = Vec4(1.0, 0.0, 0.0, 0.0);
   c.cycle = 12;
-  proto::encode_command(Msg::kMasterCmd, c, 7, &f);
+  f = box.command(c);
   m.on_frame(f, t + 1500);
   EXPECT_FALSE(m.applying()) << "a faulted node is safe whatever the box says";
   ASSERT_EQ(m.take_tx(out.data(), out.size()), 1U);
