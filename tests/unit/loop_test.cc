@@ -3,6 +3,9 @@
 // sd_notify datagrams, and the stop path that sends the safe final commands;
 // v2 (CONTROL_SPEC 7): each port drained with its own budget, the console's own
 // port, the boot's Session from the OS random source onto BOX_STATUS page 1.
+// Issue 12: the box holds the public TEST keys (box_keys_rig.h); peers that
+// play a node key through KEY_HELLO / KEY_SESSION and verify the commands,
+// requests are sealed with the console key.
 // No test here reads the wall clock or asserts a real duration.
 #include <gtest/gtest.h>
 #include <sys/socket.h>
@@ -16,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "box_keys_rig.h"
 #include "box_loop.h"
 #include "clock.h"
 #include "cutbox/box.h"
@@ -339,7 +343,8 @@ struct Rig {
   PeriodicLoop loop{clock, config(1000)};
   LoopbackPort master{"m", kBusMaster};
   LoopbackPort slave{"s", kBusSlave};
-  Box box;
+  test::BoxKeys keys;  // before the Box: its provider points into the ring
+  Box box{default_params(), 0, keys.attach(BoxConfig{})};
   SdNotifier notifier;  // inactive
   BoxLoop box_loop{box, loop, BoxPorts{&master, &slave, nullptr}, &notifier};
 
@@ -365,9 +370,17 @@ struct Rig {
 
 TEST(BoxLoop, CommandsGoToTheirBusAndStatesComeBack) {
   Rig r;
+  test::NodeLink node(auth::Link::kMaster, test::kMasterNonce);  // the peer on the master port
+  ASSERT_TRUE(r.master.peer_send(node.hello(kBusMaster)));
   ASSERT_EQ(r.box_loop.run(nullptr, 5), BoxLoop::End::kCycleLimit);
   const auto m = Rig::drain(r.master);
   const auto s = Rig::drain(r.slave);
+  for (const auto& f : m) {
+    node.take(f);  // the KEY_SESSION of its hello, then the commands under that key
+  }
+  ASSERT_TRUE(node.keyed());
+  EXPECT_EQ(node.cmd_verified, 5U) << "cycles 2..5 and the final safe command";
+  EXPECT_EQ(node.cmd_failed, 0U);
   // 5 cycles + the final safe command on each bus.
   EXPECT_EQ(Rig::commands(m, proto::kIdMasterCmd).size(), 6U);
   EXPECT_EQ(Rig::commands(m, proto::kIdSlaveCmd).size(), 0U);
@@ -375,11 +388,15 @@ TEST(BoxLoop, CommandsGoToTheirBusAndStatesComeBack) {
   EXPECT_EQ(Rig::commands(s, proto::kIdMasterCmd).size(), 0U);
   EXPECT_EQ(r.box.outputs().status.state, State::kIdle);
 
-  // A state the peer sends is judged by the box in the next cycle.
-  ASSERT_TRUE(r.master.peer_send(master_state_frame(0, 5)));
+  // A state the peer sends (sealed with its key) is judged by the box in the next cycle.
+  proto::CanFrame st = master_state_frame(0, 5);
+  node.seal_state(&st);
+  ASSERT_TRUE(r.master.peer_send(st));
   r.box_loop.cycle();
   EXPECT_EQ(r.box.counters().rx[static_cast<std::size_t>(proto::Msg::kMasterState)], 1U);
   EXPECT_EQ(r.box.counters().rx_bad[static_cast<std::size_t>(proto::Msg::kMasterState)], 0U);
+  EXPECT_EQ(r.box.counters().auth_bad[0] + r.box.counters().not_keyed[0], 0U) << "its MAC verified";
+  EXPECT_EQ(r.box.outputs().status.absent_mask & node_bit(Node::kMaster), 0) << "the master is present";
 }
 
 TEST(BoxLoop, RefusedSendsAreReportedToTheBox) {
@@ -492,7 +509,8 @@ TEST(BoxLoop, TheConsolePortIsReadAndCarriesTheConsolesStatus) {
   params.bus.console_bus = 2;
   BoxConfig cfg;
   cfg.session = 0x0123456789ABCDEFULL;
-  Box box(params, 0, cfg);
+  test::BoxKeys keys;
+  Box box(params, 0, keys.attach(cfg));
   ASSERT_EQ(box.console_iface(), kBusConsole);
   BoxLoop bl(box, loop, BoxPorts{&master, &slave, nullptr, &console}, nullptr);
   ASSERT_EQ(bl.run(nullptr, 120), BoxLoop::End::kCycleLimit);  // 12 status frames: page 1 at the 10th
@@ -508,9 +526,12 @@ TEST(BoxLoop, TheConsolePortIsReadAndCarriesTheConsolesStatus) {
   EXPECT_EQ(Rig::commands(on_console, proto::kIdSlaveCmd).size(), 0U);
   EXPECT_EQ(bl.counters().no_port, 0U);
 
-  // An engage request with the right Session and a first Seq: on the master
-  // port it is on the wrong bus (counted, not taken); on the console port it is
-  // taken and judged (no nodes: refused, the master absent) and its Seq consumed.
+  // An engage request with the right Session and a first Seq, sealed with the
+  // console key: on the master port it is on the wrong bus (counted, not
+  // taken); on the console port it is taken and judged (no nodes: refused, the
+  // master absent) and its Seq consumed.
+  test::ConsoleLink console_key;
+  console_key.use_session(cfg.session);
   proto::OperatorView ov;
   ov.request = RequestKind::kEngage;
   ov.mode = Mode::kT;
@@ -519,12 +540,14 @@ TEST(BoxLoop, TheConsolePortIsReadAndCarriesTheConsolesStatus) {
   ov.session = cfg.session;
   proto::CanFrame f;
   proto::encode_operator(ov, 0, &f);
+  console_key.seal_op(&f);
   ASSERT_TRUE(master.peer_send(f));
   clock.work(1000);
   bl.cycle();
   EXPECT_EQ(box.counters().rx_wrong_bus, 1U);
   EXPECT_EQ(box.outputs().status.console_seq_valid, 0U) << "a request off the console bus consumes nothing";
   proto::encode_operator(ov, 1, &f);
+  console_key.seal_op(&f);
   ASSERT_TRUE(console.peer_send(f));
   clock.work(1000);
   bl.cycle();
@@ -532,6 +555,7 @@ TEST(BoxLoop, TheConsolePortIsReadAndCarriesTheConsolesStatus) {
   EXPECT_EQ(box.outputs().status.event, Event::kRefusedMasterAbsent);
   EXPECT_EQ(box.outputs().status.console_seq_valid, 1U << 1U);
   EXPECT_EQ(box.outputs().status.console_seq[1], 7U);
+  EXPECT_EQ(box.counters().auth_bad[2], 0U);
   EXPECT_EQ(console.stats().rx_frames, 1U);
 
   // Without a console port the console's status frames have nowhere to go: counted.
@@ -577,12 +601,17 @@ TEST(Session, DrawnFromTheOsRandomSourceAndPassedToBoxStatus) {
 
 // The stop path: SIGTERM, raised by the process itself during the 4th sleep,
 // through the real handler and flag; the last frames on each bus must be the
-// safe commands, continuing the alive counter and the cycle number.
+// safe commands, continuing the alive counter and the cycle number, sealed so
+// that the nodes (keyed in the first cycle) verify them.
 TEST(BoxLoop, SigtermRunsTheSafeFinalCycle) {
   std::string err;
   ASSERT_TRUE(install_stop_handlers(&err)) << err;
   clear_stop_request();
   Rig r;
+  test::NodeLink master_node(auth::Link::kMaster, test::kMasterNonce);
+  test::NodeLink slave_node(auth::Link::kSlave, test::kSlaveNonce);
+  ASSERT_TRUE(r.master.peer_send(master_node.hello(kBusMaster)));
+  ASSERT_TRUE(r.slave.peer_send(slave_node.hello(kBusSlave)));
   r.clock.set_hook(
       [](void* c, int sleeps) {
         if (sleeps == 4) {
@@ -597,10 +626,25 @@ TEST(BoxLoop, SigtermRunsTheSafeFinalCycle) {
   EXPECT_EQ(r.box_loop.counters().cycles, 3U);
   EXPECT_TRUE(r.box_loop.counters().final_sent);
 
-  const auto m = Rig::commands(Rig::drain(r.master), proto::kIdMasterCmd);
-  const auto s = Rig::commands(Rig::drain(r.slave), proto::kIdSlaveCmd);
+  const auto on_master = Rig::drain(r.master);
+  const auto on_slave = Rig::drain(r.slave);
+  const auto m = Rig::commands(on_master, proto::kIdMasterCmd);
+  const auto s = Rig::commands(on_slave, proto::kIdSlaveCmd);
   ASSERT_EQ(m.size(), 4U);
   ASSERT_EQ(s.size(), 4U);
+  for (const auto& f : on_master) {
+    master_node.take(f);
+  }
+  for (const auto& f : on_slave) {
+    slave_node.take(f);
+  }
+  for (const test::NodeLink* n : {&master_node, &slave_node}) {
+    EXPECT_TRUE(n->keyed());
+    EXPECT_EQ(n->cmd_verified, 3U) << "cycles 2, 3 and the final safe command";
+    EXPECT_EQ(n->cmd_failed, 0U);
+    EXPECT_FALSE(n->last_cmd.enable);
+    EXPECT_EQ(n->last_cmd.cycle, r.box.outputs().status.cycle + 1U) << "the last one verified is the final one";
+  }
   for (const auto* frames : {&m, &s}) {
     const proto::Msg which = (frames == &m) ? proto::Msg::kMasterCmd : proto::Msg::kSlaveCmd;
     proto::CommandView prev;
