@@ -3,7 +3,10 @@
 // Box::step, send, watchdog ping) over LoopbackPorts on a fake clock, with a
 // peer answering every command, floods beyond a port's budget, requests on the
 // console port and faults injected, allocate nothing; a deliberate allocation
-// is counted (positive control). Built only
+// is counted (positive control). Issue 12: the box holds the TEST keys, the
+// peer keys through KEY_HELLO, seals its states and requests, verifies the
+// commands, and its master re-keys mid-run (a node reboot: the box derives and
+// installs a session key inside the counted loop). Built only
 // without sanitizers (they replace the allocator too).
 #include <gtest/gtest.h>
 #include <sys/socket.h>
@@ -16,6 +19,7 @@
 #include <new>
 #include <string>
 
+#include "box_keys_rig.h"
 #include "box_loop.h"
 #include "clock.h"
 #include "cutbox/node_codec.h"
@@ -72,7 +76,15 @@ TEST(LoopAlloc, TwentyThousandDaemonCyclesAllocateNothing) {
   params.bus.console_bus = 2;
   BoxConfig box_cfg;
   box_cfg.session = 0x5EED5EED5EED5EEDULL;
-  Box box(params, 0, box_cfg);
+  test::BoxKeys keys;
+  Box box(params, 0, keys.attach(box_cfg));
+  // The peer: a master and a slave node, and a console (keyed for the Session).
+  test::NodeLink master_node(auth::Link::kMaster, test::kMasterNonce);
+  test::NodeLink slave_node(auth::Link::kSlave, test::kSlaveNonce);
+  test::ConsoleLink console_key;
+  console_key.use_session(box_cfg.session);
+  constexpr int kRebootAt = 10000;  // the master node reboots: 20 cycles silent, then re-keys
+  constexpr int kSilent = 20;
   // A notifier with a watchdog, pinging a socket of this test.
   const std::string addr = "@cutbox-loop-alloc-" + std::to_string(::getpid());
   const int sink = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
@@ -96,21 +108,41 @@ TEST(LoopAlloc, TwentyThousandDaemonCyclesAllocateNothing) {
       ASSERT_TRUE(loop.wait(nullptr));
       bl.cycle();
       loop.end_cycle();
-      // The peer: drain what the box sent, answer with one state per node.
+      // The peer: take what the box sent (KEY_SESSION, commands verified),
+      // answer with one sealed state per keyed node, KEY_HELLO every 10 ms
+      // from an unkeyed one.
       proto::CanFrame f;
       while (master.peer_recv(&f)) {
+        master_node.take(f);
       }
       while (slave.peer_recv(&f)) {
+        slave_node.take(f);
       }
       while (console.peer_recv(&f)) {
+      }
+      if (k == kRebootAt) {
+        master_node.reboot(test::kMasterNonce + 1U);
+      }
+      const bool master_silent = k >= kRebootAt && k < kRebootAt + kSilent;
+      if (!master_node.keyed() && !master_silent && k % 10 == 0) {
+        master.peer_send(master_node.hello(kBusMaster));
+      }
+      if (!slave_node.keyed() && k % 10 == 0) {
+        slave.peer_send(slave_node.hello(kBusSlave));
       }
       proto::StateView sv;
       sv.echo_cycle = box.outputs().status.cycle;
       sv.state.pose(0) = 0.001 * static_cast<double>(k % 10);
-      proto::encode_state(proto::Msg::kMasterState, sv, counter, &f);
-      master.peer_send(f);
-      proto::encode_state(proto::Msg::kSlaveState, sv, counter, &f);
-      slave.peer_send(f);
+      if (master_node.keyed()) {
+        proto::encode_state(proto::Msg::kMasterState, sv, counter, &f);
+        master_node.seal_state(&f);
+        master.peer_send(f);
+      }
+      if (slave_node.keyed()) {
+        proto::encode_state(proto::Msg::kSlaveState, sv, counter, &f);
+        slave_node.seal_state(&f);
+        slave.peer_send(f);
+      }
       counter = static_cast<std::uint8_t>(counter + 1U);
       if (k % 500 == 0) {
         slave.inject_controller_problem();
@@ -126,6 +158,7 @@ TEST(LoopAlloc, TwentyThousandDaemonCyclesAllocateNothing) {
         ov.seq = static_cast<std::uint16_t>(k / 500 + 1);
         ov.session = box_cfg.session;
         proto::encode_operator(ov, static_cast<std::uint8_t>(k / 500), &f);
+        console_key.seal_op(&f);
         console.peer_send(f);
       }
       master.set_error_passive(k % 2000 < 10);
@@ -141,6 +174,16 @@ TEST(LoopAlloc, TwentyThousandDaemonCyclesAllocateNothing) {
   EXPECT_GT(notifier.watchdog_pings() + notifier.send_failures(), 1000U);
   EXPECT_GT(notifier.send_failures(), 0U);
   EXPECT_GT(box.counters().rx[static_cast<std::size_t>(proto::Msg::kSlaveState)], 19000U);
+  // The MAC path ran in the counted loop: states verified, commands verified
+  // at the nodes, the master keyed twice (at start and after its reboot).
+  EXPECT_EQ(box.counters().keyings[0], 2U);
+  EXPECT_EQ(box.counters().keyings[1], 1U);
+  EXPECT_GT(master_node.cmd_verified, 19000U);
+  EXPECT_GT(slave_node.cmd_verified, 19000U);
+  EXPECT_EQ(master_node.cmd_failed + slave_node.cmd_failed, 0U);
+  for (std::size_t l = 0; l < auth::kLinkCount; ++l) {
+    EXPECT_EQ(box.counters().auth_bad[l], 0U) << "link " << l;
+  }
   EXPECT_EQ(box.counters().rx_unknown, 40U * 200U);
   EXPECT_GT(bl.counters().rx_budget_hits[kBusMaster], 0U);
   EXPECT_EQ(console.stats().rx_frames, 40U);
