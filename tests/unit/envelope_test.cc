@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "box_keys_rig.h"
 #include "cutbox/box.h"
 #include "cutbox/core.h"
 #include "cutbox/envelope.h"
@@ -392,11 +393,16 @@ TEST(EnvelopeBoot, LoadErrorComesFirst) {
 // Two conforming nodes in memory: each cycle each sends one state answering the
 // last command it received (echo of its Cycle, Enabled as commanded, deadman
 // pressed, enabling chain closed, at rest). Every command the box sends is
-// decoded and kept.
+// decoded and kept. Issue 12: the box holds the TEST keys; the nodes send their
+// KEY_HELLO in the first cycle (no state before they are keyed), seal their
+// states and act on commands that verify; requests are sealed with the
+// console key.
 class Cell {
  public:
   Cell(const Params& p, std::uint16_t load_error, bool emulator)
-      : period_us_(p.loop.period_us), box_(p, load_error, config(emulator)) {}
+      : period_us_(p.loop.period_us), box_(p, load_error, keys_.attach(config(emulator))) {
+    console_.use_session(kSession);
+  }
 
   static BoxConfig config(bool emulator) {
     BoxConfig c;
@@ -417,22 +423,33 @@ class Cell {
     proto::encode_operator(o, op_counter_++, &f);
     f.iface = kBusMaster;
     f.timestamp_us = now_us_;
+    console_.seal_op(&f);
     rx_.push_back(f);
   }
 
   void cycle() {
-    send_state(proto::Msg::kMasterState, kBusMaster, master_, master_counter_++);
-    send_state(proto::Msg::kSlaveState, kBusSlave, slave_, slave_counter_++);
+    if (!hellos_sent_) {
+      rx_.push_back(master_link_.hello(kBusMaster));
+      rx_.push_back(slave_link_.hello(kBusSlave));
+      hellos_sent_ = true;
+    }
+    if (master_link_.keyed()) {
+      send_state(proto::Msg::kMasterState, kBusMaster, master_, master_counter_++);
+    }
+    if (slave_link_.keyed()) {
+      send_state(proto::Msg::kSlaveState, kBusSlave, slave_, slave_counter_++);
+    }
     const Box::TxBatch& tx = box_.step(now_us_, rx_.data(), rx_.size());
     rx_.clear();
     for (std::size_t i = 0; i < tx.count; ++i) {
       const proto::CanFrame& f = tx.frames[i];
+      // A node acts on a command only when it verifies under its key.
+      take(master_link_, f, &master_);
+      take(slave_link_, f, &slave_);
       proto::CommandView c;
       if (proto::decode_command(f, proto::Msg::kMasterCmd, &c) == proto::Integrity::kOk) {
-        master_ = Node{true, c.enable, c.cycle};
         master_cmds.push_back(c);
       } else if (proto::decode_command(f, proto::Msg::kSlaveCmd, &c) == proto::Integrity::kOk) {
-        slave_ = Node{true, c.enable, c.cycle};
         slave_cmds.push_back(c);
       }
       proto::StatusView s = status;
@@ -457,6 +474,14 @@ class Cell {
     std::uint32_t echo = 0;
   };
 
+  static void take(test::NodeLink& link, const proto::CanFrame& f, Node* n) {
+    const std::uint32_t verified = link.cmd_verified;
+    link.take(f);
+    if (link.cmd_verified != verified) {
+      *n = Node{true, link.last_cmd.enable, link.last_cmd.cycle};
+    }
+  }
+
   void send_state(proto::Msg which, std::uint8_t bus, const Node& n, std::uint8_t counter) {
     proto::StateView v;
     v.state.pose = which == proto::Msg::kMasterState ? Vec4(0.0, 0.0, 0.05, 0.0) : Vec4(0.0, 0.0, 0.01, 0.0);
@@ -468,11 +493,17 @@ class Cell {
     proto::encode_state(which, v, counter, &f);
     f.iface = bus;
     f.timestamp_us = now_us_;
+    (which == proto::Msg::kMasterState ? master_link_ : slave_link_).seal_state(&f);
     rx_.push_back(f);
   }
 
   std::uint32_t period_us_;
+  test::BoxKeys keys_;  // before the Box: its provider points into the ring
   Box box_;
+  test::NodeLink master_link_{auth::Link::kMaster, test::kMasterNonce};
+  test::NodeLink slave_link_{auth::Link::kSlave, test::kSlaveNonce};
+  test::ConsoleLink console_;
+  bool hellos_sent_ = false;
   std::uint64_t now_us_ = 1000000;
   std::vector<proto::CanFrame> rx_;
   Node master_;
