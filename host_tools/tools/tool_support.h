@@ -90,7 +90,10 @@ bool parse_double(const char* s, double lo, double hi, double* out) noexcept;
 /// "lie_enabled", "ignore_watchdog", "bad_crc", "frozen_counter", "wrong_echo", "no_free_run",
 /// "classic_frames", "short_frames", "flip_wrench_sign", "unwrapped_yaw", and
 /// the contract's: "resume_without_disable", "old_cycle", "no_wrench_bound",
-/// "no_limited_bit", "no_torque_bound", "safe_on_bad_frame", "bad_frame_talks").
+/// "no_limited_bit", "no_torque_bound", "safe_on_bad_frame", "bad_frame_talks";
+/// authentication, named as the conformance cases that catch them: "wrong_key"
+/// (NodeMisbehaviour::no_mac_check), "replayed_command" (keeps_old_key),
+/// "replayed_key_session" (any_key_session), "old_session" (reuses_nonce)).
 /// False with *error naming the unknown one.
 bool parse_misbehaviour(const std::string& list, sim::NodeMisbehaviour* out, std::string* error);
 /// Every misbehaviour name joined with '|'.
