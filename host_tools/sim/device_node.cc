@@ -200,6 +200,9 @@ void DeviceNode::reseal_state(proto::CanFrame* f) const noexcept {
   if (!keyed_) {
     return;
   }
+  const std::uint16_t crc = proto::e2e_crc(proto::message(state_msg_), f->data.data());  // intact first: decodable
+  f->data[0] = static_cast<std::uint8_t>(crc & 0xFFU);
+  f->data[1] = static_cast<std::uint8_t>(crc >> 8U);
   proto::StateView v;
   if (proto::decode_state(*f, state_msg_, &v) != proto::Integrity::kOk) {
     return;
