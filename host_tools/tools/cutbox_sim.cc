@@ -6,7 +6,7 @@
 //              [--watchdog-ms N] [--shape hold|line|bend|slant] [--depth-mm X] [--length-mm X]
 //              [--bad LIST] [--no-clay] [--seconds N] [--priority N] [--stats-json FILE]
 //              [--chain-open-after-ms N] [--force-limit N] [--torque-limit NM]
-//              [--force-rate-limit N_PER_S] [--torque-rate-limit NM_PER_S]
+//              [--force-rate-limit N_PER_S] [--torque-rate-limit NM_PER_S] [--keys PATH]
 //
 // The node logic is sim::DeviceNode (host_tools/sim/device_node.h): pure, fed
 // with CLOCK_MONOTONIC microseconds and the frames of SocketCanPort, physics at
@@ -51,9 +51,19 @@
 // --force-limit, --torque-limit, --force-rate-limit, --torque-rate-limit set
 // them (docs/device_contract.md).
 //
+// Authentication (docs/device_contract.md "Authentication"): the node's
+// long-term key is its link's (master or slave) in the key store --keys PATH
+// (drivers/key_store.h; owner-only, unless it is exactly the TEST store), by
+// default the fixed, public TEST keys (said once on stderr). It boots unkeyed,
+// sends KEY_HELLO until it adopts the box's KEY_SESSION, and draws its Nonces
+// from a seed read from getrandom at each start (a restarted simulator never
+// repeats a Nonce). Each adopted session and each re-key is printed (Session
+// and key ID, never a key).
+//
 // Exit: SIGTERM/SIGINT or --seconds: prints the counters (and writes
 // --stats-json), exit 0. Exit 1: the interface cannot be opened, the
-// parameters cannot be used. Exit 2: bad flags (usage on stderr).
+// parameters or the key store cannot be used (or it holds no key for the
+// role's link), getrandom fails. Exit 2: bad flags (usage on stderr).
 #include <algorithm>
 #include <array>
 #include <cerrno>
@@ -64,6 +74,8 @@
 #include <fstream>
 #include <memory>
 #include <string>
+
+#include <sys/random.h>
 
 #include "clock.h"
 #include "cutbox/box.h"
@@ -99,6 +111,7 @@ struct Options {
   std::uint32_t chain_open_after_ms = 0;  // 0: never on its own
   bool chain_open_after = false;
   cutbox::sim::NodeLimits limits;  // zero fields: the role's defaults
+  std::string keys_path;           // empty: the public TEST keys
 };
 
 // SIGUSR1: one more request to toggle the slave's enabling chain (the loop
@@ -126,7 +139,7 @@ void print_usage(std::FILE* out) {
                "                  [--watchdog-ms N] [--shape hold|line|bend|slant] [--depth-mm X] [--length-mm X]\n"
                "                  [--bad LIST] [--no-clay] [--seconds N] [--priority N] [--stats-json FILE]\n"
                "                  [--chain-open-after-ms N] [--force-limit N] [--torque-limit NM]\n"
-               "                  [--force-rate-limit N_PER_S] [--torque-rate-limit NM_PER_S]\n"
+               "                  [--force-rate-limit N_PER_S] [--torque-rate-limit NM_PER_S] [--keys PATH]\n"
                "  A device node on a CAN FD interface, as docs/device_contract.md specifies it.\n"
                "  --role master      the haptic master with a scripted operator holding the deadman; the\n"
                "                     operator cuts --shape each time the box reports ACTIVE\n"
@@ -141,6 +154,11 @@ void print_usage(std::FILE* out) {
                "  --length-mm X      master: cut length, each leg for bend (default 50)\n"
                "  --bad LIST         break the contract on purpose, comma-separated:\n"
                "                     %s\n"
+               "                     authentication (the conformance cases that catch them): wrong_key\n"
+               "                     (commands accepted whatever their MAC), replayed_command (the previous\n"
+               "                     session key still accepted after a re-key), replayed_key_session (any\n"
+               "                     authentic KEY_SESSION adopted, whatever its Nonce), old_session (re-keys\n"
+               "                     with the Nonce of its previous handshake)\n"
                "  --no-clay          slave: free air (no clay slab)\n"
                "  --seconds N        stop after N seconds (default: until SIGTERM/SIGINT)\n"
                "  --priority N       SCHED_FIFO priority 1..98 (default 0: SCHED_OTHER)\n"
@@ -154,6 +172,9 @@ void print_usage(std::FILE* out) {
                "                     slave 2000; 1..1000000 N/s)\n"
                "  --torque-rate-limit NM_PER_S  bound on the torque change per second (default: master 100,\n"
                "                     slave 200; 0.1..100000 Nm/s)\n"
+               "  --keys PATH        the link key store (cutbox-keys; owner-only unless it is exactly the TEST\n"
+               "                     store): the node uses its role's link key (default: the public TEST keys,\n"
+               "                     for virtual CAN and tests only)\n"
                "  SIGUSR1            slave: toggle the enabling chain (open: safe, ChainClosed = 0)\n",
                cutbox::tools::misbehaviour_names().c_str());
 }
@@ -195,7 +216,8 @@ int parse_args(int argc, char** argv, Options* o) {
                            "--force-limit",
                            "--torque-limit",
                            "--force-rate-limit",
-                           "--torque-rate-limit"};
+                           "--torque-rate-limit",
+                           "--keys"};
     if (std::none_of(std::begin(known), std::end(known), [&a](const char* k) { return a == k; })) {
       return usage_error("unknown argument '" + a + "'");
     }
@@ -267,6 +289,11 @@ int parse_args(int argc, char** argv, Options* o) {
       if (!parse_double(v, 0.1, 1e5, &o->limits.torque_rate_Nm_per_s)) {
         return usage_error(std::string("--torque-rate-limit wants 0.1..100000 Nm/s, got '") + v + "'");
       }
+    } else if (a == "--keys") {
+      o->keys_path = v;
+      if (o->keys_path.empty()) {
+        return usage_error("--keys wants a file");
+      }
     } else if (a == "--chain-open-after-ms") {
       if (!parse_u64(v, 0, 3600000, &n)) {
         return usage_error(std::string("--chain-open-after-ms wants 0..3600000 ms, got '") + v + "'");
@@ -318,6 +345,13 @@ std::string counters_json(const cutbox::sim::DeviceNode& node, const cutbox::Por
   field("rx_limited", c.rx_limited);
   field("tx_limited", c.tx_limited);
   field("enable_refused", c.enable_refused);
+  field("rx_bad_mac", c.rx_bad_mac);
+  field("rx_unkeyed", c.rx_unkeyed);
+  field("rx_key_ignored", c.rx_key_ignored);
+  field("tx_hellos", c.tx_hellos);
+  field("sessions_adopted", c.sessions_adopted);
+  field("rekeys", c.rekeys);
+  field("key_id", node.key_id());
   field("tx_failed", tx_failed);
   field("port_rx_frames", ps.rx_frames);
   field("port_rx_kernel_drops", ps.rx_kernel_drops);
@@ -350,6 +384,34 @@ int main(int argc, char** argv) {
   cfg.limits = opt.limits;
   const bool master = opt.role == NodeRole::kMaster;
 
+  // ---- the link key and the Nonce seed
+  cutbox::tools::LoadedKeys keys;
+  if (!cutbox::tools::load_keys(opt.keys_path, &keys, &err)) {
+    std::fprintf(stderr, "%s\ncutbox-sim: cannot use the key store; not starting\n", err.c_str());
+    return 1;
+  }
+  const cutbox::auth::Link link = master ? cutbox::auth::Link::kMaster : cutbox::auth::Link::kSlave;
+  if (!keys.store.link(link).present) {
+    std::fprintf(stderr, "cutbox-sim: %s holds no %s link key; not starting\n", opt.keys_path.c_str(),
+                 cutbox::link_name(link));
+    return 1;
+  }
+  const std::string keys_warning = cutbox::tools::test_keys_warning("cutbox-sim", keys);
+  if (!keys_warning.empty()) {
+    std::fprintf(stderr, "%s\n", keys_warning.c_str());
+  }
+  std::string key_fp;
+  {
+    cutbox::KeyRing ring(keys.store);
+    key_fp = ring.fingerprint_hex(link);
+  }
+  cfg.key = keys.store.link(link);
+  cutbox::auth::wipe(&keys.store, sizeof keys.store);
+  if (getrandom(&cfg.nonce_seed, sizeof cfg.nonce_seed, 0) != static_cast<ssize_t>(sizeof cfg.nonce_seed)) {
+    std::fprintf(stderr, "cutbox-sim: getrandom: %s; not starting\n", std::strerror(errno));
+    return 1;
+  }
+
   // ---- the node and its operator (the operator outlives the node)
   const cutbox::tools::Scene scene;
   cutbox::plant::ShapeParams sp;
@@ -371,6 +433,7 @@ int main(int argc, char** argv) {
   } else {
     node = std::make_unique<cutbox::sim::SlaveNode>(cfg, scene.slave, scene.clay, opt.clay, scene.slave_start);
   }
+  cutbox::auth::wipe(cfg.key.key.data(), cfg.key.key.size());  // the node holds it now
 
   // ---- real time first: mlockall and the stack prefault take tens of ms
   // under user-mode-linux; the socket is opened afterwards so that no command
@@ -394,12 +457,13 @@ int main(int argc, char** argv) {
     return 1;
   }
 
-  // ---- the socket: the role's command and BOX_STATUS
+  // ---- the socket: the role's command, BOX_STATUS and KEY_SESSION
   cutbox::SocketCanConfig pc;
   pc.ifname = opt.ifname;
   pc.bus_index = master ? cutbox::kBusMaster : cutbox::kBusSlave;
-  pc.rx_ids = {master ? cutbox::proto::kIdMasterCmd : cutbox::proto::kIdSlaveCmd, cutbox::proto::kIdBoxStatus};
-  pc.rx_id_count = 2;
+  pc.rx_ids = {master ? cutbox::proto::kIdMasterCmd : cutbox::proto::kIdSlaveCmd, cutbox::proto::kIdBoxStatus,
+               cutbox::proto::kIdKeySession};
+  pc.rx_id_count = 3;
   pc.error_frames = false;
   cutbox::SocketCanPort port(pc);
   if (!port.open(&err)) {
@@ -417,11 +481,14 @@ int main(int argc, char** argv) {
     std::snprintf(what, sizeof what, "%s", opt.clay ? "clay slab" : "free air");
   }
   const cutbox::sim::NodeLimits& lim = node->limits();
-  std::printf("cutbox-sim: %s on %s: period %" PRIu64
-              " us, node watchdog %u ms, limits %.3g N, %.3g Nm, %.4g N/s, %.4g Nm/s, %s; parameters: %s%s%s\n",
-              master ? "master" : "slave", opt.ifname.c_str(), period_us, watchdog_ms, lim.force_N, lim.torque_Nm,
-              lim.force_rate_N_per_s, lim.torque_rate_Nm_per_s, what, lp.note.c_str(),
-              opt.bad_text.empty() ? "" : "; MISBEHAVING: ", opt.bad_text.c_str());
+  std::printf(
+      "cutbox-sim: %s on %s: period %" PRIu64
+      " us, node watchdog %u ms, limits %.3g N, %.3g Nm, %.4g N/s, %.4g Nm/s, %s; parameters: %s; %s link key ID "
+      "%u (fingerprint %s) from %s%s%s\n",
+      master ? "master" : "slave", opt.ifname.c_str(), period_us, watchdog_ms, lim.force_N, lim.torque_Nm,
+      lim.force_rate_N_per_s, lim.torque_rate_Nm_per_s, what, lp.note.c_str(), cutbox::link_name(link), node->key_id(),
+      key_fp.c_str(), opt.keys_path.empty() ? "the public TEST keys" : opt.keys_path.c_str(),
+      opt.bad_text.empty() ? "" : "; MISBEHAVING: ", opt.bad_text.c_str());
   std::fflush(stdout);
 
   // ---- the loop
@@ -474,6 +541,24 @@ int main(int argc, char** argv) {
                 st != nullptr ? st->cycle : 0U);
     std::fflush(stdout);
   };
+  // Each adopted KEY_SESSION and each re-key, once (Session and key ID: never a key).
+  std::uint32_t adopted_seen = 0;
+  std::uint32_t rekeys_seen = 0;
+  const auto report_keying = [&]() {
+    const cutbox::sim::NodeCounters& kc = node->counters();
+    if (kc.rekeys != rekeys_seen) {
+      rekeys_seen = kc.rekeys;
+      std::printf("cutbox-sim: %s: node watchdog: re-keying (KEY_HELLO with a fresh Nonce, re-key %u)\n",
+                  master ? "master" : "slave", rekeys_seen);
+      std::fflush(stdout);
+    }
+    if (kc.sessions_adopted != adopted_seen) {
+      adopted_seen = kc.sessions_adopted;
+      std::printf("cutbox-sim: %s: KEY_SESSION adopted (Session %016" PRIx64 ", key ID %u, CycleHi %u; session %u)\n",
+                  master ? "master" : "slave", node->session(), node->key_id(), node->cycle_hi(), adopted_seen);
+      std::fflush(stdout);
+    }
+  };
   const volatile std::sig_atomic_t* stop = cutbox::stop_flag();
   while (*stop == 0) {
     clock.sleep_until_us(std::min(next, t_stop));
@@ -510,6 +595,7 @@ int main(int argc, char** argv) {
     } while (n == rx.size());
     max_batch = std::max(max_batch, batch);
     node->advance_to(now);
+    report_keying();
     if (!master) {
       const std::sig_atomic_t toggles = g_chain_toggles;
       for (; toggles_seen != toggles; ++toggles_seen) {
@@ -565,7 +651,8 @@ int main(int argc, char** argv) {
   std::printf(
       "cutbox-sim: %s on %s stopped (%s) after %.1f s: commands valid %u, stale %u, bad %u, old Cycle %u, "
       "not-available %u, Enable = 1 refused (latched safe) %u, bounded %u; answers %u, free-running %u; "
-      "BOX_STATUS %u; watchdog trips %u; "
+      "BOX_STATUS %u; watchdog trips %u; MAC failures %u, unkeyed %u, KEY_SESSION adopted %u, ignored %u, "
+      "KEY_HELLO %u, re-keys %u; "
       "send failures %" PRIu64 ", kernel rx drops %" PRIu64 "; %" PRIu64
       " wake-ups, longest gap %.1f ms "
       "(at %.1f s), longest command wait %.1f ms, most commands in one wake-up %" PRIu64
@@ -573,9 +660,10 @@ int main(int argc, char** argv) {
       "%" PRIu64 " frames dropped at boot%s\n",
       master ? "master" : "slave", opt.ifname.c_str(), *stop != 0 ? "signal" : "time limit", run_s, c.rx_valid,
       c.rx_stale, c.rx_bad, c.rx_old_cycle, c.rx_invalid_value, c.enable_refused, c.rx_limited, c.tx_answers,
-      c.tx_free_run, c.rx_status, c.watchdog_trips, tx_failed, ps.rx_kernel_drops, wakes,
-      static_cast<double>(max_gap_us) * 1e-3, static_cast<double>(max_gap_at_us) * 1e-6,
-      static_cast<double>(max_read_delay_us) * 1e-3, max_batch, dropped_at_boot,
+      c.tx_free_run, c.rx_status, c.watchdog_trips, c.rx_bad_mac, c.rx_unkeyed, c.sessions_adopted, c.rx_key_ignored,
+      c.tx_hellos, c.rekeys, tx_failed, ps.rx_kernel_drops, wakes, static_cast<double>(max_gap_us) * 1e-3,
+      static_cast<double>(max_gap_at_us) * 1e-6, static_cast<double>(max_read_delay_us) * 1e-3, max_batch,
+      dropped_at_boot,
       master ? ("; shapes started " + std::to_string(shape.starts())).c_str()
              : (std::string("; enabling chain ") + (node->chain_closed() ? "closed" : "open") + " (" +
                 std::to_string(chain_changes) + " changes)")
