@@ -17,11 +17,12 @@ option(CUTBOX_FUZZ "Build the libFuzzer targets (clang only)" OFF)
 set(cutbox_fuzz_targets frame param_image box)
 set(cutbox_fuzz_libs_frame cutbox_firmware)
 set(cutbox_fuzz_libs_param_image cutbox_firmware cutbox_drivers)
-set(cutbox_fuzz_libs_box cutbox_firmware)
+# box: the TEST keys and Nettle's CMAC (issue 12: the box verifies and seals frames).
+set(cutbox_fuzz_libs_box cutbox_firmware cutbox_drivers)
 
 foreach(t ${cutbox_fuzz_targets})
   add_executable(fuzz_${t}_regress fuzz_${t}.cc regress_main.cc)
-  target_include_directories(fuzz_${t}_regress PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_include_directories(fuzz_${t}_regress PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests/unit)
   target_link_libraries(fuzz_${t}_regress PRIVATE ${cutbox_fuzz_libs_${t}} cutbox_warnings)
   add_test(NAME fuzz_${t}_corpus
            COMMAND fuzz_${t}_regress ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})
@@ -40,9 +41,13 @@ if(CUTBOX_FUZZ)
   # the fuzz build needs nothing of SocketCAN.
   set(cutbox_fuzz_libs_param_image cutbox_firmware)
   set(cutbox_fuzz_srcs_param_image ${PROJECT_SOURCE_DIR}/drivers/param_store.cc)
+  # The box: the key store and Nettle's CMAC only.
+  set(cutbox_fuzz_libs_box cutbox_firmware PkgConfig::NETTLE)
+  set(cutbox_fuzz_srcs_box ${PROJECT_SOURCE_DIR}/drivers/key_store.cc ${PROJECT_SOURCE_DIR}/drivers/mac_nettle.cc)
   foreach(t ${cutbox_fuzz_targets})
     add_executable(fuzz_${t} fuzz_${t}.cc ${cutbox_fuzz_srcs_${t}})
-    target_include_directories(fuzz_${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/drivers)
+    target_include_directories(fuzz_${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/drivers
+                               ${PROJECT_SOURCE_DIR}/tests/unit)
     target_compile_options(fuzz_${t} PRIVATE -fsanitize=fuzzer,address,undefined)
     target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer,address,undefined)
     target_link_libraries(fuzz_${t} PRIVATE ${cutbox_fuzz_libs_${t}} cutbox_warnings)

@@ -94,14 +94,18 @@ def box_seeds(out):
             n -= k
         return b
 
-    def op_frame(request, mode=0, console=0, step=1, wrong_session=False, iface=None, stale=False, seq=None):
+    def op_frame(request, mode=0, console=0, step=1, wrong_session=False, iface=None, stale=False, seq=None,
+                 mac=None):
         # step 0 the same Seq, 1..4 +step, 5 +seq_window, 6 +seq_window+1, 7 `seq` (16 bits)
-        assert not (wrong_session and stale)
+        # mac (variant 2): 0 the console key, 1 a wrong key, 2 none, 3 another Session's console key
+        assert [wrong_session, stale, mac is not None].count(True) <= 1
         kind = 0 | (console << 3) | (0x60 if wrong_session else 0) | (0x20 if stale else 0)
+        kind |= 0x40 if mac is not None else 0
         kind |= 0x80 if iface is not None else 0
         step = 7 if seq is not None else step
         b = [kind] + ([iface] if iface is not None else []) + [request | (mode << 3) | (step << 5)]
-        return b + (list(struct.pack("<H", seq)) if seq is not None else [])
+        b += list(struct.pack("<H", seq)) if seq is not None else []
+        return b + ([mac] if mac is not None else [])
 
     def op(request, mode=0, ctl=NODES, **kw):
         return [ctl | (1 << 5), 0] + op_frame(request, mode, **kw)
@@ -110,19 +114,22 @@ def box_seeds(out):
         assert 1 <= len(frames) <= 7
         return [ctl | (len(frames) << 5), rep] + [b for f in frames for b in f]
 
-    def raw(index, iface=0, data=None, fix_crc=True, length=None):
-        # Raw frame: ID kIds[index], on `iface`, the message's length (or `length`).
+    def raw(index, iface=0, data=None, fix_crc=True, length=None, mac=0):
+        # Raw frame: ID kIds[index], on `iface`, the message's length (or `length`);
+        # with fix_crc, mac 0 its sender's key, 1 a wrong key, 2 zeros, 3 as it is.
         s_ = index | (iface << 4) | (0x40 if length is None else 0)
         n = LENS[index] if length is None else length
         payload = list(data) if data is not None else [0] * n
-        return [1 | (0x08 if fix_crc else 0), s_] + ([] if length is None else [length]) + payload
+        return [1 | (0x08 if fix_crc else 0) | (mac << 4), s_] + ([] if length is None else [length]) + payload
 
     def perturb(sel, value, ctl=NODES, rep=0):
         return [ctl, 0x40 | rep, sel] + list(struct.pack("<I", value & 0xFFFFFFFF))
 
-    def flags(slave, enabled=0, chain_open=False, limited=False, echo=0, fault=False):
+    def flags(slave, enabled=0, chain_open=False, limited=False, echo=0, fault=False, mac=0, reboot=False):
+        # mac: the model seals its states with 0 its key, 1 a wrong key, 2 nothing; reboot: a fresh Nonce
         sel = (1 if slave else 0) | (3 << 1)
         v = (1 if fault else 0) | (enabled << 1) | (8 if chain_open else 0) | (16 if limited else 0)
+        v |= (mac << 5) | (0x80 if reboot else 0)
         v |= (echo & 0xFF) << 16
         return sel, v
 
@@ -221,6 +228,72 @@ def box_seeds(out):
     write(out, "box", "active_bus_error_overruns", [0] + b)
     rng = random.Random(66)
     write(out, "box", "random", [rng.randrange(256) for _ in range(400)])
+
+    # --- issue 12: authentication. The node models key through KEY_HELLO in the
+    # first cycle (the harness); these seeds attack it.
+    NO_PROVIDER, NO_CONSOLE_KEY, NEAR_WRAP = 0x20, 0x40, 0x80
+    WRONG_KEY, NO_MAC, TAMPERED = 1, 2, 3
+
+    def forged(slave=False, n=1, more=()):
+        # Each cycle, just after the node's real state, a copy with the next
+        # counter (the one its next real state carries) sealed with a wrong key.
+        kind = 2 | (0x08 if slave else 0) | (WRONG_KEY << 4)
+        return [b for _ in range(n) for b in extras([[kind, 1]] + list(more))]
+    # A forged MASTER_STATE before each real one: in IDLE engage is refused
+    # (REFUSED_AUTH); after block_hold_ms it engages; in ACTIVE: MASTER_AUTH.
+    write(out, "box", "auth_forged_master_state",
+          [0] + idle(30) + forged(n=20) + forged(more=[op_frame(1, 1)]) + idle(1200) + op(1, 1) + idle(700) +
+          forged(n=3) + idle(20))
+    # The same for the slave's pose: SLAVE_AUTH in ACTIVE.
+    write(out, "box", "auth_forged_slave_pose",
+          [0] + engage(2) + forged(slave=True, n=3) + idle(20))
+    # Forged requests for this Session: a wrong key, no MAC, another Session's
+    # console key (refused, not consumed); then the right one engages; in
+    # ACTIVE a DISENGAGE with a wrong MAC is honoured, and a tampered twin.
+    write(out, "box", "auth_forged_requests",
+          [0] + idle(30) + op(1, 1, mac=WRONG_KEY) + idle(5) + op(1, 1, step=0, mac=NO_MAC) + idle(5) +
+          op(1, 1, step=0, mac=3) + idle(5) + op(1, 1, step=0) + idle(700) + op(2, mac=WRONG_KEY) + idle(20) +
+          engage(1) + extras([[6 | (TAMPERED << 4), 20, 0x01], [3 | (NO_MAC << 4), 5, 0, 0, 0, 0]]) + idle(20))
+    # The slave reboots in ACTIVE (a fresh Nonce): silent, SLAVE_TIMEOUT; its
+    # KEY_HELLO is answered in FAULT, it keys again; deadman released, reset,
+    # engage again.
+    sel, v = flags(True, reboot=True)
+    write(out, "box", "auth_node_reboot_fault_reset",
+          [0] + engage(1) + perturb(sel, v) + idle(40) + [0x03, 9] + op(3, ctl=0x03) + [0x03, 9] + idle(10) +
+          op(1, 3) + idle(700))
+    # A master with the wrong key: not yet keyed within keying_ms, then MAC
+    # failures (engage refused); then its own key again (a reboot re-keys it).
+    sel, v = flags(False, mac=WRONG_KEY)
+    sel2, v2 = flags(False, reboot=True)
+    write(out, "box", "auth_wrong_key_node",
+          [0] + perturb(sel, v) + idle(300) + op(1, 1) + idle(5) + perturb(sel2, v2) + idle(1300) + op(1, 1) +
+          idle(700))
+    # KEY_HELLOs of their own: the nodes' links are live in IDLE (refused), a
+    # console's (answered), a wrong key (not answered), on the wrong bus; then
+    # the master silent, a replayed hello with another Nonce takes the link in
+    # FAULT, the master model re-keys on its watchdog; no KEY_SESSION in ACTIVE.
+    nonce = lambda x: [0, 0, 0, 0] + list(struct.pack("<Q", x)) + [0] * 12
+    write(out, "box", "auth_key_hellos",
+          [0] + idle(30) + extras([raw(7, data=nonce(0x1111)), raw(8, iface=1, data=nonce(0x2222)),
+                                   raw(9, data=nonce(0x3333)), raw(7, data=nonce(0x4444), mac=WRONG_KEY),
+                                   raw(8, iface=0, data=nonce(0x5555))]) +
+          engage(1) + extras([raw(7, data=nonce(0x6666)), raw(9, data=nonce(0x7777))]) + idle(10) +
+          [0x03, 9] + op(3, ctl=0x03) + [0x02, 20] + extras([raw(7, data=nonce(0x8888))], ctl=0x02) + idle(200) +
+          op(3) + idle(30))
+    # Raw states with their CRC fixed: sealed with the node's key (garbage
+    # values past the MAC), a wrong key, zeros, as they are.
+    rng = random.Random(12)
+    rnd = lambda n: [rng.randrange(256) for _ in range(n)]
+    write(out, "box", "auth_raw_macs",
+          [0] + idle(30) + extras([raw(2, data=rnd(64), mac=m) for m in range(4)] + [raw(3, iface=1, data=rnd(64))]) +
+          idle(10) + op(1, 1) + idle(1150) + op(1, 1) + idle(700) +
+          extras([raw(3, iface=1, data=rnd(64), mac=m) for m in range(4)]) + idle(20))
+    # No MacProvider: nothing verifies, the box never engages.
+    write(out, "box", "auth_no_provider", [NO_PROVIDER] + engage(1) + op(2) + idle(20))
+    # No console key: no request verifies (engage refused), a DISENGAGE still goes through.
+    write(out, "box", "auth_no_console_key", [NO_CONSOLE_KEY | TRACE] + engage(2) + op(2, mac=NO_MAC) + idle(20))
+    # The 32-bit Cycle wrap inside ACTIVE: commands, states, status keep verifying.
+    write(out, "box", "auth_cycle_wrap", [NEAR_WRAP] + engage(3) + op(2, step=2) + idle(20))
 
 
 def main():
