@@ -125,6 +125,10 @@ void Box::take_key_hello(std::size_t msg, const CanFrame& f, std::uint64_t now_u
     return;
   }
   LinkAuth& a = link_[li];
+  if (a.answered_any && now_us - a.answered_us < kKeySessionGapUs) {
+    counters_.hello_refused[li] = sat_add(counters_.hello_refused[li], 1);  // answered within the gap already
+    return;
+  }
   if (l != auth::Link::kConsole && !(a.keyed && h.nonce == a.nonce)) {
     if (a.keyed && link_live(l, now_us)) {
       // A keyed node that keeps talking does not ask again: an old KEY_HELLO
@@ -144,6 +148,8 @@ void Box::take_key_hello(std::size_t msg, const CanFrame& f, std::uint64_t now_u
     a.nonce = h.nonce;  // the console's key is per Session; its answer just echoes its Nonce
   }
   a.answer = true;
+  a.answered_any = true;
+  a.answered_us = now_us;
 }
 
 void Box::emit_key_sessions() noexcept {

@@ -82,6 +82,9 @@ class Box {
   static constexpr std::size_t kRxBudgetPerBus = 64;
   /// Master, slave and console buses (the trace interface is never read).
   static constexpr std::size_t kMaxRxPerCycle = 3 * kRxBudgetPerBus;
+  /// At most one KEY_SESSION per link per this many us (a node sends KEY_HELLO
+  /// every 10 ms): a replayed KEY_HELLO stream is not amplified onto the bus.
+  static constexpr std::uint64_t kKeySessionGapUs = 10000;
   /// 2 commands + 3 status + 1 trace + 3 KEY_SESSION.
   static constexpr std::size_t kMaxTxPerCycle = 10;
 
@@ -135,6 +138,8 @@ class Box {
     bool verified_any = false;
     std::uint64_t verified_us = 0;  ///< last frame of the link whose MAC verified
     bool answer = false;            ///< a KEY_SESSION is due this cycle
+    bool answered_any = false;
+    std::uint64_t answered_us = 0;  ///< the last KEY_SESSION sent (rate bound)
   };
   E2eVerdict judge(std::size_t msg, const proto::CanFrame& f, bool stalled) noexcept;
   E2eVerdict authenticate_state(std::size_t msg, const proto::CanFrame& f, std::uint32_t echo_cycle,
