@@ -9,6 +9,7 @@
 #include <cstring>
 #include <string>
 
+#include "cutbox/box.h"
 #include "cutbox/params_generated.h"
 #include "params/param_source.h"
 #include "tools/bus_load.h"
@@ -99,6 +100,24 @@ void print_report(const busload::LoadConfig& cfg, const busload::LoadReport& r) 
           "\n  load %.2f %%: outside the control budget (own interface, or decimate: "
           "on the master bus it would add %.2f %%)\n",
           bus.load * 100.0, bus.load * 100.0);
+    }
+  }
+  // The key handshake, outside ENGAGE/ACTIVE only: a node re-keying (its watchdog
+  // expired) sends KEY_HELLO every 10 ms on top of its free-running states, and
+  // the box answers a link at most once per Box::kKeySessionGapUs.
+  const auto pct = [&cfg](proto::Msg m, double hz) {
+    return busload::frame_time_us(busload::fd_frame_bits(proto::message(m).len), cfg.arb_bps, cfg.data_bps) * hz * 1e-4;
+  };
+  const double session_hz = 1e6 / static_cast<double>(Box::kKeySessionGapUs);
+  const int nodes_per_bus = cfg.shared ? 2 : 1;
+  const double keying =
+      nodes_per_bus * (pct(proto::Msg::kKeyHelloMaster, 100.0) + pct(proto::Msg::kKeySession, session_hz));
+  for (const busload::BusLoad& bus : r.buses) {
+    if (bus.budget > 0.0) {
+      std::printf(
+          "bus %-7s outside ENGAGE/ACTIVE, %s re-keying: + KEY_HELLO 100 Hz + KEY_SESSION %.0f Hz = %.2f %% "
+          "(%.2f %%; the control budget is for ENGAGE/ACTIVE, where no handshake frame is sent)\n",
+          bus.name.c_str(), cfg.shared ? "both nodes" : "its node", session_hz, keying, bus.load * 100.0 + keying);
     }
   }
   std::printf("verdict: %s\n", r.ok() ? "within budget" : "OVER BUDGET");
