@@ -507,8 +507,9 @@ TEST(BoxAuthHandshake, KeySessionIsNeverSentInEngageOrActive) {
     c.iface = r.box.console_iface();
     return std::vector<CanFrame>{r.nodes.master_link.hello(kBusMaster), r.nodes.slave_link.hello(kBusSlave), c};
   };
-  r.step_good();
-  r.step_good();
+  for (int i = 0; i < 12; ++i) {
+    r.step_good();  // past Box::kKeySessionGapUs after the handshake's answers
+  }
   // Control: in IDLE the nodes' KEY_HELLOs (their current Nonce: nothing
   // changes) and a console's are answered.
   const Box::TxBatch& idle = r.step_good(hellos());
@@ -530,6 +531,29 @@ TEST(BoxAuthHandshake, KeySessionIsNeverSentInEngageOrActive) {
   EXPECT_EQ(active, 50);
   EXPECT_EQ(r.box.counters().hello_refused[kM], refused + static_cast<std::uint32_t>(engage + active));
   EXPECT_EQ(r.box.counters().keyings[kM], 1U);
+  EXPECT_EQ(r.nodes.master_link.cmd_failed, 0U);
+}
+
+TEST(BoxAuthHandshake, AReplayedKeyHelloStreamIsAnsweredAtMostOncePerLinkPerGap) {
+  BoxRig r;
+  for (int i = 0; i < 12; ++i) {
+    r.step_good();
+  }
+  // The master's own KEY_HELLO (its current Nonce) replayed every cycle, and
+  // a stream of hellos of earlier boots: one KEY_SESSION per link per
+  // Box::kKeySessionGapUs at most, never one per hello.
+  const CanFrame own = r.nodes.master_link.hello(kBusMaster);
+  const Params& p = r.box.core().params();
+  const auto gap_cycles = static_cast<int>(Box::kKeySessionGapUs / p.loop.period_us);
+  ASSERT_GE(gap_cycles, 2);
+  const int cycles = 5 * gap_cycles;
+  std::size_t sessions = 0;
+  for (int i = 0; i < cycles; ++i) {
+    NodeLink earlier(kMasterLink, 0xE000U + static_cast<std::uint64_t>(i));
+    sessions += count_id(r.step_good({own, own, earlier.hello(kBusMaster)}), proto::kIdKeySession);
+  }
+  EXPECT_EQ(sessions, 5U);
+  EXPECT_EQ(r.box.counters().keyings[kM], 1U) << "the live link kept its key";
   EXPECT_EQ(r.nodes.master_link.cmd_failed, 0U);
 }
 
