@@ -4,7 +4,12 @@ INSIDE the vcan harness, called by tests/vcan/bus_requests_test.sh while the box
 and both simulators run (the route's profile):
 
     bus_requests.py session BIN_DIR RUN_DIR --period-us N --block-hold-ms N
+    bus_requests.py auth    BIN_DIR RUN_DIR --period-us N --block-hold-ms N --auth-window N
     bus_requests.py restart BIN_DIR RUN_DIR --period-us N    (after the box was restarted)
+
+Requests a test makes as a console are sealed under the console key of this
+boot's Session (the public TEST keys: v2frames.request); the ones it forges on
+purpose are not (MAC 0) or are sealed under a wrong key.
 
 session:
   a. OPERATOR_CMD ENGAGE with this boot's Session and a new Seq, sent on the slave
@@ -20,6 +25,20 @@ session:
      foreign sender (ForeignId 0x100) and refuses an engage
      (REFUSED_FOREIGN_SENDER) for block_hold_ms, then takes one; while ACTIVE:
      FAULT(FOREIGN_SENDER, sub-code 0x100); reset after the hold.
+auth (issue 12, the attacks on the daemon; the same boot):
+  h1. a forged ENGAGE (this boot's Session, a new Seq, MAC 0; then sealed under
+      a wrong console key): REFUSED_AUTH, IDLE, the Seq not consumed,
+      AuthBadConsole (page 1) +6; the same Seq sealed properly then engages;
+  h2. a DISENGAGE with a wrong MAC while ACTIVE: honoured (IDLE, DISENGAGED),
+      AuthBadConsole +3, the Seq unchanged;
+  h3. a forged MASTER_STATE sent on every MASTER_CMD the box sends (python-can,
+      racing the real master: the box's Cycle as EchoCycle, the real master's
+      last counter + 1, a valid CRC, sealed under a wrong key): in IDLE the real
+      frames stay fresh (MasterEchoFresh, no ABSENT, E2eBadTotal +0) while
+      AuthBadMaster counts the forgeries, and an engage is REFUSED_AUTH; once
+      it stops the block ends and the box engages; started again while ACTIVE:
+      FAULT(MASTER_AUTH) a few cycles after the first forged frame's command
+      (the second failure read; the forger's latency aside); then RESET to IDLE.
 restart (a new boot, a new Session):
   c2. the captured engage frames replayed: refused (REFUSED_SESSION, not
      consumed), the box stays IDLE.
@@ -35,6 +54,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 import time
 
 import v2frames as v2
@@ -43,6 +63,9 @@ R = v2.Report("bus_requests")
 CODEC = v2.Codec()
 ID_OP = CODEC.can_id("OPERATOR_CMD")
 ID_MASTER_CMD = CODEC.can_id("MASTER_CMD")
+ID_MASTER_STATE = CODEC.can_id("MASTER_STATE")
+# Keys an attacker might hold: anything but the link's (here: the TEST keys with every byte changed).
+WRONG = {n: bytes(b ^ 0xA5 for b in k) for n, k in v2.TEST_KEYS.items()}
 EV = lambda name: CODEC.value_of("BOX_STATUS", "Event", name)  # noqa: E731
 FAULT = lambda name: CODEC.value_of("BOX_STATUS", "FaultCode", name)  # noqa: E731
 ST = {n: v for v, n in v2.STATES.items()}
@@ -113,7 +136,7 @@ def wrong_bus(box: Box):
     valid0 = int(p1["SeqValid"]) & 1
     seq = (int(p1["Seq0"]) + 1) & 0xFFFF if valid0 else 1000
     wrong0 = int(p0["RxWrongBus"])
-    frames = [CODEC.operator("ENGAGE", "T", console=0, seq=seq, session=session, counter=0xC0 + k) for k in range(3)]
+    frames = [CODEC.request("ENGAGE", session, "T", console=0, seq=seq, counter=0xC0 + k) for k in range(3)]
     for f in frames:
         box.send("vcan1", ID_OP, f)
     seen = box.collect(60)
@@ -162,7 +185,7 @@ def reused_seq(box: Box) -> dict:
     # DISENGAGE reusing the engage's Seq (already consumed): honoured, the Seq does not move.
     c0 = int(box.now()["Cycle"])
     for k in range(3):
-        box.send("vcan0", ID_OP, CODEC.operator("DISENGAGE", console=0, seq=seq, session=session, counter=0xD0 + k))
+        box.send("vcan0", ID_OP, CODEC.request("DISENGAGE", session, console=0, seq=seq, counter=0xD0 + k))
     seen = box.collect(60, until=lambda f: f["Page"] == 0 and int(f["State"]) == ST["IDLE"])
     last = seen[-1] if seen else None
     ok = last is not None and last["Page"] == 0 and int(last["State"]) == ST["IDLE"]
@@ -192,7 +215,7 @@ def reused_seq(box: Box) -> dict:
 
 # ----------------------------------------------------------------- e
 
-MARK = 0xF0F0F0F0  # MacLo of the injected MASTER_CMD: the box sends MAC 0 (no authentication yet)
+MARK = 0xF0F0F0F0  # MacLo of the injected MASTER_CMD (the box's own carry a real MAC: 2^-32 to collide)
 
 
 def cansend_master_cmd(cycle: int) -> int:
@@ -283,6 +306,216 @@ def foreign_sender(box: Box):
     R.check(reset_until_idle(box), "e: reset to IDLE after the hold")
 
 
+# ----------------------------------------------------------------- h (issue 12)
+
+def forged_engage(box: Box) -> bool:
+    """h1: a forged ENGAGE (MAC 0, then a wrong console key) and the positive control. True when ACTIVE after it."""
+    p1 = box.page(1)
+    if not R.check(p1 is not None, "h1: BOX_STATUS page 1"):
+        return False
+    session = v2.session_of(p1)
+    valid0 = int(p1["SeqValid"]) & 1
+    seq = (int(p1["Seq0"]) + 1) & 0xFFFF if valid0 else 2000
+    bad0 = int(p1["AuthBadConsole"])
+    c0 = int(box.now()["Cycle"])
+    unsealed = [CODEC.operator("ENGAGE", "T", console=0, seq=seq, session=session, counter=0xE0 + k) for k in range(3)]
+    wrong_key = [CODEC.operator("ENGAGE", "T", console=0, seq=seq, session=session, counter=0xE3 + k,
+                                key=v2.console_key(session, WRONG["console"])) for k in range(3)]
+    # Two groups of three, a few cycles apart (the box takes at most kMaxRequestsPerCycle requests a cycle).
+    for f in unsealed:
+        box.send("vcan0", ID_OP, f)
+    box.collect(3)
+    for f in wrong_key:
+        box.send("vcan0", ID_OP, f)
+    seen = box.collect(60, until=lambda f: f["Page"] == 0 and int(f["Event"]) == EV("REFUSED_AUTH"))
+    last = seen[-1] if seen and seen[-1]["Page"] == 0 else None
+    ok = last is not None and int(last["Event"]) == EV("REFUSED_AUTH")
+    R.check(ok and int(last["State"]) == ST["IDLE"],
+            f"h1: a forged ENGAGE (this boot's Session, Seq {seq}, MAC 0 x3, a wrong console key x3): event "
+            f"{ev_name(last['Event']) if last else '?'} (want REFUSED_AUTH), state "
+            f"{v2.STATES.get(int(last['State']), '?') if last else '?'}")
+    if ok:
+        R.measure(f"h1: forged ENGAGE: REFUSED_AUTH {cyc(last['Cycle'], c0)} cycles after the frames were sent")
+    seen = box.collect(40)
+    states = sorted({v2.STATES.get(int(f["State"]), "?") for f in page0s(seen)})
+    R.check(states == ["IDLE"], f"h1: ... and the box stays IDLE (states {states} over 40 cycles)")
+    p1 = box.page(1, after=2)
+    d_bad = int(p1["AuthBadConsole"]) - bad0 if p1 else -1
+    R.check(p1 is not None and (int(p1["SeqValid"]) & 1) == valid0 and (not valid0 or int(p1["Seq0"]) == (seq - 1) & 0xFFFF),
+            f"h1: the forged Seq {seq} was not consumed (page 1 Seq0 {int(p1['Seq0']) if p1 else '?'}, valid "
+            f"{int(p1['SeqValid']) & 1 if p1 else '?'})")
+    R.check(d_bad == 6, f"h1: AuthBadConsole on page 1 +{d_bad} (want +6: every forged frame counted)")
+    # The positive control: the same Seq, sealed under the console key: engages.
+    c0 = int(box.now()["Cycle"])
+    for k in range(3):
+        box.send("vcan0", ID_OP, CODEC.request("ENGAGE", session, "T", console=0, seq=seq, counter=0xE6 + k))
+    seen = box.collect(400, until=lambda f: f["Page"] == 0 and int(f["State"]) == ST["ACTIVE"])
+    ok = bool(seen) and seen[-1]["Page"] == 0 and int(seen[-1]["State"]) == ST["ACTIVE"]
+    R.check(ok, f"h1: the same Seq {seq} sealed under the console key engages: "
+            f"{v2.STATES.get(int(seen[-1]['State']), '?') if seen else 'no status'}")
+    if ok:
+        R.measure(f"h1: positive control: ACTIVE {cyc(seen[-1]['Cycle'], c0)} cycles after the sealed ENGAGE")
+    return ok
+
+
+def forged_disengage(box: Box):
+    """h2: while ACTIVE, a DISENGAGE with a wrong MAC (MAC 0) and a new Seq: honoured, not consumed."""
+    p1 = box.page(1, after=2)
+    if not R.check(p1 is not None and int(box.now()["State"]) == ST["ACTIVE"], "h2: ACTIVE, page 1 read"):
+        return
+    session, seq0, bad0 = v2.session_of(p1), int(p1["Seq0"]), int(p1["AuthBadConsole"])
+    c0 = int(box.now()["Cycle"])
+    for k in range(3):
+        box.send("vcan0", ID_OP, CODEC.operator("DISENGAGE", console=0, seq=seq0 + 1, session=session,
+                                                counter=0xEA + k))
+    seen = box.collect(60, until=lambda f: f["Page"] == 0 and int(f["State"]) == ST["IDLE"])
+    last = seen[-1] if seen and seen[-1]["Page"] == 0 else None
+    ok = last is not None and int(last["State"]) == ST["IDLE"]
+    R.check(ok and int(last["Event"]) == EV("DISENGAGED") and int(last["FaultCode"]) == 0,
+            f"h2: a DISENGAGE with a wrong MAC (MAC 0) while ACTIVE: honoured, state "
+            f"{v2.STATES.get(int(last['State']), '?') if last else '?'}, event {ev_name(last['Event']) if ok else '?'}")
+    if ok:
+        R.measure(f"h2: wrong-MAC DISENGAGE: IDLE {cyc(last['Cycle'], c0)} cycles after it was sent")
+    p1 = box.page(1, after=2)
+    d_bad = int(p1["AuthBadConsole"]) - bad0 if p1 else -1
+    R.check(p1 is not None and int(p1["Seq0"]) == seq0,
+            f"h2: its Seq {seq0 + 1} not consumed (Seq0 {int(p1['Seq0']) if p1 else '?'}, was {seq0})")
+    R.check(d_bad == 3, f"h2: AuthBadConsole +{d_bad} (want +3: a wrong MAC is counted even when honoured)")
+
+
+class MasterForger(threading.Thread):
+    """On every MASTER_CMD the box sends, a forged MASTER_STATE answering it (the
+    real master's last state, its counter + 1, EchoCycle = the command's Cycle,
+    valid CRC, sealed under a wrong key), racing the real master's answer."""
+
+    def __init__(self):
+        super().__init__(daemon=True)
+        self.bus = v2.open_bus("vcan0", [ID_MASTER_CMD, ID_MASTER_STATE])
+        self.key = v2.node_key("master", 0, 0, WRONG["master"])
+        self.active = threading.Event()
+        self.stop = threading.Event()
+        self.last = None
+        self.sent = 0
+        self.first_cycle = None  # the Cycle answered by the first forged frame since active was set
+        self.start()
+
+    def arm(self):
+        self.first_cycle = None
+        self.active.set()
+
+    def run(self):
+        while not self.stop.is_set():
+            m = self.bus.recv(timeout=0.2)
+            if m is None:
+                continue
+            d = bytes(m.data)
+            if m.arbitration_id == ID_MASTER_STATE:
+                self.last = d
+                continue
+            if not self.active.is_set() or self.last is None:
+                continue
+            c = int(CODEC.decode("MASTER_CMD", d)["Cycle"])
+            f = CODEC.set_signals("MASTER_STATE", self.last, {"E2E_Counter": (self.last[2] + 1) & 0xFF,
+                                                              "EchoCycle": c})
+            v2.send(self.bus, ID_MASTER_STATE, CODEC.seal("MASTER_STATE", f, self.key, c))
+            self.sent += 1
+            if self.first_cycle is None:
+                self.first_cycle = c
+
+    def close(self):
+        self.stop.set()
+        self.join(timeout=2)
+        self.bus.shutdown()
+
+
+def forged_states(box: Box):
+    """h3: forged MASTER_STATE before (racing) each real one, in IDLE then while ACTIVE."""
+    a = box.a
+    hold = round(a.block_hold_ms * 1000 / a.period_us)
+    base = page0s(box.collect(60))
+    fresh_base = sum(int(f["MasterEchoFresh"]) for f in base) / max(1, len(base))
+    p1 = box.page(1)
+    p0 = box.watch.page0
+    if not R.check(p1 is not None and p0 is not None and int(p0["State"]) == ST["IDLE"], "h3: IDLE, pages 0, 1"):
+        return
+    bad0, e2e0 = int(p1["AuthBadMaster"]), int(p0["E2eBadTotal"])
+    forger = MasterForger()
+    try:
+        forger.arm()
+        time.sleep(0.2)
+        seen = page0s(box.collect(150))
+        n_sent = forger.sent
+        absent = [f for f in seen if int(f["AbsentNodes"]) & 1]
+        fresh = sum(int(f["MasterEchoFresh"]) for f in seen) / max(1, len(seen))
+        age = max((int(f["MasterAgeCycles"]) for f in seen), default=-1)
+        d_e2e = int(seen[-1]["E2eBadTotal"]) - e2e0 if seen else -1
+        R.check(len(seen) > 100 and n_sent > 100, f"h3: {n_sent} forged MASTER_STATE sent over {len(seen)} status "
+                "frames in IDLE")
+        R.check(not absent and fresh >= min(0.8, fresh_base - 0.05) and age <= 6 and d_e2e == 0,
+                f"h3: the forgeries do not make the real frames stale: the master never ABSENT, MasterEchoFresh in "
+                f"{100 * fresh:.0f} % of the status frames (before: {100 * fresh_base:.0f} %), echo age max {age} "
+                f"cycles, E2eBadTotal +{d_e2e}")
+        blocked = seen[-1] if seen else None
+        R.check(blocked is not None and int(blocked["BlockedBy"]) == EV("REFUSED_AUTH"),
+                f"h3: engage blocked by the MAC failures: BlockedBy {ev_name(blocked['BlockedBy']) if blocked else '?'}"
+                " (want REFUSED_AUTH)")
+        rc, doc, err = box.console("engage", "--mode", "T", "--timeout", "20")
+        R.check(doc is not None and doc["event"] == "REFUSED_AUTH" and doc["state"] == "IDLE",
+                f"h3: an engage (sealed, by cutbox-console) while the forgeries go on: "
+                f"{doc['event'] if doc else err} (want REFUSED_AUTH), state {doc['state'] if doc else '?'}")
+        p1 = box.page(1, after=2)
+        d_auth = int(p1["AuthBadMaster"]) - bad0 if p1 else -1
+        n_sent = forger.sent
+        R.check(d_auth >= 0.5 * n_sent and d_auth <= n_sent,
+                f"h3: AuthBadMaster on page 1 +{d_auth} for {n_sent} forged frames sent (each one the box read "
+                "counted; none taken)")
+        R.measure(f"h3: IDLE: {n_sent} forged MASTER_STATE, AuthBadMaster +{d_auth}, MasterEchoFresh "
+                  f"{100 * fresh:.0f} %, E2eBadTotal +{d_e2e}")
+        forger.active.clear()
+        c_stop = int(box.now()["Cycle"])
+        seen = box.collect(a.auth_window + hold + 200,
+                           until=lambda f: f["Page"] == 0 and int(f["BlockedBy"]) != EV("REFUSED_AUTH"))
+        end = seen[-1] if seen and seen[-1]["Page"] == 0 else None
+        if R.check(end is not None and int(end["BlockedBy"]) != EV("REFUSED_AUTH"),
+                   "h3: the forgeries stopped: the block ends"):
+            R.measure(f"h3: block ended {cyc(end['Cycle'], c_stop)} cycles after the forgeries stopped "
+                      f"(e2e.window {a.auth_window} frames, block_hold_ms = {hold} cycles)")
+        rc, doc, err = box.console("engage", "--mode", "T", "--wait-state", "ACTIVE", "--timeout", "60")
+        if not R.check(rc == 0, f"h3: then the box engages: {doc['state'] if doc else err}"):
+            return
+        time.sleep(0.3)
+        if not R.check(int(box.now()["State"]) == ST["ACTIVE"], "h3: still ACTIVE before the forgeries start"):
+            return
+        forger.arm()
+        seen = box.collect(100, until=lambda f: f["Page"] == 0 and int(f["State"]) != ST["ACTIVE"])
+        last = seen[-1] if seen and seen[-1]["Page"] == 0 else None
+        ok = last is not None and int(last["State"]) == ST["FAULT"]
+        R.check(ok and int(last["FaultCode"]) == FAULT("MASTER_AUTH") and int(last["FaultSub"]) >= 2,
+                f"h3: forged MASTER_STATE while ACTIVE: {v2.STATES.get(int(last['State']), '?') if last else '?'} "
+                f"{fault_name(last['FaultCode']) if last else ''} sub-code {int(last['FaultSub']) if last else '?'} "
+                "(want FAULT MASTER_AUTH, sub-code = the failures in the window, > auth_bad_max)")
+        if ok and R.check(forger.first_cycle is not None, "h3: the first forged frame's command seen"):
+            lat = cyc(last["FaultCycle"], forger.first_cycle)
+            missed = int(last["MissedDeadlines"]) - int(seen[0]["MissedDeadlines"]) if page0s(seen) else 0
+            R.check(1 <= lat <= 10 + missed,
+                    f"h3: FaultCycle {int(last['FaultCycle'])}, the first forged frame answered cycle "
+                    f"{forger.first_cycle}: {lat} cycles (+{missed} missed deadlines; the second failure read is the "
+                    "fault; the forger's own latency included; the real master kept talking: not a timeout)")
+            R.measure(f"h3: ACTIVE: FAULT(MASTER_AUTH, {int(last['FaultSub'])}) {lat} cycles after the first "
+                      "forged frame's command")
+    finally:
+        forger.close()
+    R.check(reset_until_idle(box), "h3: RESET to IDLE once the forgeries stopped")
+
+
+def auth_attacks(box: Box):
+    if forged_engage(box):
+        forged_disengage(box)
+    else:
+        box.console("disengage", "--wait-state", "IDLE", "--timeout", "30")
+    forged_states(box)
+
+
 # ----------------------------------------------------------------- c2
 
 def after_restart(box: Box):
@@ -315,11 +548,12 @@ def after_restart(box: Box):
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("phase", choices=("session", "restart"))
+    ap.add_argument("phase", choices=("session", "auth", "restart"))
     ap.add_argument("bin_dir")
     ap.add_argument("run_dir")
     ap.add_argument("--period-us", type=int, required=True)
     ap.add_argument("--block-hold-ms", type=int, default=1000)
+    ap.add_argument("--auth-window", type=int, default=100)  # e2e.window (frames)
     a = ap.parse_args()
     box = Box(a)
     t0 = time.monotonic()
@@ -329,8 +563,11 @@ def main() -> int:
         with open(os.path.join(a.run_dir, "engage_frames.json"), "w", encoding="utf-8") as f:
             json.dump(saved, f)
         foreign_sender(box)
+    elif a.phase == "auth":
+        auth_attacks(box)
     else:
         after_restart(box)
+    R.check(box.watch.mac_failed == 0, f"phase {a.phase}: every BOX_STATUS read verified: {box.watch.mac_summary()}")
     R.log(f"phase {a.phase}: {time.monotonic() - t0:.1f} s")
     return R.done()
 

@@ -207,6 +207,18 @@ class Codec:
         return len(data) >= m.length and bytes(data[m.length - MAC_BYTES:m.length]) == self.mac(name, data, key,
                                                                                                   freshness)
 
+    def set_signals(self, name: str, data: bytes, values: dict) -> bytes:
+        """The frame with the given signals (physical values) replaced, the others kept; the CRC recomputed
+        (the MAC is not: a frame changed so is a forgery unless sealed again)."""
+        m = self.layout(name)
+        word = int.from_bytes(bytes(data[:m.length]), "little")
+        for k, v in values.items():
+            s = m.signal(k)
+            raw = int(round((v - s.offset) / s.factor))
+            mask = ((1 << s.length) - 1) << s.start_bit
+            word = (word & ~mask) | ((raw << s.start_bit) & mask)
+        return self.recrc(name, word.to_bytes(m.length, "little"))
+
     def encode(self, name: str, values: dict, counter: int = 0) -> bytes:
         """A frame of `name` with the given physical values (the others 0), counter and CRC."""
         m = self.layout(name)
