@@ -1,8 +1,11 @@
 // Cost of one control cycle: Core::step() per mode (T, U, C in ACTIVE) and per
 // state (IDLE, ENGAGE align, FAULT), Box::step() likewise (the core plus frame
-// decoding, the E2E check and encoding of the commands and BOX_STATUS; issue 6),
-// Law::step() alone per mode, and one closed-loop cycle (core + plants at 10
-// sub-steps).
+// decoding, the E2E check and encoding of the commands and BOX_STATUS; issue 6;
+// since issue 12 with authentication: the states verified, the commands and
+// BOX_STATUS sealed), Law::step() alone per mode, and one closed-loop cycle
+// (core + plants at 10 sub-steps). Issue 12 also: the MAC of one frame
+// (BM_MacSeal, BM_MacVerify) and Box::step() with both drain budgets full
+// (BM_BoxStepFlood: wrong-MAC states, or valid KEY_HELLOs).
 //
 // One source, two programs:
 // - core_bench (Google Benchmark): the BM_* benchmarks below.
@@ -13,8 +16,10 @@
 //
 // Box runs: each cycle the bench encodes one MASTER_STATE and one SLAVE_STATE
 // from the same moving inputs (proto::encode_state, as a node does; counters
-// advancing, EchoCycle = the box's cycle) and hands them to Box::step(). The
-// ns figures include that node-side encoding; the callgrind figure "Box::step
+// advancing, EchoCycle = the box's cycle, Enabled as commanded), seals them
+// with the node's session key (the box holds the TEST keys; the handshake is
+// the driver's first cycle) and hands them to Box::step(). The ns figures
+// include that node-side encoding and sealing; the callgrind figure "Box::step
 // inclusive" does not.
 //
 // Inputs. The master moves slowly along a closed lap (a rounded square: radius
@@ -41,6 +46,8 @@
 #include <string>
 #include <vector>
 
+#include "box_keys_rig.h"
+#include "cutbox/auth.h"
 #include "cutbox/box.h"
 #include "cutbox/core.h"
 #include "cutbox/law.h"
@@ -344,28 +351,90 @@ class CoreDriver {
 
 /// The same as CoreDriver, through Box::step(): the node states of in() are
 /// encoded into one MASTER_STATE and one SLAVE_STATE frame per cycle (and an
-/// OPERATOR_CMD for a request), Box::step() decodes and judges them, steps the
-/// core and encodes MASTER_CMD, SLAVE_CMD and (every 10th cycle) BOX_STATUS.
+/// OPERATOR_CMD for a request), Box::step() decodes, authenticates and judges
+/// them, steps the core and encodes and seals MASTER_CMD, SLAVE_CMD and (every
+/// 10th cycle) BOX_STATUS. Issue 12: the box holds the public TEST keys; the
+/// constructor runs the handshake cycle (the two KEY_HELLOs, the nodes adopt
+/// their KEY_SESSIONs); from then on the node side seals every state (one
+/// CMAC each, in the ns figures; not in "Box::step inclusive") and the
+/// console its requests.
+///
+/// Floods (both drain budgets full, Box::kRxBudgetPerBus frames on the master
+/// and on the slave bus each cycle):
+///   kWrongMac  the node's real state first, then kRxBudgetPerBus - 1 copies
+///              with a wrong MAC (valid CRC): every one is verified and fails
+///              (the box faults at once: the node babbles; MASTER_E2E);
+///   kHellos    the nodes silent, kRxBudgetPerBus valid KEY_HELLOs per bus
+///              (each with its own Nonce, as recorded ones replayed): every one
+///              is verified under the long-term key; the link not being live,
+///              one per link per Box::kKeySessionGapUs installs a session key
+///              (the KDF and Nettle's key schedule) and is answered, the rest
+///              are refused.
+enum class Flood { kNone, kWrongMac, kHellos };
+
 class BoxDriver {
  public:
-  explicit BoxDriver(const Params& p = default_params()) noexcept : box_(p), period_us_(p.loop.period_us) {
+  explicit BoxDriver(const Params& p = default_params(), Flood flood = Flood::kNone) noexcept
+      : box_(p, 0, keys_.attach(BoxConfig{})), period_us_(p.loop.period_us), flood_(flood) {
     in_.master.state.deadman = true;
+    console_.use_session(box_.session());
+    // The handshake cycle.
+    frames_[0] = master_.hello(kBusMaster);
+    frames_[1] = slave_.hello(kBusSlave);
+    const Box::TxBatch& tx = box_.step(now_us_, frames_.data(), 2);
+    master_.take(tx);
+    slave_.take(tx);
+    now_us_ += period_us_;
+    cycle_ = box_.outputs().status.cycle;
+    if (flood_ == Flood::kHellos) {
+      // Hellos of earlier boots of each node (valid MACs, distinct Nonces), made once.
+      for (std::size_t i = 0; i < hellos_[0].size(); ++i) {
+        test::NodeLink m(auth::Link::kMaster, 0x1000 + i);
+        test::NodeLink s(auth::Link::kSlave, 0x2000 + i);
+        hellos_[0][i] = m.hello(kBusMaster);
+        hellos_[1][i] = s.hello(kBusSlave);
+      }
+    }
   }
 
   const Outputs& step() noexcept {
     std::size_t n = 0;
-    for (std::size_t k = 0; k < 2; ++k) {
-      proto::StateView v;
-      v.state = k == 0 ? in_.master.state : in_.slave.state;
-      v.enabled = true;
-      v.echo_cycle = cycle_;
-      proto::CanFrame& f = frames_[n++];
-      proto::encode_state(k == 0 ? proto::Msg::kMasterState : proto::Msg::kSlaveState, v, counter_[k]++, &f);
-      f.iface = k == 0 ? kBusMaster : kBusSlave;
-      f.timestamp_us = now_us_;
+    if (flood_ == Flood::kHellos) {
+      // The nodes are silent (their links not live): every hello installs a key.
+      for (std::size_t b = 0; b < 2; ++b) {
+        for (std::size_t i = 0; i < Box::kRxBudgetPerBus; ++i) {
+          frames_[n++] = hellos_[b][(next_hello_ + i) % hellos_[b].size()];
+        }
+      }
+      next_hello_ = (next_hello_ + Box::kRxBudgetPerBus) % hellos_[0].size();
+    } else {
+      for (std::size_t k = 0; k < 2; ++k) {
+        proto::StateView v;
+        v.state = k == 0 ? in_.master.state : in_.slave.state;
+        // A conforming node: Enabled as the command it answers asked (as
+        // CoreDriver; a constant 1 is SLAVE_DISABLED in ENGAGE's align phase).
+        v.enabled = k == 0 ? box_.outputs().master.enable : box_.outputs().slave.enable;
+        v.echo_cycle = cycle_;
+        proto::CanFrame& f = frames_[n++];
+        const proto::Msg m = k == 0 ? proto::Msg::kMasterState : proto::Msg::kSlaveState;
+        proto::encode_state(m, v, counter_[k]++, &f);
+        f.iface = k == 0 ? kBusMaster : kBusSlave;
+        f.timestamp_us = now_us_;
+        test::NodeLink& node = k == 0 ? master_ : slave_;
+        node.end().seal(m, node.freshness(cycle_), &f);
+        if (flood_ == Flood::kWrongMac) {
+          for (std::size_t i = 1; i < Box::kRxBudgetPerBus; ++i) {
+            proto::CanFrame& g = frames_[n++];
+            g = f;
+            test::spoil_mac(&g);
+          }
+        }
+      }
     }
     if (op_pending_) {
-      proto::encode_operator(op_, op_counter_++, &frames_[n++]);
+      proto::CanFrame& f = frames_[n++];
+      proto::encode_operator(op_, op_counter_++, &f);
+      console_.seal_op(&f);
       op_pending_ = false;
     }
     box_.step(now_us_, frames_.data(), n);
@@ -384,11 +453,18 @@ class BoxDriver {
 
   Inputs& in() noexcept { return in_; }
   State state() const noexcept { return box_.core().state(); }
+  const Box& box() const noexcept { return box_; }
 
  private:
+  test::BoxKeys keys_;  // before the Box: its provider points into the ring
   Box box_;
+  test::NodeLink master_{auth::Link::kMaster, test::kMasterNonce};
+  test::NodeLink slave_{auth::Link::kSlave, test::kSlaveNonce};
+  test::ConsoleLink console_;
   Inputs in_;  // only the node states are used
-  std::array<proto::CanFrame, 3> frames_{};
+  std::array<proto::CanFrame, Box::kMaxRxPerCycle + 1> frames_{};
+  std::array<std::array<proto::CanFrame, Box::kRxBudgetPerBus + 1>, 2> hellos_{};
+  std::size_t next_hello_ = 0;
   std::array<std::uint8_t, 2> counter_{};
   proto::OperatorView op_;
   bool op_pending_ = false;
@@ -397,6 +473,36 @@ class BoxDriver {
   std::uint32_t cycle_ = 0;
   std::uint64_t now_us_ = 1'000'000;
   std::uint32_t period_us_ = 1000;
+  Flood flood_ = Flood::kNone;
+};
+
+/// The MAC of one frame (issue 12): auth::seal or auth::verify of a
+/// MASTER_STATE under a session key of Nettle's pre-keyed CMAC (what the box
+/// does per state received, per command and status sent).
+class MacDriver {
+ public:
+  MacDriver() noexcept : ring_(test_key_store()) {
+    const auth::Link l = auth::Link::kMaster;
+    auth::install_session_key(ring_.provider(), auth::slot_long_term(l), auth::slot_session(l), l, 0x5E55ULL,
+                              test::kMasterNonce, true);
+    proto::StateView v;
+    v.state.pose = Vec4(0.01, -0.02, 0.05, 0.3);
+    v.echo_cycle = 12345;
+    proto::encode_state(proto::Msg::kMasterState, v, 7, &frame_);
+    auth::seal(ring_.provider(), slot(), proto::Msg::kMasterState, v.echo_cycle, &frame_);
+  }
+  void seal(std::uint64_t freshness) noexcept {
+    auth::seal(ring_.provider(), slot(), proto::Msg::kMasterState, freshness, &frame_);
+  }
+  bool verify(std::uint64_t freshness) noexcept {
+    return auth::verify(ring_.provider(), slot(), proto::Msg::kMasterState, freshness, frame_);
+  }
+  const proto::CanFrame& frame() const noexcept { return frame_; }
+
+ private:
+  static std::uint8_t slot() noexcept { return auth::slot_session(auth::Link::kMaster); }
+  KeyRing ring_;
+  proto::CanFrame frame_;
 };
 
 /// Boots, engages `mode` with both devices at rest at the lap start and runs
@@ -583,6 +689,62 @@ void BM_CoreStep(benchmark::State& state, Case c) { run_case<CoreDriver>(state, 
 /// state frames included in the time).
 void BM_BoxStep(benchmark::State& state, Case c) { run_case<BoxDriver>(state, c); }
 
+/// The MAC of one frame (issue 12): auth::seal (fills the 8 MAC bytes and
+/// redoes the CRC) and auth::verify of a 64-byte MASTER_STATE, Nettle's
+/// AES-128-CMAC under a pre-keyed session key; the freshness changes every call.
+void BM_MacSeal(benchmark::State& state) {
+  MacDriver d;
+  std::uint64_t fr = 1;
+  // NOLINTNEXTLINE(clang-analyzer-deadcode.DeadStores): `_` is the Google Benchmark loop idiom
+  for (auto _ : state) {
+    d.seal(fr++);
+    benchmark::DoNotOptimize(d.frame());
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+
+void BM_MacVerify(benchmark::State& state) {
+  MacDriver d;
+  std::uint64_t fr = 1;
+  bool any = false;
+  // NOLINTNEXTLINE(clang-analyzer-deadcode.DeadStores): `_` is the Google Benchmark loop idiom
+  for (auto _ : state) {
+    any = d.verify(fr++) || any;  // fails (the frame was sealed for another freshness): the full compare runs
+    benchmark::DoNotOptimize(any);
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+
+/// Box::step() with both drain budgets full: 64 frames on the master bus and
+/// 64 on the slave bus every cycle (Flood, BoxDriver). kWrongMac: the real
+/// states and 126 copies with a wrong MAC (the box is in FAULT after the first
+/// flooded cycle, MASTER_E2E: a node babbling); kHellos: 128 valid KEY_HELLOs
+/// of earlier boots, all verified, one per link per 10 ms installing a session
+/// key (IDLE, the nodes silent).
+/// The state is checked every cycle; frames counts the frames per cycle.
+void BM_BoxStepFlood(benchmark::State& state, Flood flood) {
+  auto driver = std::make_unique<BoxDriver>(default_params(), flood);
+  Scenario sc(Mode::kNone);
+  sc.fill_hold(driver->in());
+  driver->step();
+  driver->step();
+  const State steady = driver->state();
+  // NOLINTNEXTLINE(clang-analyzer-deadcode.DeadStores): `_` is the Google Benchmark loop idiom
+  for (auto _ : state) {
+    sc.fill_hold(driver->in());
+    const Outputs& out = driver->step();
+    benchmark::DoNotOptimize(&out);
+    if (out.status.state != steady) {
+      state.SkipWithError(left_state("the flood's state", out).c_str());
+      break;
+    }
+    sc.advance();
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["frames"] = static_cast<double>(2 * Box::kRxBudgetPerBus);
+  state.counters["state"] = static_cast<double>(static_cast<int>(steady));
+}
+
 /// Law::step() alone (no supervisor, limits or unwrapping), the same moving
 /// inputs as the ACTIVE runs.
 void BM_LawStep(benchmark::State& state, Mode mode) {
@@ -696,6 +858,10 @@ BENCHMARK_CAPTURE(BM_BoxStep, C, Case::kC);
 BENCHMARK_CAPTURE(BM_BoxStep, IDLE, Case::kIdle);
 BENCHMARK_CAPTURE(BM_BoxStep, ENGAGE, Case::kEngage);
 BENCHMARK_CAPTURE(BM_BoxStep, FAULT, Case::kFault);
+BENCHMARK(BM_MacSeal);
+BENCHMARK(BM_MacVerify);
+BENCHMARK_CAPTURE(BM_BoxStepFlood, WRONG_MAC, Flood::kWrongMac);
+BENCHMARK_CAPTURE(BM_BoxStepFlood, HELLOS, Flood::kHellos);
 BENCHMARK_CAPTURE(BM_LawStep, T, Mode::kT);
 BENCHMARK_CAPTURE(BM_LawStep, U, Mode::kU);
 BENCHMARK_CAPTURE(BM_LawStep, C, Mode::kC);
@@ -709,7 +875,12 @@ BENCHMARK(BM_ClosedLoopCycle);
 #ifdef CUTBOX_CORE_STEP_COUNT
 // ================================================================== core_step_count
 // Usage: core_step_count [CYCLES [T|U|C|IDLE|ENGAGE|FAULT [core|box]]]
+//        core_step_count CYCLES MAC seal|verify
+//        core_step_count CYCLES FLOOD wrongmac|hellos
 //        (defaults 100000, T, core)
+// MAC: CYCLES seals (or verifies) of one MASTER_STATE (issue 12, BM_MacSeal /
+// BM_MacVerify). FLOOD: CYCLES cycles of Box::step() with both drain budgets
+// full (BM_BoxStepFlood).
 // Engages, then runs CYCLES cycles of Core::step() (box: Box::step(), frames
 // encoded and decoded) in ACTIVE with the moving inputs of the benchmarks; or
 // CYCLES cycles in IDLE, ENGAGE (align) or FAULT with their hold inputs. Prints one summary line; exit 1 if the core
@@ -775,17 +946,83 @@ int count_state(Driver& driver, cutbox::bench::Scenario& sc, cutbox::State which
   return 0;
 }
 
+/// CYCLES seals or verifies of one frame.
+int count_macs(long cycles, bool verify) {
+  using namespace cutbox::bench;
+  MacDriver d;
+  long ok = 0;
+  for (long i = 0; i < cycles; ++i) {
+    if (verify) {
+      ok += d.verify(static_cast<std::uint64_t>(i)) ? 1 : 0;
+    } else {
+      d.seal(static_cast<std::uint64_t>(i));
+    }
+  }
+  std::printf("core_step_count: %ld MASTER_STATE %s (%ld verified); MAC byte 0 %u\n", cycles,
+              verify ? "verifies" : "seals", ok,
+              d.frame().data[cutbox::auth::mac_offset(cutbox::proto::Msg::kMasterState)]);
+  return 0;
+}
+
+/// CYCLES cycles of Box::step() under a flood (the state must not change after the first two).
+int count_flood(long cycles, cutbox::bench::Flood flood) {
+  using namespace cutbox;
+  using namespace cutbox::bench;
+  auto driver = std::make_unique<BoxDriver>(default_params(), flood);
+  Scenario sc(Mode::kNone);
+  sc.fill_hold(driver->in());
+  driver->step();
+  driver->step();
+  const State steady = driver->state();
+  for (long i = 0; i < cycles; ++i) {
+    sc.fill_hold(driver->in());
+    const Outputs& out = driver->step();
+    if (out.status.state != steady) {
+      std::fprintf(stderr, "core_step_count: the flood left state %d at cycle %ld\n", static_cast<int>(steady), i);
+      return 1;
+    }
+    sc.advance();
+  }
+  const BoxCounters& c = driver->box().counters();
+  std::printf(
+      "core_step_count: %ld flood cycles in state %d (fault %d); MAC failures %u %u, hellos %u %u (refused %u %u), "
+      "keyings %u %u\n",
+      cycles, static_cast<int>(steady), static_cast<int>(driver->box().outputs().status.fault), c.auth_bad[0],
+      c.auth_bad[1], c.hello_rx[0], c.hello_rx[1], c.hello_refused[0], c.hello_refused[1], c.keyings[0], c.keyings[1]);
+  return 0;
+}
+
 int main(int argc, char** argv) {
   using namespace cutbox;
   using namespace cutbox::bench;
+  const char* usage =
+      "usage: core_step_count [CYCLES [T|U|C|IDLE|ENGAGE|FAULT [core|box]]]\n"
+      "       core_step_count CYCLES MAC seal|verify\n"
+      "       core_step_count CYCLES FLOOD wrongmac|hellos\n";
   long cycles = 100000;
   if (argc > 1) {
     char* end = nullptr;
     cycles = std::strtol(argv[1], &end, 10);
     if (end == argv[1] || *end != '\0' || cycles < 0) {
-      std::fprintf(stderr, "usage: core_step_count [CYCLES [T|U|C|IDLE|ENGAGE|FAULT [core|box]]]\n");
+      std::fputs(usage, stderr);
       return 2;
     }
+  }
+  if (argc > 2 && (std::strcmp(argv[2], "MAC") == 0 || std::strcmp(argv[2], "FLOOD") == 0)) {
+    const bool mac = std::strcmp(argv[2], "MAC") == 0;
+    const char* what = argc > 3 ? argv[3] : "";
+    if (argc > 4) {
+      std::fputs(usage, stderr);
+      return 2;
+    }
+    if (mac && (std::strcmp(what, "seal") == 0 || std::strcmp(what, "verify") == 0)) {
+      return count_macs(cycles, std::strcmp(what, "verify") == 0);
+    }
+    if (!mac && (std::strcmp(what, "wrongmac") == 0 || std::strcmp(what, "hellos") == 0)) {
+      return count_flood(cycles, std::strcmp(what, "hellos") == 0 ? Flood::kHellos : Flood::kWrongMac);
+    }
+    std::fputs(usage, stderr);
+    return 2;
   }
   Mode mode = Mode::kT;
   State hold = State::kActive;
@@ -803,7 +1040,7 @@ int main(int argc, char** argv) {
     } else if (std::strcmp(argv[2], "C") == 0) {
       mode = Mode::kC;
     } else {
-      std::fprintf(stderr, "usage: core_step_count [CYCLES [T|U|C|IDLE|ENGAGE|FAULT [core|box]]]\n");
+      std::fputs(usage, stderr);
       return 2;
     }
   }
@@ -812,7 +1049,7 @@ int main(int argc, char** argv) {
     if (std::strcmp(argv[3], "box") == 0) {
       use_box = true;
     } else if (std::strcmp(argv[3], "core") != 0) {
-      std::fprintf(stderr, "usage: core_step_count [CYCLES [T|U|C|IDLE|ENGAGE|FAULT [core|box]]]\n");
+      std::fputs(usage, stderr);
       return 2;
     }
   }
