@@ -2,7 +2,9 @@
 # Runs INSIDE the vcan harness (ctest vcan_bus_badframes; one boot for everything).
 # The box and both device simulators on vcan0/vcan1 (the route's profile),
 # recorded; the master simulator is then stopped (ABSENT in IDLE, no fault) so
-# that tests/vcan/bus_inject.py owns the MASTER_STATE counter, and injects with
+# that tests/vcan/bus_inject.py owns the MASTER_STATE counter (it keys the
+# master link itself with the public TEST key and seals its good frames; issue
+# 12: a wrong MAC is an authentication failure, not a bad frame), and injects with
 # cansend: wrong CRC, repeated counter, jumping counter, wrong length, classic
 # frame, unknown ID (each counted in BOX_STATUS E2eBadTotal, or not counted
 # where the contract says so, and no fault while within e2e.bad_max), then a

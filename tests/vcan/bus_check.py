@@ -5,12 +5,21 @@ tests/vcan/bus_*_test.sh scripts after the run, inside or outside the harness:
     bus_check.py engage    LOG --period-us N [--route uml|native]
     bus_check.py watchdog  LOG --period-us N --timeout-ms N --node-watchdog-ms N --events FILE
     bus_check.py badframes LOG --period-us N --events FILE
+    bus_check.py handshake LOG --period-us N --replayed OUT --replayed-other OUT2
 
 Decoding: host_tools/vcan/busrun.py (canlog.py, numpy) for the bulk, and
 python3-canmatrix frame by frame (Database.decode_frame) where the check is
 "the capture decodes with canmatrix and config/cutbox.dbc". Every assertion is
 in box cycles or frames; wall time appears only in the printed measurements
-(rates, ages). Prints one line per check ("ok:" / "FAIL:") and "measure:" lines;
+(rates, ages).
+
+Authentication (issue 12): every run's box frames (MASTER_CMD, SLAVE_CMD,
+BOX_STATUS) and the simulators' states must verify under the public TEST keys
+the harness runs on, recomputed in Python (tests/vcan/v2frames.py,
+python3-cryptography) from what the log itself holds: the node keys from the
+recorded KEY_SESSION frames (Session and Nonce of each handshake), the console
+key from BOX_STATUS page 1's Session. The handshake and the store are all it
+takes: no key is in the log. Prints one line per check ("ok:" / "FAIL:") and "measure:" lines;
 exit 1 when a check failed.
 """
 
@@ -26,7 +35,9 @@ import numpy as np
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(REPO, "host_tools", "vcan"))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import busrun  # noqa: E402
+import v2frames as v2  # noqa: E402
 
 failures = []
 NAME = "bus_check"
@@ -73,6 +84,78 @@ def common(run: busrun.Run, log_path: str, period_us: int, ids=("MASTER_CMD", "S
         cid = busrun.IDS[name]
         check(cid in fl and all(f & 1 for f in fl[cid]),
               f"{name}: CAN FD with the BRS bit in every frame (flag nibbles {sorted(fl.get(cid, []))})")
+    check_macs(run)
+
+
+def raw_frames(run: busrun.Run, name: str, codec: v2.Codec):
+    """(t_us, iface, bytes) of every frame of `name` with its length and a good CRC, in log order."""
+    ser = run.log.series.get(busrun.IDS[name]) if name in busrun.IDS else run.log.series.get(codec.can_id(name))
+    if ser is None:
+        return []
+    n = codec.length(name)
+    out = []
+    for t, i, ln, row in zip(ser.t_us, ser.iface, ser.length, ser.data):
+        d = bytes(row[:n])
+        if int(ln) == n and codec.crc_ok(name, d):
+            out.append((int(t), i, d))
+    return out
+
+
+def macs(run: busrun.Run, names) -> dict:
+    """Verifies every intact frame of `names` under the TEST keys, the keys
+    derived from what the log holds; {name: (verified, failed, unkeyed, keys)}.
+    A box command with MAC 0 before the first one that verifies is "unkeyed"
+    (the box seals a link's commands only once it has answered a KEY_HELLO of
+    it: until the simulator started, none)."""
+    codec = v2.Codec()
+    raw = lambda name, sig, d: codec._raw(d, codec.layout(name).signal(sig))  # noqa: E731
+    node = {"master": [], "slave": []}
+    for _t, _i, d in raw_frames(run, "KEY_SESSION", codec):
+        link = {0: "master", 1: "slave"}.get(raw("KEY_SESSION", "Link", d))
+        if link is None or not codec.mac_ok("KEY_SESSION", d, v2.TEST_KEYS[link],
+                                            (raw("KEY_SESSION", "NonceHi", d) << 32) | raw("KEY_SESSION", "NonceLo", d)):
+            continue
+        pair = ((raw("KEY_SESSION", "SessionHi", d) << 32) | raw("KEY_SESSION", "SessionLo", d),
+                (raw("KEY_SESSION", "NonceHi", d) << 32) | raw("KEY_SESSION", "NonceLo", d))
+        if pair not in [p for p, _k in node[link]]:
+            node[link].append((pair, v2.node_key(link, *pair)))
+    sessions = []
+    for _t, _i, d in raw_frames(run, "BOX_STATUS", codec):
+        if raw("BOX_STATUS", "Page", d) == 1:
+            s = (raw("BOX_STATUS", "SessionHi", d) << 32) | raw("BOX_STATUS", "SessionLo", d)
+            if s not in [x for x, _k in sessions]:
+                sessions.append((s, v2.console_key(s)))
+    keys = {"MASTER_CMD": node["master"], "SLAVE_CMD": node["slave"], "MASTER_STATE": node["master"],
+            "SLAVE_STATE": node["slave"], "BOX_STATUS": sessions}
+    fresh_sig = {"MASTER_CMD": "Cycle", "SLAVE_CMD": "Cycle", "BOX_STATUS": "Cycle", "MASTER_STATE": "EchoCycle",
+                 "SLAVE_STATE": "EchoCycle"}
+    out = {}
+    for name in names:
+        cands = [k for _p, k in keys[name]]
+        good = bad = unkeyed = 0
+        last = None
+        zero = bytes(v2.MAC_BYTES)
+        for _t, _i, d in raw_frames(run, name, codec):
+            fr = raw(name, fresh_sig[name], d)  # the harness's daemon starts at cycle 0: high word 0
+            order = ([last] if last is not None else []) + [k for k in cands if k is not last]
+            hit = next((k for k in order if codec.mac_ok(name, d, k, fr)), None)
+            if hit is not None:
+                good += 1
+                last = hit
+            elif good == 0 and name.endswith("_CMD") and d[-v2.MAC_BYTES:] == zero:
+                unkeyed += 1
+            else:
+                bad += 1
+        out[name] = (good, bad, unkeyed, len(cands))
+    return out
+
+
+def check_macs(run: busrun.Run, names=("MASTER_CMD", "SLAVE_CMD", "BOX_STATUS", "MASTER_STATE", "SLAVE_STATE")):
+    for name, (good, bad, unkeyed, nkeys) in macs(run, names).items():
+        check(good > 0 and bad == 0,
+              f"{name}: {good} frames verify under the TEST keys, {bad} do not (python3-cryptography; "
+              f"{nkeys} {'Session' if name == 'BOX_STATUS' else 'handshake'} key(s) derived from the log"
+              + (f"; {unkeyed} with MAC 0 before the link was first keyed" if unkeyed else "") + ")")
 
 
 def rates_in(run: busrun.Run, segs, period_us: int, route: str) -> dict:
@@ -359,9 +442,12 @@ def cmd_badframes(a) -> None:
     run = busrun.Run(a.log, a.dbc)
     ev = load_events(a.events)
     steps = json.loads(ev["steps"])
+    check(ev.get("keyed") == "yes", "the injector keyed the master link itself (KEY_HELLO_MASTER, KEY_SESSION "
+          "adopted) once the real master was stopped")
     for s in steps:
         check(s["ok"], f"{s['what']}: E2eBadTotal {s['bad_before']} -> {s['bad_after']} (want +{s['want_bad']}), "
-              f"RxUnknown {s['unknown_before']} -> {s['unknown_after']}, state {s['state']}, fault {s['fault']}")
+              f"RxUnknown {s['unknown_before']} -> {s['unknown_after']}, AuthBadMaster {s['auth_before']} -> "
+              f"{s['auth_after']} (want +{s['want_auth']}), state {s['state']}, fault {s['fault']}")
     r = json.loads(ev["burst"])
     check(r["state"] == "FAULT" and r["fault"] == "SLAVE_E2E" and r["fault_sub"] == 2,
           f"a burst of {ev['burst_n']} bad-CRC SLAVE_STATE frames: FAULT {r['fault']} sub-code {r['fault_sub']} "
@@ -369,6 +455,8 @@ def cmd_badframes(a) -> None:
     check(ev.get("alive_after_garbage") == "yes", f"the box answers after {ev.get('garbage_n')} random frames on its "
           "IDs (never a crash)")
     check(ev.get("box_exit") == "0", f"the box exits 0 on SIGTERM after all that (exit {ev.get('box_exit')})")
+    # The box's own frames verify (the injector's forgeries and garbage aside: states are not checked here).
+    check_macs(run, ("MASTER_CMD", "SLAVE_CMD", "BOX_STATUS"))
     st = run.status()
     segs = []
     measure("rates over the whole log: " + ", ".join(f"{k} {v['fps']:.1f}/s" for k, v in busrun.rates(run, a.period_us).items()))
@@ -379,9 +467,60 @@ def cmd_badframes(a) -> None:
     del segs
 
 
+# ----------------------------------------------------------------- handshake
+
+def key_sessions(path: str) -> set:
+    """{(link, key ID, Nonce, Session)} of the intact KEY_SESSION frames of a candump -L log whose MAC verifies
+    under the link's TEST long-term key."""
+    codec = v2.Codec()
+    names = {0: "master", 1: "slave", 2: "console"}
+    out = set()
+    for _t, _i, d in raw_frames(busrun.Run(path, os.path.join(REPO, "config", "cutbox.dbc")), "KEY_SESSION", codec):
+        v = codec.decode("KEY_SESSION", d)
+        nonce = (int(v["NonceHi"]) << 32) | int(v["NonceLo"])
+        link = names.get(int(v["Link"]))
+        if link and codec.mac_ok("KEY_SESSION", d, v2.TEST_KEYS[link], nonce):
+            out.add((link, int(v["KeyId"]), nonce, (int(v["SessionHi"]) << 32) | int(v["SessionLo"])))
+    return out
+
+
+def cmd_handshake(a) -> None:
+    """cutbox-replay of the harness's recording (the daemon's own frames are not
+    reproduced bit for bit: the daemon stepped at its monotonic clock, the
+    replay at the kernel's receive times, and BOX_STATUS carries the loop's
+    measured latencies): the recorded handshake frames and the same store are
+    what makes the replayed box derive the daemon's keys."""
+    rec = key_sessions(a.log)
+    rep = key_sessions(a.replayed)
+    check(len(rec) >= 2 and {x[0] for x in rec} >= {"master", "slave"},
+          f"the recording holds the handshakes of both links ({len(rec)} KEY_SESSION answers: "
+          f"{sorted({x[0] for x in rec})})")
+    check(rec <= rep, f"cutbox-replay with the TEST keys answers every recorded KEY_HELLO as the daemon did: "
+          f"{len(rec & rep)} of {len(rec)} recorded KEY_SESSION (link, key ID, Nonce, Session) reproduced "
+          f"({len(rep - rec)} more)")
+    run = busrun.Run(a.replayed, a.dbc)
+    m = macs(run, ("MASTER_CMD", "SLAVE_CMD", "BOX_STATUS"))
+    for name, (good, bad, unkeyed, nkeys) in m.items():
+        check(good > 0 and bad == 0, f"replayed {name}: {good} verify under the keys derived from the handshakes "
+              f"in the replay, {bad} do not ({unkeyed} with MAC 0 before the link was keyed)")
+    st = run.status()
+    present = int(np.sum(st["AbsentNodes"] == 0)) if st is not None else 0
+    check(present > 0, f"the replayed box verified the recorded states: both nodes present in {present} of its "
+          f"page-0 status frames")
+    other = key_sessions(a.replayed_other)
+    ro = busrun.Run(a.replayed_other, a.dbc)
+    so = ro.status()
+    present_o = int(np.sum(so["AbsentNodes"] == 0)) if so is not None else -1
+    p1 = ro.status(page=1)
+    auth = int(p1["AuthBadMaster"].max() + p1["AuthBadSlave"].max()) if p1 is not None and len(p1["Cycle"]) else -1
+    check(not other and present_o == 0 and auth > 0,
+          f"cutbox-replay with another store: no KEY_SESSION under the TEST keys ({len(other)}), no node ever present "
+          f"({present_o} status frames), the recorded KEY_HELLO frames fail their MAC (AuthBad master + slave {auth})")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=("engage", "watchdog", "badframes"))
+    ap.add_argument("what", choices=("engage", "watchdog", "badframes", "handshake"))
     ap.add_argument("log")
     ap.add_argument("--dbc", default=os.path.join(REPO, "config", "cutbox.dbc"))
     ap.add_argument("--period-us", type=int, required=True)
@@ -389,10 +528,12 @@ def main() -> int:
     ap.add_argument("--timeout-ms", type=int, default=0)
     ap.add_argument("--node-watchdog-ms", type=int, default=0)
     ap.add_argument("--events", default=None)
+    ap.add_argument("--replayed", default=None)
+    ap.add_argument("--replayed-other", default=None)
     a = ap.parse_args()
     global NAME
     NAME = f"bus_check {a.what}"
-    {"engage": cmd_engage, "watchdog": cmd_watchdog, "badframes": cmd_badframes}[a.what](a)
+    {"engage": cmd_engage, "watchdog": cmd_watchdog, "badframes": cmd_badframes, "handshake": cmd_handshake}[a.what](a)
     if failures:
         print(f"{NAME}: {len(failures)} check(s) failed; first: {failures[0]}", file=sys.stderr)
         return 1

@@ -6,11 +6,20 @@ box runs (the master simulator stopped, the slave simulator running):
     bus_inject.py BIN_DIR STATE_FILE EVENTS_FILE PERIOD_US
 
 Each step sends frames with cansend, waits for the box to have read them, and
-reads BOX_STATUS through cutbox-console (E2eBadTotal, RxUnknown, state, fault):
-  MASTER_STATE (the master's own simulator stopped, so the counter is ours):
-    a first frame (resynchronisation: bad or not, depending on the counter the
-    box saw last), then valid counter+1 (+0 bad), the same counter again (stale:
-    +0 bad), a jump of 10 (+1 bad, resynchronised), valid again (+0);
+reads BOX_STATUS through cutbox-console (E2eBadTotal, RxUnknown, state, fault,
+and page 1's AuthBadMaster):
+  MASTER_STATE (the master's own simulator stopped, so the link and its counter
+    are ours): the script keys the master link itself (KEY_HELLO_MASTER under
+    the master's TEST key, once the box no longer hears the real master; the
+    KEY_SESSION adopted: v2frames.NodeEnd) and seals every MASTER_STATE it means
+    to be good, so the counter rules are what judge them: a first frame
+    (resynchronisation: bad or not, depending on the counter the box saw
+    last), then valid counter+1 (+0 bad), the same counter again (stale: +0
+    bad), a jump of 10 (+1 bad, resynchronised), valid again (+0); then
+    (issue 12) the next counter with another payload and a wrong MAC (CRC
+    good): not a bad frame (+0), an authentication failure (AuthBadMaster +1),
+    and it changes no receiver state: the good frame with that same counter
+    that follows is +0 (had the forged one been taken, it would be a twin, +1);
   SLAVE_STATE (its simulator running): a wrong CRC (+1), a wrong length (32 of
     64 bytes, CRC over what is sent: +1), a classic CAN frame (+1);
   an unknown ID (0x7F0): never reaches the box (the socket's filters), +0, and
@@ -28,7 +37,10 @@ import subprocess
 import sys
 import time
 
+import v2frames as v2
+
 BIN, STATE, EVENTS, PERIOD_US = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+CODEC = v2.Codec()
 MASTER_STATE, SLAVE_STATE, OPERATOR = 0x110, 0x111, 0x120
 DATA_ID = {MASTER_STATE: 0xCB02, SLAVE_STATE: 0xCB03}
 LEN = {MASTER_STATE: 64, SLAVE_STATE: 64}  # frames v2
@@ -44,17 +56,30 @@ def crc16_ccitt_false(data: bytes) -> int:
     return crc
 
 
-def payload(can_id: int, counter: int, length: int | None = None, bad_crc: bool = False) -> bytes:
+def payload(can_id: int, counter: int, length: int | None = None, bad_crc: bool = False, x: int = -800000) -> bytes:
     n = length or LEN[can_id]
     d = bytearray(n)
     d[2] = counter & 0xFF
     # a plausible pose inside the workspace (the values do not matter for E2E)
-    d[12:16] = int(-0.08e7).to_bytes(4, "little", signed=True)
+    d[12:16] = int(x).to_bytes(4, "little", signed=True)
     crc = crc16_ccitt_false(bytes(d[2:]) + bytes([DATA_ID[can_id] & 0xFF, DATA_ID[can_id] >> 8]))
     if bad_crc:
         crc ^= 0x5A5A
     d[0], d[1] = crc & 0xFF, crc >> 8
     return bytes(d)
+
+
+# The master link, keyed by this script (the real master is stopped): its good
+# frames are sealed under the session key, EchoCycle 0 (freshness 0; in IDLE
+# any echo age keeps a node present).
+NODE = v2.NodeEnd(CODEC, "master", random.SystemRandom().getrandbits(64))
+
+
+def master(counter: int, x: int = -800000, mac: str = "good") -> bytes:
+    d = payload(MASTER_STATE, counter, x=x)
+    if mac == "good":
+        return NODE.seal_state(d, 0)
+    return CODEC.seal("MASTER_STATE", d, bytes(16), 0)  # a valid CRC, a MAC under a key nobody holds
 
 
 def cansend(iface: str, can_id: int, data: bytes, fd: bool = True):
@@ -67,7 +92,10 @@ def status(iface="vcan0"):
         p = subprocess.run([f"{BIN}/cutbox-console", "--if", iface, "--state-file", STATE, "status", "--json",
                             "--timeout", "10"], capture_output=True, text=True)
         if p.returncode == 0:
-            return json.loads(p.stdout)
+            doc = json.loads(p.stdout)
+            if doc.get("status_mac_failed"):
+                raise RuntimeError(f"BOX_STATUS failed its MAC at the console: {p.stderr.strip()}")
+            return doc
     raise RuntimeError(f"no BOX_STATUS: {p.stderr.strip()}")
 
 
@@ -78,31 +106,55 @@ def settle():
 steps = []
 
 
-def step(what, want_bad, send, want_unknown=0):
+def step(what, want_bad, send, want_unknown=0, want_auth=0):
     before = status()
     send()
     settle()
     after = status()
     d_bad = after["e2e_bad_total"] - before["e2e_bad_total"]
     d_unk = after["rx_unknown"] - before["rx_unknown"]
-    ok = (want_bad is None or d_bad == want_bad) and d_unk == want_unknown and after["fault"] == "NONE"
+    d_auth = after["auth_bad_master"] - before["auth_bad_master"]
+    ok = ((want_bad is None or d_bad == want_bad) and d_unk == want_unknown and d_auth == want_auth
+          and after["fault"] == "NONE")
     steps.append({"what": what, "want_bad": "?" if want_bad is None else want_bad, "bad_before": before["e2e_bad_total"],
                   "bad_after": after["e2e_bad_total"], "unknown_before": before["rx_unknown"],
-                  "unknown_after": after["rx_unknown"], "state": after["state"], "fault": after["fault"],
-                  "ok": ok})
+                  "unknown_after": after["rx_unknown"], "auth_before": before["auth_bad_master"],
+                  "auth_after": after["auth_bad_master"], "want_auth": want_auth, "state": after["state"],
+                  "fault": after["fault"], "ok": ok})
     print(f"bus_inject: {'ok' if ok else 'FAIL'}: {what}: E2eBadTotal +{d_bad}, RxUnknown +{d_unk}, "
-          f"state {after['state']}, fault {after['fault']}", flush=True)
+          f"AuthBadMaster +{d_auth}, state {after['state']}, fault {after['fault']}", flush=True)
 
 
+def key_master_link() -> bool:
+    """KEY_HELLO_MASTER until the box answers (it does once the real master's
+    link is no longer live: its watchdog timeout after the stop)."""
+    tx = v2.open_bus("vcan0", [0x7FE])
+    rx = v2.open_bus("vcan0", [CODEC.can_id("KEY_SESSION")])
+    t0 = time.monotonic()
+    ok = NODE.key_up(tx, rx, timeout=20.0)
+    tx.shutdown()
+    rx.shutdown()
+    print(f"bus_inject: {'ok' if ok else 'FAIL'}: the script keyed the master link (KEY_SESSION adopted after "
+          f"{time.monotonic() - t0:.1f} s; Session {NODE.session:#018x})" if ok else
+          "bus_inject: FAIL: no KEY_SESSION for the script's KEY_HELLO_MASTER within 20 s", flush=True)
+    return ok
+
+
+keyed = key_master_link()
+ev_keyed = {"keyed": "yes" if keyed else "no"}
 k = 100
 step("MASTER_STATE, first injected frame (counter resynchronisation)", None,
-     lambda: cansend("vcan0", MASTER_STATE, payload(MASTER_STATE, k)))
-step("MASTER_STATE, valid (counter +1)", 0, lambda: cansend("vcan0", MASTER_STATE, payload(MASTER_STATE, k + 1)))
-step("MASTER_STATE, repeated counter (stale, not bad)", 0,
-     lambda: cansend("vcan0", MASTER_STATE, payload(MASTER_STATE, k + 1)))
+     lambda: cansend("vcan0", MASTER_STATE, master(k)))
+step("MASTER_STATE, valid (counter +1)", 0, lambda: cansend("vcan0", MASTER_STATE, master(k + 1)))
+step("MASTER_STATE, repeated counter (stale, not bad)", 0, lambda: cansend("vcan0", MASTER_STATE, master(k + 1)))
 step("MASTER_STATE, counter jumping by 10 (bad, resynchronised)", 1,
-     lambda: cansend("vcan0", MASTER_STATE, payload(MASTER_STATE, k + 11)))
-step("MASTER_STATE, valid after the jump", 0, lambda: cansend("vcan0", MASTER_STATE, payload(MASTER_STATE, k + 12)))
+     lambda: cansend("vcan0", MASTER_STATE, master(k + 11)))
+step("MASTER_STATE, valid after the jump", 0, lambda: cansend("vcan0", MASTER_STATE, master(k + 12)))
+step("MASTER_STATE, the next counter with another payload and a wrong MAC (CRC good): not a bad frame, an "
+     "authentication failure", 0, lambda: cansend("vcan0", MASTER_STATE, master(k + 13, x=-700000, mac="wrong")),
+     want_auth=1)
+step("MASTER_STATE, valid with that same counter: the forged frame changed no receiver state (else a twin: +1)", 0,
+     lambda: cansend("vcan0", MASTER_STATE, master(k + 13)))
 step("SLAVE_STATE, wrong CRC", 1, lambda: cansend("vcan1", SLAVE_STATE, payload(SLAVE_STATE, 7, bad_crc=True)))
 step("SLAVE_STATE, wrong length (32 of 64 bytes)", 1,
      lambda: cansend("vcan1", SLAVE_STATE, payload(SLAVE_STATE, 7, length=32)))
@@ -111,7 +163,7 @@ step("SLAVE_STATE, classic CAN frame (8 bytes)", 1,
 step("unknown ID 0x7F0 (filtered by the box's socket: never judged)", 0,
      lambda: cansend("vcan0", 0x7F0, bytes(range(16))), want_unknown=0)
 
-ev = {"steps": json.dumps(steps)}
+ev = {"steps": json.dumps(steps), **ev_keyed}
 burst = 12
 # One process, one frame per box period: cansend per frame is too slow under
 # user-mode-linux (the slave's own frames would dilute the burst below the
