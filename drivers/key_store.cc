@@ -33,6 +33,53 @@ std::string hex(const std::uint8_t* p, std::size_t n) {
 constexpr char kTestKeys[auth::kLinkCount][auth::kKeyBytes + 1] = {"TEST-KEY-master!", "TEST-KEY-slave!!",
                                                                    "TEST-KEY-console"};
 
+/// One "<link> <key id> <hex>" line of the store (line number n) into s.
+bool parse_key_line(const std::string& body, int n, KeyStore& s, std::string* error) {
+  std::istringstream f(body);
+  std::string name;
+  std::string id;
+  std::string key;
+  std::string extra;
+  f >> name >> id >> key >> extra;
+  auth::Link l{};
+  if (!parse_link(name, &l)) {
+    *error = "line " + std::to_string(n) + ": unknown link '" + name + "' (master, slave or console)";
+    return false;
+  }
+  char* end = nullptr;
+  const unsigned long kid = std::strtoul(id.c_str(), &end, 10);
+  if (id.empty() || *end != '\0' || kid < 1 || kid > 255) {
+    *error = "line " + std::to_string(n) + ": key id '" + id + "' of " + name + " is not in 1..255";
+    return false;
+  }
+  if (key.size() != 2 * auth::kKeyBytes) {
+    *error = "line " + std::to_string(n) + ": the key of " + name + " must be 32 hex digits (128 bits), not " +
+             std::to_string(key.size()) + " characters";
+    return false;
+  }
+  LinkKey& k = s.link(l);
+  if (k.present) {
+    *error = "line " + std::to_string(n) + ": a second key for " + name;
+    return false;
+  }
+  for (std::size_t i = 0; i < auth::kKeyBytes; ++i) {
+    const int hi = hex_digit(key[2 * i]);
+    const int lo = hex_digit(key[2 * i + 1]);
+    if (hi < 0 || lo < 0) {
+      *error = "line " + std::to_string(n) + ": the key of " + name + " has a character that is not hex";
+      return false;
+    }
+    k.key[i] = static_cast<std::uint8_t>((hi << 4) | lo);
+  }
+  if (!extra.empty()) {
+    *error = "line " + std::to_string(n) + ": unexpected text after the key of " + name;
+    return false;
+  }
+  k.present = true;
+  k.key_id = static_cast<std::uint8_t>(kid);
+  return true;
+}
+
 }  // namespace
 
 const char* link_name(auth::Link l) noexcept {
@@ -98,48 +145,9 @@ bool parse_key_store(const std::string& text, KeyStore* out, std::string* error)
       header = true;
       continue;
     }
-    std::istringstream f(body);
-    std::string name;
-    std::string id;
-    std::string key;
-    std::string extra;
-    f >> name >> id >> key >> extra;
-    auth::Link l{};
-    if (!parse_link(name, &l)) {
-      *error = "line " + std::to_string(n) + ": unknown link '" + name + "' (master, slave or console)";
+    if (!parse_key_line(body, n, s, error)) {
       return false;
     }
-    char* end = nullptr;
-    const unsigned long kid = std::strtoul(id.c_str(), &end, 10);
-    if (id.empty() || *end != '\0' || kid < 1 || kid > 255) {
-      *error = "line " + std::to_string(n) + ": key id '" + id + "' of " + name + " is not in 1..255";
-      return false;
-    }
-    if (key.size() != 2 * auth::kKeyBytes) {
-      *error = "line " + std::to_string(n) + ": the key of " + name + " must be 32 hex digits (128 bits), not " +
-               std::to_string(key.size()) + " characters";
-      return false;
-    }
-    LinkKey& k = s.link(l);
-    if (k.present) {
-      *error = "line " + std::to_string(n) + ": a second key for " + name;
-      return false;
-    }
-    for (std::size_t i = 0; i < auth::kKeyBytes; ++i) {
-      const int hi = hex_digit(key[2 * i]);
-      const int lo = hex_digit(key[2 * i + 1]);
-      if (hi < 0 || lo < 0) {
-        *error = "line " + std::to_string(n) + ": the key of " + name + " has a character that is not hex";
-        return false;
-      }
-      k.key[i] = static_cast<std::uint8_t>((hi << 4) | lo);
-    }
-    if (!extra.empty()) {
-      *error = "line " + std::to_string(n) + ": unexpected text after the key of " + name;
-      return false;
-    }
-    k.present = true;
-    k.key_id = static_cast<std::uint8_t>(kid);
   }
   if (!header) {
     *error = std::string("not a key store: no '") + kHeader + "' header";
