@@ -13,18 +13,26 @@ b. Keyless replay: the master's MASTER_STATE frames are recorded with candump
    for a few seconds; the real master simulator is killed (SIGKILL) and the
    recorded frames are sent again at the box's period, their alive counter
    continued from the master's last one and the CRC recomputed, their recorded
-   EchoCycle kept (no key is needed for any of that: CONTROL_SPEC 7, echo age).
-   idle:   the replay keeps the master present (never ABSENT) but never fresh;
-           an engage request is refused REFUSED_MASTER_NO_ECHO; once the
-           replay stops the master is reported ABSENT.
+   EchoCycle kept: what an attacker without the key can do. Before
+   authentication (issue 10) that kept the master present and was caught by
+   echo age only; now (issue 12) the counter is under the MAC, so every
+   replayed frame fails it (sealed by the master under another counter) and
+   none is taken:
+   idle:   the replay does not keep the master present: ABSENT within the
+           timeout plus 2 cycles of the cycle that read its last real state,
+           never fresh; AuthBadMaster (page 1) counts the replayed frames; an
+           engage is refused (REFUSED_MASTER_ABSENT); still ABSENT once the
+           replay stops.
    active: frames recorded while ACTIVE; the master killed and the replay
-           started: FAULT(MASTER_TIMEOUT, sub-code 3 STALE_ECHO) within the
-           timeout plus 2 cycles of the cycle that read the master's last
-           real state (missed deadlines accounted).
+           started: FAULT(MASTER_AUTH) (more than e2e.auth_bad_max of the
+           window failed their MAC) before the timeout could fire, i.e.
+           within the timeout of the cycle that read the master's last real
+           state (missed deadlines accounted).
 f. flood: cangen floods the master bus (vcan0) with KEY_HELLO_MASTER frames
-   (an ID the box receives and ignores on its own bus: they go through the
-   socket filter into the box's queue) and unknown-ID frames (0x7F0: filtered
-   by the kernel), bounded in count, while IDLE and while ACTIVE: the slave is
+   of random content (an ID the box receives on its own bus: they go through
+   the socket filter into the box's queue, fail their CRC and are counted)
+   and unknown-ID frames (0x7F0: filtered by the kernel), bounded in count,
+   while IDLE and while ACTIVE: the slave is
    never reported ABSENT, never times out, its echo age stays low; whatever the
    box reports names the master (MASTER_* fault or event) or nothing.
 g. chain: the slave simulator opens its enabling chain --chain-open-after-ms
@@ -56,7 +64,6 @@ ID_KEY_HELLO_MASTER = 0x150
 EV = lambda name: CODEC.value_of("BOX_STATUS", "Event", name)  # noqa: E731
 FAULT = lambda name: CODEC.value_of("BOX_STATUS", "FaultCode", name)  # noqa: E731
 ST = {n: v for v, n in v2.STATES.items()}
-STALE_ECHO = 3  # fault_subcodes.h kTimeoutStaleEcho
 
 ev_name = CODEC.event_name
 fault_name = CODEC.fault_name
@@ -121,6 +128,14 @@ class Box:
     def page0(self, cycles=50):
         self.watch.drain()
         return self.watch.wait_page0(cycles)
+
+    def page1(self, after: int = 1):
+        """The `after`-th page 1 from now (2: surely computed after what was sent just before)."""
+        self.watch.drain()
+        v = None
+        for _ in range(after):
+            v = self.watch.wait_page1(300)
+        return v
 
 
 def reset_until_idle(box: Box) -> bool:
@@ -210,33 +225,45 @@ def replay_idle(box: Box):
         return
     echoes = [int(CODEC.decode("MASTER_STATE", f)["EchoCycle"]) for f in frames]
     T = math.ceil(a.timeout_ms * 1000 / a.period_us)
-    rep, _c, _e = kill_and_replay(a, frames)
-    if not R.check(rep is not None, "b: the master's last real state seen before the kill"):
+    p1 = box.page1()
+    bad0 = int(p1["AuthBadMaster"]) if p1 is not None else None
+    rep, c_read, _e = kill_and_replay(a, frames)
+    if not R.check(rep is not None and c_read is not None,
+                   "b: the master's last real state and the box's next MASTER_CMD seen before the replay"):
+        if rep:
+            rep.close()
         return
     try:
-        # More than the timeout: presence is all the replay keeps.
         box.watch.drain()  # what queued while candump recorded
-        seen = page0s(box.collect(T + 20))
-        absent = [f for f in seen if int(f["AbsentNodes"]) & 1]
-        fresh = [f for f in seen[T // 2:] if int(f["MasterEchoFresh"])]
-        R.check(len(seen) > T and not absent,
-                f"b: the replayed frames keep the master present in IDLE: never ABSENT over {len(seen)} status frames "
-                f"({T + 20} cycles, the timeout is {T})")
-        R.check(not fresh, f"b: ... and never fresh (MasterEchoFresh 0; recorded EchoCycle {echoes[0]}..{echoes[-1]}, "
-                f"the box at cycle {int(seen[-1]['Cycle']) if seen else '?'})")
+        seen = page0s(box.collect(T + 20, until=lambda f: f["Page"] == 0 and int(f["AbsentNodes"]) & 1))
+        first_absent = next((f for f in seen if int(f["AbsentNodes"]) & 1), None)
+        n = cyc(first_absent["Cycle"], c_read) if first_absent is not None and c_read is not None else None
+        R.check(n is not None and n <= T + 2 + max(0, int(first_absent["MissedDeadlines"]) -
+                                                   int(seen[0]["MissedDeadlines"])),
+                f"b: the replayed frames (counters continued: their MAC fails) do not keep the master present in "
+                f"IDLE: ABSENT {n} cycles after the cycle that read its last real state ({c_read}; timeout {T})")
+        more = page0s(box.collect(20))
+        late = [f for f in seen + more if cyc(f["Cycle"], c_read) > 10]  # echo_max_age after the last real state
+        fresh = [f for f in late if int(f["MasterEchoFresh"])]
+        R.check(late and not fresh, f"b: ... and never fresh again (MasterEchoFresh 0 in {len(late)} status frames; "
+                f"recorded EchoCycle {echoes[0]}..{echoes[-1]})")
         rc, doc, err = box.console("engage", "--mode", "T", "--timeout", "20")
-        R.check(doc is not None and doc["event"] == "REFUSED_MASTER_NO_ECHO" and doc["state"] == "IDLE",
-                f"b: engage during the replay in IDLE: {doc['event'] if doc else err} (want REFUSED_MASTER_NO_ECHO), "
+        R.check(doc is not None and doc["event"] == "REFUSED_MASTER_ABSENT" and doc["state"] == "IDLE",
+                f"b: engage during the replay in IDLE: {doc['event'] if doc else err} (want REFUSED_MASTER_ABSENT), "
                 f"state {doc['state'] if doc else '?'}")
-        R.measure(f"b: IDLE: {rep.sent} recorded frames replayed (counters continued), echo age "
-                  f"{cyc(seen[-1]['Cycle'], echoes[-1]) if seen else '?'} cycles or more")
+        p1 = box.page1(after=2)
+        d_auth = int(p1["AuthBadMaster"]) - bad0 if p1 is not None and bad0 is not None else -1
+        R.check(0.5 * rep.sent <= d_auth <= rep.sent,
+                f"b: AuthBadMaster on page 1 +{d_auth} for {rep.sent} replayed frames (each one the box read failed "
+                "its MAC: none taken)")
+        R.measure(f"b: IDLE: {rep.sent} recorded frames replayed (counters continued), AuthBadMaster +{d_auth}, "
+                  f"master ABSENT after {n} cycles")
     finally:
         rep.close()
-    # Without the replay the master is gone: ABSENT (the replay was what kept it present).
-    c0 = int(box.now()["Cycle"])
-    seen = box.collect(T * 3, until=lambda f: f["Page"] == 0 and int(f["AbsentNodes"]) & 1)
-    ok = bool(seen) and seen[-1]["Page"] == 0 and int(seen[-1]["AbsentNodes"]) & 1
-    R.check(ok, f"b: replay stopped: the master ABSENT after {cyc(seen[-1]['Cycle'], c0) if seen else '?'} cycles")
+    # Without the replay the master stays gone.
+    seen = page0s(box.collect(T))
+    R.check(bool(seen) and all(int(f["AbsentNodes"]) & 1 for f in seen),
+            f"b: replay stopped: the master still ABSENT ({len(seen)} status frames)")
 
 
 def replay_active(box: Box):
@@ -264,21 +291,21 @@ def replay_active(box: Box):
         seen = box.collect(T + 60, until=lambda f: f["Page"] == 0 and int(f["State"]) != ST["ACTIVE"])
         last = seen[-1] if seen and seen[-1]["Page"] == 0 else None
         ok = last is not None and int(last["State"]) == ST["FAULT"]
-        R.check(ok and int(last["FaultCode"]) == FAULT("MASTER_TIMEOUT") and int(last["FaultSub"]) == STALE_ECHO,
+        R.check(ok and int(last["FaultCode"]) == FAULT("MASTER_AUTH") and int(last["FaultSub"]) >= 2,
                 f"b: ACTIVE, the master killed and its recorded frames replayed: "
                 f"{v2.STATES.get(int(last['State']), '?') if last else 'no status'} "
                 f"{fault_name(last['FaultCode']) if last else ''} sub-code {int(last['FaultSub']) if last else '?'} "
-                "(want FAULT MASTER_TIMEOUT, 3 STALE_ECHO)")
+                "(want FAULT MASTER_AUTH, sub-code = the MAC failures in the window)")
         if ok:
             first = page0s(seen)[0] if page0s(seen) else last
             missed = int(last["MissedDeadlines"]) - int(first["MissedDeadlines"])
             n = cyc(last["FaultCycle"], c_read)
-            R.check(n <= T + 2 and n + missed >= T - 1,
+            R.check(0 < n and n + missed < T,
                     f"b: FaultCycle {int(last['FaultCycle'])} - {c_read} (the cycle that read the master's last real "
-                    f"state, EchoCycle {echo_last}) = {n} cycles (+{missed} missed deadlines), timeout "
-                    f"{a.timeout_ms} ms = {T} cycles: within [timeout, timeout + 2]")
-            R.measure(f"b: ACTIVE: FAULT(MASTER_TIMEOUT, STALE_ECHO) {n} cycles after the last real master state "
-                      f"(timeout {T} cycles, {missed} missed deadlines), {rep.sent} replayed frames")
+                    f"state, EchoCycle {echo_last}) = {n} cycles (+{missed} missed deadlines): before the timeout "
+                    f"({a.timeout_ms} ms = {T} cycles) could fire: the MAC caught the replay, not the silence")
+            R.measure(f"b: ACTIVE: FAULT(MASTER_AUTH, {int(last['FaultSub'])}) {n} cycles after the last real master "
+                      f"state (timeout {T} cycles, {missed} missed deadlines), {rep.sent} replayed frames")
     finally:
         rep.close()
 
@@ -411,6 +438,7 @@ def main() -> int:
     box = Box(a)
     t0 = time.monotonic()
     {"idle": replay_idle, "active": replay_active, "flood": floods, "chain": chain}[a.phase](box)
+    R.check(box.watch.mac_failed == 0, f"phase {a.phase}: every BOX_STATUS read verified: {box.watch.mac_summary()}")
     R.log(f"{time.monotonic() - t0:.1f} s")
     return R.done()
 

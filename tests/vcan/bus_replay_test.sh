@@ -6,13 +6,22 @@
 # restarted in between), reads the box's reaction on BOX_STATUS in box cycles:
 #   b. keyless replay of the master's MASTER_STATE frames recorded with candump
 #      (counters continued, CRC recomputed, EchoCycle kept) after the real master
-#      was killed: in IDLE an engage is refused REFUSED_MASTER_NO_ECHO; in
-#      ACTIVE FAULT(MASTER_TIMEOUT, sub-code 3 STALE_ECHO) within timeout + 2;
+#      was killed: every replayed frame fails its MAC (issue 12): in IDLE the
+#      master goes ABSENT within timeout + 2 and an engage is refused
+#      REFUSED_MASTER_ABSENT; in ACTIVE FAULT(MASTER_AUTH) before the timeout;
 #   f. a bounded cangen flood of the master bus in IDLE and in ACTIVE: the slave
 #      is never ABSENT nor timed out; what the box reports names the master;
 #   g. the slave's enabling chain opening while ACTIVE (cutbox-sim
 #      --chain-open-after-ms): IDLE, ENABLING_CHAIN_OPEN, no fault; engage
 #      refused REFUSED_CHAIN_OPEN until SIGUSR1 closes it.
+# Then cutbox-replay replays the recording (issue 12): with the TEST keys the
+# replayed box answers every recorded KEY_HELLO as the daemon did (same Nonce,
+# Session, MAC), its frames verify under the keys of those handshakes and it
+# verifies the recorded states; with another store it keys nothing. (The
+# daemon's own frames are not reproduced bit for bit from a vcan recording:
+# it stepped on its monotonic clock, the replay on the kernel's receive times,
+# and BOX_STATUS carries measured loop latencies; tests/tools/cutbox_trial_test.py
+# checks bit-exact replay of a simulated trial, handshake included.)
 set -uo pipefail
 BUS_NAME=bus_replay_test
 . "$(dirname "$0")/../../host_tools/vcan/buslib.sh"
@@ -78,6 +87,19 @@ print(f"bus_replay_test: {'ok' if ok2 else 'FAIL'}: the slave port never reached
 sys.exit(0 if ok1 and ok2 else 1)
 PY
 grep -h "enabling chain" "$BUS_DIR/slave.out" | sed 's/^/  /'
+other_keys=$BUS_DIR/other.keys
+{ echo "cutbox-keys v1"; for l in master slave console; do
+    echo "$l 1 $(od -An -tx1 -N16 /dev/urandom | tr -d ' \n')"; done; } > "$other_keys"
+chmod 600 "$other_keys"
+"$BUS_BIN/cutbox-replay" "$BUS_DIR/bus.log" --params "$params" --keys "$BUS_ROOT/config/test.keys" \
+  > "$BUS_DIR/replayed.log" 2> "$BUS_DIR/replayed.err" || { failed=1; cat "$BUS_DIR/replayed.err" >&2; }
+"$BUS_BIN/cutbox-replay" "$BUS_DIR/bus.log" --params "$params" --keys "$other_keys" \
+  > "$BUS_DIR/replayed_other.log" 2> "$BUS_DIR/replayed_other.err" || { failed=1; cat "$BUS_DIR/replayed_other.err" >&2; }
+if grep -qi "$(sed -n 's/^master 1 //p' "$other_keys")" "$BUS_DIR"/replayed*; then
+  failed=1; bus_log "FAIL: a key of the store appears in the replay's output"
+fi
+/usr/bin/python3 "$BUS_ROOT/tests/vcan/bus_check.py" handshake "$BUS_DIR/bus.log" --period-us "$BUS_PERIOD_US" \
+  --replayed "$BUS_DIR/replayed.log" --replayed-other "$BUS_DIR/replayed_other.log" || failed=1
 bus_log "measure: wall time $(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }') s (inside the harness)"
 if [[ $failed != 0 ]]; then
   keep=1
