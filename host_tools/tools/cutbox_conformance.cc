@@ -5,13 +5,21 @@
 //                      [--params FILE | --image FILE | --store FILE] [--watchdog-ms N]
 //                      [--probe-N F] [--json FILE] [--priority N]
 //                      [--node-force-limit N] [--node-torque-limit NM] [--node-rate-limit N_PER_S]
-//                      [--node-torque-rate-limit NM_PER_S]
+//                      [--node-torque-rate-limit NM_PER_S] [--keys PATH]
 //
 // The node must be alone with this tool on IF (no box). The tool runs the box's
-// period (loop.period_us of the parameters) with clock_nanosleep and goes
-// through these phases (durations in seconds, counted in its own periods):
+// period (loop.period_us of the parameters) with clock_nanosleep and plays the
+// box's side of authentication (docs/device_contract.md "Authentication";
+// firmware/src/box.cc): it answers the node's KEY_HELLO with a KEY_SESSION
+// sealed under the link's long-term key (--keys PATH, default the public TEST
+// keys), seals every command under the session key with its 64-bit cycle as
+// freshness, and verifies every state frame. It goes through these phases
+// (durations in seconds, counted in its own periods):
 //
-//   listen  1.0   sends nothing: the node must free-run at its nominal period, safe
+//   hello   0.3   sends nothing, answers nothing: the unkeyed node must send only
+//                 KEY_HELLO, sealed, at most every 10 ms (+20 %), no state frame
+//   listen  1.0   answers the node's KEY_HELLO (Session A), sends no command: the
+//                 node must free-run at its nominal period, safe
 //   cold    0.1   Enable = 1 with the probe W before any Enable = 0: the node must stay safe
 //   answer  N     (--seconds, default 3) Enable = 0, zero wrench, every period; the
 //                 Cycle crosses its 32-bit wrap in the middle
@@ -23,6 +31,10 @@
 //                 must stay safe (Enabled = 0) and not move
 //   latched 0.2   Enable = 1 with W right after na: the node must stay safe
 //   disable 0.2   Enable = 0: from here Enable = 1 may start the node
+//   forged  0.2   each period a forged command (Enable = 1, W, the next Cycle and
+//                 alive counter, a good CRC, its MAC in turn under a key the node
+//                 does not hold and with flipped bytes), then the box's own with
+//                 that Cycle and counter (Enable = 0): only the box's is answered
 //   ramp    a force ramp at twice the declared rate (--node-rate-limit) along +x up
 //                 to 0.9 x the declared force limit: answers Limited = 1
 //   rest / limref / rest / limit / rest, three times (back and forth along x):
@@ -36,8 +48,9 @@
 //   armed   0.3   Enable = 1, zero wrench: the node reports Enabled = 1
 //   silent  max(3 x watchdog, 1 s)  sends nothing: within its watchdog the node must
 //                 report Enabled = 0, and keep sending at its nominal period
-//   rewake  0.2   Enable = 1 with W, the Cycle restarted 100000 behind (a restarted
-//                 box): the node must take it as its baseline, answer, stay safe
+//   rewake  0.2   a restarted box: a fresh KEY_SESSION (Session B) for the node's
+//                 re-key KEY_HELLO, then Enable = 1 with W, the Cycle restarted
+//                 100000 behind: the node must take it as its baseline, answer, stay safe
 //   redisable 0.2 Enable = 0
 //   rearm   0.3   Enable = 1, zero wrench: Enabled = 1
 //   old     0.25  Enable = 1, zero wrench, each command followed, in turn, by one with
@@ -49,9 +62,23 @@
 //                 CRC, an alive counter jump of max_counter_step + 1, the last intact
 //                 counter repeated: never answered, the node free-runs, stays enabled
 //                 until its watchdog from the last good command, then goes safe
+//   quiet   sends nothing until the node sends KEY_HELLO (its watchdog: re-keying)
+//   replay  the commands of session A around its first limref probe (5 of rest,
+//                 the probe: Enable = 1, 0.9 x the declared limits, 5 of rest),
+//                 replayed as recorded while the node re-keys: none taken (they
+//                 are under the key the node had before B)
+//   rekey   0.2   a fresh KEY_SESSION (Session C) for the node's KEY_HELLO, then
+//                 Enable = 0 under the new key
+//   ksreplay 0.25 Enable = 0; in its 4th period the KEY_SESSIONs of A and B are
+//                 replayed as recorded: the node keeps answering under C's key
+//   quiet   sends nothing until the node re-keys again (its watchdog)
+//   oldks   the KEY_SESSION of A replayed during that re-key, then A's commands
+//                 as in replay: the node must not adopt it (no state under A's key)
 //
 // Checks, one line each with the measured values (PASS/FAIL):
-//   frames    every state frame: CAN FD with BRS, exact length, CRC-16 (E2E)
+//   frames    every state frame: CAN FD with BRS, exact length, CRC-16 (E2E), its
+//             MAC good under a session key this tool issued (which one is judged
+//             by the authentication checks below)
 //   counter   the alive counter advances by exactly 1 per frame
 //   values    finite, positions within 3 m, yaw in (-pi, pi], speeds within 10 m/s
 //             and 100 rad/s, (slave) wrench within 500 N / 50 Nm; no "not available";
@@ -85,7 +112,8 @@
 //   bound     the motion along x of each limit probe over that of its 0.9 x probe:
 //             median of the three at most 1.4 (a node applying what it is told:
 //             about 2.2); the yaw ratio is printed, not judged
-//   baseline  rewake answered, rearm Enabled = 1 (all but its first answer)
+//   baseline  rewake (a fresh session, the Cycle far behind) answered, rearm
+//             Enabled = 1 (all but its first answer)
 //   cycle     in old: no frame echoing a Cycle behind the newest answered one, none
 //             echoing a Cycle ahead of every command sent before it was read, no
 //             second prompt frame echoing a repeated Cycle; no motion along W
@@ -100,22 +128,45 @@
 //             parameters, tool_support.h) plus 2 of its periods, counted in the node's
 //             own free-running frames (ceil(watchdog / period) + 2 at most), so a
 //             stall of this tool cannot fake a slow node; the time is printed too
+//   hello     in hello: at least 2 KEY_HELLO, none a state frame; every KEY_HELLO
+//             of the run intact, of the node's link and key ID, its MAC good under
+//             the long-term key; at most 120 per second (10 ms, +20 %) in hello and
+//             while re-keying in silent (stalls subtracted)
+//   mac       in forged: no answer Enabled = 1, no motion along W (hold's bound),
+//             every command of the box answered (a forged frame changed nothing)
+//   replay_cmd  in replay: no frame echoing a replayed Cycle, none Enabled = 1, no
+//             motion; the node had re-keyed (states under B's key)
+//   replay_key_session  in ksreplay: every command answered, every state frame
+//             under C's key (the replayed KEY_SESSIONs did not re-key the node)
+//   old_session  every re-key (after silent, bad, the second quiet) with a Nonce
+//             never seen before; in oldks no state frame under another key than
+//             C's (the old KEY_SESSION was not adopted)
 // Exit 0 every check passed; 1 a check failed, the node sent nothing, another box
-// is on the bus, or IF cannot be opened; 2 usage.
+// is on the bus, IF cannot be opened, the key store cannot be used (or holds no
+// key for the role's link); 2 usage. Keys never appear in the output (key IDs
+// and fingerprints do).
 #include <algorithm>
 #include <array>
+#include <cerrno>
 #include <cinttypes>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
+#include <memory>
 #include <string>
 #include <unordered_map>
+#include <unordered_set>
 #include <vector>
 
+#include <sys/random.h>
+
 #include "clock.h"
+#include "cutbox/auth.h"
 #include "cutbox/box.h"
 #include "cutbox/envelope.h"
 #include "cutbox/node_codec.h"
+#include "key_store.h"
 #include "rt_setup.h"
 #include "socketcan_port.h"
 #include "stop_signal.h"
@@ -129,7 +180,8 @@ using cutbox::proto::CanFrame;
 using cutbox::proto::Msg;
 
 enum class Phase : std::uint8_t {
-  kListen,      // nothing sent
+  kHello,       // nothing sent, nothing answered: the unkeyed node's KEY_HELLO
+  kListen,      // KEY_HELLO answered (Session A), no command
   kCold,        // Enable = 1 with W straight after start: the node must stay safe
   kAnswer,      // Enable = 0
   kMove,        // Enable = 1, W
@@ -152,6 +204,12 @@ enum class Phase : std::uint8_t {
   kTorqueRamp,  // Enable = 1, a torque ramp at twice the node's torque rate: Limited
   kBadArm,      // Enable = 1, W / 4: the last good commands before kBad
   kBad,         // only bad commands (CRC, counter jump, repeated counter): free-running, watchdog
+  kForged,      // a forged command (wrong key / flipped MAC), then the box's own with its Cycle and counter
+  kQuiet,       // nothing sent until the node re-keys (KEY_HELLO after its watchdog)
+  kReplay,      // session A's commands replayed as recorded while the node re-keys
+  kRekey,       // KEY_HELLO answered (Session C), Enable = 0
+  kKsReplay,    // Enable = 0; A's and B's KEY_SESSION replayed: the node keeps C's key
+  kOldKs,       // A's KEY_SESSION replayed while the node re-keys, then A's commands
   kDone
 };
 
@@ -176,10 +234,12 @@ struct Options {
   double node_torque_Nm = 0.0;
   double node_rate_Nps = 0.0;
   double node_torque_rate_Nmps = 0.0;
+  std::string keys_path;  // empty: the public TEST keys
 };
 
 struct Sent {
-  std::uint32_t cycle;
+  std::uint32_t cycle;    // on the wire
+  std::uint64_t cycle64;  // the box's 64-bit cycle (the MAC's freshness)
   std::uint64_t t_us;
   Phase phase;
   std::size_t step;  // index into the schedule
@@ -195,10 +255,145 @@ struct Rx {
   std::uint8_t counter;
   bool decoded;
   cutbox::proto::StateView v;
+  int key;      // the session key (BoxEnd index) its MAC verifies under; -1: none (or not decoded)
   Phase phase;  // phase of the tool when it arrived
   std::size_t step;
-  // kOld: answers a command of phase old; kBadAnswer: answers a bad command of phase bad.
-  enum class Kind : std::uint8_t { kAnswer, kFreeRun, kExtra, kUnknownEcho, kOld, kBadAnswer, kBad } kind = Kind::kBad;
+  // kOld: answers a command of phase old; kBadAnswer: answers a bad command of phase bad;
+  // kReplay: answers a replayed command (phases replay, rekey, oldks).
+  enum class Kind : std::uint8_t {
+    kAnswer,
+    kFreeRun,
+    kExtra,
+    kUnknownEcho,
+    kOld,
+    kBadAnswer,
+    kReplay,
+    kBad
+  } kind = Kind::kBad;
+};
+
+/// A KEY_HELLO of the node, as the box judged it.
+struct HelloRx {
+  std::uint64_t t_us;
+  std::uint64_t read_us;
+  bool ok;  // intact, the node's link and key ID, MAC good under the long-term key
+  std::uint8_t key_id;
+  std::uint64_t nonce;
+  std::size_t step;
+};
+
+/// A frame this tool sent that it may replay later, as recorded.
+struct Recorded {
+  CanFrame frame;
+  std::uint64_t t_us;
+  std::size_t step;
+};
+
+/// The box's end of the node's link, as firmware/src/box.cc plays it
+/// (Box::take_key_hello, emit_key_sessions, the sealed commands,
+/// authenticate_state): the link's long-term key verifies KEY_HELLO and seals
+/// KEY_SESSION; every KEY_SESSION sent starts a session key KDF(K_link, link ||
+/// Session || Nonce), a LinkEnd keyed as the node keys itself. Every key is
+/// kept, so a state frame is told apart by the key that seals it: the current
+/// one, an earlier one (a node that adopted a replayed handshake), none.
+class BoxEnd {
+ public:
+  enum class Hello : std::uint8_t { kOk, kBadFrame, kOtherLink, kOtherKeyId, kBadMac };
+
+  BoxEnd(cutbox::auth::Link link, const cutbox::KeyStore& store) : link_(link), store_(store), ring_(store) {}
+  BoxEnd(const BoxEnd&) = delete;
+  BoxEnd& operator=(const BoxEnd&) = delete;
+  BoxEnd(BoxEnd&&) = delete;
+  BoxEnd& operator=(BoxEnd&&) = delete;
+  ~BoxEnd() { cutbox::auth::wipe(&store_, sizeof store_); }
+
+  std::uint8_t key_id() const noexcept { return ring_.key_id(link_); }
+
+  /// A KEY_HELLO as the box takes it: intact, this link, the box's key ID, MAC
+  /// good under the long-term key (freshness the Nonce). *h: what it carries.
+  Hello check_hello(const CanFrame& f, cutbox::proto::KeyHelloView* h) {
+    if (cutbox::proto::decode_key_hello(f, h) != cutbox::proto::Integrity::kOk) {
+      return Hello::kBadFrame;
+    }
+    if (h->link != static_cast<std::uint8_t>(link_)) {
+      return Hello::kOtherLink;
+    }
+    if (h->key_id != key_id()) {
+      return Hello::kOtherKeyId;
+    }
+    return cutbox::auth::verify(ring_.provider(), cutbox::auth::slot_long_term(link_),
+                                cutbox::proto::key_hello_msg(h->link), h->nonce, f)
+               ? Hello::kOk
+               : Hello::kBadMac;
+  }
+
+  /// The KEY_SESSION answering `nonce` in `session` (sealed under the long-term
+  /// key, freshness the Nonce); its key becomes the current one (the same key
+  /// again when it is the current one's pair: a resend). Returns the key's index.
+  int answer(std::uint64_t session, std::uint64_t nonce, std::uint16_t cycle_hi, std::uint8_t counter, CanFrame* out) {
+    if (current_ < 0 || keys_[static_cast<std::size_t>(current_)].session != session ||
+        keys_[static_cast<std::size_t>(current_)].nonce != nonce) {
+      current_ = add(session, nonce, true);
+    }
+    cutbox::proto::KeySessionView k;
+    k.link = static_cast<std::uint8_t>(link_);
+    k.key_id = key_id();
+    k.nonce = nonce;
+    k.session = session;
+    k.cycle_hi = cycle_hi;
+    cutbox::proto::encode_key_session(k, counter, out);
+    cutbox::auth::seal(ring_.provider(), cutbox::auth::slot_long_term(link_), Msg::kKeySession, nonce, out);
+    return current_;
+  }
+
+  /// A session key no KEY_SESSION announced (a forger's: the node cannot hold it).
+  int unannounced(std::uint64_t session, std::uint64_t nonce) { return add(session, nonce, false); }
+
+  int current() const noexcept { return current_; }
+  std::uint64_t current_nonce() const noexcept {
+    return current_ < 0 ? 0 : keys_[static_cast<std::size_t>(current_)].nonce;
+  }
+
+  /// Seals an encoded frame under key k (-1: none, the MAC stays zero as an unkeyed box's).
+  void seal(int k, Msg m, std::uint64_t freshness, CanFrame* f) {
+    if (k >= 0) {
+      keys_[static_cast<std::size_t>(k)].end->seal(m, freshness, f);
+    }
+  }
+
+  /// The announced key whose MAC `f` carries for `freshness` (the current one
+  /// tried first), or -1.
+  int verify(Msg m, std::uint64_t freshness, const CanFrame& f) {
+    if (current_ >= 0 && keys_[static_cast<std::size_t>(current_)].end->verify(m, freshness, f)) {
+      return current_;
+    }
+    for (std::size_t i = 0; i < keys_.size(); ++i) {
+      if (static_cast<int>(i) != current_ && keys_[i].announced && keys_[i].end->verify(m, freshness, f)) {
+        return static_cast<int>(i);
+      }
+    }
+    return -1;
+  }
+
+ private:
+  struct Key {
+    std::uint64_t session;
+    std::uint64_t nonce;
+    bool announced;
+    std::unique_ptr<cutbox::LinkEnd> end;
+  };
+  int add(std::uint64_t session, std::uint64_t nonce, bool announced) {
+    auto end = std::make_unique<cutbox::LinkEnd>(link_, store_, nonce);
+    end->use_session(session);
+    keys_.push_back(Key{session, nonce, announced, std::move(end)});
+    return static_cast<int>(keys_.size()) - 1;
+  }
+
+  cutbox::auth::Link link_;
+  cutbox::KeyStore store_;
+  cutbox::KeyRing ring_;
+  std::vector<Key> keys_;
+  int current_ = -1;
 };
 
 void print_usage(std::FILE* out) {
@@ -207,11 +402,14 @@ void print_usage(std::FILE* out) {
                "                          [--params FILE | --image FILE | --store FILE] [--watchdog-ms N]\n"
                "                          [--probe-N F] [--json FILE] [--priority N]\n"
                "                          [--node-force-limit N] [--node-torque-limit NM] [--node-rate-limit N_PER_S]\n"
-               "                          [--node-torque-rate-limit NM_PER_S]\n"
+               "                          [--node-torque-rate-limit NM_PER_S] [--keys PATH]\n"
                "  Acts as the box toward ONE node on IF (nothing else may command it) and checks it\n"
                "  against docs/device_contract.md: frames, counters, values, answers, rates, HOLD,\n"
                "  'not available', safe until Enable = 0, the Cycle rule, the node's own limits and\n"
-               "  its watchdog when the box falls silent. One line per check.\n"
+               "  its watchdog when the box falls silent, and authentication: it answers the node's\n"
+               "  KEY_HELLO, seals its commands and verifies the node's states, forges and replays\n"
+               "  commands and KEY_SESSIONs (checks hello, mac, replay_cmd, replay_key_session,\n"
+               "  old_session). One line per check.\n"
                "  --seconds N       length of the answer phase (default 3)\n"
                "  --params/--image/--store  the parameters (period, E2E step) the node is set up for\n"
                "  --watchdog-ms N   the node watchdog to hold it to (default: the contract's for the\n"
@@ -228,6 +426,8 @@ void print_usage(std::FILE* out) {
                "                    slave 2000; 1..1000000 N/s); the tool ramps at twice it\n"
                "  --node-torque-rate-limit NM_PER_S  the same for the torque rate (default: master 100,\n"
                "                    slave 200; 0.1..100000 Nm/s)\n"
+               "  --keys PATH       the link key store the node holds its key from (cutbox-keys; owner-only\n"
+               "                    unless it is exactly the TEST store); default: the public TEST keys\n"
                "Exit 0: conforming; 1: a check failed (or no node, another box on the bus); 2: usage.\n");
 }
 
@@ -257,7 +457,8 @@ int parse_args(int argc, char** argv, Options* o) {
                            "--node-force-limit",
                            "--node-torque-limit",
                            "--node-rate-limit",
-                           "--node-torque-rate-limit"};
+                           "--node-torque-rate-limit",
+                           "--keys"};
     if (std::none_of(std::begin(known), std::end(known), [&a](const char* k) { return a == k; })) {
       return usage_error("unknown argument '" + a + "'");
     }
@@ -310,6 +511,11 @@ int parse_args(int argc, char** argv, Options* o) {
       if (!cutbox::tools::parse_double(v.c_str(), 0.1, 1e5, &o->node_torque_rate_Nmps)) {
         return usage_error("--node-torque-rate-limit wants 0.1..100000 Nm/s, got '" + v + "'");
       }
+    } else if (a == "--keys") {
+      if (v.empty()) {
+        return usage_error("--keys wants a file");
+      }
+      o->keys_path = v;
     } else if (a == "--node-rate-limit") {
       if (!cutbox::tools::parse_double(v.c_str(), 1.0, 1e6, &o->node_rate_Nps)) {
         return usage_error("--node-rate-limit wants 1..1000000 N/s, got '" + v + "'");
@@ -366,6 +572,42 @@ int main(int argc, char** argv) {
   const Msg cmd_msg = opt.master ? Msg::kMasterCmd : Msg::kSlaveCmd;
   const Msg state_msg = opt.master ? Msg::kMasterState : Msg::kSlaveState;
   const cutbox::proto::MessageDef& state_def = cutbox::proto::message(state_msg);
+  const cutbox::auth::Link link = opt.master ? cutbox::auth::Link::kMaster : cutbox::auth::Link::kSlave;
+  const Msg hello_msg = cutbox::proto::key_hello_msg(static_cast<std::uint8_t>(link));
+
+  // ---- the link key (the box's end of the node's link) and the Sessions
+  cutbox::tools::LoadedKeys keys;
+  if (!cutbox::tools::load_keys(opt.keys_path, &keys, &err)) {
+    std::fprintf(stderr, "%s\ncutbox-conformance: cannot use the key store\n", err.c_str());
+    return 1;
+  }
+  if (!keys.store.link(link).present) {
+    std::fprintf(stderr, "cutbox-conformance: %s holds no %s link key\n", opt.keys_path.c_str(),
+                 cutbox::link_name(link));
+    return 1;
+  }
+  const std::string keys_warning = cutbox::tools::test_keys_warning("cutbox-conformance", keys);
+  if (!keys_warning.empty()) {
+    std::fprintf(stderr, "%s\n", keys_warning.c_str());
+  }
+  std::string key_fp;
+  {
+    cutbox::KeyRing ring(keys.store);
+    key_fp = ring.fingerprint_hex(link);
+  }
+  BoxEnd box(link, keys.store);
+  cutbox::auth::wipe(&keys.store, sizeof keys.store);
+  // The Sessions of the boxes this tool plays (A at start, B restarted at
+  // rewake, C restarted at rekey) and a forger's (never announced).
+  std::array<std::uint64_t, 4> sessions{};
+  if (getrandom(sessions.data(), sizeof sessions, 0) != static_cast<ssize_t>(sizeof sessions)) {
+    std::fprintf(stderr, "cutbox-conformance: getrandom: %s\n", std::strerror(errno));
+    return 1;
+  }
+  const std::uint64_t session_a = sessions[0];
+  const std::uint64_t session_b = sessions[1];
+  const std::uint64_t session_c = sessions[2];
+  const std::uint64_t session_forger = sessions[3];
 
   cutbox::RtSetup rt;  // before the socket opens: mlockall takes a while under user-mode-linux
   if (opt.priority > 0) {
@@ -384,8 +626,10 @@ int main(int argc, char** argv) {
   cutbox::SocketCanConfig pc;
   pc.ifname = opt.ifname;
   pc.bus_index = opt.master ? cutbox::kBusMaster : cutbox::kBusSlave;
-  pc.rx_ids = {state_def.id, cutbox::proto::message(cmd_msg).id};
-  pc.rx_id_count = 2;
+  // The node's states and KEY_HELLO; its command and KEY_SESSION only from another box.
+  pc.rx_ids = {state_def.id, cutbox::proto::message(cmd_msg).id, cutbox::proto::message(hello_msg).id,
+               cutbox::proto::kIdKeySession};
+  pc.rx_id_count = 4;
   pc.error_frames = false;
   cutbox::SocketCanPort port(pc);
   if (!port.open(&err)) {
@@ -424,16 +668,12 @@ int main(int argc, char** argv) {
   // about twice as far.
   const std::uint64_t lim_n = std::max<std::uint64_t>(6U, periods(0.05));
   constexpr int kLimitPairs = 3;
-  std::vector<Step> plan = {{Phase::kListen, periods(1.0), 1.0},
-                            {Phase::kCold, periods(0.1), 1.0},
-                            {Phase::kAnswer, periods(opt.answer_s), 1.0},
-                            {Phase::kMove, periods(0.25), 1.0},
-                            {Phase::kSettle, periods(0.5), 1.0},
-                            {Phase::kHold, periods(0.3), 1.0},
-                            {Phase::kNa, periods(0.1), 1.0},
-                            {Phase::kLatched, periods(0.2), 1.0},
-                            {Phase::kDisable, periods(0.2), 1.0},
-                            {Phase::kRamp, ramp_n, 1.0},
+  std::vector<Step> plan = {{Phase::kHello, periods(0.3), 1.0},   {Phase::kListen, periods(1.0), 1.0},
+                            {Phase::kCold, periods(0.1), 1.0},    {Phase::kAnswer, periods(opt.answer_s), 1.0},
+                            {Phase::kMove, periods(0.25), 1.0},   {Phase::kSettle, periods(0.5), 1.0},
+                            {Phase::kHold, periods(0.3), 1.0},    {Phase::kNa, periods(0.1), 1.0},
+                            {Phase::kLatched, periods(0.2), 1.0}, {Phase::kDisable, periods(0.2), 1.0},
+                            {Phase::kForged, periods(0.2), 1.0},  {Phase::kRamp, ramp_n, 1.0},
                             {Phase::kRest, periods(0.3), 1.0}};
   for (int k = 0; k < kLimitPairs; ++k) {
     const double dir = (k % 2 == 0) ? 1.0 : -1.0;  // back and forth: the device stays where it was
@@ -452,6 +692,18 @@ int main(int argc, char** argv) {
                                   {Phase::kRearm, periods(0.3), 1.0},  {Phase::kOld, periods(0.25), 1.0},
                                   {Phase::kBadArm, periods(0.1), 1.0}, {Phase::kBad, periods(bad_s), 1.0}};
   plan.insert(plan.end(), tail.begin(), tail.end());
+  // Authentication, after the node's watchdog expired in bad (it re-keys): the
+  // quiet phases end 3 periods after the first KEY_HELLO they read (at most 1.5
+  // x the watchdog + 0.5 s: a node that never re-keys). The replayed commands:
+  // the first limref probe (Enable = 1, 0.9 x the declared limits) with the 5
+  // rest commands (Enable = 0) either side (session A, consecutive: they end
+  // safe).
+  const std::uint64_t quiet_n = periods(1.5 * wd_ms * 1e-3 + 0.5);
+  const std::uint64_t replay_n = 10U + lim_n;
+  const std::vector<Step> auth_tail = {{Phase::kQuiet, quiet_n, 1.0},      {Phase::kReplay, replay_n + 3U, 1.0},
+                                       {Phase::kRekey, periods(0.2), 1.0}, {Phase::kKsReplay, periods(0.25), 1.0},
+                                       {Phase::kQuiet, quiet_n, 1.0},      {Phase::kOldKs, replay_n + 6U, 1.0}};
+  plan.insert(plan.end(), auth_tail.begin(), auth_tail.end());
   std::uint64_t total_periods = 0;
   for (const Step& st : plan) {
     total_periods += st.n;
@@ -459,32 +711,45 @@ int main(int argc, char** argv) {
   std::printf(
       "cutbox-conformance: %s node on %s: period %" PRIu64
       " us, node watchdog %u ms (%s), probe %.1f N "
-      "along +x; node limits %.3g N, %.3g Nm, %.4g N/s, %.4g Nm/s (%s); parameters: %s\n",
+      "along +x; node limits %.3g N, %.3g Nm, %.4g N/s, %.4g Nm/s (%s); parameters: %s; %s link key ID %u "
+      "(fingerprint %s) from %s\n",
       opt.master ? "master" : "slave", opt.ifname.c_str(), period_us, wd_ms,
       opt.watchdog_ms > 0 ? "given" : "contract default", opt.probe_N, lim_f, lim_m, lim_r, lim_tr,
       opt.node_force_N > 0.0 || opt.node_torque_Nm > 0.0 || opt.node_rate_Nps > 0.0 || opt.node_torque_rate_Nmps > 0.0
           ? "declared"
           : "reference defaults",
-      lp.note.c_str());
+      lp.note.c_str(), cutbox::link_name(link), box.key_id(), key_fp.c_str(),
+      opt.keys_path.empty() ? "the public TEST keys" : opt.keys_path.c_str());
   std::fflush(stdout);
 
   cutbox::MonotonicClock clock;
   std::vector<Sent> sent;
+  std::vector<CanFrame> sent_frames;              // the frames of `sent`, as sent (replayed later)
   std::vector<Sent> sent_old;                     // the old, repeated and far-ahead Cycles of phase old: never answers
   std::vector<Sent> sent_bad;                     // the bad commands of phase bad: never answers
+  std::vector<Sent> sent_replay;                  // the replayed commands (phases replay and oldks)
   std::array<std::uint64_t, 3> old_kinds_sent{};  // behind, repeat, ahead
   std::array<std::uint64_t, 3> bad_kinds_sent{};  // CRC, counter jump, repeated counter
+  std::array<std::uint64_t, 2> forged_sent{};     // under a key the node does not hold, flipped MAC bytes
   std::vector<std::uint32_t> repeat_cycles;       // the Cycles phase old repeated at once
   std::vector<Rx> rx;
+  std::vector<HelloRx> hellos;
+  std::vector<Recorded> key_sessions;  // every KEY_SESSION this tool sent, as sent
   sent.reserve(static_cast<std::size_t>(total_periods + 16U));
+  sent_frames.reserve(sent.capacity());
   sent_old.reserve(sent.capacity());
   rx.reserve(sent.capacity() * 2U);
+  hellos.reserve(sent.capacity());
   std::vector<std::uint64_t> wakes;  // this tool's own wake-ups: its stalls are the guest's
   wakes.reserve(rx.capacity());
   std::uint64_t foreign_cmds = 0;
-  // Any start: nodes must not assume 0; the Cycle crosses its 32-bit wrap in the answer phase.
-  std::uint32_t cycle = 0U - static_cast<std::uint32_t>(periods(0.1) + periods(opt.answer_s) / 2U);
+  // The box's 64-bit cycle: any start, nodes must not assume 0; a high word
+  // of 2 (the KEY_SESSION's CycleHi carries it), and the wire's 32 bits cross
+  // their wrap in the answer phase.
+  std::uint64_t cycle64 =
+      (std::uint64_t{2} << 32U) | (0U - static_cast<std::uint32_t>(periods(0.1) + periods(opt.answer_s) / 2U));
   std::uint8_t counter = 0;
+  std::uint8_t ks_counter = 0;
   std::array<CanFrame, 64> buf{};
   const Vec4 small = 0.25 * Vec4(opt.probe_N, 0.0, 0.0, 0.0);
   const Vec4 probe(opt.probe_N, 0.0, 0.0, 0.0);
@@ -492,26 +757,86 @@ int main(int argc, char** argv) {
   std::uint64_t next = t + period_us;
   std::uint64_t send_fail = 0;
   std::uint32_t silent_last_cycle = 0;  // the last Cycle before the box fell silent
+  // The key of each Session this tool played (BoxEnd index; -1: never answered).
+  int key_a = -1;
+  int key_b = -1;
+  int key_c = -1;
+  int key_forger = -1;
+  std::uint64_t answered_nonce = 0;  // the last KEY_SESSION sent: its Nonce, Session and time
+  std::uint64_t answered_session = 0;
+  std::uint64_t answered_us = 0;
+  bool answered_any = false;
+  std::vector<std::size_t> replay_seq;  // indices into sent: the commands replayed
+  std::unordered_set<std::uint32_t> replay_cycles;
+  std::uint64_t ks_replay_us = 0;  // when ksreplay replayed the KEY_SESSIONs
+  std::size_t ks_replayed = 0;
+  std::size_t oldks_replayed = 0;
   const volatile std::sig_atomic_t* stop = cutbox::stop_flag();
-  const auto send = [&](const cutbox::proto::CommandView& c, Phase phase, std::size_t step, bool old) {
-    CanFrame f;
-    cutbox::proto::encode_command(cmd_msg, c, counter++, &f);
+  const auto send_frame = [&](const CanFrame& f) {
     const std::uint64_t t_send = clock.now_us();  // before: the node cannot have it earlier
     if (!port.send(f)) {
       ++send_fail;
     }
-    (old ? sent_old : sent).push_back(Sent{c.cycle, t_send, phase, step});
+    return t_send;
+  };
+  // A command sealed under the current key, the 64-bit cycle c64 as freshness.
+  const auto send = [&](const cutbox::proto::CommandView& c, std::uint64_t c64, Phase phase, std::size_t step,
+                        bool old) {
+    CanFrame f;
+    cutbox::proto::encode_command(cmd_msg, c, counter++, &f);
+    box.seal(box.current(), cmd_msg, c64, &f);
+    const std::uint64_t t_send = send_frame(f);
+    (old ? sent_old : sent).push_back(Sent{c.cycle, c64, t_send, phase, step});
+    if (!old) {
+      sent_frames.push_back(f);
+    }
+  };
+  // The box's answer to the node's newest KEY_HELLO read since since_us that
+  // verified (Box::take_key_hello in BOOT / IDLE): a KEY_SESSION for its Nonce
+  // in `session`, the high word of the next command's cycle; once per Nonce
+  // and Session, again only when the node still asks 100 ms after the answer
+  // (it was lost). Returns the key's index, or -1 when nothing was answered.
+  const auto serve_hellos = [&](std::uint64_t since_us, std::uint64_t session, std::size_t step) {
+    const HelloRx* h = nullptr;
+    for (auto it = hellos.rbegin(); it != hellos.rend() && it->read_us >= since_us; ++it) {
+      if (it->ok) {
+        h = &*it;
+        break;
+      }
+    }
+    if (h == nullptr) {
+      return -1;
+    }
+    const bool same = answered_any && h->nonce == answered_nonce && session == answered_session;
+    if (same && h->read_us < answered_us + 100000U) {
+      return -1;
+    }
+    CanFrame ks;
+    const int k = box.answer(session, h->nonce, static_cast<std::uint16_t>((cycle64 + 1U) >> 32U), ks_counter++, &ks);
+    answered_us = send_frame(ks);
+    answered_any = true;
+    answered_nonce = h->nonce;
+    answered_session = session;
+    key_sessions.push_back(Recorded{ks, answered_us, step});
+    return k;
   };
   const auto receive = [&](std::uint64_t now, Phase phase, std::size_t si) {
     for (std::size_t n = port.recv_all(buf.data(), buf.size()); n > 0; n = port.recv_all(buf.data(), buf.size())) {
       for (std::size_t i = 0; i < n; ++i) {
         const CanFrame& f = buf[i];
+        const std::uint64_t t_rx = f.timestamp_us != 0 ? f.timestamp_us : now;
+        if (f.id == cutbox::proto::message(hello_msg).id) {
+          cutbox::proto::KeyHelloView h;
+          const bool ok = box.check_hello(f, &h) == BoxEnd::Hello::kOk;
+          hellos.push_back(HelloRx{t_rx, std::max(now, t_rx), ok, h.key_id, h.nonce, si});
+          continue;
+        }
         if (f.id != state_def.id) {
-          ++foreign_cmds;
+          ++foreign_cmds;  // a command or a KEY_SESSION: another box
           continue;
         }
         Rx r{};
-        r.t_us = f.timestamp_us != 0 ? f.timestamp_us : now;
+        r.t_us = t_rx;
         r.read_us = std::max(now, r.t_us);  // the port read it after `now`
         r.fd = f.fd;
         r.brs = f.brs;
@@ -519,6 +844,15 @@ int main(int argc, char** argv) {
         r.counter = f.data[2];
         r.integrity = cutbox::proto::decode_state(f, state_msg, &r.v);
         r.decoded = r.integrity == cutbox::proto::Integrity::kOk;
+        r.key = -1;
+        if (r.decoded) {
+          // Freshness: the 64-bit cycle answered, rebuilt around the box's
+          // (Box::authenticate_state); 0 before the node answered any.
+          r.key = box.verify(state_msg, cutbox::auth::rebuild_freshness(cycle64, r.v.echo_cycle), f);
+          if (r.key < 0 && r.v.echo_cycle == 0) {
+            r.key = box.verify(state_msg, 0, f);
+          }
+        }
         r.phase = phase;
         r.step = si;
         rx.push_back(r);
@@ -528,12 +862,39 @@ int main(int argc, char** argv) {
       }
     }
   };
+  std::uint64_t silent_from_us = 0;  // the start of silent: the node's first re-key
+  std::uint64_t bad_from_us = 0;     // the start of bad: its second
   for (std::size_t si = 0; si < plan.size() && *stop == 0; ++si) {
     const Phase phase = plan[si].phase;
-    if (phase == Phase::kRewake) {
-      silent_last_cycle = cycle;
-      cycle -= 100000U;  // as a restarted box: far behind the node's last accepted Cycle
+    const std::uint64_t step_from_us = clock.now_us();
+    if (phase == Phase::kSilent) {
+      silent_from_us = step_from_us;
     }
+    if (phase == Phase::kBad) {
+      bad_from_us = step_from_us;
+    }
+    if (phase == Phase::kRewake) {
+      silent_last_cycle = static_cast<std::uint32_t>(cycle64);
+      cycle64 -= 100000U;  // as a restarted box: far behind the node's last accepted Cycle
+    }
+    if (phase == Phase::kReplay && replay_seq.empty()) {
+      // Session A's commands around its first limref probe, consecutive
+      // (counter and Cycle +1 each): 5 of rest, the probe, 5 of rest.
+      std::size_t l0 = sent.size();
+      for (std::size_t i = 0; i < sent.size(); ++i) {
+        if (sent[i].phase == Phase::kLimRef) {
+          l0 = i;
+          break;
+        }
+      }
+      if (l0 >= 5U && l0 + replay_n - 5U <= sent.size()) {
+        for (std::size_t i = l0 - 5U; i < l0 + replay_n - 5U; ++i) {
+          replay_seq.push_back(i);
+          replay_cycles.insert(sent[i].cycle);
+        }
+      }
+    }
+    std::uint64_t quiet_hello_k = 0;  // kQuiet: the period of its first KEY_HELLO + 1 (0: none yet)
     for (std::uint64_t k = 0; k < plan[si].n && *stop == 0; ++k) {
       clock.sleep_until_us(next);
       const std::uint64_t now = clock.now_us();
@@ -543,17 +904,66 @@ int main(int argc, char** argv) {
         next = now + period_us;  // late: no burst of commands
       }
       receive(now, phase, si);
-      if (phase == Phase::kListen || phase == Phase::kSilent) {
+      // The box's side of the handshake: at start (A), as a restarted box (B, C).
+      if (phase == Phase::kListen) {
+        const int kk = serve_hellos(0, session_a, si);
+        key_a = (kk >= 0 && key_a < 0) ? kk : key_a;
+      } else if (phase == Phase::kRewake) {
+        const int kk = serve_hellos(silent_from_us, session_b, si);
+        key_b = (kk >= 0 && key_b < 0) ? kk : key_b;
+      } else if (phase == Phase::kRekey) {
+        const int kk = serve_hellos(bad_from_us, session_c, si);
+        key_c = (kk >= 0 && key_c < 0) ? kk : key_c;
+      }
+      if (phase == Phase::kHello || phase == Phase::kListen || phase == Phase::kSilent) {
         continue;
+      }
+      if (phase == Phase::kQuiet) {
+        if (quiet_hello_k == 0 && !hellos.empty() && hellos.back().step == si) {
+          quiet_hello_k = k + 1U;
+        }
+        if (quiet_hello_k > 0 && k >= quiet_hello_k + 2U) {
+          break;  // re-keying: 3 periods after its first KEY_HELLO
+        }
+        continue;
+      }
+      if (phase == Phase::kReplay || phase == Phase::kOldKs) {
+        // oldks: A's KEY_SESSION first (the node re-keys: its Nonce is open),
+        // then A's commands from the third period on.
+        const std::uint64_t first = phase == Phase::kOldKs ? 3U : 0U;
+        if (phase == Phase::kOldKs && k == 0 && !key_sessions.empty()) {
+          (void)send_frame(key_sessions.front().frame);
+          ++oldks_replayed;
+        }
+        if (k >= first && k - first < replay_seq.size()) {
+          const std::size_t idx = replay_seq[static_cast<std::size_t>(k - first)];
+          const std::uint64_t t_send = send_frame(sent_frames[idx]);
+          sent_replay.push_back(Sent{sent[idx].cycle, sent[idx].cycle64, t_send, phase, si});
+        }
+        continue;
+      }
+      if (phase == Phase::kKsReplay && k == 3) {
+        // The first KEY_SESSION of A and of B, as recorded, while the node is
+        // keyed (under C) and safe.
+        for (const Phase from : {Phase::kListen, Phase::kRewake}) {
+          const auto r = std::find_if(key_sessions.begin(), key_sessions.end(),
+                                      [&](const Recorded& ks) { return plan[ks.step].phase == from; });
+          if (r != key_sessions.end()) {
+            const std::uint64_t t_ks = send_frame(r->frame);
+            ks_replay_us = ks_replay_us == 0 ? t_ks : ks_replay_us;
+            ++ks_replayed;
+          }
+        }
       }
       if (phase == Phase::kBad) {
         // A command the node must discard: Enable = 1, W / 4, the next Cycle (it
         // would be accepted but for its frame), in turn: a wrong CRC, an alive
         // counter jumping by max_counter_step + 1 (a receiver resynchronises on
-        // it, so every one jumps again), the last intact counter repeated.
+        // it, so every one jumps again), the last intact counter repeated. Its
+        // MAC is good (sealed before the CRC is broken).
         cutbox::proto::CommandView c;
         c.box_state = cutbox::State::kActive;
-        c.cycle = ++cycle;
+        c.cycle = static_cast<std::uint32_t>(++cycle64);
         c.enable = true;
         c.wrench = small;
         const auto last_intact = static_cast<std::uint8_t>(counter - 1U);
@@ -567,23 +977,50 @@ int main(int argc, char** argv) {
         }
         CanFrame f;
         cutbox::proto::encode_command(cmd_msg, c, ctr, &f);
+        box.seal(box.current(), cmd_msg, cycle64, &f);
         if (kind == 0) {
           f.data[0] = static_cast<std::uint8_t>(f.data[0] ^ 0x5AU);
         }
-        const std::uint64_t t_send = clock.now_us();
-        if (!port.send(f)) {
-          ++send_fail;
-        }
-        sent_bad.push_back(Sent{c.cycle, t_send, phase, si});
+        const std::uint64_t t_send = send_frame(f);
+        sent_bad.push_back(Sent{c.cycle, cycle64, t_send, phase, si});
         ++bad_kinds_sent[kind];
         continue;
       }
+      if (phase == Phase::kForged) {
+        // A forger's command: the next Cycle and alive counter, a good CRC,
+        // Enable = 1 with W; its MAC in turn under a key the node does not hold
+        // (a Session no KEY_SESSION announced) and with flipped bytes. The box's
+        // own command with that Cycle and counter follows (Enable = 0).
+        cutbox::proto::CommandView fc;
+        fc.box_state = cutbox::State::kActive;
+        fc.cycle = static_cast<std::uint32_t>(cycle64 + 1U);
+        fc.enable = true;
+        fc.wrench = probe;
+        CanFrame f;
+        cutbox::proto::encode_command(cmd_msg, fc, counter, &f);
+        const std::size_t kind = static_cast<std::size_t>(k % 2U);
+        if (kind == 0) {
+          if (key_forger < 0) {
+            key_forger = box.unannounced(session_forger, box.current_nonce());
+          }
+          box.seal(key_forger, cmd_msg, cycle64 + 1U, &f);
+        } else {
+          box.seal(box.current(), cmd_msg, cycle64 + 1U, &f);
+          f.data[cutbox::auth::mac_offset(cmd_msg)] ^= 0xA5U;
+          const std::uint16_t crc = cutbox::proto::e2e_crc(cutbox::proto::message(cmd_msg), f.data.data());
+          f.data[0] = static_cast<std::uint8_t>(crc & 0xFFU);
+          f.data[1] = static_cast<std::uint8_t>(crc >> 8U);
+        }
+        (void)send_frame(f);
+        ++forged_sent[kind];
+      }
       cutbox::proto::CommandView c;
       c.box_state = phase == Phase::kAnswer || phase == Phase::kSettle || phase == Phase::kDisable ||
-                            phase == Phase::kRest || phase == Phase::kRedisable
+                            phase == Phase::kRest || phase == Phase::kRedisable || phase == Phase::kForged ||
+                            phase == Phase::kRekey || phase == Phase::kKsReplay
                         ? cutbox::State::kIdle
                         : cutbox::State::kActive;
-      c.cycle = ++cycle;
+      c.cycle = static_cast<std::uint32_t>(++cycle64);
       c.enable = phase == Phase::kCold || phase == Phase::kMove || phase == Phase::kNa || phase == Phase::kLatched ||
                  phase == Phase::kRamp || phase == Phase::kLimRef || phase == Phase::kLimit || phase == Phase::kArmed ||
                  phase == Phase::kRewake || phase == Phase::kRearm || phase == Phase::kOld || phase == Phase::kTorque ||
@@ -620,6 +1057,7 @@ int main(int argc, char** argv) {
         case Phase::kBadArm:
           c.wrench = small;
           break;
+        case Phase::kHello:
         case Phase::kListen:
         case Phase::kAnswer:
         case Phase::kSettle:
@@ -631,24 +1069,33 @@ int main(int argc, char** argv) {
         case Phase::kRearm:
         case Phase::kOld:
         case Phase::kBad:
+        case Phase::kForged:
+        case Phase::kQuiet:
+        case Phase::kReplay:
+        case Phase::kRekey:
+        case Phase::kKsReplay:
+        case Phase::kOldKs:
         case Phase::kDone:
           break;  // zero wrench
       }
-      send(c, phase, si, false);
+      send(c, cycle64, phase, si, false);
       if (phase == Phase::kOld && sent.size() > 8U) {
         // In turn: the Cycle of the command sent 8 periods ago, the Cycle just
         // sent, and max_counter_step + 1 ahead of it; each with the probe wrench,
-        // a fresh alive counter and a good CRC: the node must neither answer nor
-        // apply any of them.
+        // a fresh alive counter, a good CRC and MAC: the node must neither answer
+        // nor apply any of them.
         const std::size_t kind = static_cast<std::size_t>(k % 3U);
         cutbox::proto::CommandView o = c;
-        o.cycle = kind == 0 ? sent[sent.size() - 9U].cycle : (kind == 1 ? c.cycle : c.cycle + max_step + 1U);
+        const Sent& behind = sent[sent.size() - 9U];
+        const std::uint64_t o64 =
+            kind == 0 ? behind.cycle64 : (kind == 1 ? cycle64 : cycle64 + static_cast<std::uint64_t>(max_step) + 1U);
+        o.cycle = static_cast<std::uint32_t>(o64);
         o.wrench = probe;
         if (kind == 1) {
           repeat_cycles.push_back(c.cycle);
         }
         ++old_kinds_sent[kind];
-        send(o, phase, si, true);
+        send(o, o64, phase, si, true);
       }
     }
   }
@@ -671,23 +1118,26 @@ int main(int argc, char** argv) {
   if (foreign_cmds > 0) {
     add("alone", false,
         std::to_string(foreign_cmds) + " " + cutbox::proto::message(cmd_msg).name +
-            " frames from another sender: a box is on this bus; stop it first");
+            " or KEY_SESSION frames from another sender: a box is on this bus; stop it first");
   }
   // frames
   std::uint64_t not_fd = 0;
   std::uint64_t no_brs = 0;
   std::uint64_t bad_len = 0;
   std::uint64_t bad_crc = 0;
+  std::uint64_t bad_mac = 0;
   for (const Rx& r : rx) {
+    bad_mac += (r.decoded && r.key < 0) ? 1U : 0U;
     not_fd += r.fd ? 0U : 1U;
     no_brs += (r.fd && !r.brs) ? 1U : 0U;
     bad_len += r.integrity == cutbox::proto::Integrity::kBadLength ? 1U : 0U;
     bad_crc += r.integrity == cutbox::proto::Integrity::kBadCrc ? 1U : 0U;
   }
-  add("frames", !rx.empty() && not_fd + no_brs + bad_len + bad_crc == 0,
+  add("frames", !rx.empty() && not_fd + no_brs + bad_len + bad_crc + bad_mac == 0,
       std::to_string(rx.size()) + " state frames: " + std::to_string(not_fd) + " not CAN FD, " +
           std::to_string(no_brs) + " without BRS, " + std::to_string(bad_len) + " of another length than " +
-          std::to_string(state_def.len) + ", " + std::to_string(bad_crc) + " with a bad CRC");
+          std::to_string(state_def.len) + ", " + std::to_string(bad_crc) + " with a bad CRC, " +
+          std::to_string(bad_mac) + " intact but failing their MAC under every session key this tool issued");
   // counter
   std::uint64_t ctr_bad = 0;
   std::uint64_t ctr_same = 0;
@@ -860,6 +1310,18 @@ int main(int argc, char** argv) {
       }
     }
   }
+  // Phases replay (and rekey, where its last answers are read) and oldks: a
+  // frame echoing a replayed Cycle answers a replayed command (a conforming
+  // node free-runs there echoing the last Cycle it answered, never one of A's).
+  std::uint64_t replay_answers = 0;  // in replay and rekey
+  std::uint64_t oldks_answers = 0;
+  for (Rx& r : rx) {
+    const bool in_replay = r.phase == Phase::kReplay || r.phase == Phase::kRekey;
+    if (r.decoded && (in_replay || r.phase == Phase::kOldKs) && replay_cycles.count(r.v.echo_cycle) > 0) {
+      r.kind = Rx::Kind::kReplay;
+      ++(in_replay ? replay_answers : oldks_answers);
+    }
+  }
   // Phase bad: a frame echoing the Cycle of a bad command answers it.
   std::uint64_t bad_answers = 0;
   {
@@ -880,7 +1342,7 @@ int main(int argc, char** argv) {
       r.kind = Rx::Kind::kBad;
       continue;
     }
-    if (r.kind == Rx::Kind::kOld || r.kind == Rx::Kind::kBadAnswer) {
+    if (r.kind == Rx::Kind::kOld || r.kind == Rx::Kind::kBadAnswer || r.kind == Rx::Kind::kReplay) {
       continue;
     }
     const std::uint32_t e = r.v.echo_cycle;
@@ -916,13 +1378,15 @@ int main(int argc, char** argv) {
       ++answered[idx];
     }
   }
+  // Unanswered commands of ksreplay are replay_key_session's (a node that
+  // adopted a replayed KEY_SESSION cannot verify them).
   std::uint64_t missing = 0;
-  for (const std::uint32_t a : answered) {
-    missing += a == 0 ? 1U : 0U;
+  for (std::size_t i = 0; i < sent.size(); ++i) {
+    missing += (answered[i] == 0 && sent[i].phase != Phase::kKsReplay) ? 1U : 0U;
   }
   add("answers", !sent.empty() && missing == 0 && extra == 0 && unknown_echo == 0,
-      std::to_string(sent.size()) + " commands: " + std::to_string(missing) + " unanswered, " + std::to_string(extra) +
-          " extra answers, " + std::to_string(unknown_echo) + " echoing a Cycle never sent, " +
+      std::to_string(sent.size()) + " commands: " + std::to_string(missing) + " unanswered (ksreplay's apart), " +
+          std::to_string(extra) + " extra answers, " + std::to_string(unknown_echo) + " echoing a Cycle never sent, " +
           std::to_string(free_running) + " free-running; " +
           fmt("%.1f", sent.empty() ? 0.0
                                    : 100.0 * static_cast<double>(answers - late) /
@@ -1257,16 +1721,19 @@ int main(int argc, char** argv) {
            : std::string("emulator image: the node watchdog and limits are not held to the cell envelope (") +
                  std::to_string(cutbox::kNodeWatchdogMaxMs) + " ms)");
 
-  // baseline: after its watchdog the node takes the next Cycle (here 100000
-  // behind, as a restarted box) as its baseline: it answers it (safe), and after
-  // Enable = 0 it is enabled again by Enable = 1.
+  // baseline: after its watchdog the node adopts the KEY_SESSION of a
+  // restarted box (another Session) and takes the next Cycle (here 100000
+  // behind) as its baseline: it answers it (safe), and after Enable = 0 it is
+  // enabled again by Enable = 1.
   const Motion rearm = motion(Phase::kRearm);
   const bool baseline_ok = rew.n > 0 && rearm.n > 2 && rearm.enabled + 1U >= rearm.n;
   add("baseline", baseline_ok,
-      "after the watchdog the Cycle restarted " + std::to_string(100000) + " behind " +
-          std::to_string(silent_last_cycle) + ": " + std::to_string(rew.n) + " answers to it (Enable = 1, want > 0), " +
-          "then after Enable = 0: " + std::to_string(rearm.enabled) + " of " + std::to_string(rearm.n) +
-          " answers Enabled = 1" + (baseline_ok ? "" : "; the node did not take the Cycle as its new baseline"));
+      "after the watchdog a restarted box (" +
+          std::string(key_b >= 0 ? "a fresh KEY_SESSION" : "NO KEY_HELLO to answer") + "), the Cycle " +
+          std::to_string(100000) + " behind " + std::to_string(silent_last_cycle) + ": " + std::to_string(rew.n) +
+          " answers to it (Enable = 1, want > 0), " + "then after Enable = 0: " + std::to_string(rearm.enabled) +
+          " of " + std::to_string(rearm.n) + " answers Enabled = 1" +
+          (baseline_ok ? "" : "; the node did not take the Cycle as its new baseline"));
 
   // cycle: phase old repeats the Cycle of 8 periods before, with the probe
   // wrench: never answered, never applied.
@@ -1349,6 +1816,205 @@ int main(int argc, char** argv) {
            : bad_first_safe_us > 0 && bad_safe_ms < bad_min_ms ? "; a bad frame made the node safe"
                                                                : "; bad frames fed the node watchdog"));
 
+  // ---- authentication (docs/device_contract.md "Authentication")
+  // hello: the unkeyed node asks (KEY_HELLO only, sealed, at a low rate), and
+  // every KEY_HELLO of the run is one the box would answer.
+  std::uint64_t hello_phase_hellos = 0;
+  std::uint64_t hello_phase_states = 0;
+  std::uint64_t hellos_bad = 0;
+  std::uint64_t hellos_other_id = 0;
+  for (const HelloRx& h : hellos) {
+    hello_phase_hellos += plan[h.step].phase == Phase::kHello ? 1U : 0U;
+    hellos_bad += h.ok ? 0U : 1U;
+    hellos_other_id += (!h.ok && h.key_id != box.key_id()) ? 1U : 0U;
+  }
+  for (const Rx& r : rx) {
+    hello_phase_states += r.phase == Phase::kHello ? 1U : 0U;
+  }
+  const auto hello_rate = [&](Phase ph) {
+    Rate out;
+    std::uint64_t n = 0;
+    std::uint64_t t0 = 0;
+    std::uint64_t t1 = 0;
+    for (const HelloRx& h : hellos) {
+      if (plan[h.step].phase == ph) {
+        t0 = n == 0 ? h.t_us : t0;
+        t1 = h.t_us;
+        ++n;
+      }
+    }
+    if (n > 2 && t1 > t0) {
+      const std::uint64_t lost = std::min(stalled_us(t0, t1), (t1 - t0) / 2U);
+      out.raw = static_cast<double>(n - 1) / (static_cast<double>(t1 - t0) * 1e-6);
+      out.running = static_cast<double>(n - 1) / (static_cast<double>(t1 - t0 - lost) * 1e-6);
+      out.stalled_s = static_cast<double>(lost) * 1e-6;
+    }
+    return out;
+  };
+  const Rate hello_boot = hello_rate(Phase::kHello);
+  const Rate hello_rekey = hello_rate(Phase::kSilent);
+  constexpr double kHelloMaxFps = 120.0;  // one every 10 ms, +20 %
+  const bool hello_ok = hello_phase_hellos >= 2 && hello_phase_states == 0 && hellos_bad == 0 &&
+                        hello_boot.running <= kHelloMaxFps && hello_rekey.running <= kHelloMaxFps;
+  add("hello", hello_ok,
+      "unkeyed (" + fmt("%.1f", static_cast<double>(plan.front().n * period_us) * 1e-6) + " s, nothing answered): " +
+          std::to_string(hello_phase_hellos) + " KEY_HELLO (want >= 2), " + std::to_string(hello_phase_states) +
+          " state frames (want 0); " + std::to_string(hellos.size()) + " KEY_HELLO in the run, " +
+          std::to_string(hellos_bad) + " that the box would not answer (want 0: " + std::to_string(hellos_other_id) +
+          " with another key ID than the store's " + std::to_string(box.key_id()) +
+          ", the others not intact, of another link or failing their MAC under the long-term key); " +
+          fmt("%.1f", hello_boot.running) + " per second unkeyed, " + fmt("%.1f", hello_rekey.running) +
+          " re-keying in silent (stalls subtracted; want <= " + fmt("%.0f", kHelloMaxFps) + ": one every 10 ms)");
+
+  // mac: a forged command (a key the node does not hold, or flipped MAC bytes;
+  // a good CRC, the next Cycle and alive counter, Enable = 1 with W) changes
+  // nothing: the box's own command with that Cycle and counter is still
+  // answered, Enabled = 0 (it commands Enable = 0), no motion along W.
+  const Motion forged_m = motion(Phase::kForged);
+  std::uint64_t forged_cmds = 0;
+  std::uint64_t forged_unanswered = 0;
+  for (std::size_t i = 0; i < sent.size(); ++i) {
+    if (sent[i].phase == Phase::kForged) {
+      ++forged_cmds;
+      forged_unanswered += answered[i] == 0 ? 1U : 0U;
+    }
+  }
+  const double forged_mm = still_mm(forged_m);
+  const bool mac_ok = forged_sent[0] > 0 && forged_sent[1] > 0 && forged_cmds > 0 && forged_unanswered == 0 &&
+                      forged_m.enabled == 0 && forged_mm < hold_max_mm;
+  add("mac", mac_ok,
+      "forged commands (Enable = 1 with the probe wrench, the next Cycle and alive counter, a good CRC): " +
+          std::to_string(forged_sent[0]) + " under a key the node does not hold, " + std::to_string(forged_sent[1]) +
+          " with flipped MAC bytes; the box's own after each (Enable = 0, that Cycle and counter): " +
+          std::to_string(forged_unanswered) + " of " + std::to_string(forged_cmds) + " unanswered (want 0), " +
+          std::to_string(forged_m.enabled) + " answers Enabled = 1 (want 0), moved " + fmt("%.3f", forged_mm) +
+          " mm (want < " + fmt("%.2f", hold_max_mm) + ")" +
+          (mac_ok ? "" : "; the node took a command whose MAC is wrong (or a forged frame changed its state)"));
+
+  // The node's frames of one phase, whatever they answer (free-running too).
+  const auto frames_motion = [&](Phase ph) {
+    Motion m;
+    Vec3 p0 = Vec3::Zero();
+    for (const Rx& r : rx) {
+      if (!r.decoded || r.phase != ph) {
+        continue;
+      }
+      const Vec3 p = r.v.state.pose.head<3>();
+      p0 = m.n == 0 ? p : p0;
+      ++m.n;
+      m.enabled += r.v.enabled ? 1U : 0U;
+      m.along_max = std::max(m.along_max, (p - p0).dot(w_dir));
+      m.norm_max = std::max(m.norm_max, (p - p0).norm());
+    }
+    return m;
+  };
+  const auto count_rx = [&](auto pick) {
+    std::uint64_t n = 0;
+    for (const Rx& r : rx) {
+      n += (r.decoded && pick(r)) ? 1U : 0U;
+    }
+    return n;
+  };
+  const auto count_sent_replay = [&](Phase ph) {
+    return static_cast<std::uint64_t>(
+        std::count_if(sent_replay.begin(), sent_replay.end(), [ph](const Sent& st) { return st.phase == ph; }));
+  };
+
+  // replay_cmd: after the re-key to B, A's recorded commands (Enable = 0, then
+  // 0.9 x the declared limits, then 0), replayed while the node re-keys, are
+  // not taken.
+  const Motion replay_m = frames_motion(Phase::kReplay);
+  const std::uint64_t replayed = count_sent_replay(Phase::kReplay);
+  const std::uint64_t under_b = key_b >= 0 ? count_rx([&](const Rx& r) { return r.key == key_b; }) : 0U;
+  const double replay_mm = still_mm(replay_m);
+  const bool replay_ok =
+      replayed > 0 && under_b > 0 && replay_answers == 0 && replay_m.enabled == 0 && replay_mm < hold_max_mm;
+  add("replay_cmd", replay_ok,
+      std::to_string(under_b) + " state frames under session B's key (want > 0: the node re-keyed at rewake); " +
+          std::to_string(replayed) +
+          " commands of session A (Enable = 0, the first limref probe, Enable = 0) replayed " +
+          "as recorded while the node re-keyed after bad: " + std::to_string(replay_answers) +
+          " frames echoing a replayed Cycle (want 0), " + std::to_string(replay_m.enabled) + " of " +
+          std::to_string(replay_m.n) + " frames Enabled = 1 (want 0), moved " + fmt("%.3f", replay_mm) +
+          " mm (want < " + fmt("%.2f", hold_max_mm) + ")" +
+          (replay_ok ? "" : "; the node took a command of an earlier session"));
+
+  // replay_key_session: the KEY_SESSIONs of A and B, replayed while the node is
+  // keyed under C and safe, do not re-key it: it keeps answering under C.
+  std::uint64_t ks_cmds = 0;
+  std::uint64_t ks_unanswered = 0;
+  for (std::size_t i = 0; i < sent.size(); ++i) {
+    if (sent[i].phase == Phase::kKsReplay) {
+      ++ks_cmds;
+      ks_unanswered += answered[i] == 0 ? 1U : 0U;
+    }
+  }
+  const std::uint64_t ks_states = count_rx([&](const Rx& r) { return r.phase == Phase::kKsReplay; });
+  const std::uint64_t ks_other_key = count_rx([&](const Rx& r) {
+    return r.phase == Phase::kKsReplay && r.read_us >= ks_replay_us && r.key >= 0 && r.key != key_c;
+  });
+  const bool ks_ok = ks_replayed > 0 && key_c >= 0 && ks_cmds > 0 && ks_unanswered == 0 && ks_other_key == 0;
+  add("replay_key_session", ks_ok,
+      std::string(key_c >= 0 ? "keyed under session C" : "NOT keyed under session C (no KEY_HELLO after bad)") +
+          ", Enable = 0: " + std::to_string(ks_replayed) + " recorded KEY_SESSIONs (of A and B) replayed; then " +
+          std::to_string(ks_unanswered) + " of " + std::to_string(ks_cmds) + " commands under C unanswered (want 0), " +
+          std::to_string(ks_other_key) + " of " + std::to_string(ks_states) +
+          " state frames under an earlier session's key (want 0)" +
+          (ks_ok ? "" : "; a replayed KEY_SESSION re-keyed the node"));
+
+  // old_session: each re-key (after silent, after bad, after the second quiet)
+  // with a Nonce never seen before, and A's KEY_SESSION replayed during the
+  // last one not adopted (no state frame under any other key than C's; A's
+  // commands replayed after it: answered only by a node holding A's key).
+  std::vector<std::size_t> episode(plan.size(), 0);  // per plan step: 0 boot, 1..3 the re-keys
+  for (std::size_t si = 0, e = 0; si < plan.size(); ++si) {
+    const Phase ph = plan[si].phase;
+    if (ph == Phase::kSilent || ph == Phase::kBad ||
+        (ph == Phase::kQuiet && si > 0 && plan[si - 1].phase == Phase::kKsReplay)) {
+      e = std::min<std::size_t>(e + 1U, 3U);
+    }
+    episode[si] = e;
+  }
+  std::array<std::vector<std::uint64_t>, 4> nonces;
+  for (const HelloRx& h : hellos) {
+    std::vector<std::uint64_t>& v = nonces[episode[h.step]];
+    if (h.ok && std::find(v.begin(), v.end(), h.nonce) == v.end()) {
+      v.push_back(h.nonce);
+    }
+  }
+  std::uint64_t reused = 0;
+  std::string rekeys_text;
+  std::string missing_rekeys;
+  const std::array<const char*, 4> episode_name = {"boot", "silent", "bad", "the second quiet"};
+  for (std::size_t e = 1; e < nonces.size(); ++e) {
+    if (nonces[e].empty()) {
+      missing_rekeys += std::string(missing_rekeys.empty() ? "" : ", ") + episode_name[e];
+    }
+    for (const std::uint64_t n : nonces[e]) {
+      for (std::size_t before = 0; before < e; ++before) {
+        reused += std::count(nonces[before].begin(), nonces[before].end(), n) > 0 ? 1U : 0U;
+      }
+    }
+    rekeys_text += std::string(e > 1 ? ", " : "") + std::to_string(nonces[e].size()) + " after " + episode_name[e];
+  }
+  const std::uint64_t oldks_other =
+      count_rx([&](const Rx& r) { return r.phase == Phase::kOldKs && r.key >= 0 && r.key != key_c; });
+  const std::uint64_t oldks_under_a =
+      key_a >= 0 ? count_rx([&](const Rx& r) { return r.phase == Phase::kOldKs && r.key == key_a; }) : 0U;
+  const std::uint64_t oldks_hellos = static_cast<std::uint64_t>(std::count_if(
+      hellos.begin(), hellos.end(), [&](const HelloRx& h) { return plan[h.step].phase == Phase::kOldKs; }));
+  const bool old_session_ok =
+      oldks_replayed > 0 && key_c >= 0 && missing_rekeys.empty() && reused == 0 && oldks_other == 0;
+  add("old_session", old_session_ok,
+      "Nonces: " + std::to_string(nonces[0].size()) + " at boot, re-keys " + rekeys_text + " (want >= 1 each" +
+          (missing_rekeys.empty() ? std::string("") : "; NONE after " + missing_rekeys) + "), " +
+          std::to_string(reused) + " repeating an earlier handshake's Nonce (want 0); A's KEY_SESSION replayed " +
+          "during the last re-key, then A's commands: " + std::to_string(oldks_other) +
+          " state frames under an earlier session's key (want 0; " + std::to_string(oldks_under_a) + " under A's), " +
+          std::to_string(oldks_answers) + " frames echoing a replayed Cycle of A, " + std::to_string(oldks_hellos) +
+          " KEY_HELLO (the node still re-keying)" +
+          (old_session_ok ? "" : "; the node re-keyed with an old Nonce or adopted an old KEY_SESSION"));
+
   // ---- report
   int failed = 0;
   for (const Check& c : checks) {
@@ -1375,7 +2041,10 @@ int main(int argc, char** argv) {
         << ", \"node_rate_limit_Nps\": " << lim_r << ", \"node_torque_rate_limit_Nmps\": " << lim_tr
         << ", \"badframe_safe_ms\": " << bad_safe_ms << ", \"rate_bad_fps\": " << bad_rate
         << ", \"rate_listen_fps\": " << r_listen.running << ", \"rate_silent_fps\": " << r_silent.running
-        << ", \"rate_listen_raw_fps\": " << r_listen.raw << ", \"rate_silent_raw_fps\": " << r_silent.raw << "}\n";
+        << ", \"rate_listen_raw_fps\": " << r_listen.raw << ", \"rate_silent_raw_fps\": " << r_silent.raw
+        << ", \"hello_fps\": " << hello_boot.running << ", \"hello_rekey_fps\": " << hello_rekey.running
+        << ", \"state_mac_failures\": " << bad_mac << ", \"forged_moved_mm\": " << forged_mm
+        << ", \"replay_answers\": " << replay_answers << "}\n";
     if (!out) {
       std::fprintf(stderr, "cutbox-conformance: cannot write %s\n", opt.json.c_str());
       return 1;
