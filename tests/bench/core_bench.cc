@@ -37,6 +37,8 @@
 // slave never slips sideways, so its lateral plane error stays zero; tracking
 // error is about one cycle of travel. Yaw is reported wrapped to (-pi, pi] as
 // a device does; the core unwraps it (the master yaw turns 2 pi per lap).
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -476,6 +478,62 @@ class BoxDriver {
   Flood flood_ = Flood::kNone;
 };
 
+/// The box's MAC work of one nominal cycle at 1 kHz, alone (issue 12): verify
+/// the MASTER_STATE and the SLAVE_STATE, seal MASTER_CMD and SLAVE_CMD, and
+/// every 10th cycle seal BOX_STATUS on the master and the slave bus (the
+/// periodic status at 100 Hz); auth::seal includes redoing the frame's CRC.
+/// The states are not sealed anew each cycle, so their verifies fail: a verify
+/// costs the same either way (the whole tag computed, compared in constant time).
+class MacCycleDriver {
+ public:
+  MacCycleDriver() noexcept : ring_(test_key_store()) {
+    for (const auth::Link l : {auth::Link::kMaster, auth::Link::kSlave, auth::Link::kConsole}) {
+      auth::install_session_key(ring_.provider(), auth::slot_long_term(l), auth::slot_session(l), l, 0x5E55ULL,
+                                test::kMasterNonce, l != auth::Link::kConsole);
+    }
+    proto::StateView v;
+    v.state.pose = Vec4(0.01, -0.02, 0.05, 0.3);
+    proto::encode_state(proto::Msg::kMasterState, v, 1, &master_state_);
+    proto::encode_state(proto::Msg::kSlaveState, v, 1, &slave_state_);
+    proto::CommandView c;
+    c.box_state = State::kActive;
+    c.enable = true;
+    c.wrench = Vec4(1.0, -0.5, 0.25, 0.01);
+    proto::encode_command(proto::Msg::kMasterCmd, c, 1, &master_cmd_);
+    proto::encode_command(proto::Msg::kSlaveCmd, c, 1, &slave_cmd_);
+    proto::StatusView st;
+    proto::encode_status(st, 1, &status_);
+  }
+  /// One cycle's MACs; the number of MACs computed.
+  int cycle(std::uint64_t c) noexcept {
+    const auto p = ring_.provider();
+    ok_ += auth::verify(p, auth::slot_session(auth::Link::kMaster), proto::Msg::kMasterState, c - 1U, master_state_)
+               ? 1
+               : 0;
+    ok_ +=
+        auth::verify(p, auth::slot_session(auth::Link::kSlave), proto::Msg::kSlaveState, c - 1U, slave_state_) ? 1 : 0;
+    auth::seal(p, auth::slot_session(auth::Link::kMaster), proto::Msg::kMasterCmd, c, &master_cmd_);
+    auth::seal(p, auth::slot_session(auth::Link::kSlave), proto::Msg::kSlaveCmd, c, &slave_cmd_);
+    if (c % 10U != 0) {
+      return 4;
+    }
+    auth::seal(p, auth::slot_session(auth::Link::kConsole), proto::Msg::kBoxStatus, c, &status_);
+    auth::seal(p, auth::slot_session(auth::Link::kConsole), proto::Msg::kBoxStatus, c, &status_);
+    return 6;
+  }
+  const proto::CanFrame& frame() const noexcept { return master_cmd_; }
+  long verified() const noexcept { return ok_; }
+
+ private:
+  KeyRing ring_;
+  proto::CanFrame master_state_;
+  proto::CanFrame slave_state_;
+  proto::CanFrame master_cmd_;
+  proto::CanFrame slave_cmd_;
+  proto::CanFrame status_;
+  long ok_ = 0;
+};
+
 /// The MAC of one frame (issue 12): auth::seal or auth::verify of a
 /// MASTER_STATE under a session key of Nettle's pre-keyed CMAC (what the box
 /// does per state received, per command and status sent).
@@ -715,6 +773,21 @@ void BM_MacVerify(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 
+/// The box's MAC work of one nominal cycle (MacCycleDriver): the budget of
+/// issue 12 is 2 us. macs = MACs per cycle (4.2 on average).
+void BM_MacNominalCycle(benchmark::State& state) {
+  MacCycleDriver d;
+  std::uint64_t c = 1;
+  long macs = 0;
+  // NOLINTNEXTLINE(clang-analyzer-deadcode.DeadStores): `_` is the Google Benchmark loop idiom
+  for (auto _ : state) {
+    macs += d.cycle(c++);
+    benchmark::DoNotOptimize(d.frame());
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["macs"] = static_cast<double>(macs) / static_cast<double>(std::max<long>(1, state.iterations()));
+}
+
 /// Box::step() with both drain budgets full: 64 frames on the master bus and
 /// 64 on the slave bus every cycle (Flood, BoxDriver). kWrongMac: the real
 /// states and 126 copies with a wrong MAC (the box is in FAULT after the first
@@ -860,6 +933,7 @@ BENCHMARK_CAPTURE(BM_BoxStep, ENGAGE, Case::kEngage);
 BENCHMARK_CAPTURE(BM_BoxStep, FAULT, Case::kFault);
 BENCHMARK(BM_MacSeal);
 BENCHMARK(BM_MacVerify);
+BENCHMARK(BM_MacNominalCycle);
 BENCHMARK_CAPTURE(BM_BoxStepFlood, WRONG_MAC, Flood::kWrongMac);
 BENCHMARK_CAPTURE(BM_BoxStepFlood, HELLOS, Flood::kHellos);
 BENCHMARK_CAPTURE(BM_LawStep, T, Mode::kT);
@@ -875,12 +949,13 @@ BENCHMARK(BM_ClosedLoopCycle);
 #ifdef CUTBOX_CORE_STEP_COUNT
 // ================================================================== core_step_count
 // Usage: core_step_count [CYCLES [T|U|C|IDLE|ENGAGE|FAULT [core|box]]]
-//        core_step_count CYCLES MAC seal|verify
+//        core_step_count CYCLES MAC seal|verify|cycle
 //        core_step_count CYCLES FLOOD wrongmac|hellos
 //        (defaults 100000, T, core)
 // MAC: CYCLES seals (or verifies) of one MASTER_STATE (issue 12, BM_MacSeal /
-// BM_MacVerify). FLOOD: CYCLES cycles of Box::step() with both drain budgets
-// full (BM_BoxStepFlood).
+// BM_MacVerify), or CYCLES nominal cycles of the box's MAC work
+// (BM_MacNominalCycle). FLOOD: CYCLES cycles of Box::step() with both drain
+// budgets full (BM_BoxStepFlood).
 // Engages, then runs CYCLES cycles of Core::step() (box: Box::step(), frames
 // encoded and decoded) in ACTIVE with the moving inputs of the benchmarks; or
 // CYCLES cycles in IDLE, ENGAGE (align) or FAULT with their hold inputs. Prints one summary line; exit 1 if the core
@@ -964,6 +1039,19 @@ int count_macs(long cycles, bool verify) {
   return 0;
 }
 
+/// CYCLES nominal cycles of the box's MAC work.
+int count_mac_cycles(long cycles) {
+  using namespace cutbox::bench;
+  MacCycleDriver d;
+  long macs = 0;
+  for (long i = 1; i <= cycles; ++i) {
+    macs += d.cycle(static_cast<std::uint64_t>(i));
+  }
+  std::printf("core_step_count: %ld nominal cycles of MAC work, %ld MACs (%ld verified); MAC byte 0 %u\n", cycles, macs,
+              d.verified(), d.frame().data[cutbox::auth::mac_offset(cutbox::proto::Msg::kMasterCmd)]);
+  return 0;
+}
+
 /// CYCLES cycles of Box::step() under a flood (the state must not change after the first two).
 int count_flood(long cycles, cutbox::bench::Flood flood) {
   using namespace cutbox;
@@ -997,7 +1085,7 @@ int main(int argc, char** argv) {
   using namespace cutbox::bench;
   const char* usage =
       "usage: core_step_count [CYCLES [T|U|C|IDLE|ENGAGE|FAULT [core|box]]]\n"
-      "       core_step_count CYCLES MAC seal|verify\n"
+      "       core_step_count CYCLES MAC seal|verify|cycle\n"
       "       core_step_count CYCLES FLOOD wrongmac|hellos\n";
   long cycles = 100000;
   if (argc > 1) {
@@ -1014,6 +1102,9 @@ int main(int argc, char** argv) {
     if (argc > 4) {
       std::fputs(usage, stderr);
       return 2;
+    }
+    if (mac && std::strcmp(what, "cycle") == 0) {
+      return count_mac_cycles(cycles);
     }
     if (mac && (std::strcmp(what, "seal") == 0 || std::strcmp(what, "verify") == 0)) {
       return count_macs(cycles, std::strcmp(what, "verify") == 0);

@@ -498,11 +498,10 @@ TEST(NodeCodec, CounterCheckVerdicts) {
 
 // ----------------------------------------------------------------- Box fed bad frames
 
-// The rig (tests/unit/box_keys_rig.h): a keyed Box, nodes that key through
+// The rig (tests/unit/box_keys_rig.h, test::BoxRig with its test::Nodes): a keyed Box, nodes that key through
 // KEY_HELLO / KEY_SESSION on the first step and seal every later state, and a
 // console that seals its requests with the console key of the box's Session.
 using test::BoxRig;
-using test::Nodes;
 
 TEST(BoxBadFrames, EachKindIsCountedAndNeverValid) {
   BoxRig r;
