@@ -369,8 +369,8 @@ def console_bus_run():
                 for k, bus in enumerate((bus0, busc)):
                     bus.send(can.Message(arbitration_id=ID_OPERATOR_CMD, is_extended_id=False, is_fd=True,
                                          bitrate_switch=True,
-                                         data=CODEC.operator("ENGAGE", "T", console=2, seq=100, session=session,
-                                                             counter=k)))
+                                         data=CODEC.request("ENGAGE", session, "T", console=2, seq=100,
+                                                            counter=k)))  # sealed: the console key of this Session
                     wc.drain()
                     # the second page 1 after the frame: the first may have left before the box read it
                     got = wc.wait_page1(300) and wc.wait_page1(300)
