@@ -132,8 +132,10 @@
 //             of the run intact, of the node's link and key ID, its MAC good under
 //             the long-term key; at most 120 per second (10 ms, +20 %) in hello and
 //             while re-keying in silent (stalls subtracted)
-//   mac       in forged: no answer Enabled = 1, no motion along W (hold's bound),
-//             every command of the box answered (a forged frame changed nothing)
+//   mac       in forged: no answer Enabled = 1 (or no more often than in disable,
+//             the same commands without forged frames), no motion along W
+//             (hold's bound), every command of the box answered (a forged frame
+//             changed nothing)
 //   replay_cmd  in replay: no frame echoing a replayed Cycle, none Enabled = 1, no
 //             motion; the node had re-keyed (states under B's key)
 //   replay_key_session  in ksreplay: every command answered, every state frame
@@ -1869,8 +1871,11 @@ int main(int argc, char** argv) {
   // mac: a forged command (a key the node does not hold, or flipped MAC bytes;
   // a good CRC, the next Cycle and alive counter, Enable = 1 with W) changes
   // nothing: the box's own command with that Cycle and counter is still
-  // answered, Enabled = 0 (it commands Enable = 0), no motion along W.
+  // answered, no motion along W, and Enabled = 1 no more often than in
+  // disable, the same commands without forged frames (0 for a node that
+  // conforms; a node that claims Enabled = 1 on Enable = 0 is hold's failure).
   const Motion forged_m = motion(Phase::kForged);
+  const Motion disable_m = motion(Phase::kDisable);
   std::uint64_t forged_cmds = 0;
   std::uint64_t forged_unanswered = 0;
   for (std::size_t i = 0; i < sent.size(); ++i) {
@@ -1880,15 +1885,18 @@ int main(int argc, char** argv) {
     }
   }
   const double forged_mm = still_mm(forged_m);
+  const bool forged_enabled_ok = forged_m.enabled * disable_m.n <= disable_m.enabled * forged_m.n;
   const bool mac_ok = forged_sent[0] > 0 && forged_sent[1] > 0 && forged_cmds > 0 && forged_unanswered == 0 &&
-                      forged_m.enabled == 0 && forged_mm < hold_max_mm;
+                      forged_enabled_ok && forged_mm < hold_max_mm;
   add("mac", mac_ok,
       "forged commands (Enable = 1 with the probe wrench, the next Cycle and alive counter, a good CRC): " +
           std::to_string(forged_sent[0]) + " under a key the node does not hold, " + std::to_string(forged_sent[1]) +
           " with flipped MAC bytes; the box's own after each (Enable = 0, that Cycle and counter): " +
           std::to_string(forged_unanswered) + " of " + std::to_string(forged_cmds) + " unanswered (want 0), " +
-          std::to_string(forged_m.enabled) + " answers Enabled = 1 (want 0), moved " + fmt("%.3f", forged_mm) +
-          " mm (want < " + fmt("%.2f", hold_max_mm) + ")" +
+          std::to_string(forged_m.enabled) + " of " + std::to_string(forged_m.n) +
+          " answers Enabled = 1 (want 0, or no more often than in disable, the same commands without forged frames: " +
+          std::to_string(disable_m.enabled) + " of " + std::to_string(disable_m.n) + "), moved " +
+          fmt("%.3f", forged_mm) + " mm (want < " + fmt("%.2f", hold_max_mm) + ")" +
           (mac_ok ? "" : "; the node took a command whose MAC is wrong (or a forged frame changed its state)"));
 
   // The node's frames of one phase, whatever they answer (free-running too).
