@@ -7,10 +7,12 @@
 #     --bad ignore_hold (master, slave)  -> hold (and bound: its probes rest on Enable = 0)
 #     --bad ignore_watchdog (slave)      -> watchdog (and what needs the watchdog to
 #                                           expire: latch, baseline, cycle, answers,
-#                                           badframe)
+#                                           badframe, and the re-key it starts:
+#                                           replay_cmd, replay_key_session, old_session)
 #     --bad wrong_echo (master)          -> answers (and what is judged per
 #                                           answer: na reads the next phase's; cycle
-#                                           sees its echoes go backwards; limited)
+#                                           sees its echoes go backwards; limited;
+#                                           mac, replay_key_session)
 #   and the stricter contract of CONTROL_SPEC 7 (issue 11):
 #     --bad resume_without_disable (master, slave) -> latch
 #     --bad old_cycle (slave)            -> cycle
@@ -24,6 +26,17 @@
 #     --torque-rate-limit 100 on the simulator, --node-force-limit 20
 #     --node-rate-limit 1000 --node-torque-rate-limit 100 on the tool) conforms;
 #     the tool holding a slave bounded at 40 N to a declared 15 N -> bound
+#   and authentication (issue 12; the tool plays the box's side of the handshake
+#   on the public TEST keys). The node's authentication is role-independent
+#   (one DeviceNode for both roles, host_tools/sim/device_node.h), so each case
+#   runs against one role only:
+#     --bad wrong_key (master)           -> mac (and replay_cmd: a node that checks
+#                                           no MAC takes a replayed command too)
+#     --bad replayed_command (slave)     -> replay_cmd
+#     --bad replayed_key_session (master) -> replay_key_session (and old_session: a
+#                                           node adopting any KEY_SESSION adopts the
+#                                           old one during a re-key too)
+#     --bad old_session (slave)          -> old_session
 #   each with exit 1 and (but where "and" is said above) every other check still PASS.
 set -uo pipefail
 BUS_NAME=bus_conformance_test
@@ -37,7 +50,8 @@ BUS_PERIOD_US=$(bus_param_of "$params" loop.period_us)  # what the box runs on
 failed=0
 bus_log "route $BUS_ROUTE, period $BUS_PERIOD_US us, parameters $params"
 
-run_case() { # role bad want_fail_check [label]; SIM_ARGS / CONF_ARGS: extra arguments of either
+run_case() { # role bad want [label]; want: - (conforms), CHECK (exactly it fails), CHECK+ (it and maybe
+  # others), CHECK1,CHECK2 (exactly these fail); SIM_ARGS / CONF_ARGS: extra arguments of either
   local role=$1 bad=$2 want=$3 label=${4:-} ifn name
   ifn=$([[ $role == master ]] && echo vcan0 || echo vcan1)
   name="$role${bad:+ --bad $bad}${label:+ $label}"
@@ -69,6 +83,9 @@ if want == "-":
 elif want.endswith("+"):
     ok = rc == 1 and want[:-1] in failed
     what = f"does not conform: exit 1, the '{want[:-1]}' check fails (others may follow from it)"
+elif "," in want:
+    ok = rc == 1 and failed == sorted(want.split(","))
+    what = f"does not conform: exit 1, exactly the checks {sorted(want.split(','))} fail"
 else:
     ok = rc == 1 and failed == [want]
     what = f"does not conform: exit 1, exactly the '{want}' check fails"
@@ -78,9 +95,11 @@ EOF
   bus_log "measure: $name: $(awk -v a="$c0" -v b="$c1" 'BEGIN { printf "%.1f", b - a }') s; $(/usr/bin/python3 -c '
 import json, sys; r = json.load(open(sys.argv[1]))
 print("free-running %.1f / %.1f frames/s, node safe %.1f ms after the box fell silent, move %.2f mm, hold %.3f mm, "
-      "bound ratio %.2f (force) %.2f (torque)" % (
+      "bound ratio %.2f (force) %.2f (torque), KEY_HELLO %.1f / %.1f per second (unkeyed / re-keying), "
+      "moved %.3f mm under forged commands" % (
     r["rate_listen_fps"], r["rate_silent_fps"], r["watchdog_safe_ms"], r["move_mm"], r["hold_mm"],
-    r["bound_ratio_force"], r["bound_ratio_torque"]))' "$json" 2>/dev/null)"
+    r["bound_ratio_force"], r["bound_ratio_torque"], r["hello_fps"], r["hello_rekey_fps"], r["forged_moved_mm"]))' \
+    "$json" 2>/dev/null)"
 }
 
 run_case master "" -
@@ -102,6 +121,10 @@ SIM_ARGS="--force-limit 20 --force-rate-limit 1000 --torque-rate-limit 100" \
   CONF_ARGS="--node-force-limit 20 --node-rate-limit 1000 --node-torque-rate-limit 100" \
   run_case slave "" - declared-limits
 CONF_ARGS="--node-force-limit 15" run_case slave "" bound+ over-its-declared-limit
+run_case master wrong_key mac,replay_cmd
+run_case slave replayed_command replay_cmd
+run_case master replayed_key_session old_session,replay_key_session
+run_case slave old_session old_session
 bus_log "measure: wall time $(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }') s (inside the harness)"
 if [[ $failed != 0 ]]; then
   keep=1
