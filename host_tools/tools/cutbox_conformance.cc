@@ -430,7 +430,8 @@ void print_usage(std::FILE* out) {
                "                    slave 200; 0.1..100000 Nm/s)\n"
                "  --keys PATH       the link key store the node holds its key from (cutbox-keys; owner-only\n"
                "                    unless it is exactly the TEST store); default: the public TEST keys\n"
-               "Exit 0: conforming; 1: a check failed (or no node, another box on the bus); 2: usage.\n");
+               "Exit 0: conforming; 1: a check failed (or no node, another box on the bus, a key store that\n"
+               "cannot be used or holds no key for the role's link); 2: usage.\n");
 }
 
 int usage_error(const std::string& msg) {
@@ -814,7 +815,7 @@ int main(int argc, char** argv) {
       return -1;
     }
     CanFrame ks;
-    const int k = box.answer(session, h->nonce, static_cast<std::uint16_t>((cycle64 + 1U) >> 32U), ks_counter++, &ks);
+    const int k = box.answer(session, h->nonce, cutbox::auth::key_session_cycle_hi(cycle64 + 1U), ks_counter++, &ks);
     answered_us = send_frame(ks);
     answered_any = true;
     answered_nonce = h->nonce;
