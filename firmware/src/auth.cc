@@ -94,6 +94,10 @@ std::uint64_t rebuild_freshness(std::uint64_t reference, std::uint32_t wire) noe
   return reference + static_cast<std::uint64_t>(static_cast<std::int64_t>(d));
 }
 
+std::uint64_t baseline_cycle(std::uint16_t cycle_hi, std::uint32_t wire) noexcept {
+  return rebuild_freshness(static_cast<std::uint64_t>(cycle_hi) << 32U, wire);
+}
+
 std::array<std::uint8_t, 8> fingerprint(const MacProvider& p, std::uint8_t slot) noexcept {
   std::array<std::uint8_t, kTagBytes> tag{};
   std::array<std::uint8_t, kFingerprintLabelLen> label{};

@@ -140,6 +140,7 @@ void Box::take_key_hello(std::size_t msg, const CanFrame& f, std::uint64_t now_u
                               true);
     a.keyed = true;
     a.nonce = h.nonce;
+    rx_e2e_[l == auth::Link::kMaster ? kIdxMasterState : kIdxSlaveState].seen = false;  // a fresh key: fresh counters
     a.window = true;
     a.window_us = now_us;
     counters_.keyings[li] = sat_add(counters_.keyings[li], 1);
@@ -169,7 +170,7 @@ void Box::emit_key_sessions() noexcept {
     k.key_id = config_.key_id[li];
     k.nonce = a.nonce;
     k.session = config_.session;
-    k.cycle_hi = static_cast<std::uint16_t>(cycle64_ >> 32U);
+    k.cycle_hi = auth::key_session_cycle_hi(cycle64_);
     const Msg m = Msg::kKeySession;
     proto::encode_key_session(k, tx_counter_[idx(m)], f);
     auth::seal(config_.mac, auth::slot_long_term(l), m, a.nonce, f);
@@ -266,13 +267,27 @@ void Box::take_node_frame(std::size_t msg, const CanFrame& f, Inputs& in, std::u
   E2eVerdict v = E2eVerdict::kBadBus;
   proto::StateView view;
   if (f.iface == own_iface(msg)) {
-    switch (proto::decode_state(f, static_cast<Msg>(msg), &view)) {
-      case proto::Integrity::kOk:
-        v = authenticate_state(msg, f, view.echo_cycle, now_us);
-        if (v == E2eVerdict::kValid) {
+    switch (proto::check_integrity(proto::messages()[msg], f)) {
+      case proto::Integrity::kOk: {
+        // The MAC first, on the EchoCycle alone: a forged frame costs no decode.
+        const auto echo = static_cast<std::uint32_t>(
+            proto::get_raw(f.data.data(), proto::messages()[msg].signals[proto::sig::state::kEchoCycle]));
+        v = authenticate_state(msg, f, echo, now_us);
+        RxE2e& st = rx_e2e_[msg];
+        if (v == E2eVerdict::kValid && st.seen && serial_diff(echo, st.echo) < 0) {
+          // An authentic frame answering an older command than the last valid
+          // one: a replay (a node's answers never go back under one key). Stale,
+          // and it changes no receiver state: the counter is not resynchronised on it.
+          v = E2eVerdict::kStale;
+        } else if (v == E2eVerdict::kValid) {
           v = judge(msg, f, stalled);
         }
+        if (v == E2eVerdict::kValid) {
+          st.echo = echo;
+          (void)proto::decode_state(f, static_cast<Msg>(msg), &view);  // intact and authentic
+        }
         break;
+      }
       case proto::Integrity::kBadLength:
         v = E2eVerdict::kBadLength;
         break;

@@ -246,7 +246,7 @@ constexpr SignalDef kKeySessionSignals[] = {
     CUTBOX_U("SessionHi", 160, 32, "Session, high word"),
     CUTBOX_MAC(192, kMuxAlways),
     CUTBOX_U("CycleHi", 40, 16,
-             "high word of the box's 64-bit cycle when sent (a node rebuilds its command freshness from it)"),
+             "high word of the box's 64-bit cycle + 2^31 when sent: a node's first command is the cycle nearest to CycleHi << 32"),
 };
 
 #undef CUTBOX_E2E_HEADER

@@ -264,7 +264,7 @@ bool DeviceNode::cycle_accepted(std::uint64_t cycle) const noexcept {
 
 std::uint64_t DeviceNode::command_freshness(std::uint32_t cycle) const noexcept {
   if (!have_cycle_) {
-    return (static_cast<std::uint64_t>(cycle_hi_) << 32U) | cycle;  // the baseline: the KEY_SESSION's high word
+    return auth::baseline_cycle(cycle_hi_, cycle);  // the baseline: nearest to the KEY_SESSION's CycleHi << 32
   }
   return auth::rebuild_freshness(last_cycle_, cycle);
 }

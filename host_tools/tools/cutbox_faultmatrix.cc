@@ -1509,7 +1509,7 @@ void add_v2_rows(std::vector<Row>& v) {
             std::string("256 ") + msg +
                 " recorded in IDLE replayed with their EchoCycle, counters continued, "
                 "after the real node stops; engage T requested",
-            idle_event(who == 0 ? Event::kRefusedMasterNoEcho : Event::kRefusedSlaveNoEcho, 0), nullptr, ""};
+            idle_event(who == 0 ? Event::kRefusedMasterAbsent : Event::kRefusedSlaveAbsent, 0), nullptr, ""};
     const Outcome ex = row.expect;
     row.run = [ex, id](Result& r) {
       Bench b;
@@ -1522,11 +1522,13 @@ void add_v2_rows(std::vector<Row>& v) {
       b.request(RequestKind::kEngage, Mode::kT);
       b.run(100);
       judge_bus(r, ex, b, inj);
-      if (b.status().absent_mask != 0) post_fail(r, "the replay did not keep the node present");
-      r.note = std::to_string(rp->sent) + " replayed frames, every one intact to the E2E check (absent mask " +
-               std::to_string(b.status().absent_mask) +
-               ": the node looks present); the engage guard uses only states answering one of the last " +
-               "echo_max_age commands";
+      if (b.status().absent_mask == 0) post_fail(r, "the replay kept the node present");
+      const std::size_t k = static_cast<std::size_t>(state_msg(id));
+      r.note = std::to_string(rp->sent) + " replayed frames, every one authentic (its own MAC) and answering an " +
+               "older command than the last valid state: stale (" + std::to_string(b.box.counters().rx_stale[k]) +
+               " counted), no receiver state changes, the node absent (mask " + std::to_string(b.status().absent_mask) +
+               "). Before issue 12 the replay kept the node present and only the engage guard's echo rule "
+               "refused";
     };
     v.push_back(row);
   }
@@ -1539,7 +1541,7 @@ void add_v2_rows(std::vector<Row>& v) {
             std::string("the last 256 ") + msg +
                 " (ENGAGE/ACTIVE) replayed with their EchoCycle, counters "
                 "continued, from the cycle the real node's frames stop",
-            fault(code, sub::kTimeoutStaleEcho, t + 1), nullptr, ""};
+            fault(code, sub::kTimeoutSilent, t + 1), nullptr, ""};
     const Outcome ex = row.expect;
     const Mode mode = who == 0 ? Mode::kT : Mode::kC;
     row.run = [ex, id, mode, who](Result& r) {
@@ -1561,11 +1563,12 @@ void add_v2_rows(std::vector<Row>& v) {
       if (b.status().state != State::kFault || reset != Event::kResetRefusedCause) {
         post_fail(r, "a RESET on the replayed frames was not refused");
       }
-      r.note =
-          std::to_string(rp->sent) + " replayed frames: " + std::to_string(bad) +
-          " bad, the rest stale by their echo (not data, not fed to the watchdog); a RESET then: " + event_name(reset) +
-          ". v1 stayed ACTIVE on them. Echo age defeats replay of recorded frames, "
-          "not forgery (the MAC does: the forged rows)";
+      r.note = std::to_string(rp->sent) + " replayed frames: " + std::to_string(bad) +
+               " bad, the rest stale: authentic but answering older commands than the last valid state, they change no "
+               "receiver state (the timeout sees silence, sub-code SILENT); a RESET then: " +
+               event_name(reset) +
+               ". v1 stayed ACTIVE on them. Echo and Cycle order defeat replay of recorded frames, "
+               "not forgery (the MAC does: the forged rows)";
     };
     v.push_back(row);
   }

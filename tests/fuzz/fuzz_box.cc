@@ -839,10 +839,10 @@ class Harness {
       const std::size_t l = k.link;
       FUZZ_CHECK(++per_link[l] == 1, "two KEY_SESSIONs for link %zu in one cycle", l);
       FUZZ_CHECK(f.iface == link_bus(l), "KEY_SESSION of link %zu on bus %u", l, f.iface);
-      FUZZ_CHECK(k.key_id == box_key_id(l) && k.session == kSession &&
-                     k.cycle_hi == static_cast<std::uint16_t>(cycle64_ >> 32U),
-                 "KEY_SESSION fields: key ID %u Session %llx CycleHi %u", k.key_id,
-                 static_cast<unsigned long long>(k.session), k.cycle_hi);
+      FUZZ_CHECK(
+          k.key_id == box_key_id(l) && k.session == kSession && k.cycle_hi == auth::key_session_cycle_hi(cycle64_),
+          "KEY_SESSION fields: key ID %u Session %llx CycleHi %u", k.key_id, static_cast<unsigned long long>(k.session),
+          k.cycle_hi);
       bool asked = false;
       for (std::size_t j = 0; j < hellos_n_[l]; ++j) asked = asked || hellos_[l][j] == k.nonce;
       FUZZ_CHECK(asked, "KEY_SESSION of link %zu echoes a Nonce no good KEY_HELLO of this cycle carried", l);

@@ -860,7 +860,9 @@ TEST(BoxBusV2, AKeylessReplayOfRecordedStatesNeitherEngagesNorKeepsTheBoxActive)
     }
     EXPECT_EQ(bus.status.state, State::kFault) << "v1 stayed ACTIVE for the whole replay";
     EXPECT_EQ(bus.status.fault, FaultCode::kMasterTimeout);
-    EXPECT_EQ(bus.status.fault_sub, sub::kTimeoutStaleEcho);
+    // Authentic frames answering older commands than the last valid state are
+    // replays: stale, they change no receiver state, so the box sees silence.
+    EXPECT_EQ(bus.status.fault_sub, sub::kTimeoutSilent);
     EXPECT_LE(bus.status.fault_cycle - stop, timeout_cycles(p.watchdog.master_timeout_ms, p) + 2U);
   }
   {
@@ -879,8 +881,10 @@ TEST(BoxBusV2, AKeylessReplayOfRecordedStatesNeitherEngagesNorKeepsTheBoxActive)
     }
     bus.fresh_status();
     EXPECT_EQ(bus.status.state, State::kIdle);
-    EXPECT_EQ(bus.status.event, Event::kRefusedMasterNoEcho);
-    EXPECT_EQ(bus.status.absent_mask & node_bit(Node::kMaster), 0) << "a replay keeps it present, nothing more";
+    // The replayed frames answer older commands than the last valid state: stale,
+    // not even "present" (before issue 12 a replay kept the node present, nothing more).
+    EXPECT_EQ(bus.status.event, Event::kRefusedMasterAbsent);
+    EXPECT_NE(bus.status.absent_mask & node_bit(Node::kMaster), 0) << "a replay does not keep it present";
   }
 }
 

@@ -118,7 +118,7 @@ class Driver {
     k.key_id = ring_.key_id(link_);
     k.nonce = hellos_.empty() ? 0 : hellos_.back().nonce;
     k.session = session_;
-    k.cycle_hi = static_cast<std::uint16_t>(cycle_ >> 32U);
+    k.cycle_hi = auth::key_session_cycle_hi(cycle_);
     return k;
   }
   /// A KEY_SESSION frame sealed under the box's long-term key of the link
@@ -1016,10 +1016,12 @@ TEST_P(RoleTest, AKeySessionOfAnEarlierSessionAndItsCommandsAreRefused) {
 TEST_P(RoleTest, CommandFreshnessCarriesTheBoxCycleHighWordAcrossTheWrap) {
   {
     Driver d(GetParam(), config(), Driver::Start::kUnkeyed);
-    d.set_cycle(0x2'FFFF'FFFCULL);  // the box's 64-bit cycle; KEY_SESSION carries CycleHi = 2
+    // The box's 64-bit cycle, 3 before the wire's wrap: KEY_SESSION carries
+    // CycleHi = the high word of cycle + 2^31 = 3 (the wrap is near).
+    d.set_cycle(0x2'FFFF'FFFCULL);
     ASSERT_TRUE(d.key());
-    EXPECT_EQ(d.node().cycle_hi(), 2U);
-    (void)d.answer(d.send(false));  // 0x2'FFFFFFFD, the baseline: freshness CycleHi << 32 | Cycle
+    EXPECT_EQ(d.node().cycle_hi(), 3U);
+    (void)d.answer(d.send(false));  // 0x2'FFFFFFFD, the baseline: the cycle nearest to CycleHi << 32
     for (int i = 0; i < 6; ++i) {   // 0x2'FFFFFFFE .. 0x3'00000003, across the wrap of the wire's Cycle
       EXPECT_FALSE(d.answer(d.send(false)).enabled) << "cycle " << std::hex << d.cycle();
     }

@@ -271,13 +271,19 @@ TEST(BoxAuthReplay, ASealedStateReplayedLaterInTheSessionIsNeverData) {
   EXPECT_FALSE(r.status().master_limited) << "not data";
   EXPECT_EQ(r.status().master_echo_age, 1);
   EXPECT_EQ(r.status().state, State::kActive);
-  // Any other: the counter rule refuses it (a bad frame), never data either.
+  // Any other counter: the same; the echo (behind the last valid state's) is
+  // judged before the counter, so the replay does not resynchronise it and the
+  // next real frame is not bad either.
   r.step_good();
   r.step_good();
   const std::uint32_t bad_mid = r.bad(Msg::kMasterState);
+  const std::uint32_t stale_mid = r.stale(Msg::kMasterState);
   real = r.nodes.master_frame();
   r.step({real, with_counter(static_cast<std::uint8_t>(real.data[2] + 100U)), r.nodes.slave_frame()});
-  EXPECT_EQ(r.bad(Msg::kMasterState), bad_mid + 1U);
+  EXPECT_EQ(r.bad(Msg::kMasterState), bad_mid);
+  EXPECT_EQ(r.stale(Msg::kMasterState), stale_mid + 1U);
+  r.step_good();
+  EXPECT_EQ(r.bad(Msg::kMasterState), bad_mid) << "the counter was not moved by the replay";
   EXPECT_FALSE(r.status().master_limited) << "not data";
   EXPECT_EQ(r.status().master_echo_age, 1);
   // Neither is an authentication failure: the frames are the node's own.

@@ -153,8 +153,7 @@ class NodeLink {
 
   /// The 64-bit freshness of a cycle number on the wire, as this node rebuilds it.
   std::uint64_t freshness(std::uint32_t wire) const {
-    return have_ref_ ? auth::rebuild_freshness(ref_, wire)
-                     : ((static_cast<std::uint64_t>(end_.cycle_hi()) << 32U) | wire);
+    return have_ref_ ? auth::rebuild_freshness(ref_, wire) : auth::baseline_cycle(end_.cycle_hi(), wire);
   }
   /// Seals an encoded state of this link (freshness: its EchoCycle). No-op unkeyed.
   void seal_state(proto::CanFrame* f) {

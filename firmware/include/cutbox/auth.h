@@ -93,6 +93,16 @@ void install_session_key(const MacProvider& p, std::uint8_t long_slot, std::uint
 /// (serial arithmetic: within 2^31 either side; never below 0).
 std::uint64_t rebuild_freshness(std::uint64_t reference, std::uint32_t wire) noexcept;
 
+/// KEY_SESSION's CycleHi for the box's 64-bit cycle: the high word of
+/// cycle + 2^31, so that the node's first command rebuilds right even when the
+/// 32-bit wrap falls between the KEY_SESSION and that command.
+constexpr std::uint16_t key_session_cycle_hi(std::uint64_t cycle64) noexcept {
+  return static_cast<std::uint16_t>((cycle64 + 0x80000000ULL) >> 32U);
+}
+/// A node's 64-bit cycle of its first command after adopting a KEY_SESSION
+/// (its Cycle baseline): the one nearest to CycleHi << 32.
+std::uint64_t baseline_cycle(std::uint16_t cycle_hi, std::uint32_t wire) noexcept;
+
 /// OPERATOR_CMD's freshness value.
 constexpr std::uint64_t operator_freshness(std::uint8_t console, std::uint16_t seq) noexcept {
   return (static_cast<std::uint64_t>(console) << 16U) | seq;

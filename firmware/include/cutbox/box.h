@@ -128,6 +128,7 @@ class Box {
     bool seen = false;
     std::uint8_t counter = 0;
     std::array<std::uint8_t, 64> last{};  ///< the last intact frame, for the twin check
+    std::uint32_t echo = 0;               ///< EchoCycle of the last valid state (states only)
   };
   /// The box's side of one link's keys (CONTROL_SPEC 7 "Authentication").
   struct LinkAuth {
