@@ -747,8 +747,10 @@ int main(int argc, char** argv) {
   wakes.reserve(rx.capacity());
   std::uint64_t foreign_cmds = 0;
   // The box's 64-bit cycle: any start, nodes must not assume 0; a high word
-  // of 2 (the KEY_SESSION's CycleHi carries it), and the wire's 32 bits cross
-  // their wrap in the answer phase.
+  // of 2 (KEY_SESSION's CycleHi gives it to the node: at A's KEY_SESSION the
+  // low word is just below the wrap, so CycleHi is 3 and the node must take
+  // the cycle nearest 3 << 32), and the wire's 32 bits cross their wrap in
+  // the answer phase.
   std::uint64_t cycle64 =
       (std::uint64_t{2} << 32U) | (0U - static_cast<std::uint32_t>(periods(0.1) + periods(opt.answer_s) / 2U));
   std::uint8_t counter = 0;
@@ -796,7 +798,8 @@ int main(int argc, char** argv) {
   };
   // The box's answer to the node's newest KEY_HELLO read since since_us that
   // verified (Box::take_key_hello in BOOT / IDLE): a KEY_SESSION for its Nonce
-  // in `session`, the high word of the next command's cycle; once per Nonce
+  // in `session`, CycleHi for the next command's cycle (auth::
+  // key_session_cycle_hi: the high word of cycle + 2^31); once per Nonce
   // and Session, again only when the node still asks 100 ms after the answer
   // (it was lost). Returns the key's index, or -1 when nothing was answered.
   const auto serve_hellos = [&](std::uint64_t since_us, std::uint64_t session, std::size_t step) {
