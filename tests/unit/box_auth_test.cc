@@ -715,3 +715,28 @@ TEST(BoxAuthStatus, FreshnessAcrossThe32BitCycleWrapStillVerifies) {
 
 }  // namespace
 }  // namespace cutbox
+
+namespace cutbox {
+namespace {
+
+// Keying in the last cycles before the wire's 32-bit wrap: the KEY_SESSION goes
+// out before it, the node's first command after it. With CycleHi the plain high
+// word of the box's cycle the node rebuilt that command one epoch early and
+// never verified a command (28 MAC failures in 30 cycles, until a re-key).
+TEST(BoxAuthHandshake, KeyingJustBeforeTheCycleWrapVerifiesFromTheFirstCommand) {
+  for (const std::uint32_t before : {1U, 2U, 3U, 10U}) {
+    SCOPED_TRACE(before);
+    BoxConfig cfg = test::rig_config();
+    cfg.cycle_origin = 0xFFFFFFFFU - before;
+    BoxRig r(default_params(), cfg);
+    for (int i = 0; i < 30; ++i) r.step_good();
+    EXPECT_EQ(r.box.counters().keyings[kM], 1U);
+    EXPECT_EQ(r.nodes.master_link.cmd_failed, 0U);
+    EXPECT_GE(r.nodes.master_link.cmd_verified, 28U);
+    EXPECT_EQ(r.box.counters().auth_bad[kM], 0U);
+    EXPECT_EQ(r.status().absent_mask, 0);
+  }
+}
+
+}  // namespace
+}  // namespace cutbox
