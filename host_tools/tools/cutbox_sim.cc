@@ -498,9 +498,23 @@ int main(int argc, char** argv) {
   std::array<cutbox::proto::CanFrame, 64> rx{};
   std::array<cutbox::proto::CanFrame, cutbox::sim::DeviceNode::kTxCapacity> tx{};
   std::uint64_t tx_failed = 0;
+  // The node's first state frame (it comes once the node adopted its first
+  // KEY_SESSION) starts its free-running grid at its stamp. While the box is
+  // silent the loop then wakes `lag` after that grid, as it does after the
+  // box's commands, instead of on its own start-up grid: a wake-up grid a
+  // little ahead of the node's lost one frame every few periods to jitter.
+  const std::uint32_t state_id = master ? cutbox::proto::kIdMasterState : cutbox::proto::kIdSlaveState;
+  bool first_state_sent = false;
+  bool regrid = false;
+  std::uint64_t first_state_us = 0;
   const auto send_pending = [&]() {
     const std::size_t n = node->take_tx(tx.data(), tx.size());
     for (std::size_t i = 0; i < n; ++i) {
+      if (!first_state_sent && tx[i].id == state_id) {
+        first_state_sent = true;
+        regrid = node->counters().tx_answers == 0;  // free-running: the grid starts at its stamp
+        first_state_us = tx[i].timestamp_us;
+      }
       if (!port.send(tx[i])) {
         ++tx_failed;
       }
@@ -638,6 +652,10 @@ int main(int argc, char** argv) {
       next = got_cmd ? last_cmd_us + period_us + lag_us : now + lag_us;
       next = std::clamp(next, now + lag_us / 2U, now + period_us);
     } else {
+      if (regrid) {
+        regrid = false;
+        next = first_state_us + period_us + lag_us;  // lag after the node's free-running grid
+      }
       while (next <= now) {  // free-running: the period grid (the node keeps its frames on it)
         next += period_us;
       }
