@@ -352,9 +352,6 @@ class BoxEnd {
   int unannounced(std::uint64_t session, std::uint64_t nonce) { return add(session, nonce, false); }
 
   int current() const noexcept { return current_; }
-  std::uint64_t current_nonce() const noexcept {
-    return current_ < 0 ? 0 : keys_[static_cast<std::size_t>(current_)].nonce;
-  }
 
   /// Seals an encoded frame under key k (-1: none, the MAC stays zero as an unkeyed box's).
   void seal(int k, Msg m, std::uint64_t freshness, CanFrame* f) {
@@ -868,6 +865,33 @@ int main(int argc, char** argv) {
       }
     }
   };
+  // Before the first period: fault in the records' pages and run the codec
+  // and MAC paths once (the forger's key is derived here), so that none of it
+  // happens first inside a judged phase: under user-mode-linux a first touch is
+  // slow and holds the emulated machine while this tool's own wake-ups look on
+  // time.
+  const auto prefault = [](auto& v) {
+    v.resize(v.capacity());
+    v.clear();
+  };
+  prefault(sent);
+  prefault(sent_frames);
+  prefault(sent_old);
+  prefault(rx);
+  prefault(hellos);
+  prefault(wakes);
+  key_forger = box.unannounced(session_forger, 0);
+  {
+    CanFrame f;
+    cutbox::proto::encode_command(cmd_msg, cutbox::proto::CommandView{}, 0, &f);
+    box.seal(key_forger, cmd_msg, 1U, &f);
+    cutbox::proto::StateView sv;
+    (void)cutbox::proto::decode_state(f, state_msg, &sv);
+    (void)box.verify(state_msg, 1U, f);
+    cutbox::proto::KeyHelloView kh;
+    (void)box.check_hello(f, &kh);
+  }
+  next = clock.now_us() + period_us;
   std::uint64_t silent_from_us = 0;  // the start of silent: the node's first re-key
   std::uint64_t bad_from_us = 0;     // the start of bad: its second
   for (std::size_t si = 0; si < plan.size() && *stop == 0; ++si) {
@@ -1006,9 +1030,6 @@ int main(int argc, char** argv) {
         cutbox::proto::encode_command(cmd_msg, fc, counter, &f);
         const std::size_t kind = static_cast<std::size_t>(k % 2U);
         if (kind == 0) {
-          if (key_forger < 0) {
-            key_forger = box.unannounced(session_forger, box.current_nonce());
-          }
           box.seal(key_forger, cmd_msg, cycle64 + 1U, &f);
         } else {
           box.seal(box.current(), cmd_msg, cycle64 + 1U, &f);
