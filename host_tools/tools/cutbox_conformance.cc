@@ -755,8 +755,7 @@ int main(int argc, char** argv) {
   std::array<CanFrame, 64> buf{};
   const Vec4 small = 0.25 * Vec4(opt.probe_N, 0.0, 0.0, 0.0);
   const Vec4 probe(opt.probe_N, 0.0, 0.0, 0.0);
-  std::uint64_t t = clock.now_us();
-  std::uint64_t next = t + period_us;
+  std::uint64_t next = 0;  // the first period's end, set once the records are faulted in (below)
   std::uint64_t send_fail = 0;
   std::uint32_t silent_last_cycle = 0;  // the last Cycle before the box fell silent
   // The key of each Session this tool played (BoxEnd index; -1: never answered).
