@@ -260,7 +260,11 @@ def main_run():
             page1 = v2frames.StatusWatch(bus0, CODEC).wait_page1(300)
             session_on_bus = v2frames.session_of(page1) if page1 is not None else None
 
-            # What the filters must pass and stop.
+            # What the filters must pass and stop. First drop what queued in the test's
+            # own socket while it waited for page 1 (else the 20 commands counted below
+            # may all be old ones and SIGTERM may reach the box before it read the frames).
+            while bus0.recv(timeout=0) is not None:
+                pass
             send = lambda **kw: bus0.send(can.Message(**kw))
             send(arbitration_id=ID_MASTER_STATE, is_extended_id=False, is_fd=False, data=bytes(8))  # classic
             send(arbitration_id=ID_MASTER_STATE, is_extended_id=False, is_fd=True, bitrate_switch=True,
