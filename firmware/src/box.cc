@@ -284,7 +284,7 @@ void Box::take_node_frame(std::size_t msg, const CanFrame& f, Inputs& in, std::u
         }
         if (v == E2eVerdict::kValid) {
           st.echo = echo;
-          (void)proto::decode_state(f, static_cast<Msg>(msg), &view);  // intact and authentic
+          proto::decode_state_intact(f, static_cast<Msg>(msg), &view);  // checked above: the CRC once
         }
         break;
       }

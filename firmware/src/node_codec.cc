@@ -186,6 +186,11 @@ Integrity decode_state(const CanFrame& f, Msg which, StateView* out) noexcept {
   if (i != Integrity::kOk) {
     return i;
   }
+  decode_state_intact(f, which, out);
+  return Integrity::kOk;
+}
+
+void decode_state_intact(const CanFrame& f, Msg which, StateView* out) noexcept {
   namespace k = sig::state;
   std::array<double, k::kSlaveCount> v{};
   decode(which, f, v.data());
@@ -202,7 +207,6 @@ Integrity decode_state(const CanFrame& f, Msg which, StateView* out) noexcept {
   out->enabled = v[k::kEnabled] != 0.0;
   out->limited = v[k::kLimited] != 0.0;
   out->echo_cycle = static_cast<std::uint32_t>(v[k::kEchoCycle]);
-  return Integrity::kOk;
 }
 
 Integrity decode_operator(const CanFrame& f, OperatorView* out) noexcept {

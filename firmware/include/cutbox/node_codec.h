@@ -137,6 +137,8 @@ void encode_key_session(const KeySessionView& k, std::uint8_t counter, CanFrame*
 // E2E state) and return kOk only when the frame is intact and of that message.
 Integrity decode_command(const CanFrame& f, Msg which, CommandView* out) noexcept;
 Integrity decode_state(const CanFrame& f, Msg which, StateView* out) noexcept;
+/// decode_state() of a frame the caller has already found intact (length, CRC, ID).
+void decode_state_intact(const CanFrame& f, Msg which, StateView* out) noexcept;
 Integrity decode_operator(const CanFrame& f, OperatorView* out) noexcept;
 /// Fills the fields of the frame's page (out->page says which); the others keep their values.
 Integrity decode_status(const CanFrame& f, StatusView* out) noexcept;
