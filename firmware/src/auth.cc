@@ -16,7 +16,11 @@ void put_le64(std::uint8_t* out, std::uint64_t v) noexcept {
   }
 }
 
-constexpr char kKdfLabel[] = "cutbox session";  // 14 bytes, no terminator on the wire
+constexpr char kKdfLabel[] = "cutbox session";
+constexpr std::size_t kKdfLabelBytes = 14;  // no terminator on the wire
+static_assert(sizeof(kKdfLabel) == kKdfLabelBytes + 1, "the label's length");
+// [i]_8 || Label || 0x00 || link_8 || Session_64 || Nonce_64 (node links) || [L]_16
+constexpr std::size_t kKdfInputMax = 1 + kKdfLabelBytes + 1 + 1 + 8 + 8 + 2;
 constexpr char kFingerprintLabel[] = "cutbox key fingerprint v1";
 constexpr std::size_t kFingerprintLabelLen = sizeof(kFingerprintLabel) - 1;
 
@@ -64,11 +68,11 @@ bool verify(const MacProvider& p, std::uint8_t slot, proto::Msg m, std::uint64_t
 void install_session_key(const MacProvider& p, std::uint8_t long_slot, std::uint8_t session_slot, Link link,
                          std::uint64_t session, std::uint64_t nonce, bool with_nonce) noexcept {
   // [i]_8 || Label || 0x00 || Context || [L]_16, L = 128 bits.
-  std::array<std::uint8_t, 1 + sizeof(kKdfLabel) - 1 + 1 + 17 + 2> in{};
+  std::array<std::uint8_t, kKdfInputMax> in{};
   std::size_t n = 0;
   in[n++] = 0x01;
-  std::memcpy(in.data() + n, kKdfLabel, sizeof(kKdfLabel) - 1);
-  n += sizeof(kKdfLabel) - 1;
+  std::memcpy(in.data() + n, kKdfLabel, kKdfLabelBytes);
+  n += kKdfLabelBytes;
   in[n++] = 0x00;
   in[n++] = static_cast<std::uint8_t>(link);
   put_le64(in.data() + n, session);
