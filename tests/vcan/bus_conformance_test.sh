@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
 # Runs INSIDE the vcan harness (ctest vcan_bus_conformance; one boot for all).
+# CI runs 11 of the 21 cases below (marked "ci" at the end of this file);
+# CUTBOX_CONFORMANCE_CASES=all runs every one.
 # cutbox-conformance against cutbox-sim, one node at a time on its own bus (no
 # box), on the route's profile:
 #   the master and the slave simulators conform (exit 0, every check PASS);
@@ -102,29 +104,45 @@ print("free-running %.1f / %.1f frames/s, node safe %.1f ms after the box fell s
     "$json" 2>/dev/null)"
 }
 
-run_case master "" -
-run_case slave "" -
-run_case master ignore_hold hold+
-run_case slave ignore_hold hold+
-run_case slave ignore_watchdog watchdog+
-run_case master wrong_echo answers+
-run_case master resume_without_disable latch
-run_case slave resume_without_disable latch
-run_case slave old_cycle cycle
-run_case master no_wrench_bound bound+
-run_case slave no_wrench_bound bound+
-run_case master no_limited_bit limited
-run_case slave no_torque_bound limited
-run_case master safe_on_bad_frame badframe
-run_case slave bad_frame_talks badframe
+# CI runs the cases marked "ci" (each case is a node start and some 17 s of phases:
+# all 22 took 370-410 s, a seventh of the CI budget): both nodes conforming, the
+# declared limits, one case per family of the older checks and every
+# authentication case. CUTBOX_CONFORMANCE_CASES=all runs every case (the
+# benchmark and release runs: docs/vcan.md).
+all_cases=${CUTBOX_CONFORMANCE_CASES:-ci}
+case $all_cases in ci | all) ;; *) bus_die "CUTBOX_CONFORMANCE_CASES wants ci or all, got '$all_cases'" ;; esac
+ran=0
+case_if() { # ci|all, then run_case's arguments
+  local set=$1; shift
+  if [[ $set == ci || $all_cases == all ]]; then
+    run_case "$@"
+    ran=$((ran + 1))
+  fi
+}
+case_if ci master "" -
+case_if ci slave "" -
+case_if all master ignore_hold hold+
+case_if ci slave ignore_hold hold+
+case_if ci slave ignore_watchdog watchdog+
+case_if all master wrong_echo answers+
+case_if all master resume_without_disable latch
+case_if ci slave resume_without_disable latch
+case_if all slave old_cycle cycle
+case_if all master no_wrench_bound bound+
+case_if all slave no_wrench_bound bound+
+case_if all master no_limited_bit limited
+case_if all slave no_torque_bound limited
+case_if ci master safe_on_bad_frame badframe
+case_if all slave bad_frame_talks badframe
 SIM_ARGS="--force-limit 20 --force-rate-limit 1000 --torque-rate-limit 100" \
   CONF_ARGS="--node-force-limit 20 --node-rate-limit 1000 --node-torque-rate-limit 100" \
-  run_case slave "" - declared-limits
-CONF_ARGS="--node-force-limit 15" run_case slave "" bound+ over-its-declared-limit
-run_case master wrong_key mac,replay_cmd
-run_case slave replayed_command replay_cmd
-run_case master replayed_key_session old_session,replay_key_session
-run_case slave old_session old_session
+  case_if ci slave "" - declared-limits
+CONF_ARGS="--node-force-limit 15" case_if all slave "" bound+ over-its-declared-limit
+case_if ci master wrong_key mac,replay_cmd
+case_if ci slave replayed_command replay_cmd
+case_if ci master replayed_key_session old_session,replay_key_session
+case_if ci slave old_session old_session
+bus_log "cases: $ran of 21 ($all_cases; CUTBOX_CONFORMANCE_CASES=all runs all 21)"
 bus_log "measure: wall time $(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }') s (inside the harness)"
 if [[ $failed != 0 ]]; then
   keep=1
