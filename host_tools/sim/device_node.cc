@@ -186,6 +186,16 @@ void DeviceNode::free_run(std::uint64_t t_us) noexcept {
   }
   const bool box_silent = !heard_ || t_us - last_heard_us_ >= 2U * static_cast<std::uint64_t>(cfg_.period_us);
   const bool due = !sent_any_ || t_us >= next_free_us_;
+  const bool answered = answered_since_free_run_;
+  answered_since_free_run_ = false;
+  if (box_silent && due && answered) {
+    // A command read late (the process was not scheduled for two periods) was
+    // just answered: the box is talking. No free-running frame repeating that
+    // echo now; the grid restarts from here (a conformance run on a loaded
+    // machine saw the answer and such a frame 0.8 ms apart: an "extra answer").
+    next_free_us_ = t_us + cfg_.period_us;
+    return;
+  }
   if (box_silent && due) {
     // On the grid while less than a period late; after a longer stall, one
     // frame now and the grid restarts from it (never a burst of old ones).
@@ -223,6 +233,7 @@ void DeviceNode::reboot(std::uint64_t now_us) noexcept {
   last_cycle_ = 0;
   rx_check_.reset();
   sent_any_ = false;
+  answered_since_free_run_ = false;
   last_echo_ = 0;
   tx_counter_ = 0;
   hello_counter_ = 0;
@@ -524,6 +535,7 @@ void DeviceNode::send_state(std::uint64_t echo, std::uint64_t stamp_us, bool ans
   sent_any_ = true;
   if (answer) {
     last_echo_ = echo;
+    answered_since_free_run_ = true;
     ++counters_.tx_answers;
   } else {
     ++counters_.tx_free_run;

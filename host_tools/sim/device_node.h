@@ -416,6 +416,7 @@ class DeviceNode {
   /// one was due (not after it was sent), so the mean rate stays nominal when
   /// the caller's wake-ups jitter; after a stall, from the late frame on.
   std::uint64_t next_free_us_ = 0;
+  bool answered_since_free_run_ = false;  ///< an answer was sent since free_run() last looked
   bool sent_any_ = false;
   std::uint64_t last_echo_ = 0;  ///< 64-bit cycle of the last command answered
   std::uint8_t tx_counter_ = 0;

@@ -67,6 +67,7 @@ ID_MASTER_STATE = CODEC.can_id("MASTER_STATE")
 # Keys an attacker might hold: anything but the link's (here: the TEST keys with every byte changed).
 WRONG = {n: bytes(b ^ 0xA5 for b in k) for n, k in v2.TEST_KEYS.items()}
 EV = lambda name: CODEC.value_of("BOX_STATUS", "Event", name)  # noqa: E731
+REQ = lambda name: CODEC.value_of("OPERATOR_CMD", "Request", name)  # noqa: E731
 FAULT = lambda name: CODEC.value_of("BOX_STATUS", "FaultCode", name)  # noqa: E731
 ST = {n: v for v, n in v2.STATES.items()}
 
@@ -145,8 +146,16 @@ def wrong_bus(box: Box):
     R.check(len(p0s) > 40 and states == ["IDLE"],
             f"a: OPERATOR_CMD ENGAGE (Session of this boot, Seq {seq}) on the slave bus: the box stays IDLE over "
             f"{cyc(seen[-1]['Cycle'], seen[0]['Cycle']) if seen else 0} cycles (states {states})")
+    # The count is read on page 0 once the box has read the frames: on a loaded
+    # machine that may be after the 60 cycles above (seen in a CI run: +0 over
+    # them), so up to 250 cycles more are read until it moves.
+    more = [] if p0s and int(p0s[-1]["RxWrongBus"]) - wrong0 >= 3 else box.collect(
+        250, until=lambda f: f["Page"] == 0 and int(f["RxWrongBus"]) - wrong0 >= 3)
+    p0s += page0s(more)
     d_wrong = int(p0s[-1]["RxWrongBus"]) - wrong0 if p0s else -1
-    R.check(d_wrong == 3, f"a: RxWrongBus on page 0 +{d_wrong} (want +3: the three frames, counted on the wrong bus)")
+    R.check(d_wrong == 3, f"a: RxWrongBus on page 0 +{d_wrong} (want +3: the three frames, counted on the wrong bus; "
+            f"page 0 from cycle {int(p0['Cycle'])} to {int(p0s[-1]['Cycle']) if p0s else '?'}, "
+            f"{len(p0s)} read after the frames)")
     R.check(bool(p1s) and (int(p1s[-1]["SeqValid"]) & 1) == valid0 and int(p1s[-1]["Seq0"]) == int(p1["Seq0"]),
             f"a: the console's Seq on page 1 unchanged (Seq0 {int(p1['Seq0'])}, valid {valid0}): nothing consumed")
     # The positive control: the very same frames on the console bus engage.
@@ -180,8 +189,16 @@ def reused_seq(box: Box) -> dict:
                    f"d: cutbox-console engage T: ACTIVE ({doc['state'] if doc else err})"):
         return {}
     seq, session = int(doc["seq_sent"]), int(doc["session"], 16)
-    R.check(len(captured) == 3 and all(CODEC.decode("OPERATOR_CMD", f)["Seq"] == seq for f in captured),
-            f"d: the console's engage captured on vcan0: {len(captured)} OPERATOR_CMD frames with Seq {seq}")
+    # Only the engage's frames: on a loaded machine the guest's network stack can
+    # hand this socket, bound after the last step returned, a late copy of that
+    # step's DISENGAGE (seen in a CI run: 4 frames).
+    engage = REQ("ENGAGE")
+    decoded = [CODEC.decode("OPERATOR_CMD", f) for f in captured]
+    engages = [d for d in decoded if int(d["Request"]) == engage]
+    R.check(len(engages) == 3 and all(d["Seq"] == seq for d in engages),
+            f"d: the console's engage captured on vcan0: {len(engages)} OPERATOR_CMD ENGAGE frames with Seq {seq} "
+            f"({len(captured) - len(engages)} other requests: {[ (int(d['Request']), int(d['Seq'])) for d in decoded if int(d['Request']) != engage]})")
+    captured = [f for f, d in zip(captured, decoded) if int(d["Request"]) == engage]
     # DISENGAGE reusing the engage's Seq (already consumed): honoured, the Seq does not move.
     c0 = int(box.now()["Cycle"])
     for k in range(3):
