@@ -397,17 +397,32 @@ const ValueTable* value_tables(std::size_t* count) noexcept {
   return kValueTables;
 }
 
-std::uint16_t crc16_ccitt_false(const std::uint8_t* data, std::size_t len, std::uint16_t crc) noexcept {
-  for (std::size_t i = 0; i < len; ++i) {
-    crc = static_cast<std::uint16_t>(crc ^ static_cast<std::uint16_t>(data[i] << 8U));
+namespace {
+
+// CRC-16/CCITT-FALSE (poly 0x1021, MSB first), one table lookup per byte: the
+// table is the bitwise CRC of each byte value, computed at compile time.
+constexpr std::array<std::uint16_t, 256> make_crc_table() noexcept {
+  std::array<std::uint16_t, 256> t{};
+  for (unsigned v = 0; v < 256U; ++v) {
+    unsigned crc = v << 8U;
     for (int b = 0; b < 8; ++b) {
-      // Shift in unsigned: crc promotes to int, and GCC's -Wsign-conversion
-      // (seen with -fsanitize) flags int ^ unsigned.
-      const unsigned shifted = static_cast<unsigned>(crc) << 1U;
-      crc = static_cast<std::uint16_t>((crc & 0x8000U) != 0 ? (shifted ^ 0x1021U) : shifted);
+      crc = (crc & 0x8000U) != 0 ? ((crc << 1U) ^ 0x1021U) : (crc << 1U);
     }
+    t[v] = static_cast<std::uint16_t>(crc & 0xFFFFU);
   }
-  return crc;
+  return t;
+}
+constexpr std::array<std::uint16_t, 256> kCrcTable = make_crc_table();
+static_assert(kCrcTable[1] == 0x1021U && kCrcTable[0x80] == 0x9188U, "CRC-16/CCITT-FALSE table");
+
+}  // namespace
+
+std::uint16_t crc16_ccitt_false(const std::uint8_t* data, std::size_t len, std::uint16_t crc) noexcept {
+  unsigned c = crc;
+  for (std::size_t i = 0; i < len; ++i) {
+    c = ((c << 8U) ^ kCrcTable[((c >> 8U) ^ data[i]) & 0xFFU]) & 0xFFFFU;
+  }
+  return static_cast<std::uint16_t>(c);
 }
 
 std::uint16_t e2e_crc(const MessageDef& m, const std::uint8_t* data) noexcept {
@@ -417,27 +432,38 @@ std::uint16_t e2e_crc(const MessageDef& m, const std::uint8_t* data) noexcept {
   return crc16_ccitt_false(id_bytes, 2, crc);
 }
 
+// Little-endian (Intel) signals, a byte at a time: the bits of the signal that
+// fall into one byte are masked in or out together.
 void put_raw(std::uint8_t* data, const SignalDef& s, std::uint64_t raw) noexcept {
   raw &= mask_of(s.length);
-  for (std::uint32_t i = 0; i < s.length; ++i) {
-    const std::uint32_t bit = s.start_bit + i;
-    const auto byte = static_cast<std::size_t>(bit / 8U);
-    const auto mask = static_cast<std::uint8_t>(1U << (bit % 8U));
-    if (((raw >> i) & 1U) != 0) {
-      data[byte] = static_cast<std::uint8_t>(data[byte] | mask);
-    } else {
-      data[byte] = static_cast<std::uint8_t>(data[byte] & static_cast<std::uint8_t>(~mask));
-    }
+  std::uint32_t bit = s.start_bit;
+  std::uint32_t left = s.length;
+  while (left > 0) {
+    const std::uint32_t off = bit % 8U;
+    const std::uint32_t take = left < 8U - off ? left : 8U - off;
+    const auto mask = static_cast<std::uint8_t>(((1U << take) - 1U) << off);
+    const auto bits = static_cast<std::uint8_t>((static_cast<unsigned>(raw) << off) & mask);
+    std::uint8_t& byte = data[bit / 8U];
+    byte = static_cast<std::uint8_t>((byte & static_cast<std::uint8_t>(~mask)) | bits);
+    raw >>= take;
+    bit += take;
+    left -= take;
   }
 }
 
 std::uint64_t get_raw(const std::uint8_t* data, const SignalDef& s) noexcept {
   std::uint64_t raw = 0;
-  for (std::uint32_t i = 0; i < s.length; ++i) {
-    const std::uint32_t bit = s.start_bit + i;
-    if (((data[bit / 8U] >> (bit % 8U)) & 1U) != 0) {
-      raw |= std::uint64_t{1} << i;
-    }
+  std::uint32_t bit = s.start_bit;
+  std::uint32_t left = s.length;
+  std::uint32_t shift = 0;
+  while (left > 0) {
+    const std::uint32_t off = bit % 8U;
+    const std::uint32_t take = left < 8U - off ? left : 8U - off;
+    const unsigned chunk = (static_cast<unsigned>(data[bit / 8U]) >> off) & ((1U << take) - 1U);
+    raw |= static_cast<std::uint64_t>(chunk) << shift;
+    shift += take;
+    bit += take;
+    left -= take;
   }
   return raw;
 }

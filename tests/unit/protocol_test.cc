@@ -64,6 +64,52 @@ TEST(Crc16CcittFalse, CheckValueOver123456789) {
   EXPECT_EQ(proto::crc16_ccitt_false(nullptr, 0), 0xFFFF);  // init, nothing read
 }
 
+TEST(Crc16CcittFalse, TheTableCrcIsTheBitwiseOneOnRandomBytesOfEveryLength) {
+  std::mt19937_64 rng(16);
+  for (int trial = 0; trial < 200; ++trial) {
+    for (const std::uint8_t len : kFdLengths) {
+      std::vector<std::uint8_t> bytes(len);
+      for (auto& b : bytes) {
+        b = static_cast<std::uint8_t>(rng());
+      }
+      ASSERT_EQ(proto::crc16_ccitt_false(bytes.data(), bytes.size()), ref_crc(bytes)) << "length " << int{len};
+    }
+  }
+}
+
+// ----------------------------------------------------------------- packing
+
+/// Bit by bit, from the DBC's definition of a little-endian signal: bit i of
+/// the raw value is frame bit start + i (byte (start + i) / 8, bit (start + i) % 8).
+void ref_put(std::uint8_t* data, std::uint32_t start, std::uint32_t length, std::uint64_t raw) {
+  for (std::uint32_t i = 0; i < length; ++i) {
+    const std::uint32_t bit = start + i;
+    const auto mask = static_cast<std::uint8_t>(1U << (bit % 8U));
+    data[bit / 8U] = ((raw >> i) & 1U) != 0 ? static_cast<std::uint8_t>(data[bit / 8U] | mask)
+                                            : static_cast<std::uint8_t>(data[bit / 8U] & ~mask);
+  }
+}
+
+TEST(Packing, ByteWisePutAndGetMatchTheBitwiseDefinitionAndTouchNothingElse) {
+  std::mt19937_64 rng(17);
+  for (int trial = 0; trial < 20000; ++trial) {
+    SignalDef s{};
+    s.length = static_cast<std::uint8_t>(1U + rng() % 64U);
+    s.start_bit = static_cast<std::uint16_t>(rng() % (512U - s.length + 1U));
+    const std::uint64_t raw = rng();
+    std::array<std::uint8_t, 64> got{};
+    for (auto& b : got) {
+      b = static_cast<std::uint8_t>(rng());
+    }
+    std::array<std::uint8_t, 64> want = got;
+    proto::put_raw(got.data(), s, raw);
+    ref_put(want.data(), s.start_bit, s.length, raw);
+    ASSERT_EQ(got, want) << "start " << s.start_bit << " length " << s.length;
+    const std::uint64_t mask = s.length == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << s.length) - 1U;
+    ASSERT_EQ(proto::get_raw(got.data(), s), raw & mask) << "start " << s.start_bit << " length " << s.length;
+  }
+}
+
 // ----------------------------------------------------------------- the table
 
 TEST(ProtocolTable, MessagesAreUniqueValidFdAndCarryTheE2eHeader) {
