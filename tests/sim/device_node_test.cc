@@ -274,6 +274,24 @@ class Driver {
   std::uint64_t now_us() const { return now_us_; }
   auth::Link link() const { return link_; }
 
+  /// The next command (the next Cycle), received at `stamp_us` but read by
+  /// the node's process only at `read_us` (as cutbox-sim hands it the kernel's
+  /// receive stamp after a wake-up that came late); returns what the node sent.
+  std::vector<proto::StateView> send_read_late(bool enable, std::uint64_t stamp_us, std::uint64_t read_us) {
+    CanFrame f = command(enable, Vec4::Zero(), ++cycle_);
+    f.timestamp_us = stamp_us;
+    node_->on_frame(f, stamp_us);
+    node_->advance_to(read_us);
+    now_us_ = read_us;
+    return drain();
+  }
+  /// Advances `us` without sending; returns what the node sent.
+  std::vector<proto::StateView> wait_us(std::uint64_t us) {
+    now_us_ += us;
+    node_->advance_to(now_us_);
+    return drain();
+  }
+
  private:
   std::uint8_t bus() const { return role_ == NodeRole::kMaster ? kBusMaster : kBusSlave; }
 
@@ -460,6 +478,25 @@ TEST_P(RoleTest, BadFramesAreDiscardedAndNeitherMakeItSafeNorCountAsTheBoxTalkin
   }
   EXPECT_TRUE(d.node().watchdog_expired()) << "bad frames fed the node watchdog";
   EXPECT_EQ(d.node().counters().watchdog_trips, 1U);
+}
+
+TEST_P(RoleTest, ACommandReadThreePeriodsLateIsAnsweredWithNoFreeRunningFrameBesideIt) {
+  // Seen on vcan on a loaded machine: the answer and a free-running frame with
+  // the same echo 0.8 ms apart (the conformance tool's "extra answer").
+  Driver d(GetParam());
+  (void)d.send(false);
+  (void)d.send(false);
+  const std::uint64_t stamp = d.now_us() + kPeriodUs;
+  const std::uint32_t free_before = d.node().counters().tx_free_run;
+  const std::vector<proto::StateView> out = d.send_read_late(false, stamp, stamp + std::uint64_t{3} * kPeriodUs);
+  ASSERT_EQ(out.size(), 1U) << "the answer only";
+  EXPECT_EQ(out[0].echo_cycle, d.cycle());
+  EXPECT_EQ(d.node().counters().tx_free_run, free_before);
+  // The box stays silent: the node free-runs again from a period after the answer.
+  const std::vector<proto::StateView> later = d.wait_us(kPeriodUs);
+  ASSERT_EQ(later.size(), 1U);
+  EXPECT_EQ(later[0].echo_cycle, d.cycle());
+  EXPECT_EQ(d.node().counters().tx_free_run, free_before + 1U);
 }
 
 TEST_P(RoleTest, CounterJumpsAndRepeatsAreBadFramesToo) {
