@@ -434,10 +434,6 @@ std::uint16_t e2e_crc(const MessageDef& m, const std::uint8_t* data) noexcept {
 
 // Little-endian (Intel) signals, a byte at a time: the bits of the signal that
 // fall into one byte are masked in or out together. A step takes 1..8 bits.
-namespace {
-constexpr std::array<std::uint8_t, 9> kLowBits = {0x00, 0x01, 0x03, 0x07, 0x0F, 0x1F, 0x3F, 0x7F, 0xFF};
-}  // namespace
-
 void put_raw(std::uint8_t* data, const SignalDef& s, std::uint64_t raw) noexcept {
   raw &= mask_of(s.length);
   std::uint32_t bit = s.start_bit;
@@ -447,7 +443,7 @@ void put_raw(std::uint8_t* data, const SignalDef& s, std::uint64_t raw) noexcept
     const std::uint32_t room = 8U - off;
     // 1..8 bits this step; "& 15" states the bound for the static analyzer.
     const std::uint32_t take = (left < room ? left : room) & 15U;
-    const auto mask = static_cast<std::uint8_t>(static_cast<unsigned>(kLowBits[take]) << off);
+    const auto mask = static_cast<std::uint8_t>(static_cast<unsigned>(mask_of(static_cast<std::uint8_t>(take))) << off);
     const auto bits = static_cast<std::uint8_t>((static_cast<unsigned>(raw & 0xFFU) << off) & mask);
     std::uint8_t& byte = data[bit / 8U];
     byte = static_cast<std::uint8_t>((byte & static_cast<std::uint8_t>(~mask)) | bits);
@@ -466,7 +462,8 @@ std::uint64_t get_raw(const std::uint8_t* data, const SignalDef& s) noexcept {
     const std::uint32_t off = bit & 7U;
     const std::uint32_t room = 8U - off;
     const std::uint32_t take = (left < room ? left : room) & 15U;  // 1..8 bits, as in put_raw
-    const unsigned chunk = (static_cast<unsigned>(data[bit / 8U]) >> off) & kLowBits[take];
+    const auto chunk = (static_cast<unsigned>(data[bit / 8U]) >> off) &
+                       static_cast<unsigned>(mask_of(static_cast<std::uint8_t>(take)));
     raw |= static_cast<std::uint64_t>(chunk) << (shift & 63U);  // shift < length <= 64
     shift += take;
     bit += take;

@@ -350,10 +350,9 @@ def judge_flood(seen, what: str, dt: float, n: int, want_state: str):
     # deadline (a CI machine building beside the guest: 131 missed deadlines
     # in the flood): it blames no node, so it is accepted, with the deadlines
     # it missed; what the flood must never do is blame the slave (above).
-    overrun = [x for x in other if x in ("LOOP_OVERRUN", "ENGAGE_ACCEPTED")]
     names_master = all(x.startswith("MASTER_") or x == "NONE" for x in other)
     overran = missed > 0 and "LOOP_OVERRUN" in other and all(
-        x.startswith("MASTER_") or x == "NONE" or x in overrun for x in other)
+        x.startswith("MASTER_") or x in ("NONE", "LOOP_OVERRUN", "ENGAGE_ACCEPTED") for x in other)
     R.check(states == [want_state] or names_master or overran,
             f"f: {what}: the box stays {want_state}, names the master, or faults LOOP_OVERRUN after missed "
             f"deadlines: states {states}, faults/events {other}, {missed} missed deadlines")

@@ -193,12 +193,13 @@ def reused_seq(box: Box) -> dict:
     # hand this socket, bound after the last step returned, a late copy of that
     # step's DISENGAGE (seen in a CI run: 4 frames).
     engage = REQ("ENGAGE")
-    decoded = [CODEC.decode("OPERATOR_CMD", f) for f in captured]
-    engages = [d for d in decoded if int(d["Request"]) == engage]
-    R.check(len(engages) == 3 and all(d["Seq"] == seq for d in engages),
-            f"d: the console's engage captured on vcan0: {len(engages)} OPERATOR_CMD ENGAGE frames with Seq {seq} "
-            f"({len(captured) - len(engages)} other requests: {[ (int(d['Request']), int(d['Seq'])) for d in decoded if int(d['Request']) != engage]})")
-    captured = [f for f, d in zip(captured, decoded) if int(d["Request"]) == engage]
+    decoded = [(f, CODEC.decode("OPERATOR_CMD", f)) for f in captured]
+    captured = [f for f, d in decoded if int(d["Request"]) == engage]
+    seqs = [int(d["Seq"]) for _, d in decoded if int(d["Request"]) == engage]
+    others = [(int(d["Request"]), int(d["Seq"])) for _, d in decoded if int(d["Request"]) != engage]
+    R.check(len(captured) == 3 and all(s == seq for s in seqs),
+            f"d: the console's engage captured on vcan0: {len(captured)} OPERATOR_CMD ENGAGE frames with Seq {seq} "
+            f"(other requests (Request, Seq): {others})")
     # DISENGAGE reusing the engage's Seq (already consumed): honoured, the Seq does not move.
     c0 = int(box.now()["Cycle"])
     for k in range(3):
