@@ -1,5 +1,6 @@
 #include "loopback_port.h"
 
+#include <algorithm>
 #include <utility>
 
 namespace cutbox {
@@ -49,7 +50,7 @@ BusHealth LoopbackPort::health() noexcept {
   h.error_passive = error_passive_;
   h.controller_problem = controller_problem_;
   controller_problem_ = false;
-  h.tx_failed = static_cast<std::uint16_t>(tx_failed_since_health_);
+  h.tx_failed = static_cast<std::uint16_t>(std::max<std::uint32_t>(tx_failed_since_health_, reported_tx_failed_));
   tx_failed_since_health_ = 0;
   return h;
 }

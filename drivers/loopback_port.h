@@ -83,6 +83,9 @@ class LoopbackPort final : public Port {
   }
   /// The next n send() calls fail as with a full queue.
   void refuse_sends(std::uint32_t n) noexcept { refuse_ = n; }
+  /// From now on every health() reports at least n failed sends (a controller
+  /// whose transmit queue overflows every cycle); 0 ends it.
+  void set_reported_tx_failed(std::uint16_t n) noexcept { reported_tx_failed_ = n; }
 
  private:
   std::string name_;
@@ -93,6 +96,7 @@ class LoopbackPort final : public Port {
   std::uint64_t dropped_for_peer_ = 0;
   std::uint32_t tx_failed_since_health_ = 0;
   std::uint32_t refuse_ = 0;
+  std::uint16_t reported_tx_failed_ = 0;
   bool bus_off_ = false;
   bool error_passive_ = false;
   bool controller_problem_ = false;

@@ -100,7 +100,7 @@ endforeach()
 # --- proof (issue 6): the fault-injection matrix in simulated time (Box + device
 # nodes + loopback ports); writes docs/fault_matrix.md with --markdown.
 add_executable(cutbox-faults tools/cutbox_faultmatrix.cc)
-target_link_libraries(cutbox-faults PRIVATE cutbox_bus_tools cutbox_sim cutbox_drivers cutbox_bus_load cutbox_warnings)
+target_link_libraries(cutbox-faults PRIVATE cutbox_bus_tools cutbox_sim cutbox_rtos_shim cutbox_drivers cutbox_bus_load cutbox_warnings)
 target_compile_definitions(cutbox-faults PRIVATE CUTBOX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # --- fuzzing and soak (issue 6): cutbox-soak, hours of simulated operation

@@ -8,6 +8,7 @@ add_library(cutbox_rtos_shim STATIC
   rt_setup.cc
   sd_notify.cc
   stop_signal.cc
+  box_cycle.cc
   box_loop.cc
   loop_report.cc
   link_kind.cc

@@ -486,9 +486,14 @@ const Box::TxBatch& Box::final_frames() noexcept {
   return tx_;
 }
 
-const Box::TxBatch& Box::step(std::uint64_t now_us, const CanFrame* rx, std::size_t rx_count) noexcept {
+const Box::TxBatch& Box::step(const CycleInput& cycle) noexcept {
+  const std::uint64_t now_us = cycle.now_us;
+  const CanFrame* rx = cycle.rx;
+  const std::size_t rx_count = rx == nullptr ? 0 : cycle.rx_count;
+  loop_ = cycle.loop;
+  tx_failed_total_ = sat_add(tx_failed_total_, cycle.tx_failed);
   Inputs in;
-  in.bus = bus_;
+  in.bus = cycle.bus;
   in.loop_overruns = loop_.overruns_total;
   const bool running = core_.running();
   const bool stalled = core_.stalled_at(now_us);

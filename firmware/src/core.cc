@@ -730,7 +730,6 @@ void Core::run_engage_active(double dt_s, Outputs& out) noexcept {
 }
 
 void Core::finish_outputs(double dt_s, Outputs& out) noexcept {
-  (void)dt_s;
   const bool running = (state_ == State::kEngage || state_ == State::kActive);
   if (running) {
     // Finiteness, last, right before encoding.
@@ -765,6 +764,7 @@ void Core::finish_outputs(double dt_s, Outputs& out) noexcept {
                                              (slave_.alive ? 0U : node_bit(Node::kSlave)));
   st.limit_flags = limit_flags_;
   st.cycle = cycle_;
+  st.dt_s = dt_s;
   st.missed_deadlines = missed_total_;
   st.master_age_us = master_.age_us;
   st.slave_age_us = slave_.age_us;

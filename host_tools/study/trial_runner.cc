@@ -145,7 +145,7 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
       engage_at = now;
     }
     // 4. the box
-    const Box::TxBatch& tx = box.step(now, pending.data(), pending.size());
+    const Box::TxBatch& tx = box.step(CycleInput{now, pending.data(), pending.size()});
     pending.clear();
     for (std::size_t i = 0; i < tx.count; ++i) {
       proto::CanFrame f = tx.frames[i];

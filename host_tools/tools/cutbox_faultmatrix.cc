@@ -11,8 +11,9 @@
 // frames through two LoopbackPorts (drivers/), the way the daemon's loop
 // does: per cycle the master port, then the slave port, each drained up to
 // Box::kRxBudgetPerBus frames (box.h: the daemon reads at most that many per
-// port; the rest stay queued); bus health comes from the ports; the loop's
-// missed deadlines are modelled as rtos_shim/periodic_loop.cc counts them.
+// port; the rest stay queued), by the daemon's own BoxCycle (rtos_shim); bus
+// health comes from the ports; the loop's missed deadlines are modelled as
+// rtos_shim/periodic_loop.cc counts them.
 // Requests carry the box's Session and a 16-bit Seq (console 0, on the
 // console bus). The operator follows a straight line at 3 cm/s with the
 // deadman held. A row brings the box into the state and mode it needs,
@@ -57,6 +58,7 @@
 #include <utility>
 #include <vector>
 
+#include "box_cycle.h"
 #include "cutbox/box.h"
 #include "cutbox/envelope.h"
 #include "cutbox/fault_subcodes.h"
@@ -261,7 +263,8 @@ class Bench {
         slave(node_config(s.params, s.slave_bad, s.node_watchdog_ms), plant::SlaveParams{}, plant::ClayParams{}, true,
               kSlaveStart),
         port_m("master", kBusMaster),
-        port_s("slave", kBusSlave) {
+        port_s("slave", kBusSlave),
+        cycle_(box, BoxPorts{&port_m, &port_s}) {
     std::string err;
     port_m.open(&err);
     port_s.open(&err);
@@ -359,15 +362,15 @@ class Bench {
   sim::SlaveNode slave;
   LoopbackPort port_m;
   LoopbackPort port_s;
+  BoxCycle cycle_;  ///< the daemon's cycle (rtos_shim) on port_m, port_s
   std::uint64_t now_us = 1'000'000;
 
   // Hooks. to_box: each state frame a node sends (false: lost). to_node: each
   // frame the box sends, in flight (false: lost). extra: frames put on a bus
-  // this tick (a babbler). health: overrides the ports' health when set.
+  // this tick (a babbler).
   std::function<bool(CanFrame&)> to_box;
   std::function<bool(CanFrame&)> to_node;
   std::function<void(std::vector<CanFrame>&)> extra;
-  std::function<void(std::array<BusHealth, kBusCount>&)> health;
   /// Called once per box cycle before the step (row injections that act on state).
   std::function<void()> before_step;
 
@@ -414,34 +417,17 @@ class Bench {
     if (before_step) {
       before_step();
     }
-    // At most Box::kRxBudgetPerBus frames per port and cycle, the rest stays
-    // queued (box.h: a flood on one bus cannot starve the other).
-    std::size_t n = port_m.recv_all(rx_.data(), master_drain);
-    n += port_s.recv_all(rx_.data() + n, Box::kRxBudgetPerBus);
-    std::array<BusHealth, kBusCount> h{port_m.health(), port_s.health()};
-    if (health) {
-      health(h);
-    }
-    box.set_bus_health(kBusMaster, h[0]);
-    box.set_bus_health(kBusSlave, h[1]);
+    // The daemon's cycle (rtos_shim/box_cycle.h) on the loopback ports: the
+    // same drain budgets, CycleInput and sends.
+    cycle_.set_master_drain(master_drain);
     LoopStats ls;
     ls.overruns_total = overruns_total;
-    box.set_loop_stats(ls);
-
-    const Box::TxBatch& tx = box.step(now_us, rx_.data(), n);
+    const Box::TxBatch& tx = cycle_.run(now_us, ls);
     CycleRecord rec;
     rec.t_us = now_us;
-    rec.rx_count = n;
-    const double nominal = static_cast<double>(period()) * 1e-6;
-    rec.dt_s = nominal;
-    if (have_prev_) {
-      rec.dt_s = std::clamp(static_cast<double>(now_us - prev_box_us_) * 1e-6, params_.loop.dt_min_factor * nominal,
-                            params_.loop.dt_max_factor * nominal);
-    }
-    have_prev_ = true;
-    prev_box_us_ = now_us;
+    rec.rx_count = cycle_.last_rx_count();
+    rec.dt_s = box.outputs().status.dt_s;  // the core's own (measured, clamped)
     rec.status = box.outputs().status;
-    std::uint32_t failed = 0;
     for (std::size_t i = 0; i < tx.count; ++i) {
       const CanFrame& f = tx.frames[i];
       proto::StatusView sv;
@@ -454,13 +440,6 @@ class Bench {
       } else if (f.id == proto::kIdSlaveCmd) {
         rec.have_slave = proto::decode_command(f, Msg::kSlaveCmd, &rec.slave) == proto::Integrity::kOk;
       }
-      LoopbackPort* p = f.iface == kBusMaster ? &port_m : (f.iface == kBusSlave ? &port_s : nullptr);
-      if (p != nullptr && !p->send(f)) {
-        ++failed;
-      }
-    }
-    if (failed > 0) {
-      box.note_tx_failed(failed);
     }
     // The frames reach the nodes at once (the bus is fast against the period).
     CanFrame f;
@@ -494,11 +473,8 @@ class Bench {
     next_box_us_ = next;
   }
 
-  std::array<CanFrame, Box::kMaxRxPerCycle> rx_{};
   std::vector<CanFrame> extra_;
   std::uint64_t next_box_us_ = 0;
-  std::uint64_t prev_box_us_ = 0;
-  bool have_prev_ = false;
   std::uint64_t late_after_step_us_ = 0;
   std::uint8_t op_counter_ = 0;
   std::uint16_t op_seq_ = 0;
@@ -2324,9 +2300,9 @@ std::vector<Row> rows() {
                          fault(FaultCode::kBusError, (1U << 8U) | sub::kBusControllerProblem, 0),
                          [](Bench& b) { b.port_s.inject_controller_problem(); }));
   v.push_back(
-      active_row("master bus tx failing", "BusHealth.tx_failed = 1 every cycle on the master bus", Mode::kT,
+      active_row("master bus tx failing", "loopback port of the master bus: BusHealth.tx_failed = 1 at every read", Mode::kT,
                  fault(FaultCode::kBusError, sub::kBusTxOverflow, static_cast<int>(P.bus.tx_fail_max_cycles) + 1),
-                 [](Bench& b) { b.health = [](std::array<BusHealth, kBusCount>& h) { h[0].tx_failed = 1; }; }));
+                 [](Bench& b) { b.port_m.set_reported_tx_failed(1); }));
   v.push_back(active_row(
       "master bus refuses every send",
       "loopback port refuses every send: no MASTER_CMD goes out; the master, hearing nothing, free-runs and goes safe "

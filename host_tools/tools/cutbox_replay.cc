@@ -220,7 +220,7 @@ int run(int argc, char** argv) {
     if (!in_group) {
       return;
     }
-    const Box::TxBatch& tx = box.step(group_ts, rx.data(), rx.size());
+    const Box::TxBatch& tx = box.step(CycleInput{group_ts, rx.data(), rx.size()});
     rx.clear();
     ++cycles;
     bool same = tx.count == recorded.size();

@@ -240,7 +240,7 @@ class Soak {
       push(op_frame_);
       op_pending_ = false;
     }
-    const Box::TxBatch& tx = box_.step(now_us_, rx_.data(), rx_count_);
+    const Box::TxBatch& tx = box_.step(CycleInput{now_us_, rx_.data(), rx_count_});
     const Outputs& out = box_.outputs();
     status_ = out.status;
     check(out);

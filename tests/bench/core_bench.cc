@@ -383,7 +383,7 @@ class BoxDriver {
     // The handshake cycle.
     frames_[0] = master_.hello(kBusMaster);
     frames_[1] = slave_.hello(kBusSlave);
-    const Box::TxBatch& tx = box_.step(now_us_, frames_.data(), 2);
+    const Box::TxBatch& tx = box_.step(CycleInput{now_us_, frames_.data(), 2});
     master_.take(tx);
     slave_.take(tx);
     now_us_ += period_us_;
@@ -439,7 +439,7 @@ class BoxDriver {
       console_.seal_op(&f);
       op_pending_ = false;
     }
-    box_.step(now_us_, frames_.data(), n);
+    box_.step(CycleInput{now_us_, frames_.data(), n});
     now_us_ += period_us_;
     cycle_ = box_.outputs().status.cycle;
     return box_.outputs();

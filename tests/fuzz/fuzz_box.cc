@@ -344,7 +344,7 @@ class Harness {
         if (c == 0) {
           for (unsigned k = 0; k < extra; ++k) extra_frame(r);
         }
-        const Box::TxBatch& tx = box_.step(now, rx_.data(), rx_count_);
+        const Box::TxBatch& tx = box_.step(CycleInput{now, rx_.data(), rx_count_, health_, loop_});
         check(now, tx);
         for (std::size_t i = 0; i < tx.count; ++i) {
           if (tx.frames[i].id == proto::kIdMasterCmd) last_cmd_cycle_ = box_.outputs().status.cycle;
@@ -708,9 +708,8 @@ class Harness {
         h.error_passive = (b & 4U) != 0;
         h.controller_problem = (b & 8U) != 0;
         h.tx_failed = static_cast<std::uint16_t>(b >> 4U);
-        box_.set_bus_health(b & 1U, h);
+        health_[b & 1U] = h;
         loop_.overruns_total += b >> 4U;
-        box_.set_loop_stats(loop_);
         break;
       }
       case 5: {
@@ -1020,7 +1019,8 @@ class Harness {
   std::array<std::size_t, auth::kLinkCount> hellos_n_{};
   std::array<TakenOp, kRxCap> ops_{};
   std::size_t ops_n_ = 0;
-  LoopStats loop_;
+  LoopStats loop_;                           ///< given to every step from here on
+  std::array<BusHealth, kBusCount> health_{};  ///< likewise
   Model model_;
   std::array<CanFrame, kRxCap> rx_{};
   std::size_t rx_count_ = 0;

@@ -124,7 +124,7 @@ class BusSim {
     to_box_.insert(to_box_.end(), inject.begin(), inject.end());
     inject.clear();
     if (box_on) {
-      const Box::TxBatch& tx = box.step(now_us, to_box_.data(), to_box_.size());
+      const Box::TxBatch& tx = box.step(CycleInput{now_us, to_box_.data(), to_box_.size()});
       to_box_.clear();
       for (std::size_t i = 0; i < tx.count; ++i) {
         deliver(tx.frames[i]);

@@ -76,7 +76,7 @@ class Scene {
       to_box.push_back(op_frame_);
       op_pending_ = false;
     }
-    const Box::TxBatch& tx = box_.step(now_us_, to_box.data(), to_box.size());
+    const Box::TxBatch& tx = box_.step(CycleInput{now_us_, to_box.data(), to_box.size()});
     for (std::size_t i = 0; i < tx.count; ++i) {
       (tx.frames[i].iface == kBusMaster ? static_cast<sim::DeviceNode&>(master_) : slave_)
           .on_frame(tx.frames[i], now_us_);

@@ -340,7 +340,7 @@ TEST(BoxAuthReplay, FramesOfOneBootOfTheBoxAreNeverDataForTheNext) {
         states[0] += f.id == proto::kIdMasterState ? 1U : 0U;
         states[1] += f.id == proto::kIdSlaveState ? 1U : 0U;
       }
-      b.box.step(b.now_us, rec[k].data(), rec[k].size());
+      b.box.step(CycleInput{b.now_us, rec[k].data(), rec[k].size()});
       b.now_us += b.box.core().params().loop.period_us;
       ASSERT_NE(b.status().state, State::kEngage) << "cycle " << k;
       ASSERT_NE(b.status().state, State::kActive) << "cycle " << k;

@@ -364,7 +364,7 @@ struct BoxRig {
     if (record != nullptr) {
       record->push_back(all);
     }
-    const Box::TxBatch& tx = box.step(now_us, all.data(), all.size());
+    const Box::TxBatch& tx = box.step(CycleInput{now_us, all.data(), all.size()});
     nodes.take(tx);
     now_us += box.core().params().loop.period_us;
     return tx;

@@ -439,7 +439,7 @@ class Cell {
     if (slave_link_.keyed()) {
       send_state(proto::Msg::kSlaveState, kBusSlave, slave_, slave_counter_++);
     }
-    const Box::TxBatch& tx = box_.step(now_us_, rx_.data(), rx_.size());
+    const Box::TxBatch& tx = box_.step(CycleInput{now_us_, rx_.data(), rx_.size()});
     rx_.clear();
     for (std::size_t i = 0; i < tx.count; ++i) {
       const proto::CanFrame& f = tx.frames[i];

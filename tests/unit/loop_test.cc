@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "box_cycle.h"
 #include "box_keys_rig.h"
 #include "box_loop.h"
 #include "clock.h"
@@ -334,6 +335,64 @@ TEST(LoopbackPort, InjectedFaultsReachHealth) {
   EXPECT_FALSE(h.controller_problem);
   EXPECT_EQ(h.tx_failed, 0U);
   EXPECT_EQ(p.stats().tx_full, 2U);
+}
+
+TEST(LoopbackPort, AReportedTxFailedCountStaysUntilCleared) {
+  LoopbackPort p;
+  p.set_reported_tx_failed(1);
+  EXPECT_EQ(p.health().tx_failed, 1U);
+  EXPECT_EQ(p.health().tx_failed, 1U) << "at every read, unlike refused sends";
+  p.refuse_sends(3);
+  proto::CanFrame f;
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_FALSE(p.send(f));
+  }
+  EXPECT_EQ(p.health().tx_failed, 3U) << "the larger of the two";
+  p.set_reported_tx_failed(0);
+  EXPECT_EQ(p.health().tx_failed, 0U);
+}
+
+// ------------------------------------------------------------------ one cycle, no clock
+
+TEST(BoxCycle, ItsOneInputCarriesTheLoopStatisticsAndLastCyclesRefusedSendsToBoxStatus) {
+  LoopbackPort master{"m", kBusMaster};
+  LoopbackPort slave{"s", kBusSlave};
+  test::BoxKeys keys;
+  Box box{default_params(), 0, keys.attach(BoxConfig{})};
+  BoxCycle cycle{box, BoxPorts{&master, &slave}};
+  LoopStats stats;
+  stats.wake_latency_max_us = 250;
+  stats.wake_latency_avg_us = 40;
+  stats.compute_max_us = 7;
+  slave.refuse_sends(2);  // this cycle's SLAVE_CMD and next cycle's
+  std::uint64_t now = 1000000;
+  proto::StatusView last;
+  int statuses = 0;
+  for (int k = 0; k < 30; ++k, now += 1000) {
+    const Box::TxBatch& tx = cycle.run(now, stats);
+    EXPECT_EQ(box.outputs().status.cycle, static_cast<std::uint32_t>(k + 1));
+    EXPECT_GE(tx.count, 2U) << "both commands, every cycle";
+    proto::CanFrame f;
+    while (master.peer_recv(&f)) {
+      proto::StatusView v;
+      if (f.id == proto::kIdBoxStatus && proto::decode_status(f, &v) == proto::Integrity::kOk && v.page == 0) {
+        last = v;
+        ++statuses;
+      }
+    }
+  }
+  ASSERT_GE(statuses, 2);
+  EXPECT_NEAR(last.wake_latency_max_s, 250e-6, 2e-6);
+  EXPECT_NEAR(last.wake_latency_avg_s, 40e-6, 2e-6);
+  EXPECT_NEAR(last.compute_max_s, 7e-6, 2e-6);
+  EXPECT_EQ(last.tx_failed, 2U) << "the refused sends, reported by the next cycles' input";
+  EXPECT_EQ(box.tx_failed_total(), 2U);
+  EXPECT_EQ(cycle.counters().tx_failed, 2U);
+  EXPECT_EQ(cycle.counters().cycles, 30U);
+  // The core's dt is reported: a step 10 periods late is clamped to dt_max_factor periods.
+  EXPECT_DOUBLE_EQ(box.outputs().status.dt_s, 1e-3);
+  cycle.run(now + 9000, stats);
+  EXPECT_DOUBLE_EQ(box.outputs().status.dt_s, default_params().loop.dt_max_factor * 1e-3);
 }
 
 // ------------------------------------------------------------------ the box loop

@@ -846,7 +846,7 @@ TEST(BoxFuzz, HundredThousandRandomFramesKeepTheOutputsSafe) {
       }
     }
     frames += rx.size();
-    const Box::TxBatch& tx = r.box.step(r.now_us, rx.data(), rx.size());
+    const Box::TxBatch& tx = r.box.step(CycleInput{r.now_us, rx.data(), rx.size()});
     ASSERT_TRUE(outputs_ok(r.box, tx)) << "cycle " << cycle;
     r.nodes.take(tx);  // the nodes verify the commands (and adopt nothing: their links are live or refused)
     ++state_cycles[static_cast<std::size_t>(r.status().state)];

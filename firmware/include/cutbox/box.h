@@ -23,6 +23,24 @@ struct LoopStats {
   std::uint32_t overruns_total = 0;  ///< missed deadlines since start (monotonic)
 };
 
+/// Everything one Box::step needs (issue 13): the loop (the daemon's, or a
+/// simulated-time rig's) fills one per cycle; nothing reaches the box another way.
+struct CycleInput {
+  std::uint64_t now_us = 0;
+  /// The frames received since the previous step, in arrival order; CanFrame::iface
+  /// names the bus each came from.
+  const proto::CanFrame* rx = nullptr;
+  std::size_t rx_count = 0;
+  /// The controllers' health of the master and slave buses (index kBusMaster,
+  /// kBusSlave; on a shared interface both are the one controller's).
+  std::array<BusHealth, kBusCount> bus{};
+  /// The loop's statistics (the last complete window; zero in rigs that keep none).
+  LoopStats loop{};
+  /// Sends of the previous step's frames that the ports refused (BOX_STATUS
+  /// counts them).
+  std::uint32_t tx_failed = 0;
+};
+
 struct BoxConfig {
   /// Master and slave on one interface (bus 0): BOX_STATUS is sent once there,
   /// and MASTER_* and SLAVE_* are both accepted on it.
@@ -96,17 +114,11 @@ class Box {
   explicit Box(const Params& params = default_params(), std::uint16_t load_error = 0,
                const BoxConfig& config = BoxConfig{}) noexcept;
 
-  /// Loop statistics and bus health for the next step (the daemon sets them;
-  /// simulators may leave them at zero).
-  void set_loop_stats(const LoopStats& s) noexcept { loop_ = s; }
-  void set_bus_health(std::size_t bus, const BusHealth& h) noexcept {
-    if (bus < kBusCount) bus_[bus] = h;
-  }
-
   /// One cycle: judges and decodes the frames received since the previous call
-  /// (in arrival order; at most kMaxRxPerCycle are looked at, the rest counted),
-  /// steps the core and returns the frames to send this cycle.
-  const TxBatch& step(std::uint64_t now_us, const proto::CanFrame* rx, std::size_t rx_count) noexcept;
+  /// (in arrival order; at most kRxBudgetPerBus per bus are looked at, the rest
+  /// counted), steps the core with them and the cycle's bus health and loop
+  /// statistics, and returns every frame to send this cycle.
+  const TxBatch& step(const CycleInput& in) noexcept;
 
   /// The final safe commands (Enable = 0, zero wrench, BoxState IDLE or FAULT;
   /// BOOT before any step) its owner sends when it stops: the next cycle's
@@ -119,9 +131,8 @@ class Box {
   std::uint8_t console_iface() const noexcept;
   const Core& core() const noexcept { return core_; }
   const BoxCounters& counters() const noexcept { return counters_; }
+  /// Sends that failed, as reported by CycleInput::tx_failed (on BOX_STATUS).
   std::uint32_t tx_failed_total() const noexcept { return tx_failed_total_; }
-  /// The daemon reports sends that failed; counted onto BOX_STATUS.
-  void note_tx_failed(std::uint32_t n) noexcept { tx_failed_total_ += n; }
 
  private:
   struct RxE2e {
@@ -162,7 +173,6 @@ class Box {
   Core core_;
   BoxConfig config_;
   LoopStats loop_;
-  std::array<BusHealth, kBusCount> bus_{};
   std::array<RxE2e, proto::kMessageCount> rx_e2e_{};
   std::array<std::uint8_t, proto::kMessageCount> tx_counter_{};
   BoxCounters counters_;

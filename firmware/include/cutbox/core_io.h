@@ -252,6 +252,7 @@ struct Status {
   std::uint8_t absent_mask = 0;        ///< node_bit() of ABSENT nodes
   std::uint16_t limit_flags = 0;       ///< LimitFlag bits of this cycle
   std::uint32_t cycle = 0;             ///< cycles since boot (this cycle's number)
+  double dt_s = 0.0;                   ///< the dt this cycle's laws used (measured, clamped; s)
   std::uint32_t missed_deadlines = 0;  ///< total since boot (loop overruns + clamped dt)
   std::uint32_t master_age_us = 0;     ///< age of the master state used this cycle (saturating)
   std::uint32_t slave_age_us = 0;

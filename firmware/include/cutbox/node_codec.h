@@ -35,7 +35,6 @@ struct OperatorView {
   std::uint64_t session = 0;  ///< the box Session the request is made for
 };
 
-/// BOX_STATUS as a console or node reads it.
 /// BOX_STATUS as a console or node reads it. `page` says which fields the
 /// frame carried: page 0 the supervisor and diagnostics, page 1 (every 10th
 /// status frame) the Session, the consoles' Seq, keys and the tare bias; the
