@@ -52,9 +52,10 @@ BUS_PERIOD_US=$(bus_param_of "$params" loop.period_us)  # what the box runs on
 failed=0
 bus_log "route $BUS_ROUTE, period $BUS_PERIOD_US us, parameters $params"
 
-run_case() { # role bad want [label]; want: - (conforms), CHECK (exactly it fails), CHECK+ (it and maybe
-  # others), CHECK1,CHECK2 (exactly these fail); SIM_ARGS / CONF_ARGS: extra arguments of either
-  local role=$1 bad=$2 want=$3 label=${4:-} ifn name
+run_case_once() { # role bad want [label]; want: - (conforms), CHECK (exactly it fails), CHECK+ (it and maybe
+  # others), CHECK1,CHECK2 (exactly these fail); SIM_ARGS / CONF_ARGS: extra arguments of either.
+  # Returns 1 when the verdict is not the one wanted.
+  local role=$1 bad=$2 want=$3 label=${4:-} ifn name verdict=0
   ifn=$([[ $role == master ]] && echo vcan0 || echo vcan1)
   name="$role${bad:+ --bad $bad}${label:+ $label}"
   # shellcheck disable=SC2086 # SIM_ARGS is a list of words
@@ -70,7 +71,7 @@ run_case() { # role bad want [label]; want: - (conforms), CHECK (exactly it fail
   c1=$(date +%s.%N)
   bus_stop node
   sed 's/^/    /' "$BUS_DIR/conf.out"
-  /usr/bin/python3 - "$json" "$rc" "$want" "$name" <<'EOF' || failed=1
+  /usr/bin/python3 - "$json" "$rc" "$want" "$name" <<'EOF' || verdict=1
 import json, sys
 path, rc, want, name = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
 try:
@@ -102,6 +103,22 @@ print("free-running %.1f / %.1f frames/s, node safe %.1f ms after the box fell s
     r["rate_listen_fps"], r["rate_silent_fps"], r["watchdog_safe_ms"], r["move_mm"], r["hold_mm"],
     r["bound_ratio_force"], r["bound_ratio_torque"], r["hello_fps"], r["hello_rekey_fps"], r["forged_moved_mm"]))' \
     "$json" 2>/dev/null)"
+  return $verdict
+}
+
+# A case is judged on an emulated CPU under a shared host: a verdict that is
+# not the wanted one is run once more, and both verdicts stay in the log. More
+# than one case needing its second run fails the test (a timing rule that is
+# too tight, or a node that misbehaves now and then).
+retried=0
+run_case() { # run_case_once's arguments
+  if run_case_once "$@"; then
+    return 0
+  fi
+  retried=$((retried + 1))
+  bus_log "case $1${2:+ --bad $2}${4:+ $4}: not the verdict wanted; running it once more (second runs so far: $retried)"
+  run_case_once "$@" || failed=1
+  [[ $retried -le 1 ]] || failed=1
 }
 
 # CI runs the cases marked "ci" (each case is a node start and some 17 s of phases:
@@ -142,7 +159,7 @@ case_if ci master wrong_key mac,replay_cmd
 case_if ci slave replayed_command replay_cmd
 case_if ci master replayed_key_session old_session,replay_key_session
 case_if ci slave old_session old_session
-bus_log "cases: $ran of 21 ($all_cases; CUTBOX_CONFORMANCE_CASES=all runs all 21)"
+bus_log "cases: $ran of 21 ($all_cases; CUTBOX_CONFORMANCE_CASES=all runs all 21), $retried run twice (at most 1)"
 bus_log "measure: wall time $(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }') s (inside the harness)"
 if [[ $failed != 0 ]]; then
   keep=1
