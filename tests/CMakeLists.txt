@@ -132,6 +132,8 @@ set_tests_properties(vcan_harness vcan_exit_codes PROPERTIES LABELS vcan TIMEOUT
 # decoded by python3-canmatrix), and Box + device nodes on an in-memory bus.
 cutbox_gtest(protocol_test unit unit/protocol_test.cc)
 target_link_libraries(protocol_test PRIVATE cutbox_firmware cutbox_drivers)  # drivers: the TEST keys (issue 12)
+cutbox_gtest(typed_codec_test unit unit/typed_codec_test.cc)
+target_link_libraries(typed_codec_test PRIVATE cutbox_firmware)
 # issue 12: the box's side of authentication, one test per attack.
 cutbox_gtest(box_auth_test unit unit/box_auth_test.cc)
 target_link_libraries(box_auth_test PRIVATE cutbox_firmware cutbox_drivers)

@@ -11,9 +11,13 @@ constexpr std::size_t kMaxPayload = 64;
 constexpr std::size_t kHeaderBytes = 2 + 8;  // data ID, freshness
 
 void put_le64(std::uint8_t* out, std::uint64_t v) noexcept {
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+  std::memcpy(out, &v, 8);  // one store
+#else
   for (std::size_t i = 0; i < 8; ++i) {
     out[i] = static_cast<std::uint8_t>((v >> (8U * i)) & 0xFFU);
   }
+#endif
 }
 
 constexpr char kKdfLabel[] = "cutbox session";
@@ -33,7 +37,7 @@ std::size_t mac_offset(proto::Msg m) noexcept { return static_cast<std::size_t>(
 std::array<std::uint8_t, kMacBytes> frame_mac(const MacProvider& p, std::uint8_t slot, proto::Msg m,
                                               std::uint64_t freshness, const std::uint8_t* data) noexcept {
   const proto::MessageDef& def = proto::message(m);
-  const std::size_t payload = mac_offset(m) - 2U;  // bytes 2 .. len-9: the counter and the signals
+  const std::size_t payload = static_cast<std::size_t>(def.len) - kMacBytes - 2U;  // bytes 2 .. len-9: the counter and the signals
   std::array<std::uint8_t, kHeaderBytes + kMaxPayload> msg{};
   msg[0] = static_cast<std::uint8_t>(def.data_id & 0xFFU);
   msg[1] = static_cast<std::uint8_t>(def.data_id >> 8U);
@@ -49,9 +53,7 @@ std::array<std::uint8_t, kMacBytes> frame_mac(const MacProvider& p, std::uint8_t
 void seal(const MacProvider& p, std::uint8_t slot, proto::Msg m, std::uint64_t freshness, proto::CanFrame* f) noexcept {
   const auto mac = frame_mac(p, slot, m, freshness, f->data.data());
   std::memcpy(f->data.data() + mac_offset(m), mac.data(), kMacBytes);
-  const std::uint16_t crc = proto::e2e_crc(proto::message(m), f->data.data());
-  f->data[0] = static_cast<std::uint8_t>(crc & 0xFFU);
-  f->data[1] = static_cast<std::uint8_t>(crc >> 8U);
+  proto::write_e2e_crc(proto::message(m), f);
 }
 
 bool verify(const MacProvider& p, std::uint8_t slot, proto::Msg m, std::uint64_t freshness,

@@ -59,9 +59,13 @@ Box::Box(const Params& params, std::uint16_t load_error, const BoxConfig& config
 }
 
 void Box::seal(Msg m, auth::Link l, std::uint64_t freshness, CanFrame* f) const noexcept {
-  // A link without a key sends its MAC as zeros: no receiver can verify it.
+  // The frame was encoded without its CRC (proto::Crc::kLeave): the seal
+  // writes the MAC, then the CRC over it. A link without a key sends its MAC
+  // as zeros: no receiver can verify it.
   if (auth_ok_ && link_[static_cast<std::size_t>(l)].keyed) {
     auth::seal(config_.mac, auth::slot_session(l), m, freshness, f);
+  } else {
+    proto::write_e2e_crc(proto::message(m), f);
   }
 }
 
@@ -140,7 +144,7 @@ void Box::take_key_hello(std::size_t msg, const CanFrame& f, std::uint64_t now_u
                               true);
     a.keyed = true;
     a.nonce = h.nonce;
-    rx_e2e_[l == auth::Link::kMaster ? kIdxMasterState : kIdxSlaveState].seen = false;  // a fresh key: fresh counters
+    rx_e2e_[l == auth::Link::kMaster ? kIdxMasterState : kIdxSlaveState].counter.reset();  // a fresh key: fresh counters
     a.window = true;
     a.window_us = now_us;
     counters_.keyings[li] = sat_add(counters_.keyings[li], 1);
@@ -203,27 +207,23 @@ std::uint8_t Box::own_iface(std::size_t msg) const noexcept {
 
 E2eVerdict Box::judge(std::size_t msg, const CanFrame& f, bool stalled) noexcept {
   // The alive counter of an intact, authenticated frame.
-  const proto::MessageDef& def = proto::messages()[msg];
   RxE2e& st = rx_e2e_[msg];
-  const std::uint8_t counter = f.data[2];
-  const std::size_t len = def.len;
-  if (st.seen) {
-    const auto delta = static_cast<std::uint8_t>(counter - st.counter);
-    if (delta == 0) {
-      // The same counter again: a stale repeat, unless the payload differs (a
-      // second sender on the same ID: CONTROL_SPEC 7 "Bus"). State unchanged.
-      return std::memcmp(st.last.data(), f.data.data(), len) == 0 ? E2eVerdict::kStale : E2eVerdict::kBadTwin;
-    }
-    std::memcpy(st.last.data(), f.data.data(), len);
-    st.counter = counter;  // resynchronise after a jump: one jump is one bad frame
+  const std::size_t len = proto::messages()[msg].len;
+  const auto max_step = static_cast<std::uint8_t>(std::min<std::uint32_t>(core_.params().e2e.max_counter_step, 255U));
+  E2eVerdict v = st.counter.check(f.data[2], max_step);
+  if (v == E2eVerdict::kStale) {
+    // The same counter again: a stale repeat, unless the payload differs (a
+    // second sender on the same ID: CONTROL_SPEC 7 "Bus"). State unchanged.
+    return std::memcmp(st.last.data(), f.data.data(), len) == 0 ? E2eVerdict::kStale : E2eVerdict::kBadTwin;
+  }
+  // Taken (a jump resynchronises: one jump is one bad frame).
+  std::memcpy(st.last.data(), f.data.data(), len);
+  if (v == E2eVerdict::kBadCounter && stalled) {
     // After a stall the kernel may have dropped queued frames: the box's own
     // fault, never the node's (LOOP_OVERRUN judges it).
-    return (delta <= core_.params().e2e.max_counter_step || stalled) ? E2eVerdict::kValid : E2eVerdict::kBadCounter;
+    v = E2eVerdict::kValid;
   }
-  st.seen = true;
-  st.counter = counter;
-  std::memcpy(st.last.data(), f.data.data(), len);
-  return E2eVerdict::kValid;
+  return v;
 }
 
 void Box::take_operator(const CanFrame& f, Inputs& in) noexcept {
@@ -270,11 +270,10 @@ void Box::take_node_frame(std::size_t msg, const CanFrame& f, Inputs& in, std::u
     switch (proto::check_integrity(proto::messages()[msg], f)) {
       case proto::Integrity::kOk: {
         // The MAC first, on the EchoCycle alone: a forged frame costs no decode.
-        const auto echo = static_cast<std::uint32_t>(
-            proto::get_raw(f.data.data(), proto::messages()[msg].signals[proto::sig::state::kEchoCycle]));
+        const std::uint32_t echo = proto::state_echo_cycle(f);
         v = authenticate_state(msg, f, echo, now_us);
         RxE2e& st = rx_e2e_[msg];
-        if (v == E2eVerdict::kValid && st.seen && serial_diff(echo, st.echo) < 0) {
+        if (v == E2eVerdict::kValid && st.counter.seen() && serial_diff(echo, st.echo) < 0) {
           // An authentic frame answering an older command than the last valid
           // one: a replay (a node's answers never go back under one key). Stale,
           // and it changes no receiver state: the counter is not resynchronised on it.
@@ -420,7 +419,7 @@ void Box::emit_status(const Status& st) noexcept {
     if (f == nullptr) {
       return;
     }
-    proto::encode_status(v, tx_counter_[idx(m)], f);
+    proto::encode_status(v, tx_counter_[idx(m)], f, proto::Crc::kLeave);  // the seal writes it
     seal(m, auth::Link::kConsole, cycle64_, f);
     sent(m, iface, f);
   };
@@ -459,7 +458,7 @@ void Box::emit_command(Msg m, const proto::CommandView& c, std::uint8_t iface) n
   if (f == nullptr) {
     return;
   }
-  proto::encode_command(m, c, tx_counter_[idx(m)], f);
+  proto::encode_command(m, c, tx_counter_[idx(m)], f, proto::Crc::kLeave);  // the seal writes it
   seal(m, m == Msg::kMasterCmd ? auth::Link::kMaster : auth::Link::kSlave, cycle64_, f);
   sent(m, iface, f);
 }
@@ -479,7 +478,7 @@ const Box::TxBatch& Box::final_frames() noexcept {
     if (f == nullptr) {
       break;
     }
-    proto::encode_command(m, c, tx_counter_[idx(m)], f);
+    proto::encode_command(m, c, tx_counter_[idx(m)], f, proto::Crc::kLeave);
     seal(m, m == Msg::kMasterCmd ? auth::Link::kMaster : auth::Link::kSlave, freshness, f);
     sent(m, m == Msg::kMasterCmd ? kBusMaster : kBusSlave, f);
   }

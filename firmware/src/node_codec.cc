@@ -2,6 +2,9 @@
 
 #include <array>
 
+#include "frame_fields.h"
+#include "frame_tables.h"
+
 namespace cutbox::proto {
 namespace {
 
@@ -24,146 +27,229 @@ std::uint32_t hi32(std::uint64_t v) noexcept { return static_cast<std::uint32_t>
 std::uint64_t join64(double lo, double hi) noexcept {
   return (static_cast<std::uint64_t>(hi) << 32U) | static_cast<std::uint64_t>(lo);
 }
-double b(bool v) noexcept { return v ? 1.0 : 0.0; }
+
+/// A frame of message `m` with every byte zero (the MAC's too, until sealed).
+std::uint8_t* begin(Msg m, CanFrame* out) noexcept {
+  const MessageDef& def = message(m);
+  out->id = def.id;
+  out->len = def.len;
+  out->fd = true;
+  out->brs = true;
+  out->data.fill(0);
+  return out->data.data();
+}
+
+/// The alive counter, then (Crc::kWrite) the E2E CRC over it and the fields.
+void finish(Msg m, std::uint8_t counter, CanFrame* out, Crc crc = Crc::kWrite) noexcept {
+  out->data[2] = counter;
+  if (crc == Crc::kWrite) {
+    write_e2e_crc(message(m), out);
+  }
+}
 
 }  // namespace
 
-void encode_command(Msg which, const CommandView& c, std::uint8_t counter, CanFrame* out) noexcept {
+// Typed codecs: each field written or read at its table position (frame_fields.h).
+using tables::kCmdSignals;
+using tables::kMasterStateSignals;
+using tables::kOperatorSignals;
+using tables::kSlaveStateSignals;
+using tables::kStatusSignals;
+using tables::kTraceSignals;
+using fields::get;
+using fields::get_enum;
+using fields::get_value;
+using fields::put_bool;
+using fields::put_uint;
+using fields::put_value;
+
+void encode_command(Msg which, const CommandView& c, std::uint8_t counter, CanFrame* out, Crc crc) noexcept {
   namespace k = sig::cmd;
-  std::array<double, k::kCount> v{};
-  v[k::kEnable] = b(c.enable);
-  v[k::kBoxState] = static_cast<double>(c.box_state);
-  v[k::kCycle] = static_cast<double>(c.cycle);
-  v[k::kFx] = c.wrench(0);
-  v[k::kFy] = c.wrench(1);
-  v[k::kFz] = c.wrench(2);
-  v[k::kMz] = c.wrench(3);
-  encode(which, v.data(), counter, out);
+  constexpr const auto& T = kCmdSignals;
+  std::uint8_t* d = begin(which, out);
+  put_bool<T, k::kEnable>(d, c.enable);
+  put_uint<T, k::kBoxState>(d, static_cast<std::uint64_t>(c.box_state));
+  put_uint<T, k::kCycle>(d, c.cycle);
+  put_value<T, k::kFx>(d, c.wrench(0));
+  put_value<T, k::kFy>(d, c.wrench(1));
+  put_value<T, k::kFz>(d, c.wrench(2));
+  put_value<T, k::kMz>(d, c.wrench(3));
+  finish(which, counter, out, crc);
 }
 
-void encode_state(Msg which, const StateView& s, std::uint8_t counter, CanFrame* out) noexcept {
+namespace {
+
+/// The fields both state frames share, then the role's own (T: its table).
+template <const auto& T>
+void put_state(std::uint8_t* d, const StateView& s) noexcept {
   namespace k = sig::state;
-  std::array<double, k::kSlaveCount> v{};
-  const DeviceState& d = s.state;
-  v[k::kDeadman] = b(d.deadman);
-  v[k::kNodeFault] = b(d.node_fault);
-  v[k::kEnabled] = b(s.enabled);
-  v[k::kLimited] = b(s.limited);
-  v[k::kButtons] = static_cast<double>(d.buttons);
-  v[k::kNodeFaultCode] = static_cast<double>(d.node_fault_code);
-  v[k::kEchoCycle] = static_cast<double>(s.echo_cycle);
-  for (int i = 0; i < 4; ++i) {
-    v[k::kPx + static_cast<std::size_t>(i)] = d.pose(i);
-    v[k::kVx + static_cast<std::size_t>(i)] = d.vel(i);
-    if (which == Msg::kSlaveState) {
-      v[k::kFx + static_cast<std::size_t>(i)] = d.wrench(i);
-    }
-  }
+  const DeviceState& ds = s.state;
+  put_bool<T, k::kDeadman>(d, ds.deadman);
+  put_bool<T, k::kNodeFault>(d, ds.node_fault);
+  put_bool<T, k::kEnabled>(d, s.enabled);
+  put_bool<T, k::kLimited>(d, s.limited);
+  put_uint<T, k::kButtons>(d, ds.buttons);
+  put_uint<T, k::kNodeFaultCode>(d, ds.node_fault_code);
+  put_uint<T, k::kEchoCycle>(d, s.echo_cycle);
+  put_value<T, k::kPx>(d, ds.pose(0));
+  put_value<T, k::kPy>(d, ds.pose(1));
+  put_value<T, k::kPz>(d, ds.pose(2));
+  put_value<T, k::kPa>(d, ds.pose(3));
+  put_value<T, k::kVx>(d, ds.vel(0));
+  put_value<T, k::kVy>(d, ds.vel(1));
+  put_value<T, k::kVz>(d, ds.vel(2));
+  put_value<T, k::kVa>(d, ds.vel(3));
+}
+
+template <const auto& T>
+void get_state(const std::uint8_t* d, StateView* out) noexcept {
+  namespace k = sig::state;
+  DeviceState& ds = out->state;
+  ds.deadman = get<T, k::kDeadman>(d) != 0U;
+  ds.node_fault = get<T, k::kNodeFault>(d) != 0U;
+  ds.buttons = static_cast<std::uint8_t>(get<T, k::kButtons>(d));
+  ds.node_fault_code = static_cast<std::uint8_t>(get<T, k::kNodeFaultCode>(d));
+  ds.pose = Vec4(get_value<T, k::kPx>(d), get_value<T, k::kPy>(d), get_value<T, k::kPz>(d), get_value<T, k::kPa>(d));
+  ds.vel = Vec4(get_value<T, k::kVx>(d), get_value<T, k::kVy>(d), get_value<T, k::kVz>(d), get_value<T, k::kVa>(d));
+  out->enabled = get<T, k::kEnabled>(d) != 0U;
+  out->limited = get<T, k::kLimited>(d) != 0U;
+  out->echo_cycle = static_cast<std::uint32_t>(get<T, k::kEchoCycle>(d));
+}
+
+}  // namespace
+
+void encode_state(Msg which, const StateView& s, std::uint8_t counter, CanFrame* out, Crc crc) noexcept {
+  namespace k = sig::state;
+  std::uint8_t* d = begin(which, out);
   if (which == Msg::kSlaveState) {
-    v[k::kChainClosed] = b(d.chain_closed);
-  }
-  encode(which, v.data(), counter, out);
-}
-
-void encode_operator(const OperatorView& o, std::uint8_t counter, CanFrame* out) noexcept {
-  namespace k = sig::op;
-  std::array<double, k::kCount> v{};
-  v[k::kRequest] = static_cast<double>(o.request);
-  v[k::kMode] = static_cast<double>(o.mode);
-  v[k::kConsole] = static_cast<double>(o.console);
-  v[k::kArg] = static_cast<double>(o.arg);
-  v[k::kSeq] = static_cast<double>(o.seq);
-  v[k::kSessionLo] = static_cast<double>(lo32(o.session));
-  v[k::kSessionHi] = static_cast<double>(hi32(o.session));
-  encode(Msg::kOperatorCmd, v.data(), counter, out);
-}
-
-void encode_status(const StatusView& s, std::uint8_t counter, CanFrame* out) noexcept {
-  namespace k = sig::status;
-  std::array<double, k::kCount> v{};
-  v[k::kState] = static_cast<double>(s.state);
-  v[k::kMode] = static_cast<double>(s.mode);
-  v[k::kPhase] = static_cast<double>(s.phase);
-  v[k::kPage] = static_cast<double>(s.page);
-  v[k::kFaultCode] = static_cast<double>(s.fault);
-  v[k::kCycle] = static_cast<double>(s.cycle);
-  if (s.page == 0) {
-    v[k::kEvent] = static_cast<double>(s.event);
-    v[k::kFaultSub] = static_cast<double>(s.fault_sub);
-    v[k::kAbsent] = static_cast<double>(s.absent_mask);
-    v[k::kLimitFlags] = static_cast<double>(s.limit_flags);
-    v[k::kFaultCycle] = static_cast<double>(s.fault_cycle);
-    v[k::kMissed] = static_cast<double>(s.missed_deadlines);
-    v[k::kMasterAge] = s.master_age_s;
-    v[k::kSlaveAge] = s.slave_age_s;
-    v[k::kE2eBad] = static_cast<double>(s.e2e_bad_total);
-    v[k::kWakeMax] = s.wake_latency_max_s;
-    v[k::kWakeAvg] = s.wake_latency_avg_s;
-    v[k::kComputeMax] = s.compute_max_s;
-    v[k::kModeIgnored] = static_cast<double>(s.mode_change_ignored);
-    v[k::kRxUnknown] = static_cast<double>(s.rx_unknown);
-    v[k::kTxFailed] = static_cast<double>(s.tx_failed);
-    v[k::kMasterAgeCycles] = static_cast<double>(s.master_age_cycles);
-    v[k::kSlaveAgeCycles] = static_cast<double>(s.slave_age_cycles);
-    v[k::kMasterEnabled] = b(s.master_enabled);
-    v[k::kSlaveEnabled] = b(s.slave_enabled);
-    v[k::kChainClosed] = b(s.chain_closed);
-    v[k::kMasterLimited] = b(s.master_limited);
-    v[k::kSlaveLimited] = b(s.slave_limited);
-    v[k::kForeign] = b(s.foreign_sender);
-    v[k::kMasterFresh] = b(s.master_echo_fresh);
-    v[k::kSlaveFresh] = b(s.slave_echo_fresh);
-    v[k::kRxDropped] = static_cast<double>(s.rx_dropped);
-    v[k::kForeignId] = static_cast<double>(s.foreign_id);
-    v[k::kRxWrongBus] = static_cast<double>(s.rx_wrong_bus);
-    v[k::kBlockedBy] = static_cast<double>(s.blocked_by);
+    constexpr const auto& T = kSlaveStateSignals;
+    put_state<T>(d, s);
+    put_value<T, k::kFx>(d, s.state.wrench(0));
+    put_value<T, k::kFy>(d, s.state.wrench(1));
+    put_value<T, k::kFz>(d, s.state.wrench(2));
+    put_value<T, k::kMz>(d, s.state.wrench(3));
+    put_bool<T, k::kChainClosed>(d, s.state.chain_closed);
   } else {
-    v[k::kSeq0] = static_cast<double>(s.console_seq[0]);
-    v[k::kSeq1] = static_cast<double>(s.console_seq[1]);
-    v[k::kSeq2] = static_cast<double>(s.console_seq[2]);
-    v[k::kSeq3] = static_cast<double>(s.console_seq[3]);
-    v[k::kSeqValid] = static_cast<double>(s.console_seq_valid);
-    v[k::kProfile] = static_cast<double>(s.profile);
-    v[k::kSessionLo] = static_cast<double>(lo32(s.session));
-    v[k::kSessionHi] = static_cast<double>(hi32(s.session));
-    v[k::kMasterKeyId] = static_cast<double>(s.master_key_id);
-    v[k::kSlaveKeyId] = static_cast<double>(s.slave_key_id);
-    v[k::kConsoleKeyId] = static_cast<double>(s.console_key_id);
-    v[k::kAuthBadMaster] = static_cast<double>(s.auth_bad_master);
-    v[k::kAuthBadSlave] = static_cast<double>(s.auth_bad_slave);
-    v[k::kAuthBadConsole] = static_cast<double>(s.auth_bad_console);
-    v[k::kNotKeyed] = static_cast<double>(s.not_keyed);
-    v[k::kTareFx] = s.tare_bias(0);
-    v[k::kTareFy] = s.tare_bias(1);
-    v[k::kTareFz] = s.tare_bias(2);
-    v[k::kTareMz] = s.tare_bias(3);
+    put_state<kMasterStateSignals>(d, s);
   }
-  encode(Msg::kBoxStatus, v.data(), counter, out);
+  finish(which, counter, out, crc);
+}
+
+void encode_operator(const OperatorView& o, std::uint8_t counter, CanFrame* out, Crc crc) noexcept {
+  namespace k = sig::op;
+  constexpr const auto& T = kOperatorSignals;
+  std::uint8_t* d = begin(Msg::kOperatorCmd, out);
+  put_uint<T, k::kRequest>(d, static_cast<std::uint64_t>(o.request));
+  put_uint<T, k::kMode>(d, static_cast<std::uint64_t>(o.mode));
+  put_uint<T, k::kConsole>(d, o.console);
+  put_uint<T, k::kArg>(d, o.arg);
+  put_uint<T, k::kSeq>(d, o.seq);
+  put_uint<T, k::kSessionLo>(d, lo32(o.session));
+  put_uint<T, k::kSessionHi>(d, hi32(o.session));
+  finish(Msg::kOperatorCmd, counter, out, crc);
+}
+
+void encode_status(const StatusView& s, std::uint8_t counter, CanFrame* out, Crc crc) noexcept {
+  namespace k = sig::status;
+  constexpr const auto& T = kStatusSignals;
+  std::uint8_t* d = begin(Msg::kBoxStatus, out);
+  put_uint<T, k::kState>(d, static_cast<std::uint64_t>(s.state));
+  put_uint<T, k::kMode>(d, static_cast<std::uint64_t>(s.mode));
+  put_uint<T, k::kPhase>(d, static_cast<std::uint64_t>(s.phase));
+  put_uint<T, k::kPage>(d, s.page);
+  put_uint<T, k::kFaultCode>(d, static_cast<std::uint64_t>(s.fault));
+  put_uint<T, k::kCycle>(d, s.cycle);
+  if (s.page == 0) {
+    put_uint<T, k::kEvent>(d, static_cast<std::uint64_t>(s.event));
+    put_uint<T, k::kFaultSub>(d, s.fault_sub);
+    put_uint<T, k::kAbsent>(d, s.absent_mask);
+    put_uint<T, k::kLimitFlags>(d, s.limit_flags);
+    put_uint<T, k::kFaultCycle>(d, s.fault_cycle);
+    put_uint<T, k::kMissed>(d, s.missed_deadlines);
+    put_value<T, k::kMasterAge>(d, s.master_age_s);
+    put_value<T, k::kSlaveAge>(d, s.slave_age_s);
+    put_uint<T, k::kE2eBad>(d, s.e2e_bad_total);
+    put_value<T, k::kWakeMax>(d, s.wake_latency_max_s);
+    put_value<T, k::kWakeAvg>(d, s.wake_latency_avg_s);
+    put_value<T, k::kComputeMax>(d, s.compute_max_s);
+    put_uint<T, k::kModeIgnored>(d, s.mode_change_ignored);
+    put_uint<T, k::kRxUnknown>(d, s.rx_unknown);
+    put_uint<T, k::kTxFailed>(d, s.tx_failed);
+    put_uint<T, k::kMasterAgeCycles>(d, s.master_age_cycles);
+    put_uint<T, k::kSlaveAgeCycles>(d, s.slave_age_cycles);
+    put_bool<T, k::kMasterEnabled>(d, s.master_enabled);
+    put_bool<T, k::kSlaveEnabled>(d, s.slave_enabled);
+    put_bool<T, k::kChainClosed>(d, s.chain_closed);
+    put_bool<T, k::kMasterLimited>(d, s.master_limited);
+    put_bool<T, k::kSlaveLimited>(d, s.slave_limited);
+    put_bool<T, k::kForeign>(d, s.foreign_sender);
+    put_bool<T, k::kMasterFresh>(d, s.master_echo_fresh);
+    put_bool<T, k::kSlaveFresh>(d, s.slave_echo_fresh);
+    put_uint<T, k::kRxDropped>(d, s.rx_dropped);
+    put_uint<T, k::kForeignId>(d, s.foreign_id);
+    put_uint<T, k::kRxWrongBus>(d, s.rx_wrong_bus);
+    put_uint<T, k::kBlockedBy>(d, static_cast<std::uint64_t>(s.blocked_by));
+  } else if (s.page == 1) {
+    put_uint<T, k::kSeq0>(d, s.console_seq[0]);
+    put_uint<T, k::kSeq1>(d, s.console_seq[1]);
+    put_uint<T, k::kSeq2>(d, s.console_seq[2]);
+    put_uint<T, k::kSeq3>(d, s.console_seq[3]);
+    put_uint<T, k::kSeqValid>(d, s.console_seq_valid);
+    put_uint<T, k::kProfile>(d, s.profile);
+    put_uint<T, k::kSessionLo>(d, lo32(s.session));
+    put_uint<T, k::kSessionHi>(d, hi32(s.session));
+    put_uint<T, k::kMasterKeyId>(d, s.master_key_id);
+    put_uint<T, k::kSlaveKeyId>(d, s.slave_key_id);
+    put_uint<T, k::kConsoleKeyId>(d, s.console_key_id);
+    put_uint<T, k::kAuthBadMaster>(d, s.auth_bad_master);
+    put_uint<T, k::kAuthBadSlave>(d, s.auth_bad_slave);
+    put_uint<T, k::kAuthBadConsole>(d, s.auth_bad_console);
+    put_uint<T, k::kNotKeyed>(d, s.not_keyed);
+    put_value<T, k::kTareFx>(d, s.tare_bias(0));
+    put_value<T, k::kTareFy>(d, s.tare_bias(1));
+    put_value<T, k::kTareFz>(d, s.tare_bias(2));
+    put_value<T, k::kTareMz>(d, s.tare_bias(3));
+  }
+  finish(Msg::kBoxStatus, counter, out, crc);
 }
 
 void encode_trace(const TraceView& t, std::uint8_t counter, CanFrame* out) noexcept {
   namespace k = sig::trace;
-  std::array<double, k::kCount> v{};
+  constexpr const auto& T = kTraceSignals;
+  std::uint8_t* d = begin(Msg::kBoxTrace, out);
   const LawTrace& lt = t.trace;
-  v[k::kCycle] = static_cast<double>(t.cycle);
-  v[k::kPx] = lt.p_sd(0);
-  v[k::kPy] = lt.p_sd(1);
-  v[k::kPz] = lt.p_sd(2);
-  v[k::kPa] = lt.p_sd(3);
-  v[k::kTcx] = lt.tau_c(0);
-  v[k::kTcy] = lt.tau_c(1);
-  v[k::kTca] = lt.tau_c(3);
-  v[k::kDtot] = lt.d_tot;
-  v[k::kPivot] = lt.pivot;
-  v[k::kRamp] = t.ramp;
-  v[k::kFmx] = t.master_cmd(0);
-  v[k::kFmy] = t.master_cmd(1);
-  v[k::kFmz] = t.master_cmd(2);
-  v[k::kMmz] = t.master_cmd(3);
-  const std::uint8_t sel = static_cast<std::uint8_t>(t.tare_sel & 3U);
-  v[k::kTareSel] = static_cast<double>(sel);
-  v[k::kTareFx + sel] = t.tare_bias(sel);
-  encode(Msg::kBoxTrace, v.data(), counter, out);
+  put_uint<T, k::kCycle>(d, t.cycle);
+  put_value<T, k::kPx>(d, lt.p_sd(0));
+  put_value<T, k::kPy>(d, lt.p_sd(1));
+  put_value<T, k::kPz>(d, lt.p_sd(2));
+  put_value<T, k::kPa>(d, lt.p_sd(3));
+  put_value<T, k::kTcx>(d, lt.tau_c(0));
+  put_value<T, k::kTcy>(d, lt.tau_c(1));
+  put_value<T, k::kTca>(d, lt.tau_c(3));
+  put_value<T, k::kDtot>(d, lt.d_tot);
+  put_value<T, k::kPivot>(d, lt.pivot);
+  put_value<T, k::kRamp>(d, t.ramp);
+  put_value<T, k::kFmx>(d, t.master_cmd(0));
+  put_value<T, k::kFmy>(d, t.master_cmd(1));
+  put_value<T, k::kFmz>(d, t.master_cmd(2));
+  put_value<T, k::kMmz>(d, t.master_cmd(3));
+  const unsigned sel = t.tare_sel & 3U;
+  put_uint<T, k::kTareSel>(d, sel);
+  switch (sel) {  // the page's own signal (the four share bits 264..287)
+    case 0:
+      put_value<T, k::kTareFx>(d, t.tare_bias(0));
+      break;
+    case 1:
+      put_value<T, k::kTareFy>(d, t.tare_bias(1));
+      break;
+    case 2:
+      put_value<T, k::kTareFz>(d, t.tare_bias(2));
+      break;
+    default:
+      put_value<T, k::kTareMz>(d, t.tare_bias(3));
+      break;
+  }
+  finish(Msg::kBoxTrace, counter, out);
 }
 
 Integrity decode_command(const CanFrame& f, Msg which, CommandView* out) noexcept {
@@ -172,12 +258,13 @@ Integrity decode_command(const CanFrame& f, Msg which, CommandView* out) noexcep
     return i;
   }
   namespace k = sig::cmd;
-  std::array<double, k::kCount> v{};
-  decode(which, f, v.data());
-  out->enable = v[k::kEnable] != 0.0;
-  out->box_state = to_enum(v[k::kBoxState], State::kFault);
-  out->cycle = static_cast<std::uint32_t>(v[k::kCycle]);
-  out->wrench = Vec4(v[k::kFx], v[k::kFy], v[k::kFz], v[k::kMz]);
+  constexpr const auto& T = kCmdSignals;
+  const std::uint8_t* d = f.data.data();
+  out->enable = get<T, k::kEnable>(d) != 0U;
+  out->box_state = get_enum<T, k::kBoxState>(d, State::kFault);
+  out->cycle = static_cast<std::uint32_t>(get<T, k::kCycle>(d));
+  out->wrench =
+      Vec4(get_value<T, k::kFx>(d), get_value<T, k::kFy>(d), get_value<T, k::kFz>(d), get_value<T, k::kMz>(d));
   return Integrity::kOk;
 }
 
@@ -192,21 +279,27 @@ Integrity decode_state(const CanFrame& f, Msg which, StateView* out) noexcept {
 
 void decode_state_intact(const CanFrame& f, Msg which, StateView* out) noexcept {
   namespace k = sig::state;
-  std::array<double, k::kSlaveCount> v{};
-  decode(which, f, v.data());
-  DeviceState& d = out->state;
-  d.deadman = v[k::kDeadman] != 0.0;
-  d.node_fault = v[k::kNodeFault] != 0.0;
-  d.buttons = static_cast<std::uint8_t>(v[k::kButtons]);
-  d.node_fault_code = static_cast<std::uint8_t>(v[k::kNodeFaultCode]);
-  d.pose = Vec4(v[k::kPx], v[k::kPy], v[k::kPz], v[k::kPa]);
-  d.vel = Vec4(v[k::kVx], v[k::kVy], v[k::kVz], v[k::kVa]);
-  const bool slave = (which == Msg::kSlaveState);
-  d.wrench = slave ? Vec4(v[k::kFx], v[k::kFy], v[k::kFz], v[k::kMz]) : Vec4::Zero();
-  d.chain_closed = slave ? v[k::kChainClosed] != 0.0 : true;
-  out->enabled = v[k::kEnabled] != 0.0;
-  out->limited = v[k::kLimited] != 0.0;
-  out->echo_cycle = static_cast<std::uint32_t>(v[k::kEchoCycle]);
+  const std::uint8_t* d = f.data.data();
+  DeviceState& ds = out->state;
+  if (which == Msg::kSlaveState) {
+    constexpr const auto& T = kSlaveStateSignals;
+    get_state<T>(d, out);
+    ds.wrench =
+        Vec4(get_value<T, k::kFx>(d), get_value<T, k::kFy>(d), get_value<T, k::kFz>(d), get_value<T, k::kMz>(d));
+    ds.chain_closed = get<T, k::kChainClosed>(d) != 0U;
+  } else {
+    get_state<kMasterStateSignals>(d, out);
+    ds.wrench = Vec4::Zero();
+    ds.chain_closed = true;
+  }
+}
+
+std::uint32_t state_echo_cycle(const CanFrame& f) noexcept {
+  namespace k = sig::state;
+  static_assert(kMasterStateSignals[k::kEchoCycle].start_bit == kSlaveStateSignals[k::kEchoCycle].start_bit &&
+                    kMasterStateSignals[k::kEchoCycle].length == kSlaveStateSignals[k::kEchoCycle].length,
+                "EchoCycle at the same bits in both state frames");
+  return static_cast<std::uint32_t>(get<kMasterStateSignals, k::kEchoCycle>(f.data.data()));
 }
 
 Integrity decode_operator(const CanFrame& f, OperatorView* out) noexcept {
@@ -215,14 +308,14 @@ Integrity decode_operator(const CanFrame& f, OperatorView* out) noexcept {
     return i;
   }
   namespace k = sig::op;
-  std::array<double, k::kCount> v{};
-  decode(Msg::kOperatorCmd, f, v.data());
-  out->request = to_enum(v[k::kRequest], RequestKind::kProfile);
-  out->mode = to_enum(v[k::kMode], Mode::kC);
-  out->console = static_cast<std::uint8_t>(v[k::kConsole]);
-  out->arg = static_cast<std::uint8_t>(v[k::kArg]);
-  out->seq = static_cast<std::uint16_t>(v[k::kSeq]);
-  out->session = join64(v[k::kSessionLo], v[k::kSessionHi]);
+  constexpr const auto& T = kOperatorSignals;
+  const std::uint8_t* d = f.data.data();
+  out->request = get_enum<T, k::kRequest>(d, RequestKind::kProfile);
+  out->mode = get_enum<T, k::kMode>(d, Mode::kC);
+  out->console = static_cast<std::uint8_t>(get<T, k::kConsole>(d));
+  out->arg = static_cast<std::uint8_t>(get<T, k::kArg>(d));
+  out->seq = static_cast<std::uint16_t>(get<T, k::kSeq>(d));
+  out->session = (get<T, k::kSessionHi>(d) << 32U) | get<T, k::kSessionLo>(d);
   return Integrity::kOk;
 }
 

@@ -14,6 +14,7 @@ from cutbox_analysis import canlog
 
 PROTOCOL_H = os.path.join(S.REPO, "firmware", "include", "cutbox", "protocol.h")
 PROTOCOL_CC = os.path.join(S.REPO, "firmware", "src", "protocol.cc")
+FRAME_TABLES_H = os.path.join(S.REPO, "firmware", "src", "frame_tables.h")  # the signal tables
 PROJECT_DBC = os.path.join(S.REPO, "config", "cutbox.dbc")
 
 SLAVE = 0x111
@@ -51,9 +52,10 @@ class AgreesWithProtocolSource(unittest.TestCase):
             self.assertEqual(canlog.KNOWN_DATA_IDS[ids[kid]], int(data_id, 16), kid)
 
     def test_test_dbc_slave_state_matches_protocol_table(self):
-        # The SLAVE_STATE rows of protocol.cc (the common head macro, then the
-        # slave's own list): int32 pose and wrench, int24 velocities (v2).
-        with open(PROTOCOL_CC) as f:
+        # The SLAVE_STATE rows of the signal tables (firmware/src/frame_tables.h:
+        # the common head macro, then the slave's own list): int32 pose and
+        # wrench, int24 velocities (v2).
+        with open(FRAME_TABLES_H) as f:
             text = f.read()
         scales = {k: float(v) for k, v in re.findall(r"constexpr double (k\w+) = ([0-9.e-]+);", text)}
         head = text[text.index("#define CUTBOX_STATE_HEAD"):text.index("constexpr SignalDef kMasterStateSignals")]

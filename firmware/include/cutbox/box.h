@@ -136,8 +136,7 @@ class Box {
 
  private:
   struct RxE2e {
-    bool seen = false;
-    std::uint8_t counter = 0;
+    proto::CounterCheck counter;
     std::array<std::uint8_t, 64> last{};  ///< the last intact frame, for the twin check
     std::uint32_t echo = 0;               ///< EchoCycle of the last valid state (states only)
   };

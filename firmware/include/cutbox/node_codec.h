@@ -121,13 +121,19 @@ struct KeySessionView {
 /// The KEY_HELLO message of a link (kKeyHelloMaster + link; link > 2: console).
 Msg key_hello_msg(std::uint8_t link) noexcept;
 
-// Encoders set id, len, FD/BRS, the counter and the CRC (MAC bytes zero:
-// auth::seal() fills them and recomputes the CRC).
-void encode_command(Msg which, const CommandView& c, std::uint8_t counter, CanFrame* out) noexcept;
-void encode_state(Msg which, const StateView& s, std::uint8_t counter, CanFrame* out) noexcept;
-void encode_operator(const OperatorView& o, std::uint8_t counter, CanFrame* out) noexcept;
+/// Whether an encoder writes the E2E CRC. kLeave: bytes 0..1 stay zero for
+/// auth::seal(), which writes the MAC and then the CRC over it (or, for a link
+/// without a key, proto::write_e2e_crc()): one CRC per frame sent.
+enum class Crc : std::uint8_t { kWrite = 0, kLeave = 1 };
+
+// Encoders set id, len, FD/BRS, the counter and (Crc::kWrite) the CRC; the
+// MAC bytes are zero: auth::seal() fills them.
+void encode_command(Msg which, const CommandView& c, std::uint8_t counter, CanFrame* out,
+                    Crc crc = Crc::kWrite) noexcept;
+void encode_state(Msg which, const StateView& s, std::uint8_t counter, CanFrame* out, Crc crc = Crc::kWrite) noexcept;
+void encode_operator(const OperatorView& o, std::uint8_t counter, CanFrame* out, Crc crc = Crc::kWrite) noexcept;
 /// BOX_STATUS page s.page (0 or 1) and BOX_TRACE (its tare component t.tare_sel).
-void encode_status(const StatusView& s, std::uint8_t counter, CanFrame* out) noexcept;
+void encode_status(const StatusView& s, std::uint8_t counter, CanFrame* out, Crc crc = Crc::kWrite) noexcept;
 void encode_trace(const TraceView& t, std::uint8_t counter, CanFrame* out) noexcept;
 void encode_key_hello(const KeyHelloView& h, std::uint8_t counter, CanFrame* out) noexcept;
 void encode_key_session(const KeySessionView& k, std::uint8_t counter, CanFrame* out) noexcept;
@@ -138,6 +144,9 @@ Integrity decode_command(const CanFrame& f, Msg which, CommandView* out) noexcep
 Integrity decode_state(const CanFrame& f, Msg which, StateView* out) noexcept;
 /// decode_state() of a frame the caller has already found intact (length, CRC, ID).
 void decode_state_intact(const CanFrame& f, Msg which, StateView* out) noexcept;
+/// The EchoCycle of a state frame of either node (the same bits in both), read
+/// alone: the box verifies a state's MAC before it decodes anything else.
+std::uint32_t state_echo_cycle(const CanFrame& f) noexcept;
 Integrity decode_operator(const CanFrame& f, OperatorView* out) noexcept;
 /// Fills the fields of the frame's page (out->page says which); the others keep their values.
 Integrity decode_status(const CanFrame& f, StatusView* out) noexcept;
@@ -146,7 +155,8 @@ Integrity decode_trace(const CanFrame& f, TraceView* out) noexcept;
 Integrity decode_key_hello(const CanFrame& f, KeyHelloView* out) noexcept;
 Integrity decode_key_session(const CanFrame& f, KeySessionView* out) noexcept;
 
-/// Receiver-side alive-counter check for one stream (what Box does per node).
+/// Receiver-side alive-counter check for one stream: the box's per message
+/// (Box::judge adds the twin and stall rules around it) and the nodes'.
 class CounterCheck {
  public:
   /// kValid / kStale / kBadCounter for an intact frame's counter.
@@ -164,6 +174,8 @@ class CounterCheck {
     return delta <= max_step ? E2eVerdict::kValid : E2eVerdict::kBadCounter;
   }
   void reset() noexcept { seen_ = false; }
+  /// A counter was taken since construction or the last reset().
+  bool seen() const noexcept { return seen_; }
 
  private:
   bool seen_ = false;

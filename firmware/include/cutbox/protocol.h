@@ -229,6 +229,9 @@ void decode(Msg m, const CanFrame& f, double* values) noexcept;
 /// Index of the page selector signal of `m`, or signal_count when not multiplexed.
 std::size_t mux_selector(const MessageDef& m) noexcept;
 
+/// Writes the E2E CRC of the frame (bytes 0..1) over its bytes as they are.
+void write_e2e_crc(const MessageDef& m, CanFrame* f) noexcept;
+
 /// Integrity of a received frame of message `m`: length, then CRC.
 enum class Integrity : std::uint8_t { kOk = 0, kBadLength = 1, kBadCrc = 2 };
 Integrity check_integrity(const MessageDef& m, const CanFrame& f) noexcept;
