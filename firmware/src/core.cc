@@ -1,6 +1,7 @@
 #include "cutbox/core.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <limits>
 
@@ -78,11 +79,17 @@ bool Core::stalled_at(std::uint64_t now_us) const noexcept {
 }
 
 void Core::enter(State to) noexcept {
-  if (!is_legal(state_, to)) {
-    ++illegal_transitions_;  // unreachable by construction; tests assert the count stays 0
+  const TransitionOutcome t = take_transition(state_, to);
+  if (!t.legal) {
+    // Unreachable by construction; tests assert the count stays 0, and a
+    // debug build (the sanitizer preset) stops here on any path that tries.
+    if (illegal_transitions_++ == 0) {
+      first_illegal_ = Transition{state_, to};
+    }
+    assert(t.legal && "illegal supervisor transition (supervisor_table.h)");
     return;
   }
-  state_ = to;
+  state_ = t.next;
   if (to != State::kEngage && to != State::kActive) {
     mode_ = Mode::kNone;
     phase_ = EngagePhase::kNone;

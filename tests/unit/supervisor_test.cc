@@ -800,13 +800,36 @@ TEST(SupervisorV2, TheCycleCounterWrapsWithoutAFault) {
   EXPECT_EQ(serial_diff(0xFFFFFFFEU, 0x00000002U), -4);
 }
 
+TEST(SupervisorTable, ATransitionOutsideTheTableIsRefusedAndTheStateStays) {
+  const State all[] = {State::kBoot, State::kIdle, State::kEngage, State::kActive, State::kFault};
+  int legal = 0;
+  for (const State from : all) {
+    for (const State to : all) {
+      bool listed = from == kResetTransition.from && to == kResetTransition.to;
+      for (const Transition& t : kLegalTransitions) {
+        listed = listed || (t.from == from && t.to == to);
+      }
+      const TransitionOutcome o = take_transition(from, to);
+      EXPECT_EQ(o.legal, listed) << static_cast<int>(from) << " -> " << static_cast<int>(to);
+      EXPECT_EQ(o.next, listed ? to : from) << static_cast<int>(from) << " -> " << static_cast<int>(to);
+      legal += o.legal ? 1 : 0;
+    }
+  }
+  EXPECT_EQ(legal, 10) << "CONTROL_SPEC 5: 9 in the table and the reset";
+  EXPECT_FALSE(take_transition(State::kBoot, State::kActive).legal);
+  EXPECT_FALSE(take_transition(State::kFault, State::kEngage).legal) << "out of FAULT only through IDLE";
+  EXPECT_FALSE(take_transition(State::kActive, State::kEngage).legal);
+}
+
 TEST(SupervisorV2, NoPathTakesAnIllegalTransition) {
   for (const Row& row : rows()) {
     Rig r;
     reach(r, row.from);
     row.guards(r);
     row.event(r);
-    EXPECT_EQ(r.core().illegal_transitions(), 0U) << row.name;
+    EXPECT_EQ(r.core().illegal_transitions(), 0U)
+        << row.name << ": the first was " << static_cast<int>(r.core().first_illegal_transition().from) << " -> "
+        << static_cast<int>(r.core().first_illegal_transition().to);
   }
 }
 

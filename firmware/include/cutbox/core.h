@@ -13,6 +13,7 @@
 #include "cutbox/law.h"
 #include "cutbox/params_generated.h"
 #include "cutbox/sliding_count.h"
+#include "cutbox/supervisor_table.h"
 
 namespace cutbox {
 
@@ -73,8 +74,10 @@ class Core {
   /// (frames beyond capacity are then dropped, not judged; CONTROL_SPEC 7 "Bus").
   bool stalled_at(std::uint64_t now_us) const noexcept;
   /// Number of illegal transitions attempted since boot (0 by construction; a
-  /// test asserts it stays 0 over every path).
+  /// test asserts it stays 0 over every path), and the first one (its `from`
+  /// and `to`; meaningful when the count is not 0). A debug build stops at it.
   std::uint32_t illegal_transitions() const noexcept { return illegal_transitions_; }
+  Transition first_illegal_transition() const noexcept { return first_illegal_; }
 
  private:
   struct NodeTrack {
@@ -159,6 +162,7 @@ class Core {
   std::uint16_t foreign_id_ = 0;
   std::uint64_t now_us_ = 0;
   std::uint32_t illegal_transitions_ = 0;
+  Transition first_illegal_{State::kBoot, State::kBoot};
   bool have_prev_now_for_edges_ = false;
   Event blocked_by_ = Event::kNone;
   std::array<std::uint32_t, kBusCount> tx_fail_cycles_{};

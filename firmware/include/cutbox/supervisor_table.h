@@ -38,4 +38,19 @@ constexpr bool is_legal(State from, State to) noexcept {
   return from == kResetTransition.from && to == kResetTransition.to;
 }
 
+/// What asking for `from -> to` gives: `to` when the table allows it; else the
+/// state stays `from` and the attempt is an error (Core counts it and keeps
+/// the first; a debug build stops on it).
+struct TransitionOutcome {
+  State next;
+  bool legal;
+};
+constexpr TransitionOutcome take_transition(State from, State to) noexcept {
+  return is_legal(from, to) ? TransitionOutcome{to, true} : TransitionOutcome{from, false};
+}
+static_assert(take_transition(State::kIdle, State::kEngage).legal, "IDLE -> ENGAGE");
+static_assert(!take_transition(State::kIdle, State::kActive).legal &&
+                  take_transition(State::kIdle, State::kActive).next == State::kIdle,
+              "IDLE -> ACTIVE skips the engage: refused, the state stays");
+
 }  // namespace cutbox
