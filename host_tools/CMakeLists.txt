@@ -24,7 +24,8 @@ target_link_libraries(cutbox_plant PUBLIC cutbox_firmware PRIVATE cutbox_warning
 
 # Closed loop in simulated time: Core + plants + operator.
 add_library(cutbox_sim STATIC
-  sim/closed_loop.cc)
+  sim/closed_loop.cc
+  sim/node_contract.cc)
 target_include_directories(cutbox_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cutbox_sim PUBLIC cutbox_firmware cutbox_plant PRIVATE cutbox_warnings)
 

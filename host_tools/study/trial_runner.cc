@@ -9,6 +9,7 @@
 #include "cutbox/node_codec.h"
 #include "key_store.h"
 #include "sim/device_node.h"
+#include "sim/node_contract.h"
 #include "tools/tool_support.h"
 
 namespace cutbox::study {
@@ -68,7 +69,7 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
   // same way as the blade (the subject holds it so before engaging).
   const Vec4 master_start(0.0, 0.0, 0.03, yaw0);
 
-  const sim::NodeConfig ncfg = tools::node_config(p, tools::default_node_watchdog_ms(p));
+  const sim::NodeConfig ncfg = sim::node_contract(p);
   BoxConfig bc;
   bc.session = trial_session(spec.phase_seed);
   KeyRing keys(spec.keys);

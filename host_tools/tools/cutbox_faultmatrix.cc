@@ -69,6 +69,7 @@
 #include "loopback_port.h"
 #include "param_store.h"
 #include "sim/device_node.h"
+#include "sim/node_contract.h"
 #include "tools/bus_load.h"
 #include "tools/tool_support.h"
 
@@ -227,15 +228,6 @@ plant::TimedPath operator_path() {
 /// This boot's Session in the bench (any fixed value: simulated time).
 constexpr std::uint64_t kSession = 0x5E55104A11CE0001ULL;
 
-sim::NodeConfig node_config(const Params& p, const sim::NodeMisbehaviour& bad = {}, std::uint32_t watchdog_ms = 20) {
-  sim::NodeConfig c;
-  c.bad = bad;
-  c.period_us = p.loop.period_us;
-  c.watchdog_ms = watchdog_ms;
-  c.max_counter_step = static_cast<std::uint8_t>(p.e2e.max_counter_step);
-  return c;
-}
-
 /// What a bench is built from (everything a row may change before boot).
 struct Setup {
   Params params = default_params();
@@ -258,9 +250,9 @@ class Bench {
       : params_(s.params),
         keys_(test_key_store()),
         box(s.params, s.load_error, with_keys(s.box, keys_)),
-        master(node_config(s.params, s.master_bad, s.node_watchdog_ms), plant::MasterParams{}, plant::OperatorParams{},
+        master(sim::node_contract(s.params, s.node_watchdog_ms, s.master_bad), plant::MasterParams{}, plant::OperatorParams{},
                operator_path(), kMasterStart),
-        slave(node_config(s.params, s.slave_bad, s.node_watchdog_ms), plant::SlaveParams{}, plant::ClayParams{}, true,
+        slave(sim::node_contract(s.params, s.node_watchdog_ms, s.slave_bad), plant::SlaveParams{}, plant::ClayParams{}, true,
               kSlaveStart),
         port_m("master", kBusMaster),
         port_s("slave", kBusSlave),
@@ -1264,7 +1256,7 @@ void add_v2_rows(std::vector<Row>& v) {
   const int echo_age = static_cast<int>(P.e2e.echo_max_age);
   const int ack = static_cast<int>(P.engage.enable_ack_ms * 1000U / P.loop.period_us);
   const int hold = static_cast<int>(P.engage.block_hold_ms * 1000U / P.loop.period_us);
-  const int node_wd = static_cast<int>(node_config(P).watchdog_ms * 1000U / P.loop.period_us) + 2;
+  const int node_wd = static_cast<int>(Setup{}.node_watchdog_ms * 1000U / P.loop.period_us) + 2;
 
   // ---- a node safe by itself while its frames keep arriving, then re-enabled (the lunge)
   {
@@ -1919,7 +1911,7 @@ std::vector<Row> rows() {
   const int t_m = static_cast<int>(P.watchdog.master_timeout_ms * 1000U / P.loop.period_us);
   const int t_s = static_cast<int>(P.watchdog.slave_timeout_ms * 1000U / P.loop.period_us);
   const int e2e = static_cast<int>(P.e2e.bad_max);  // the (bad_max+1)-th bad frame latches: latency bad_max
-  const int node_wd = static_cast<int>(node_config(P).watchdog_ms * 1000U / P.loop.period_us) + 2;
+  const int node_wd = static_cast<int>(Setup{}.node_watchdog_ms * 1000U / P.loop.period_us) + 2;
   // A node that stops answering still feeds the watchdog with its last echo_max_age answers.
   const int echo_age = static_cast<int>(P.e2e.echo_max_age);
   const std::uint32_t stall_missed = 50000U / P.loop.period_us - 1U;  // deadlines missed by a 50 ms stall

@@ -14,7 +14,7 @@
 // the socket around it.
 //
 // Timing. The node's nominal period is the box's (loop.period_us of the same
-// parameters); the node watchdog is --watchdog-ms or default_node_watchdog_ms()
+// parameters); the node watchdog is --watchdog-ms or sim::contract_watchdog_ms() (host_tools/sim/node_contract.h)
 // (tool_support.h: 20 ms at 1 kHz, 100 ms on the emulator profile). The loop
 // sleeps with clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME) and reads the
 // socket without blocking. It locks on to the box's commands: it wakes `lag`
@@ -83,6 +83,7 @@
 #include "plant/shape_operator.h"
 #include "rt_setup.h"
 #include "sim/device_node.h"
+#include "sim/node_contract.h"
 #include "socketcan_port.h"
 #include "stop_signal.h"
 #include "tools/tool_support.h"
@@ -98,7 +99,7 @@ struct Options {
   bool role_set = false;
   std::string ifname;
   cutbox::tools::ParamsChoice params;
-  std::uint32_t watchdog_ms = 0;  // 0: default_node_watchdog_ms()
+  std::uint32_t watchdog_ms = 0;  // 0: sim::contract_watchdog_ms()
   cutbox::plant::Shape shape = cutbox::plant::Shape::kLine;
   double depth_mm = 8.0;
   double length_mm = 50.0;
@@ -378,8 +379,8 @@ int main(int argc, char** argv) {
   }
   const cutbox::Params& params = lp.params;
   const std::uint32_t watchdog_ms =
-      opt.watchdog_ms > 0 ? opt.watchdog_ms : cutbox::tools::default_node_watchdog_ms(params);
-  cutbox::sim::NodeConfig cfg = cutbox::tools::node_config(params, watchdog_ms);
+      opt.watchdog_ms > 0 ? opt.watchdog_ms : cutbox::sim::contract_watchdog_ms(params);
+  cutbox::sim::NodeConfig cfg = cutbox::sim::node_contract(params, watchdog_ms);
   cfg.bad = opt.bad;
   cfg.limits = opt.limits;
   const bool master = opt.role == NodeRole::kMaster;

@@ -45,6 +45,7 @@
 #include "cutbox/node_codec.h"
 #include "key_store.h"
 #include "sim/device_node.h"
+#include "sim/node_contract.h"
 
 // ----------------------------------------------------------------- allocation counting
 #ifdef CUTBOX_SOAK_COUNT_ALLOCS
@@ -137,14 +138,6 @@ plant::TimedPath hold_still(const Vec4& at) {
   return plant::TimedPath::from_line(ref);
 }
 
-sim::NodeConfig node_config(const Params& p) {
-  sim::NodeConfig c;
-  c.period_us = p.loop.period_us;
-  c.watchdog_ms = 20;
-  c.max_counter_step = static_cast<std::uint8_t>(p.e2e.max_counter_step);
-  return c;
-}
-
 /// Maxima of the watched quantities over a stretch of the run.
 struct Maxima {
   double d_tot = 0.0;
@@ -186,8 +179,8 @@ class Soak {
   Soak(const Params& p, std::uint64_t seed, bool quiet)
       : params_(p),
         box_(p, 0, with_keys(box_config(seed), keys_)),
-        master_(node_config(p), plant::MasterParams{}, plant::OperatorParams{}, hold_still(kMasterStart), kMasterStart),
-        slave_(node_config(p), plant::SlaveParams{}, plant::ClayParams{}, true, kSlaveStart),
+        master_(sim::node_contract(p), plant::MasterParams{}, plant::OperatorParams{}, hold_still(kMasterStart), kMasterStart),
+        slave_(sim::node_contract(p), plant::SlaveParams{}, plant::ClayParams{}, true, kSlaveStart),
         rng_(seed),
         quiet_(quiet) {
     master_.set_operator(&op_);

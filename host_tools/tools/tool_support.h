@@ -46,17 +46,6 @@ struct LoadedParams {
 /// never runs on defaults in place of a broken file.
 bool load_params(const ParamsChoice& choice, LoadedParams* out, std::string* error);
 
-/// The node-side watchdog when none is given (docs/device_contract.md):
-///   period <= 1 ms (a real-time profile): max(20 ms, 2 x box timeout, 4 periods):
-///     20 ms on the defaults (box timeouts 10 ms), as the contract recommends;
-///   period > 1 ms (a declared emulator profile, docs/vcan.md): max(100 ms,
-///     2.5 x box timeout, 4 periods): 100 ms on the emulator profile (40 ms).
-/// Why longer than the box's timeout: the box must see a lost node first and
-/// latch the fault itself (with its cause) before the node goes safe on its
-/// own; under user-mode-linux the guest also stalls for 100-220 ms as a whole,
-/// and a node that trips on every stall would drop out of ACTIVE at random.
-/// The box timeout is the larger of watchdog.master_timeout_ms and slave_timeout_ms.
-std::uint32_t default_node_watchdog_ms(const Params& p) noexcept;
 
 /// A node's declared limits against the safety envelope of a cell image
 /// (firmware/src/envelope.cc, docs/envelope.md): while its watchdog runs a node
@@ -111,9 +100,6 @@ struct Scene {
   plant::ClayParams clay;
 };
 
-/// A node configuration for the parameters the box runs on: nominal period =
-/// loop.period_us, max counter step = e2e.max_counter_step, the given watchdog.
-sim::NodeConfig node_config(const Params& p, std::uint32_t watchdog_ms) noexcept;
 
 // ----------------------------------------------------------------- link keys
 

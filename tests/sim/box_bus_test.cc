@@ -18,6 +18,7 @@
 #include "cutbox/node_codec.h"
 #include "key_store.h"
 #include "sim/device_node.h"
+#include "sim/node_contract.h"
 
 namespace cutbox {
 namespace {
@@ -25,6 +26,7 @@ namespace {
 using proto::CanFrame;
 using proto::Msg;
 using sim::MasterNode;
+using sim::node_contract;
 using sim::NodeConfig;
 using sim::SlaveNode;
 
@@ -83,13 +85,6 @@ plant::TimedPath hold_still(const Vec4& at) {
   return plant::TimedPath::from_line(ref);  // zero length: a stationary hand
 }
 
-NodeConfig node_config(const Params& p) {
-  NodeConfig c;
-  c.period_us = p.loop.period_us;
-  c.watchdog_ms = 20;
-  c.max_counter_step = static_cast<std::uint8_t>(p.e2e.max_counter_step);
-  return c;
-}
 
 // The in-memory bus is a simulator: like the vcan harness, it runs the box as
 // the daemon's --emulator does whenever the image is an emulator image (a test
@@ -110,9 +105,9 @@ class BusSim {
                   const NodeConfig* slave_cfg = nullptr)
       : params_(p),
         box(p, 0, with_keys(box_config(p), keys_)),
-        master(master_cfg != nullptr ? *master_cfg : node_config(p), plant::MasterParams{}, plant::OperatorParams{},
+        master(master_cfg != nullptr ? *master_cfg : node_contract(p), plant::MasterParams{}, plant::OperatorParams{},
                hold_still(kMasterStart), kMasterStart),
-        slave(slave_cfg != nullptr ? *slave_cfg : node_config(p), plant::SlaveParams{}, plant::ClayParams{}, true,
+        slave(slave_cfg != nullptr ? *slave_cfg : node_contract(p), plant::SlaveParams{}, plant::ClayParams{}, true,
               kSlaveStart) {
     console_.use_session(box.session());
   }
@@ -458,7 +453,7 @@ TEST(BoxBus, NodeIgnoringItsWatchdogIsDetectable) {
   // The conformance check: freeze the box; a conforming node reports Enabled =
   // 0 after its watchdog, a bad one keeps applying (and says so).
   const Params p = default_params();
-  NodeConfig bad = node_config(p);
+  NodeConfig bad = node_contract(p);
   bad.bad.ignore_watchdog = true;
   BusSim bus(p, &bad, nullptr);
   bus.run(20);
@@ -549,7 +544,7 @@ double hold_probe(sim::DeviceNode& node, const Vec4& wrench, int cycles, bool* c
 
 TEST(BoxBus, NodeIgnoringHoldIsDetectableByItsMotion) {
   const Params p = default_params();
-  NodeConfig good = node_config(p);
+  NodeConfig good = node_contract(p);
   NodeConfig bad = good;
   bad.bad.ignore_hold = true;
   const Vec4 push(5.0, 0.0, 0.0, 0.0);
@@ -580,7 +575,7 @@ TEST(BoxBus, NodeIgnoringHoldIsDetectableByItsMotion) {
 // ----------------------------------------------------------------- node conventions
 
 TEST(DeviceNode, PhysicsDoesNotDependOnTheCallGranularity) {
-  const NodeConfig cfg = node_config(default_params());
+  const NodeConfig cfg = node_contract(default_params());
   auto run = [&](std::uint64_t granularity_us) {
     SlaveNode s(cfg, plant::SlaveParams{}, plant::ClayParams{}, true, Vec4(0.0, 0.0, 0.002, 0.3));
     s.advance_to(0);
@@ -607,7 +602,7 @@ TEST(DeviceNode, PhysicsDoesNotDependOnTheCallGranularity) {
 }
 
 TEST(DeviceNode, ReportsWrappedYawAndTheWrenchOnTheBlade) {
-  const NodeConfig cfg = node_config(default_params());
+  const NodeConfig cfg = node_contract(default_params());
   // The first state a keyed node sends (free-running: the box keyed it and is silent).
   const auto first_state = [](SlaveNode& n) {
     n.advance_to(0);
@@ -639,7 +634,7 @@ TEST(DeviceNode, ReportsWrappedYawAndTheWrenchOnTheBlade) {
 }
 
 TEST(DeviceNode, JudgesCommandsAsTheContractSays) {
-  const NodeConfig cfg = node_config(default_params());
+  const NodeConfig cfg = node_contract(default_params());
   MasterNode m(cfg, plant::MasterParams{}, plant::OperatorParams{}, hold_still(kMasterStart), kMasterStart);
   std::uint64_t t = 0;
   m.advance_to(t);
@@ -725,7 +720,7 @@ TEST(DeviceNode, BadFrameOptionsAreJudgedBadByTheBox) {
   cases.back().bad.frozen_counter = true;
   for (const Case& k : cases) {
     SCOPED_TRACE(k.name);
-    NodeConfig cfg = node_config(p);
+    NodeConfig cfg = node_contract(p);
     cfg.bad = k.bad;
     BusSim bus(p, &cfg, nullptr);
     bus.run(50);
@@ -733,7 +728,7 @@ TEST(DeviceNode, BadFrameOptionsAreJudgedBadByTheBox) {
     EXPECT_EQ(bus.status.fault, k.fault);
   }
   // A wrong echo shows as the age in cycles on BOX_STATUS.
-  NodeConfig cfg = node_config(p);
+  NodeConfig cfg = node_contract(p);
   cfg.bad.wrong_echo = true;
   BusSim bus(p, &cfg, nullptr);
   bus.run(50);
@@ -784,7 +779,10 @@ TEST(BoxBusV2, AnOldEchoSayingEnabledZeroFaultsEvenWithALongBoxTimeout) {
   // A box timeout above the node's watchdog is outside a cell's envelope (20 ms,
   // docs/envelope.md): the defence in depth is shown on an emulator image.
   p.image.target = kImageTargetEmulator;
-  BusSim bus(p);
+  // Nodes keeping the contract's 1 kHz watchdog (20 ms), not one derived from
+  // this box's timeout (node_contract's default: twice it).
+  const NodeConfig cfg = node_contract(p, 20);
+  BusSim bus(p, &cfg, &cfg);
   bus.run(20);
   ASSERT_TRUE(bus.engage(Mode::kT));
   bus.run(50);
@@ -793,7 +791,6 @@ TEST(BoxBusV2, AnOldEchoSayingEnabledZeroFaultsEvenWithALongBoxTimeout) {
   ASSERT_TRUE(bus.run_until_state(State::kFault, 100));
   EXPECT_EQ(bus.status.fault, FaultCode::kSlaveDisabled);
   EXPECT_EQ(bus.status.fault_sub, sub::kDisabledDropped);
-  const NodeConfig cfg = node_config(p);
   EXPECT_LE(bus.status.fault_cycle - lost_at, cfg.watchdog_ms * 1000U / p.loop.period_us + 3U);
   bus.slave_cmd_lost = false;
   bus.run(100);
@@ -802,7 +799,7 @@ TEST(BoxBusV2, AnOldEchoSayingEnabledZeroFaultsEvenWithALongBoxTimeout) {
 
 TEST(BoxBusV2, ANodeIgnoringHoldIsSeenAndRefusedInIdle) {
   const Params p = default_params();
-  NodeConfig bad = node_config(p);
+  NodeConfig bad = node_contract(p);
   bad.bad.ignore_hold = true;
   BusSim bus(p, nullptr, &bad);
   bus.run(40);

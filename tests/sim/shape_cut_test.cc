@@ -19,6 +19,7 @@
 #include "params/param_source.h"
 #include "plant/shape_operator.h"
 #include "sim/device_node.h"
+#include "sim/node_contract.h"
 #include "tools/tool_support.h"
 
 namespace cutbox {
@@ -47,9 +48,9 @@ class Scene {
         // An emulator image runs as under the daemon's --emulator (the vcan harness passes it).
         box_(p, 0, with_keys(BoxConfig{false, false, kSession, 0, p.image.target == kImageTargetEmulator}, keys_)),
         shape_(plant::OperatorParams{}, shape_params(p, shape), scene_.master_start),
-        master_(tools::node_config(p, tools::default_node_watchdog_ms(p)), scene_.master, plant::OperatorParams{},
+        master_(sim::node_contract(p), scene_.master, plant::OperatorParams{},
                 plant::TimedPath(), scene_.master_start),
-        slave_(tools::node_config(p, tools::default_node_watchdog_ms(p)), scene_.slave, scene_.clay, true,
+        slave_(sim::node_contract(p), scene_.slave, scene_.clay, true,
                scene_.slave_start) {
     master_.set_operator(&shape_);
     console_.use_session(box_.session());
@@ -246,15 +247,15 @@ TEST(ShapeOperator, StartsFromThePoseItIsGivenAtRestAndEndsThere) {
 }
 
 TEST(NodeWatchdog, DefaultsFollowTheContract) {
-  EXPECT_EQ(tools::default_node_watchdog_ms(default_params()), 20U) << "20 ms at 1 kHz";
+  EXPECT_EQ(sim::contract_watchdog_ms(default_params()), 20U) << "20 ms at 1 kHz";
   Params p = default_params();
   p.image.target = kImageTargetEmulator;  // the emulator class below is outside a cell's envelope
   p.loop.period_us = 4000;
   p.watchdog.master_timeout_ms = 40;
   p.watchdog.slave_timeout_ms = 40;
-  EXPECT_EQ(tools::default_node_watchdog_ms(p), 100U) << "emulator class: 100 ms at least";
+  EXPECT_EQ(sim::contract_watchdog_ms(p), 100U) << "emulator class: 100 ms at least";
   p.watchdog.slave_timeout_ms = 400;
-  EXPECT_EQ(tools::default_node_watchdog_ms(p), 1000U) << "2.5 x the larger box timeout";
+  EXPECT_EQ(sim::contract_watchdog_ms(p), 1000U) << "2.5 x the larger box timeout";
 }
 
 TEST(NodeWatchdog, ACellNodeStopsWithinTheEnvelopeAndNotBeforeTheBox) {
@@ -271,14 +272,14 @@ TEST(NodeWatchdog, ACellNodeStopsWithinTheEnvelopeAndNotBeforeTheBox) {
       if (!check_envelope(p, &v)) {
         continue;
       }
-      const std::uint32_t wd = tools::default_node_watchdog_ms(p);
+      const std::uint32_t wd = sim::contract_watchdog_ms(p);
       EXPECT_LE(wd, kNodeWatchdogMaxMs) << period_us << " us, " << box_ms << " ms";
       EXPECT_GE(wd, box_ms) << period_us << " us, " << box_ms << " ms";
     }
   }
   Params p = default_params();
   p.watchdog.slave_timeout_ms = 15;
-  EXPECT_EQ(tools::default_node_watchdog_ms(p), kNodeWatchdogMaxMs) << "2 x 15 ms clamped to the envelope";
+  EXPECT_EQ(sim::contract_watchdog_ms(p), kNodeWatchdogMaxMs) << "2 x 15 ms clamped to the envelope";
 }
 
 TEST(NodeWatchdog, ACellNodeDeclaresLimitsWithinTheEnvelope) {
