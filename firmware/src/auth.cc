@@ -37,7 +37,8 @@ std::size_t mac_offset(proto::Msg m) noexcept { return static_cast<std::size_t>(
 std::array<std::uint8_t, kMacBytes> frame_mac(const MacProvider& p, std::uint8_t slot, proto::Msg m,
                                               std::uint64_t freshness, const std::uint8_t* data) noexcept {
   const proto::MessageDef& def = proto::message(m);
-  const std::size_t payload = static_cast<std::size_t>(def.len) - kMacBytes - 2U;  // bytes 2 .. len-9: the counter and the signals
+  const std::size_t payload =
+      static_cast<std::size_t>(def.len) - kMacBytes - 2U;  // bytes 2 .. len-9: the counter and the signals
   std::array<std::uint8_t, kHeaderBytes + kMaxPayload> msg{};
   msg[0] = static_cast<std::uint8_t>(def.data_id & 0xFFU);
   msg[1] = static_cast<std::uint8_t>(def.data_id >> 8U);

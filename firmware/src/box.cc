@@ -144,7 +144,8 @@ void Box::take_key_hello(std::size_t msg, const CanFrame& f, std::uint64_t now_u
                               true);
     a.keyed = true;
     a.nonce = h.nonce;
-    rx_e2e_[l == auth::Link::kMaster ? kIdxMasterState : kIdxSlaveState].counter.reset();  // a fresh key: fresh counters
+    rx_e2e_[l == auth::Link::kMaster ? kIdxMasterState : kIdxSlaveState]
+        .counter.reset();  // a fresh key: fresh counters
     a.window = true;
     a.window_us = now_us;
     counters_.keyings[li] = sat_add(counters_.keyings[li], 1);

@@ -56,8 +56,7 @@ CUTBOX_ALWAYS_INLINE std::uint64_t raw_of(const SignalDef& s, double physical) n
       const double y = (physical - s.offset) / s.scale;
       // round(y) <= lo_valid exactly when y <= lo_valid, and likewise at hi:
       // saturate first, then round what is in range (half away from zero).
-      r = y <= static_cast<double>(lo_valid) ? lo_valid
-                                             : (y >= static_cast<double>(hi) ? hi : round_half_away(y));
+      r = y <= static_cast<double>(lo_valid) ? lo_valid : (y >= static_cast<double>(hi) ? hi : round_half_away(y));
     }
     return static_cast<std::uint64_t>(r) & low_mask(s.length);
   }

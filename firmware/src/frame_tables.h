@@ -121,7 +121,8 @@ inline constexpr SignalDef kOperatorSignals[] = {
     {"Mode", 28, 4, false, 1.0, 0.0, 0.0, 15.0, "", false, "Mode", "mode for engage"},
     CUTBOX_U("ConsoleId", 32, 2, "console (0..3): each has its own Seq"),
     CUTBOX_U("Arg", 40, 8, "request argument (PROFILE: the profile index)"),
-    CUTBOX_U("Seq", 48, 16, "request sequence of this console: a request counts once, when it advances by 1..seq_window"),
+    CUTBOX_U("Seq", 48, 16,
+             "request sequence of this console: a request counts once, when it advances by 1..seq_window"),
     CUTBOX_U("SessionLo", 64, 32, "the box Session this request is for (BOX_STATUS page 1), low word"),
     CUTBOX_U("SessionHi", 96, 32, "the box Session, high word"),
     CUTBOX_MAC(128, kMuxAlways),
@@ -249,7 +250,8 @@ inline constexpr SignalDef kKeySessionSignals[] = {
     CUTBOX_U("SessionHi", 160, 32, "Session, high word"),
     CUTBOX_MAC(192, kMuxAlways),
     CUTBOX_U("CycleHi", 40, 16,
-             "high word of the box's 64-bit cycle + 2^31 when sent: a node's first command is the cycle nearest to CycleHi << 32"),
+             "high word of the box's 64-bit cycle + 2^31 when sent: a node's first command is the cycle nearest to "
+             "CycleHi << 32"),
 };
 
 #undef CUTBOX_E2E_HEADER

@@ -50,18 +50,18 @@ void finish(Msg m, std::uint8_t counter, CanFrame* out, Crc crc = Crc::kWrite) n
 }  // namespace
 
 // Typed codecs: each field written or read at its table position (frame_fields.h).
-using tables::kCmdSignals;
-using tables::kMasterStateSignals;
-using tables::kOperatorSignals;
-using tables::kSlaveStateSignals;
-using tables::kStatusSignals;
-using tables::kTraceSignals;
 using fields::get;
 using fields::get_enum;
 using fields::get_value;
 using fields::put_bool;
 using fields::put_uint;
 using fields::put_value;
+using tables::kCmdSignals;
+using tables::kMasterStateSignals;
+using tables::kOperatorSignals;
+using tables::kSlaveStateSignals;
+using tables::kStatusSignals;
+using tables::kTraceSignals;
 
 void encode_command(Msg which, const CommandView& c, std::uint8_t counter, CanFrame* out, Crc crc) noexcept {
   namespace k = sig::cmd;

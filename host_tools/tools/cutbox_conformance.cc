@@ -170,9 +170,9 @@
 #include "cutbox/node_codec.h"
 #include "key_store.h"
 #include "rt_setup.h"
+#include "sim/node_contract.h"
 #include "socketcan_port.h"
 #include "stop_signal.h"
-#include "sim/node_contract.h"
 #include "tools/tool_support.h"
 
 namespace {
@@ -568,8 +568,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   const std::uint64_t period_us = lp.params.loop.period_us;
-  const std::uint32_t wd_ms =
-      opt.watchdog_ms > 0 ? opt.watchdog_ms : cutbox::sim::contract_watchdog_ms(lp.params);
+  const std::uint32_t wd_ms = opt.watchdog_ms > 0 ? opt.watchdog_ms : cutbox::sim::contract_watchdog_ms(lp.params);
   const Msg cmd_msg = opt.master ? Msg::kMasterCmd : Msg::kSlaveCmd;
   const Msg state_msg = opt.master ? Msg::kMasterState : Msg::kSlaveState;
   const cutbox::proto::MessageDef& state_def = cutbox::proto::message(state_msg);

@@ -250,10 +250,10 @@ class Bench {
       : params_(s.params),
         keys_(test_key_store()),
         box(s.params, s.load_error, with_keys(s.box, keys_)),
-        master(sim::node_contract(s.params, s.node_watchdog_ms, s.master_bad), plant::MasterParams{}, plant::OperatorParams{},
-               operator_path(), kMasterStart),
-        slave(sim::node_contract(s.params, s.node_watchdog_ms, s.slave_bad), plant::SlaveParams{}, plant::ClayParams{}, true,
-              kSlaveStart),
+        master(sim::node_contract(s.params, s.node_watchdog_ms, s.master_bad), plant::MasterParams{},
+               plant::OperatorParams{}, operator_path(), kMasterStart),
+        slave(sim::node_contract(s.params, s.node_watchdog_ms, s.slave_bad), plant::SlaveParams{}, plant::ClayParams{},
+              true, kSlaveStart),
         port_m("master", kBusMaster),
         port_s("slave", kBusSlave),
         cycle_(box, BoxPorts{&port_m, &port_s}) {
@@ -2291,10 +2291,10 @@ std::vector<Row> rows() {
   v.push_back(active_row("slave controller problem", "loopback port of the slave bus: one controller problem", Mode::kC,
                          fault(FaultCode::kBusError, (1U << 8U) | sub::kBusControllerProblem, 0),
                          [](Bench& b) { b.port_s.inject_controller_problem(); }));
-  v.push_back(
-      active_row("master bus tx failing", "loopback port of the master bus: BusHealth.tx_failed = 1 at every read", Mode::kT,
-                 fault(FaultCode::kBusError, sub::kBusTxOverflow, static_cast<int>(P.bus.tx_fail_max_cycles) + 1),
-                 [](Bench& b) { b.port_m.set_reported_tx_failed(1); }));
+  v.push_back(active_row(
+      "master bus tx failing", "loopback port of the master bus: BusHealth.tx_failed = 1 at every read", Mode::kT,
+      fault(FaultCode::kBusError, sub::kBusTxOverflow, static_cast<int>(P.bus.tx_fail_max_cycles) + 1),
+      [](Bench& b) { b.port_m.set_reported_tx_failed(1); }));
   v.push_back(active_row(
       "master bus refuses every send",
       "loopback port refuses every send: no MASTER_CMD goes out; the master, hearing nothing, free-runs and goes safe "

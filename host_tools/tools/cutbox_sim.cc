@@ -378,8 +378,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   const cutbox::Params& params = lp.params;
-  const std::uint32_t watchdog_ms =
-      opt.watchdog_ms > 0 ? opt.watchdog_ms : cutbox::sim::contract_watchdog_ms(params);
+  const std::uint32_t watchdog_ms = opt.watchdog_ms > 0 ? opt.watchdog_ms : cutbox::sim::contract_watchdog_ms(params);
   cutbox::sim::NodeConfig cfg = cutbox::sim::node_contract(params, watchdog_ms);
   cfg.bad = opt.bad;
   cfg.limits = opt.limits;

@@ -179,7 +179,8 @@ class Soak {
   Soak(const Params& p, std::uint64_t seed, bool quiet)
       : params_(p),
         box_(p, 0, with_keys(box_config(seed), keys_)),
-        master_(sim::node_contract(p), plant::MasterParams{}, plant::OperatorParams{}, hold_still(kMasterStart), kMasterStart),
+        master_(sim::node_contract(p), plant::MasterParams{}, plant::OperatorParams{}, hold_still(kMasterStart),
+                kMasterStart),
         slave_(sim::node_contract(p), plant::SlaveParams{}, plant::ClayParams{}, true, kSlaveStart),
         rng_(seed),
         quiet_(quiet) {

@@ -46,7 +46,6 @@ struct LoadedParams {
 /// never runs on defaults in place of a broken file.
 bool load_params(const ParamsChoice& choice, LoadedParams* out, std::string* error);
 
-
 /// A node's declared limits against the safety envelope of a cell image
 /// (firmware/src/envelope.cc, docs/envelope.md): while its watchdog runs a node
 /// applies the last command bounded by its own limits, and the envelope's travel
@@ -99,7 +98,6 @@ struct Scene {
   plant::SlaveParams slave;
   plant::ClayParams clay;
 };
-
 
 // ----------------------------------------------------------------- link keys
 

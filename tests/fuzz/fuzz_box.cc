@@ -1019,7 +1019,7 @@ class Harness {
   std::array<std::size_t, auth::kLinkCount> hellos_n_{};
   std::array<TakenOp, kRxCap> ops_{};
   std::size_t ops_n_ = 0;
-  LoopStats loop_;                           ///< given to every step from here on
+  LoopStats loop_;                             ///< given to every step from here on
   std::array<BusHealth, kBusCount> health_{};  ///< likewise
   Model model_;
   std::array<CanFrame, kRxCap> rx_{};

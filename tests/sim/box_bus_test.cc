@@ -85,7 +85,6 @@ plant::TimedPath hold_still(const Vec4& at) {
   return plant::TimedPath::from_line(ref);  // zero length: a stationary hand
 }
 
-
 // The in-memory bus is a simulator: like the vcan harness, it runs the box as
 // the daemon's --emulator does whenever the image is an emulator image (a test
 // that needs values outside the cell envelope says so with image.target).

@@ -48,10 +48,8 @@ class Scene {
         // An emulator image runs as under the daemon's --emulator (the vcan harness passes it).
         box_(p, 0, with_keys(BoxConfig{false, false, kSession, 0, p.image.target == kImageTargetEmulator}, keys_)),
         shape_(plant::OperatorParams{}, shape_params(p, shape), scene_.master_start),
-        master_(sim::node_contract(p), scene_.master, plant::OperatorParams{},
-                plant::TimedPath(), scene_.master_start),
-        slave_(sim::node_contract(p), scene_.slave, scene_.clay, true,
-               scene_.slave_start) {
+        master_(sim::node_contract(p), scene_.master, plant::OperatorParams{}, plant::TimedPath(), scene_.master_start),
+        slave_(sim::node_contract(p), scene_.slave, scene_.clay, true, scene_.slave_start) {
     master_.set_operator(&shape_);
     console_.use_session(box_.session());
   }

@@ -41,7 +41,6 @@ std::uint64_t join64(double lo, double hi) noexcept {
 }
 double b(bool v) noexcept { return v ? 1.0 : 0.0; }
 
-
 void encode_command(Msg which, const CommandView& c, std::uint8_t counter, CanFrame* out) noexcept {
   namespace k = sig::cmd;
   std::array<double, k::kCount> v{};
@@ -354,8 +353,7 @@ double value(std::mt19937_64& rng, double scale, double range) {
 }
 
 Vec4 vec(std::mt19937_64& rng, double scale, double range) {
-  return Vec4(value(rng, scale, range), value(rng, scale, range), value(rng, scale, range),
-              value(rng, scale, range));
+  return Vec4(value(rng, scale, range), value(rng, scale, range), value(rng, scale, range), value(rng, scale, range));
 }
 
 bool same(double a, double b) { return (std::isnan(a) && std::isnan(b)) || std::memcmp(&a, &b, sizeof a) == 0; }
@@ -613,7 +611,7 @@ TEST(TypedCodec, RoundingWithoutTheLibraryIsStdRoundAtTiesNearTiesAndEveryLength
     for (const bool is_signed : {false, true}) {
       for (const bool has_na : {false, true}) {
         for (const double scale : {1.0, 1e-4, 0.004, 2e-6}) {
-          const SignalDef s{"x", 0, static_cast<std::uint8_t>(length), is_signed, scale, 0.0, 0.0, 0.0, "", has_na,
+          const SignalDef s{"x",     0, static_cast<std::uint8_t>(length), is_signed, scale, 0.0, 0.0, 0.0, "", has_na,
                             nullptr, ""};
           const double top = std::ldexp(1.0, static_cast<int>(length));
           for (int i = 0; i < 300; ++i) {
