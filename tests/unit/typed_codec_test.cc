@@ -7,7 +7,6 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
-#include <cstring>
 #include <limits>
 #include <random>
 
@@ -356,7 +355,10 @@ Vec4 vec(std::mt19937_64& rng, double scale, double range) {
   return Vec4(value(rng, scale, range), value(rng, scale, range), value(rng, scale, range), value(rng, scale, range));
 }
 
-bool same(double a, double b) { return (std::isnan(a) && std::isnan(b)) || std::memcmp(&a, &b, sizeof a) == 0; }
+/// The same value, NaN equal to NaN and -0 not equal to +0.
+bool same(double a, double b) {
+  return (std::isnan(a) && std::isnan(b)) || (a == b && std::signbit(a) == std::signbit(b));
+}
 bool same(const Vec4& a, const Vec4& b) {
   for (int i = 0; i < 4; ++i) {
     if (!same(a(i), b(i))) {
@@ -665,9 +667,10 @@ TEST(TypedCodec, TheE2eCrcIsTheCrcOfBytesTwoOnThenTheDataId) {
       seq[n++] = static_cast<std::uint8_t>(def.data_id >> 8U);
       std::uint16_t want = 0xFFFF;
       for (std::size_t i = 0; i < n; ++i) {  // bitwise, from the definition
-        want ^= static_cast<std::uint16_t>(seq[i] << 8U);
+        want ^= static_cast<std::uint16_t>(static_cast<unsigned>(seq[i]) << 8U);
         for (int b = 0; b < 8; ++b) {
-          want = static_cast<std::uint16_t>((want & 0x8000U) != 0 ? ((want << 1U) ^ 0x1021U) : (want << 1U));
+          const unsigned w = want;
+          want = static_cast<std::uint16_t>((w & 0x8000U) != 0U ? ((w << 1U) ^ 0x1021U) : (w << 1U));
         }
       }
       ASSERT_EQ(e2e_crc(def, bytes.data()), want) << def.name;
