@@ -514,7 +514,9 @@ def forged_states(box: Box):
                 "(want FAULT MASTER_AUTH, sub-code = the failures in the window, > auth_bad_max)")
         if ok and R.check(forger.first_cycle is not None, "h3: the first forged frame's command seen"):
             lat = cyc(last["FaultCycle"], forger.first_cycle)
-            missed = int(last["MissedDeadlines"]) - int(seen[0]["MissedDeadlines"]) if page0s(seen) else 0
+            # From the first page-0 frame collected: every 10th status frame is page 1,
+            # which has no MissedDeadlines (the first one collected may be it).
+            missed = int(last["MissedDeadlines"]) - int(page0s(seen)[0]["MissedDeadlines"])
             R.check(1 <= lat <= 10 + missed,
                     f"h3: FaultCycle {int(last['FaultCycle'])}, the first forged frame answered cycle "
                     f"{forger.first_cycle}: {lat} cycles (+{missed} missed deadlines; the second failure read is the "
