@@ -33,6 +33,12 @@ constexpr std::uint64_t low_mask(unsigned length) noexcept {
   return length >= 64U ? ~std::uint64_t{0} : ((std::uint64_t{1} << length) - 1U);
 }
 
+/// The most negative value of a `length`-bit two's complement signal
+/// (-2^(length-1); no signed overflow at 64 bits).
+constexpr std::int64_t lowest_of(unsigned length) noexcept {
+  return static_cast<std::int64_t>(~std::uint64_t{0} << (length - 1U));
+}
+
 /// std::round(y) for |y| < 2^63 without a library call: y's integer part is
 /// exact in int64 and y minus it is exact in double.
 CUTBOX_ALWAYS_INLINE std::int64_t round_half_away(double y) noexcept {
@@ -46,8 +52,8 @@ CUTBOX_ALWAYS_INLINE std::int64_t round_half_away(double y) noexcept {
 /// `s.length` is 1..64.
 CUTBOX_ALWAYS_INLINE std::uint64_t raw_of(const SignalDef& s, double physical) noexcept {
   if (s.is_signed) {
-    const std::int64_t lo = -(std::int64_t{1} << (s.length - 1U));
-    const std::int64_t hi = (std::int64_t{1} << (s.length - 1U)) - 1;
+    const std::int64_t lo = lowest_of(s.length);
+    const std::int64_t hi = static_cast<std::int64_t>((std::uint64_t{1} << (s.length - 1U)) - 1U);
     const std::int64_t lo_valid = s.has_na ? lo + 1 : lo;
     std::int64_t r = 0;
     if (std::isnan(physical)) {
@@ -81,7 +87,7 @@ CUTBOX_ALWAYS_INLINE double physical_of(const SignalDef& s, std::uint64_t raw) n
     const std::uint64_t sign = std::uint64_t{1} << (s.length - 1U);
     const std::int64_t v =
         (raw & sign) != 0 ? static_cast<std::int64_t>(raw | ~low_mask(s.length)) : static_cast<std::int64_t>(raw);
-    if (s.has_na && v == -static_cast<std::int64_t>(sign)) {
+    if (s.has_na && v == lowest_of(s.length)) {
       return std::numeric_limits<double>::quiet_NaN();
     }
     return static_cast<double>(v) * s.scale + s.offset;

@@ -584,8 +584,9 @@ TEST(TypedCodec, CommandsStatesAndRequestsDecodeAsTheGenericCodecDoes) {
 std::uint64_t ref_to_raw(const SignalDef& s, double physical) {
   const auto mask = s.length >= 64 ? ~std::uint64_t{0} : ((std::uint64_t{1} << s.length) - 1U);
   if (s.is_signed) {
-    const std::int64_t lo = -(std::int64_t{1} << (s.length - 1U));
-    const std::int64_t hi = (std::int64_t{1} << (s.length - 1U)) - 1;
+    // As before issue 13, with the bounds computed without signed overflow at 64 bits.
+    const auto lo = static_cast<std::int64_t>(~std::uint64_t{0} << (s.length - 1U));
+    const auto hi = static_cast<std::int64_t>((std::uint64_t{1} << (s.length - 1U)) - 1U);
     const std::int64_t lo_valid = s.has_na ? lo + 1 : lo;
     std::int64_t r = 0;
     if (std::isnan(physical)) {
