@@ -167,7 +167,13 @@ def candump_record(seconds: float, path: str) -> list:
 
 class Replayer(threading.Thread):
     """Sends the recorded frames again, one per period, counters continued from
-    `last_counter` and the CRC recomputed; the recorded EchoCycle stays."""
+    `last_counter` and the CRC recomputed; the recorded EchoCycle stays.
+
+    A continued counter that equals the recorded frame's own (the 8-bit counter
+    came round: 138 frames between the recording's end and the kill, 1.1 s on
+    a loaded machine) would send the authentic frame again: its MAC verifies
+    and the box judges it stale by its echo, so no MAC failure is counted. The
+    counter skips that value: every replayed frame differs from its recording."""
 
     def __init__(self, frames: list, last_counter: int, period_s: float):
         super().__init__(daemon=True)
@@ -180,9 +186,11 @@ class Replayer(threading.Thread):
         t = time.monotonic()
         i = 0
         while not self.stop.is_set():
+            frame = self.frames[i % len(self.frames)]
             self.counter = (self.counter + 1) & 0xFF
-            v2.send(self.bus, ID["MASTER_STATE"], CODEC.recrc("MASTER_STATE", self.frames[i % len(self.frames)],
-                                                              self.counter))
+            if self.counter == frame[2]:  # the recorded frame itself (see above)
+                self.counter = (self.counter + 1) & 0xFF
+            v2.send(self.bus, ID["MASTER_STATE"], CODEC.recrc("MASTER_STATE", frame, self.counter))
             self.sent += 1
             i += 1
             t += self.period
