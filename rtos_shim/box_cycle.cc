@@ -65,16 +65,14 @@ const Box::TxBatch& BoxCycle::run(std::uint64_t now_us, const LoopStats& stats) 
   counters_.rx_frames += n;
   last_rx_count_ = n;
 
-  health_[kBusMaster] = (ports_.master != nullptr) ? ports_.master->health() : BusHealth{};
-  health_[kBusSlave] = (ports_.slave == ports_.master)
-                           ? health_[kBusMaster]
-                           : ((ports_.slave != nullptr) ? ports_.slave->health() : BusHealth{});
-
   CycleInput in;
+  in.bus[kBusMaster] = (ports_.master != nullptr) ? ports_.master->health() : BusHealth{};
+  in.bus[kBusSlave] = (ports_.slave == ports_.master)
+                          ? in.bus[kBusMaster]
+                          : ((ports_.slave != nullptr) ? ports_.slave->health() : BusHealth{});
   in.now_us = now_us;
   in.rx = rx_.data();
   in.rx_count = n;
-  in.bus = health_;
   in.loop = stats;
   in.tx_failed = refused_last_;
   const Box::TxBatch& tx = box_.step(in);

@@ -61,11 +61,8 @@ class BoxCycle {
   /// a larger one lets the frames beyond the box's own per-bus budget reach it.
   void set_master_drain(std::size_t n) noexcept { master_drain_ = n; }
 
-  /// The frames looked at by the last run (the box's input), in order.
-  const proto::CanFrame* last_rx() const noexcept { return rx_.data(); }
+  /// How many frames the last run gave the box.
   std::size_t last_rx_count() const noexcept { return last_rx_count_; }
-  /// Both buses' health as given to the last step.
-  const std::array<BusHealth, kBusCount>& last_health() const noexcept { return health_; }
 
   const BoxCycleCounters& counters() const noexcept { return counters_; }
 
@@ -81,7 +78,6 @@ class BoxCycle {
   std::size_t master_drain_ = Box::kRxBudgetPerBus;
   std::array<proto::CanFrame, Box::kMaxRxPerCycle> rx_{};
   std::size_t last_rx_count_ = 0;
-  std::array<BusHealth, kBusCount> health_{};
   std::uint32_t refused_last_ = 0;  ///< sends refused in the previous run (the next CycleInput)
   BoxCycleCounters counters_;
 };

@@ -28,16 +28,7 @@ std::uint64_t join64(double lo, double hi) noexcept {
   return (static_cast<std::uint64_t>(hi) << 32U) | static_cast<std::uint64_t>(lo);
 }
 
-/// A frame of message `m` with every byte zero (the MAC's too, until sealed).
-std::uint8_t* begin(Msg m, CanFrame* out) noexcept {
-  const MessageDef& def = message(m);
-  out->id = def.id;
-  out->len = def.len;
-  out->fd = true;
-  out->brs = true;
-  out->data.fill(0);
-  return out->data.data();
-}
+std::uint8_t* begin(Msg m, CanFrame* out) noexcept { return start_frame(message(m), out); }
 
 /// The alive counter, then (Crc::kWrite) the E2E CRC over it and the fields.
 void finish(Msg m, std::uint8_t counter, CanFrame* out, Crc crc = Crc::kWrite) noexcept {

@@ -293,13 +293,18 @@ std::size_t mux_selector(const MessageDef& m) noexcept {
   return m.signal_count;
 }
 
-void encode(Msg m, const double* values, std::uint8_t counter, CanFrame* out) noexcept {
-  const MessageDef& def = message(m);
+std::uint8_t* start_frame(const MessageDef& def, CanFrame* out) noexcept {
   out->id = def.id;
   out->len = def.len;
   out->fd = true;
   out->brs = true;
   out->data.fill(0);
+  return out->data.data();
+}
+
+void encode(Msg m, const double* values, std::uint8_t counter, CanFrame* out) noexcept {
+  const MessageDef& def = message(m);
+  start_frame(def, out);
   const std::size_t sel = mux_selector(def);
   const auto page = static_cast<std::int64_t>(sel < def.signal_count ? to_raw(def.signals[sel], values[sel]) : 0U);
   for (std::size_t i = 2; i < def.signal_count; ++i) {
@@ -310,9 +315,7 @@ void encode(Msg m, const double* values, std::uint8_t counter, CanFrame* out) no
     put_raw(out->data.data(), s, to_raw(s, values[i]));
   }
   out->data[2] = counter;
-  const std::uint16_t crc = e2e_crc(def, out->data.data());
-  out->data[0] = static_cast<std::uint8_t>(crc & 0xFFU);
-  out->data[1] = static_cast<std::uint8_t>(crc >> 8U);
+  write_e2e_crc(def, out);
 }
 
 void decode(Msg m, const CanFrame& f, double* values) noexcept {

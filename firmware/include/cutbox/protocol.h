@@ -215,6 +215,10 @@ std::uint64_t to_raw(const SignalDef& s, double physical) noexcept;
 /// Raw -> physical; NA raw -> NaN.
 double to_physical(const SignalDef& s, std::uint64_t raw) noexcept;
 
+/// Sets id, len, FD and BRS of a frame of message `def` and zeroes every data
+/// byte (the MAC's too, until sealed); returns the data. Both codecs start here.
+std::uint8_t* start_frame(const MessageDef& def, CanFrame* out) noexcept;
+
 /// Encodes `values` (one physical value per signal, indices as in sig::) into a
 /// frame of message `m` with alive counter `counter`; the CRC and counter
 /// entries of `values` are ignored. Sets id, len, fd, brs. In a multiplexed
