@@ -84,6 +84,9 @@ target_link_libraries(cutbox-busload PRIVATE cutbox_bus_load cutbox_params_host 
 # Device nodes (master, slave) as pure logic, in the simulator library.
 target_sources(cutbox_sim PRIVATE sim/device_node.cc)
 target_link_libraries(cutbox_sim PUBLIC cutbox_drivers)  # the nodes' link keys and MAC (issue 12)
+# The one simulated-time rig (box, both nodes, loopback ports, the daemon's cycle).
+target_sources(cutbox_sim PRIVATE sim/bench.cc)
+target_link_libraries(cutbox_sim PUBLIC cutbox_rtos_shim)
 
 # --- CLI tools and vcan tests (issue 3): the device simulators, the operator
 # console, the recorder and the conformance tool on SocketCAN; they share the

@@ -68,6 +68,7 @@
 #include "key_store.h"
 #include "loopback_port.h"
 #include "param_store.h"
+#include "sim/bench.h"
 #include "sim/device_node.h"
 #include "sim/node_contract.h"
 #include "tools/bus_load.h"
@@ -195,25 +196,7 @@ std::function<bool(CanFrame&)> edit_first(std::uint32_t id, std::function<void(D
 
 // ------------------------------------------------------------------ the bench
 
-struct CycleRecord {
-  std::uint64_t t_us = 0;
-  std::size_t rx_count = 0;  ///< frames handed to this step
-  double dt_s = 0.0;         ///< the dt the core used (clamped as the core clamps it)
-  bool have_master = false;
-  bool have_slave = false;
-  proto::CommandView master;
-  proto::CommandView slave;
-  Status status;
-  bool master_applying = false;
-  bool slave_applying = false;
-  /// The wrench each node applies once the command reached it (zero while safe).
-  Vec4 master_applied = Vec4::Zero();
-  Vec4 slave_applied = Vec4::Zero();
-  // The plants after their next physics step (filled at the next tick).
-  bool plant_seen = false;
-  bool slave_holding = true;
-  Vec4 master_rendered = Vec4::Zero();
-};
+using sim::CycleRecord;
 
 plant::TimedPath operator_path() {
   plant::LineReference ref;
@@ -228,44 +211,36 @@ plant::TimedPath operator_path() {
 /// This boot's Session in the bench (any fixed value: simulated time).
 constexpr std::uint64_t kSession = 0x5E55104A11CE0001ULL;
 
-/// What a bench is built from (everything a row may change before boot).
-struct Setup {
-  Params params = default_params();
-  std::uint16_t load_error = 0;
-  sim::NodeMisbehaviour master_bad;
-  sim::NodeMisbehaviour slave_bad;
-  std::uint32_t node_watchdog_ms = 20;  ///< both nodes (the device contract's 20 ms at 1 kHz)
-  BoxConfig box{false, false, kSession, 0};
+/// What a row may change before boot: the rig's setup (host_tools/sim/bench.h)
+/// with the matrix's scene: both nodes on the device contract's 20 ms at 1 kHz,
+/// the hand moving along +x, this boot's fixed Session.
+struct Setup : sim::BenchSetup {
+  Setup() {
+    node_watchdog_ms = 20;
+    box = BoxConfig{false, false, kSession, 0};
+    path = operator_path();
+    master_start = kMasterStart;
+    slave_start = kSlaveStart;
+  }
 };
 
-/// Box + two device nodes + two loopback ports, the daemon's loop in
-/// simulated time, with hooks for injection.
-class Bench {
-  Params params_;
-  KeyRing keys_;  // the box's link keys (the TEST keys, as the nodes'); before `box`
-  LinkEnd console_{auth::Link::kConsole, test_key_store(), 0};  // the console, keyed for the box's Session
-
+/// The rig of host_tools/sim/bench.h, plus what the rows read of it: a
+/// rewritten state frame is resealed by its own node (g_node_signs), and the
+/// master's input age as the newest BOX_STATUS on the master bus reports it.
+class Bench : public sim::Bench {
  public:
-  explicit Bench(const Setup& s)
-      : params_(s.params),
-        keys_(test_key_store()),
-        box(s.params, s.load_error, with_keys(s.box, keys_)),
-        master(sim::node_contract(s.params, s.node_watchdog_ms, s.master_bad), plant::MasterParams{},
-               plant::OperatorParams{}, operator_path(), kMasterStart),
-        slave(sim::node_contract(s.params, s.node_watchdog_ms, s.slave_bad), plant::SlaveParams{}, plant::ClayParams{},
-              true, kSlaveStart),
-        port_m("master", kBusMaster),
-        port_s("slave", kBusSlave),
-        cycle_(box, BoxPorts{&port_m, &port_s}) {
-    std::string err;
-    port_m.open(&err);
-    port_s.open(&err);
-    next_box_us_ = now_us;
-    console_.use_session(box.session());
+  explicit Bench(const Setup& s) : sim::Bench(s) {
     g_node_signs = [this](CanFrame& f) {
       (f.id == proto::kIdMasterState ? static_cast<const sim::DeviceNode&>(master)
                                      : static_cast<const sim::DeviceNode&>(slave))
           .reseal_state(&f);
+    };
+    on_bus = [this](const CanFrame& f) {
+      proto::StatusView sv;
+      if (f.id == proto::kIdBoxStatus && f.iface == kBusMaster &&
+          proto::decode_status(f, &sv) == proto::Integrity::kOk) {
+        last_master_age_cycles = sv.master_age_cycles;
+      }
     };
   }
   ~Bench() { g_node_signs = nullptr; }
@@ -277,200 +252,9 @@ class Bench {
                  const sim::NodeMisbehaviour& master_bad = {})
       : Bench(setup_of(p, load_error, master_bad)) {}
 
-  const Params& params() const { return params_; }
-  std::uint32_t period() const { return params_.loop.period_us; }
-
-  /// One period of the grid: the nodes run; the box steps when its loop is due.
-  void tick() {
-    nodes_send();
-    if (now_us >= next_box_us_) {
-      box_cycle();
-    }
-    now_us += period();
-  }
-
-  void run(int ticks) {
-    for (int i = 0; i < ticks; ++i) {
-      tick();
-    }
-  }
-
-  /// Runs box cycles until pred() or max box cycles.
-  bool run_until(const std::function<bool()>& pred, int max_cycles) {
-    const std::size_t start = records.size();
-    while (records.size() - start < static_cast<std::size_t>(max_cycles)) {
-      tick();
-      if (!records.empty() && pred()) {
-        return true;
-      }
-    }
-    return false;
-  }
-
-  const Status& status() const { return box.outputs().status; }
-
-  /// A request of this console for this boot's Session, its Seq advanced by one.
-  proto::OperatorView next_request(RequestKind kind, Mode mode = Mode::kNone) {
-    proto::OperatorView o;
-    o.request = kind;
-    o.mode = mode;
-    o.console = 0;
-    o.seq = ++op_seq_;
-    o.session = box.session();
-    return o;
-  }
-
-  /// Encodes `o` (the console's alive counter advancing) and puts it on bus `iface`.
-  CanFrame send_request(const proto::OperatorView& o, std::uint8_t iface) {
-    const CanFrame f = sealed_request(console_, o, op_counter_++);
-    send_frame(f, iface);
-    return f;
-  }
-
-  /// A frame as sent (a replay): on bus `iface` (kBusMaster or kBusSlave), now.
-  void send_frame(CanFrame f, std::uint8_t iface) {
-    f.timestamp_us = now_us;
-    (iface == kBusSlave ? port_s : port_m).peer_send(f);
-  }
-
-  /// The next request on the console bus (bus.console_bus: the master bus by default).
-  CanFrame request(RequestKind kind, Mode mode = Mode::kNone) {
-    return send_request(next_request(kind, mode), box.console_iface());
-  }
-
-  bool engage(Mode mode) {
-    request(RequestKind::kEngage, mode);
-    return run_until([&] { return status().state == State::kActive || status().state == State::kFault; }, 3000) &&
-           status().state == State::kActive;
-  }
-
-  /// The next box step starts `late_us` after its deadline... modelled as the
-  /// cycle that just ran ending late: the loop counts the deadlines passed
-  /// (PeriodicLoop::end_cycle) and the box is not stepped until the grid catches up.
-  void end_cycle_late(std::uint64_t late_us) { late_after_step_us_ = late_us; }
-
-  Box box;
-  sim::MasterNode master;
-  sim::SlaveNode slave;
-  LoopbackPort port_m;
-  LoopbackPort port_s;
-  BoxCycle cycle_;  ///< the daemon's cycle (rtos_shim) on port_m, port_s
-  std::uint64_t now_us = 1'000'000;
-
-  // Hooks. to_box: each state frame a node sends (false: lost). to_node: each
-  // frame the box sends, in flight (false: lost). extra: frames put on a bus
-  // this tick (a babbler).
-  std::function<bool(CanFrame&)> to_box;
-  std::function<bool(CanFrame&)> to_node;
-  std::function<void(std::vector<CanFrame>&)> extra;
-  /// Called once per box cycle before the step (row injections that act on state).
-  std::function<void()> before_step;
-
-  /// Frames read from the master port per cycle (a row may read more than the
-  /// budget, so that the box's own per-bus budget has to act).
-  std::size_t master_drain = Box::kRxBudgetPerBus;
-
-  std::vector<CycleRecord> records;
-  std::uint32_t overruns_total = 0;
   unsigned last_master_age_cycles = 0;  ///< from the newest BOX_STATUS
 
  private:
-  void nodes_send() {
-    master.advance_to(now_us);
-    slave.advance_to(now_us);
-    if (!records.empty() && !records.back().plant_seen) {
-      // The plants act on a command at their next physics step: judge them after it.
-      records.back().plant_seen = true;
-      records.back().slave_holding = slave.robot().holding();
-      records.back().master_rendered = master.device().applied_cmd();
-    }
-    std::array<CanFrame, sim::DeviceNode::kTxCapacity> buf{};
-    for (sim::DeviceNode* node : {static_cast<sim::DeviceNode*>(&master), static_cast<sim::DeviceNode*>(&slave)}) {
-      const std::size_t n = node->take_tx(buf.data(), buf.size());
-      LoopbackPort& port = node->role() == sim::NodeRole::kMaster ? port_m : port_s;
-      for (std::size_t i = 0; i < n; ++i) {
-        CanFrame f = buf[i];
-        if (to_box && !to_box(f)) {
-          continue;
-        }
-        port.peer_send(f);
-      }
-    }
-    if (extra) {
-      extra_.clear();
-      extra(extra_);
-      for (const CanFrame& f : extra_) {
-        (f.iface == kBusSlave ? port_s : port_m).peer_send(f);
-      }
-    }
-  }
-
-  void box_cycle() {
-    if (before_step) {
-      before_step();
-    }
-    // The daemon's cycle (rtos_shim/box_cycle.h) on the loopback ports: the
-    // same drain budgets, CycleInput and sends.
-    cycle_.set_master_drain(master_drain);
-    LoopStats ls;
-    ls.overruns_total = overruns_total;
-    const Box::TxBatch& tx = cycle_.run(now_us, ls);
-    CycleRecord rec;
-    rec.t_us = now_us;
-    rec.rx_count = cycle_.last_rx_count();
-    rec.dt_s = box.outputs().status.dt_s;  // the core's own (measured, clamped)
-    rec.status = box.outputs().status;
-    for (std::size_t i = 0; i < tx.count; ++i) {
-      const CanFrame& f = tx.frames[i];
-      proto::StatusView sv;
-      if (f.id == proto::kIdBoxStatus && f.iface == kBusMaster &&
-          proto::decode_status(f, &sv) == proto::Integrity::kOk) {
-        last_master_age_cycles = sv.master_age_cycles;
-      }
-      if (f.id == proto::kIdMasterCmd) {
-        rec.have_master = proto::decode_command(f, Msg::kMasterCmd, &rec.master) == proto::Integrity::kOk;
-      } else if (f.id == proto::kIdSlaveCmd) {
-        rec.have_slave = proto::decode_command(f, Msg::kSlaveCmd, &rec.slave) == proto::Integrity::kOk;
-      }
-    }
-    // The frames reach the nodes at once (the bus is fast against the period).
-    CanFrame f;
-    while (port_m.peer_recv(&f)) {
-      if (!to_node || to_node(f)) {
-        master.on_frame(f, now_us);
-      }
-    }
-    while (port_s.peer_recv(&f)) {
-      if (!to_node || to_node(f)) {
-        slave.on_frame(f, now_us);
-      }
-    }
-    rec.master_applying = master.applying();
-    rec.slave_applying = slave.applying();
-    rec.master_applied = master.applying() ? master.last_command().wrench : Vec4::Zero();
-    rec.slave_applied = slave.applying() ? slave.last_command().wrench : Vec4::Zero();
-    records.push_back(rec);
-
-    // The loop: a cycle ending after the next deadline misses every deadline
-    // passed (PeriodicLoop::end_cycle), seen by the box at its next step.
-    const std::uint64_t deadline = now_us;
-    std::uint64_t next = deadline + period();
-    const std::uint64_t end = deadline + late_after_step_us_;
-    late_after_step_us_ = 0;
-    if (end > next) {
-      const std::uint64_t missed = (end - next - 1) / period() + 1;
-      next += missed * period();
-      overruns_total += static_cast<std::uint32_t>(missed);
-    }
-    next_box_us_ = next;
-  }
-
-  std::vector<CanFrame> extra_;
-  std::uint64_t next_box_us_ = 0;
-  std::uint64_t late_after_step_us_ = 0;
-  std::uint8_t op_counter_ = 0;
-  std::uint16_t op_seq_ = 0;
-
   static Setup setup_of(const Params& p, std::uint16_t load_error, const sim::NodeMisbehaviour& master_bad) {
     Setup s;
     s.params = p;
