@@ -124,5 +124,12 @@ if(NOT CUTBOX_SANITIZE)
   target_compile_definitions(cutbox-soak PRIVATE CUTBOX_SOAK_COUNT_ALLOCS EIGEN_RUNTIME_NO_MALLOC)
 endif()
 
-# --- the simulated experiment (issue 5): cutbox-trial, cutbox-replay (study/CMakeLists.txt)
+# --- the simulated experiment (issue 5): the study library (study/CMakeLists.txt),
+# cutbox-trial and cutbox-replay.
+target_sources(cutbox_plant PRIVATE plant/study_shapes.cc plant/study_operator.cc)
 add_subdirectory(study)
+add_executable(cutbox-trial tools/cutbox_trial.cc)
+target_compile_definitions(cutbox-trial PRIVATE CUTBOX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(cutbox-trial PRIVATE cutbox_study cutbox_bus_tools cutbox_warnings)
+add_executable(cutbox-replay tools/cutbox_replay.cc)
+target_link_libraries(cutbox-replay PRIVATE cutbox_study cutbox_bus_tools cutbox_warnings)

@@ -1,22 +1,13 @@
-# --- the simulated experiment (issue 5): model constants (config/models.toml),
-# study shapes and operator, the in-process trial, cutbox-trial and cutbox-replay.
+# The simulated experiment: model constants (config/models.toml), the candump
+# writer and the in-process trial on the one rig (sim/bench.h). The study shapes
+# and the operator are plants (cutbox_plant); the tools cutbox-trial and
+# cutbox-replay are built with the other tools (host_tools/CMakeLists.txt).
 add_library(cutbox_study STATIC
-  ${CMAKE_CURRENT_SOURCE_DIR}/../plant/study_shapes.cc
-  ${CMAKE_CURRENT_SOURCE_DIR}/../plant/study_operator.cc
   model_config.cc
   candump.cc
   trial_runner.cc)
 target_include_directories(cutbox_study PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_include_directories(cutbox_study SYSTEM PRIVATE ${TOMLPLUSPLUS_INCLUDE_DIR})
 target_compile_definitions(cutbox_study PRIVATE TOML_HEADER_ONLY=1 CUTBOX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-target_link_libraries(cutbox_study PUBLIC cutbox_bus_tools cutbox_sim cutbox_plant cutbox_firmware
+target_link_libraries(cutbox_study PUBLIC cutbox_sim cutbox_plant cutbox_firmware
                       PRIVATE cutbox_warnings)
-
-add_executable(cutbox-trial ../tools/cutbox_trial.cc)
-target_compile_definitions(cutbox-trial PRIVATE CUTBOX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-target_link_libraries(cutbox-trial PRIVATE cutbox_study cutbox_warnings)
-
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/../tools/cutbox_replay.cc)
-  add_executable(cutbox-replay ../tools/cutbox_replay.cc)
-  target_link_libraries(cutbox-replay PRIVATE cutbox_study cutbox_warnings)
-endif()

@@ -1,16 +1,10 @@
 #include "study/trial_runner.h"
 
 #include <algorithm>
-#include <array>
 #include <cmath>
-#include <vector>
 
 #include "cutbox/box.h"
-#include "cutbox/node_codec.h"
-#include "key_store.h"
-#include "sim/device_node.h"
-#include "sim/node_contract.h"
-#include "tools/tool_support.h"
+#include "sim/bench.h"
 
 namespace cutbox::study {
 
@@ -69,22 +63,24 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
   // same way as the blade (the subject holds it so before engaging).
   const Vec4 master_start(0.0, 0.0, 0.03, yaw0);
 
-  const sim::NodeConfig ncfg = sim::node_contract(p);
-  BoxConfig bc;
-  bc.session = trial_session(spec.phase_seed);
-  KeyRing keys(spec.keys);
-  attach_keys(keys, &bc);
-  Box box(p, 0, bc);
-  LinkEnd console(auth::Link::kConsole, spec.keys, 0);
-  console.use_session(box.session());
-  sim::NodeConfig master_cfg = ncfg;  // each node holds its own link's key of the trial's store
-  master_cfg.key = spec.keys.link(auth::Link::kMaster);
-  sim::NodeConfig slave_cfg = ncfg;
-  slave_cfg.key = spec.keys.link(auth::Link::kSlave);
-  sim::MasterNode master(master_cfg, m.master, plant::OperatorParams{}, plant::TimedPath(), master_start);
-  sim::SlaveNode slave(slave_cfg, m.slave, m.clay, true, slave_start);
-  auth::wipe(&master_cfg.key, sizeof master_cfg.key);
-  auth::wipe(&slave_cfg.key, sizeof slave_cfg.key);
+  // The rig (host_tools/sim/bench.h) with the trial's plants, keys and
+  // Session; the nodes answer a command in the tick it came in (the trial's
+  // log reads: node states, the box's frames, the answers).
+  sim::BenchSetup setup;
+  setup.params = p;
+  setup.box.session = trial_session(spec.phase_seed);
+  setup.keys = spec.keys;
+  setup.master = m.master;
+  setup.slave = m.slave;
+  setup.clay = m.clay;
+  setup.master_start = master_start;
+  setup.slave_start = slave_start;
+  setup.answer_now = true;
+  setup.record = false;
+  sim::Bench bench(setup);
+  Box& box = bench.box;
+  sim::MasterNode& master = bench.master;
+  sim::SlaveNode& slave = bench.slave;
   plant::CLawKnowledge c;
   c.k = p.carlike.curv_k;
   c.n = p.carlike.curv_n;
@@ -94,77 +90,35 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
   master.set_operator(&op);
 
   const std::uint64_t period = p.loop.period_us;
-  std::uint64_t now = 1000000;  // the log starts at 1 s: every stamp is non-zero
-  const std::uint64_t t_begin = now;
+  const std::uint64_t t_begin = bench.now_us;  // the log starts at 1 s: every stamp is non-zero
   const auto timeout_us = static_cast<std::uint64_t>(std::max(0.0, spec.timeout_s) * 1e6);
-  std::vector<proto::CanFrame> pending;
-  pending.reserve(16);
-  std::array<proto::CanFrame, sim::DeviceNode::kTxCapacity> buf{};
-  std::uint8_t op_counter = 0;
-  std::uint16_t op_seq = 0;
   bool engage_sent = false;
   bool started = false;
   double s_true = 0.0;
   std::uint64_t engage_at = 0;
+  std::uint64_t cycle = 0;
+  Vec4 ps = Vec4::Zero();
 
-  auto sink = [&](const proto::CanFrame& f) {
+  bench.on_bus = [&](const proto::CanFrame& f) {
     ++r.frames;
     if (frames) {
       frames(f);
     }
   };
-  auto take = [&](sim::DeviceNode& n) {
-    const std::size_t k = n.take_tx(buf.data(), buf.size());
-    for (std::size_t i = 0; i < k; ++i) {
-      sink(buf[i]);
-      pending.push_back(buf[i]);
+  // Between the nodes' frames and the box's step: the eye, then the operator's request.
+  bench.before_step = [&] {
+    ps = slave.robot().pose();
+    op.observe(master.time_s(), ps);
+    if (!engage_sent && cycle >= static_cast<std::uint64_t>(kIdleLeadInCycles)) {
+      bench.send_request(bench.next_request(RequestKind::kEngage, box_mode(spec.mode)), box.console_iface());
+      engage_sent = true;
+      engage_at = bench.now_us;
     }
   };
 
-  for (std::uint64_t cycle = 0;; ++cycle) {
-    // 1. nodes to t_k
-    master.advance_to(now);
-    slave.advance_to(now);
-    take(master);
-    take(slave);
-    // 2. the eye
-    const Vec4 ps = slave.robot().pose();
-    op.observe(master.time_s(), ps);
-    // 3. the operator's request
-    if (!engage_sent && cycle >= static_cast<std::uint64_t>(kIdleLeadInCycles)) {
-      proto::OperatorView o;
-      o.request = RequestKind::kEngage;
-      o.mode = box_mode(spec.mode);
-      o.seq = ++op_seq;
-      o.session = box.session();
-      proto::CanFrame f = sealed_request(console, o, op_counter++);
-      f.iface = box.console_iface();
-      f.timestamp_us = now;
-      sink(f);
-      pending.push_back(f);
-      engage_sent = true;
-      engage_at = now;
-    }
-    // 4. the box
-    const Box::TxBatch& tx = box.step(CycleInput{now, pending.data(), pending.size()});
-    pending.clear();
-    for (std::size_t i = 0; i < tx.count; ++i) {
-      proto::CanFrame f = tx.frames[i];
-      f.timestamp_us = now;
-      sink(f);
-    }
-    // 5. delivered at t_k; the nodes answer at t_k
-    for (std::size_t i = 0; i < tx.count; ++i) {
-      const proto::CanFrame& f = tx.frames[i];
-      if (f.iface == kBusMaster) {
-        master.on_frame(f, now);
-      } else if (f.iface == kBusSlave) {
-        slave.on_frame(f, now);
-      }
-    }
-    take(master);
-    take(slave);
-
+  for (;; ++cycle) {
+    const std::uint64_t now = bench.now_us;
+    bench.tick();  // nodes to t_k, the eye and the request, the box's cycle, the answers
     const Status& st = box.outputs().status;
     if (engage_sent && !started && st.state == State::kActive) {
       const Vec4 pm = master.device().pose();
@@ -232,7 +186,6 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
       r.note = "timeout after " + std::to_string(spec.timeout_s) + " s";
       break;
     }
-    now += period;
   }
   return r;
 }
