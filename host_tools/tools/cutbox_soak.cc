@@ -44,8 +44,8 @@
 #include "cutbox/box.h"
 #include "cutbox/node_codec.h"
 #include "key_store.h"
+#include "sim/bench.h"
 #include "sim/device_node.h"
-#include "sim/node_contract.h"
 
 // ----------------------------------------------------------------- allocation counting
 #ifdef CUTBOX_SOAK_COUNT_ALLOCS
@@ -177,15 +177,15 @@ BoxConfig box_config(std::uint64_t seed) {
 class Soak {
  public:
   Soak(const Params& p, std::uint64_t seed, bool quiet)
-      : params_(p),
-        box_(p, 0, with_keys(box_config(seed), keys_)),
-        master_(sim::node_contract(p), plant::MasterParams{}, plant::OperatorParams{}, hold_still(kMasterStart),
-                kMasterStart),
-        slave_(sim::node_contract(p), plant::SlaveParams{}, plant::ClayParams{}, true, kSlaveStart),
-        rng_(seed),
-        quiet_(quiet) {
+      : params_(p), bench_(bench_setup(p, seed)), rng_(seed), quiet_(quiet) {
     master_.set_operator(&op_);
-    console_.use_session(box_.session());
+    // A request goes on the console's bus after the nodes' frames of its cycle.
+    bench_.before_step = [this] {
+      if (op_pending_) {
+        bench_.send_request(request_, box_.console_iface());
+        op_pending_ = false;
+      }
+    };
   }
 
   int run(std::uint64_t total_cycles) {
@@ -225,26 +225,27 @@ class Soak {
     }
   }
 
-  // One box cycle on the in-memory bus (timing as in box_bus_test.cc).
+  static sim::BenchSetup bench_setup(const Params& p, std::uint64_t seed) {
+    sim::BenchSetup s;
+    s.params = p;
+    s.box = box_config(seed);
+    s.path = hold_still(kMasterStart);
+    s.master_start = kMasterStart;
+    s.slave_start = kSlaveStart;
+    s.record = false;  // nothing allocated per cycle
+    return s;
+  }
+
+  // One box cycle on the rig (host_tools/sim/bench.h): the nodes' frames, the
+  // request, the daemon's cycle, the box's frames to the nodes.
   void cycle() {
-    rx_count_ = 0;
-    collect(master_);
-    if (slave_on_) collect(slave_);
-    if (op_pending_) {
-      push(op_frame_);
-      op_pending_ = false;
-    }
-    const Box::TxBatch& tx = box_.step(CycleInput{now_us_, rx_.data(), rx_count_});
+    bench_.slave_on = slave_on_;
+    now_us_ = bench_.now_us;
+    bench_.tick();
     const Outputs& out = box_.outputs();
     status_ = out.status;
     check(out);
-    for (std::size_t i = 0; i < tx.count; ++i) {
-      const CanFrame& f = tx.frames[i];
-      if (f.iface == kBusMaster) master_.on_frame(f, now_us_);
-      if (f.iface == kBusSlave && slave_on_) slave_.on_frame(f, now_us_);
-    }
     prev_now_ = now_us_;
-    now_us_ += params_.loop.period_us;
     ++t_.cycles;
     ++t_.state_cycles[static_cast<std::size_t>(status_.state)];
     if (status_.state == State::kActive) ++t_.active_cycles_mode[static_cast<std::size_t>(status_.mode)];
@@ -256,30 +257,8 @@ class Soak {
     }
   }
 
-  void collect(sim::DeviceNode& node) {
-    node.advance_to(now_us_);
-    std::array<CanFrame, sim::DeviceNode::kTxCapacity> buf{};
-    const std::size_t n = node.take_tx(buf.data(), buf.size());
-    for (std::size_t i = 0; i < n; ++i) push(buf[i]);
-  }
-
-  void push(const CanFrame& f) {
-    if (rx_count_ < rx_.size()) {
-      rx_[rx_count_++] = f;
-    } else {
-      violation("in-memory bus overflow");
-    }
-  }
-
   void request(RequestKind kind, Mode mode = Mode::kNone) {
-    proto::OperatorView o;
-    o.request = kind;
-    o.mode = mode;
-    o.seq = ++op_seq_;  // 16 bits: wraps in long runs (serial arithmetic at the box)
-    o.session = box_.session();
-    op_frame_ = sealed_request(console_, o, op_counter_++);
-    op_frame_.iface = box_.console_iface();
-    op_frame_.timestamp_us = now_us_;
+    request_ = bench_.next_request(kind, mode);  // Seq 16 bits: wraps in long runs (serial arithmetic at the box)
     op_pending_ = true;
   }
 
@@ -565,11 +544,10 @@ class Soak {
 
  private:
   Params params_;
-  KeyRing keys_{test_key_store()};                              // the box's link keys (the TEST keys, as the nodes')
-  LinkEnd console_{auth::Link::kConsole, test_key_store(), 0};  // the operator's console (keyed in the constructor)
-  Box box_;
-  sim::MasterNode master_;
-  sim::SlaveNode slave_;
+  sim::Bench bench_;  // the box and both nodes on the TEST keys
+  Box& box_ = bench_.box;
+  sim::MasterNode& master_ = bench_.master;
+  sim::SlaveNode& slave_ = bench_.slave;
   SoakOperator op_;
   std::mt19937_64 rng_;
   bool quiet_;
@@ -577,12 +555,8 @@ class Soak {
   std::uint64_t now_us_ = 1000000;
   std::uint64_t prev_now_ = 0;
   bool have_prev_ = false;
-  std::array<CanFrame, Box::kMaxRxPerCycle> rx_{};
-  std::size_t rx_count_ = 0;
-  CanFrame op_frame_;
+  proto::OperatorView request_;  // the request of the next cycle
   bool op_pending_ = false;
-  std::uint8_t op_counter_ = 0;
-  std::uint16_t op_seq_ = 0;
   bool slave_on_ = true;
   Status status_;
   FaultCode last_fault_ = FaultCode::kNone;
