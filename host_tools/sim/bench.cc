@@ -118,6 +118,9 @@ void Bench::take(DeviceNode& node, LoopbackPort& port) {
   const std::size_t n = node.take_tx(buf.data(), buf.size());
   for (std::size_t i = 0; i < n; ++i) {
     proto::CanFrame f = buf[i];
+    if (from_node) {
+      from_node(node.role(), f);
+    }
     if (to_box && !to_box(f)) {
       continue;
     }
@@ -204,6 +207,9 @@ void Bench::box_cycle() {
     f.timestamp_us = now_us;
     if (on_bus) {
       on_bus(f);
+    }
+    if (from_box) {
+      from_box(f);
     }
     note_sent(f, r);
   }

@@ -152,12 +152,16 @@ class Bench {
   // the box sends, in flight (false: lost). extra: frames put on a bus this
   // tick (a babbler, an attacker). before_step: once per box cycle before the
   // step. on_bus: every frame that goes on a bus (the nodes', the requests,
-  // `extra`, and the box's, stamped now), for a log.
+  // `extra`, and the box's, stamped now), for a log. from_box: each frame the
+  // box sent, stamped now, before it is in flight (whether a node is on or not).
+  // from_node: each frame a node sent, as sent (before to_box).
   std::function<bool(proto::CanFrame&)> to_box;
   std::function<bool(proto::CanFrame&)> to_node;
   std::function<void(std::vector<proto::CanFrame>&)> extra;
   std::function<void()> before_step;
   std::function<void(const proto::CanFrame&)> on_bus;
+  std::function<void(const proto::CanFrame&)> from_box;
+  std::function<void(NodeRole, const proto::CanFrame&)> from_node;
 
   /// Frames read from the master port per cycle (a test may read more than
   /// the budget, so that the box's own per-bus budget has to act).

@@ -18,6 +18,7 @@
 #include "cutbox/node_codec.h"
 #include "key_store.h"
 #include "sim/device_node.h"
+#include "sim/bench.h"
 #include "sim/node_contract.h"
 
 namespace cutbox {
@@ -94,39 +95,33 @@ BoxConfig box_config(const Params& p) {
   return c;
 }
 
+/// The rig (host_tools/sim/bench.h) with what these tests read of it: every
+/// command and status the box sent, what reached each node, what the nodes
+/// sent while the box was frozen.
 class BusSim {
-  Params params_;                                               // first: the members below are built from it
-  KeyRing keys_{test_key_store()};                              // the box's link keys (the TEST keys, as the nodes')
-  LinkEnd console_{auth::Link::kConsole, test_key_store(), 0};  // keyed for the box's Session in the constructor
-
  public:
   explicit BusSim(const Params& p = default_params(), const NodeConfig* master_cfg = nullptr,
                   const NodeConfig* slave_cfg = nullptr)
-      : params_(p),
-        box(p, 0, with_keys(box_config(p), keys_)),
-        master(master_cfg != nullptr ? *master_cfg : node_contract(p), plant::MasterParams{}, plant::OperatorParams{},
-               hold_still(kMasterStart), kMasterStart),
-        slave(slave_cfg != nullptr ? *slave_cfg : node_contract(p), plant::SlaveParams{}, plant::ClayParams{}, true,
-              kSlaveStart) {
-    console_.use_session(box.session());
+      : bench_(setup(p, master_cfg, slave_cfg)),
+        box(bench_.box),
+        master(bench_.master),
+        slave(bench_.slave),
+        now_us(bench_.now_us) {
+    bench_.from_node = [this](sim::NodeRole role, const CanFrame& f) { sent(role, f); };
+    bench_.extra = [this](std::vector<CanFrame>& out) {
+      out.insert(out.end(), inject.begin(), inject.end());
+      inject.clear();
+    };
+    bench_.from_box = [this](const CanFrame& f) { from_box(f); };
+    bench_.to_node = [this](CanFrame& f) { return to_node(f); };
   }
 
   /// One box cycle (or, with the box frozen, one period of the nodes alone).
   void cycle() {
-    collect(master, master_on);
-    collect(slave, slave_on);
-    to_box_.insert(to_box_.end(), inject.begin(), inject.end());
-    inject.clear();
-    if (box_on) {
-      const Box::TxBatch& tx = box.step(CycleInput{now_us, to_box_.data(), to_box_.size()});
-      to_box_.clear();
-      for (std::size_t i = 0; i < tx.count; ++i) {
-        deliver(tx.frames[i]);
-      }
-    } else {
-      to_box_.clear();
-    }
-    now_us += params_.loop.period_us;
+    bench_.master_on = master_on;
+    bench_.slave_on = slave_on;
+    bench_.box_on = box_on;
+    bench_.tick();
   }
 
   void run(int cycles) {
@@ -152,15 +147,7 @@ class BusSim {
 
   /// An OPERATOR_CMD from the console (on the master bus), a new Seq.
   void request(RequestKind kind, Mode mode = Mode::kNone) {
-    proto::OperatorView o;
-    o.request = kind;
-    o.mode = mode;
-    o.seq = ++op_seq_;
-    o.session = box.session();
-    CanFrame f = sealed_request(console_, o, op_counter_++);
-    f.iface = kBusMaster;
-    f.timestamp_us = now_us;
-    to_box_.push_back(f);
+    bench_.send_request(bench_.next_request(kind, mode), kBusMaster);
   }
 
   /// Runs until a BOX_STATUS sent after this call arrives (it goes out at
@@ -178,16 +165,20 @@ class BusSim {
     return run_until_state(State::kActive, 3000);
   }
 
-  Box box;
-  MasterNode master;
-  SlaveNode slave;
+ private:
+  sim::Bench bench_;  // first: the references below are into it
+
+ public:
+  Box& box;
+  MasterNode& master;
+  SlaveNode& slave;
   bool master_on = true;
   bool slave_on = true;
   bool box_on = true;
   bool slave_cmd_lost = false;  ///< SLAVE_CMD lost in flight: the slave's frames keep coming
   /// Every frame the box received from the master, as sent (for replay tests).
   std::vector<CanFrame> master_sent;
-  std::uint64_t now_us = 1000000;  // a clock that does not start at 0
+  std::uint64_t& now_us;  // the rig's clock (starts at 1 s, not 0)
   /// Frames injected on the bus this cycle (an attacker, a replay).
   std::vector<CanFrame> inject;
 
@@ -201,29 +192,41 @@ class BusSim {
   std::vector<proto::StateView> slave_free_run;
 
  private:
-  void collect(sim::DeviceNode& node, bool on) {
-    if (!on) {
-      return;  // a dead node: no time passes for it, nothing comes out
+  // In-memory bus as a simulator: like the vcan harness, it runs the box as
+  // the daemon's --emulator does whenever the image is an emulator image.
+  static sim::BenchSetup setup(const Params& p, const NodeConfig* master_cfg, const NodeConfig* slave_cfg) {
+    sim::BenchSetup s;
+    s.params = p;
+    s.box = box_config(p);
+    if (master_cfg != nullptr) {
+      s.master_node = *master_cfg;
     }
-    node.advance_to(now_us);
-    std::array<CanFrame, sim::DeviceNode::kTxCapacity> buf{};
-    const std::size_t n = node.take_tx(buf.data(), buf.size());
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!box_on) {
-        proto::StateView v;
-        const Msg m = node.role() == sim::NodeRole::kMaster ? Msg::kMasterState : Msg::kSlaveState;
-        if (proto::decode_state(buf[i], m, &v) == proto::Integrity::kOk) {
-          (node.role() == sim::NodeRole::kMaster ? master_free_run : slave_free_run).push_back(v);
-        }
+    if (slave_cfg != nullptr) {
+      s.slave_node = *slave_cfg;
+    }
+    s.path = hold_still(kMasterStart);
+    s.master_start = kMasterStart;
+    s.slave_start = kSlaveStart;
+    s.record = false;
+    return s;
+  }
+
+  /// A frame a node sent (it goes on the bus).
+  void sent(sim::NodeRole role, const CanFrame& f) {
+    const bool from_master = role == sim::NodeRole::kMaster;
+    if (!box_on) {
+      proto::StateView v;
+      const Msg m = from_master ? Msg::kMasterState : Msg::kSlaveState;
+      if (proto::decode_state(f, m, &v) == proto::Integrity::kOk) {
+        (from_master ? master_free_run : slave_free_run).push_back(v);
       }
-      if (node.role() == sim::NodeRole::kMaster) {
-        master_sent.push_back(buf[i]);
-      }
-      to_box_.push_back(buf[i]);
+    }
+    if (from_master) {
+      master_sent.push_back(f);
     }
   }
 
-  void deliver(const CanFrame& f) {
+  void from_box(const CanFrame& f) {
     proto::CommandView c;
     if (proto::decode_command(f, Msg::kMasterCmd, &c) == proto::Integrity::kOk) {
       master_cmds.push_back(c);
@@ -235,19 +238,21 @@ class BusSim {
       status = s;
       statuses.push_back(s);
     }
-    if (f.iface == kBusMaster && master_on) {
-      master.on_frame(f, now_us);
-      if (f.id == proto::kIdMasterCmd) master_last_cycle = c.cycle;
-    }
-    if (f.iface == kBusSlave && slave_on && !(slave_cmd_lost && f.id == proto::kIdSlaveCmd)) {
-      slave.on_frame(f, now_us);
-      if (f.id == proto::kIdSlaveCmd) slave_last_cycle = c.cycle;
-    }
   }
 
-  std::vector<CanFrame> to_box_;
-  std::uint8_t op_counter_ = 0;
-  std::uint8_t op_seq_ = 0;
+  /// A frame of the box reaching a node that is on; false: lost in flight.
+  bool to_node(const CanFrame& f) {
+    if (f.iface == kBusSlave && slave_cmd_lost && f.id == proto::kIdSlaveCmd) {
+      return false;
+    }
+    proto::CommandView c;
+    if (f.id == proto::kIdMasterCmd && proto::decode_command(f, Msg::kMasterCmd, &c) == proto::Integrity::kOk) {
+      master_last_cycle = c.cycle;
+    } else if (f.id == proto::kIdSlaveCmd && proto::decode_command(f, Msg::kSlaveCmd, &c) == proto::Integrity::kOk) {
+      slave_last_cycle = c.cycle;
+    }
+    return true;
+  }
 };
 
 std::uint32_t timeout_cycles(std::uint32_t timeout_ms, const Params& p) {
