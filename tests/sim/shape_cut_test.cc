@@ -19,6 +19,7 @@
 #include "params/param_source.h"
 #include "plant/shape_operator.h"
 #include "sim/device_node.h"
+#include "sim/bench.h"
 #include "sim/node_contract.h"
 #include "tools/tool_support.h"
 
@@ -40,18 +41,39 @@ struct CutResult {
 /// The box's Session in these runs (any fixed value: the daemon draws one per boot).
 constexpr std::uint64_t kSession = 0x5CA1E0C0FFEE0001ULL;
 
-/// The scene of cutbox-sim: box, master with the shape operator, slave in the clay.
+/// The scene of cutbox-sim on the rig (host_tools/sim/bench.h): box, master
+/// with the shape operator, slave in the clay.
 class Scene {
  public:
   Scene(const Params& p, plant::Shape shape)
       : p_(p),
-        // An emulator image runs as under the daemon's --emulator (the vcan harness passes it).
-        box_(p, 0, with_keys(BoxConfig{false, false, kSession, 0, p.image.target == kImageTargetEmulator}, keys_)),
+        bench_(setup(p)),
+        box_(bench_.box),
         shape_(plant::OperatorParams{}, shape_params(p, shape), scene_.master_start),
-        master_(sim::node_contract(p), scene_.master, plant::OperatorParams{}, plant::TimedPath(), scene_.master_start),
-        slave_(sim::node_contract(p), scene_.slave, scene_.clay, true, scene_.slave_start) {
+        master_(bench_.master),
+        slave_(bench_.slave) {
     master_.set_operator(&shape_);
-    console_.use_session(box_.session());
+    bench_.before_step = [this] {  // a request goes on the bus after the nodes' frames of its cycle
+      if (op_pending_) {
+        bench_.send_request(op_, box_.console_iface());
+        op_pending_ = false;
+      }
+    };
+  }
+
+  static sim::BenchSetup setup(const Params& p) {
+    const tools::Scene scene;
+    sim::BenchSetup s;
+    s.params = p;
+    // An emulator image runs as under the daemon's --emulator (the vcan harness passes it).
+    s.box = BoxConfig{false, false, kSession, 0, p.image.target == kImageTargetEmulator};
+    s.master = scene.master;
+    s.slave = scene.slave;
+    s.clay = scene.clay;
+    s.master_start = scene.master_start;
+    s.slave_start = scene.slave_start;
+    s.record = false;
+    return s;
   }
 
   static plant::ShapeParams shape_params(const Params& p, plant::Shape shape) {
@@ -64,22 +86,7 @@ class Scene {
 
   /// One box cycle: nodes hand over their frames, the box steps, its frames reach the nodes.
   void cycle() {
-    std::vector<CanFrame> to_box;
-    for (sim::DeviceNode* n : {static_cast<sim::DeviceNode*>(&master_), static_cast<sim::DeviceNode*>(&slave_)}) {
-      n->advance_to(now_us_);
-      std::array<CanFrame, sim::DeviceNode::kTxCapacity> buf{};
-      const std::size_t k = n->take_tx(buf.data(), buf.size());
-      to_box.insert(to_box.end(), buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(k));
-    }
-    if (op_pending_) {
-      to_box.push_back(op_frame_);
-      op_pending_ = false;
-    }
-    const Box::TxBatch& tx = box_.step(CycleInput{now_us_, to_box.data(), to_box.size()});
-    for (std::size_t i = 0; i < tx.count; ++i) {
-      (tx.frames[i].iface == kBusMaster ? static_cast<sim::DeviceNode&>(master_) : slave_)
-          .on_frame(tx.frames[i], now_us_);
-    }
+    bench_.tick();
     // The simulator starts the shape when the box reports ACTIVE.
     const proto::StatusView* st = master_.last_status();
     const bool active = st != nullptr && st->state == State::kActive;
@@ -87,17 +94,10 @@ class Scene {
       shape_.start(master_.time_s(), master_.device().pose());
     }
     was_active_ = active;
-    now_us_ += p_.loop.period_us;
   }
 
   void request(RequestKind kind, Mode mode = Mode::kNone) {
-    proto::OperatorView o;
-    o.request = kind;
-    o.mode = mode;
-    o.seq = ++seq_;
-    o.session = box_.session();
-    op_frame_ = sealed_request(console_, o, counter_++);
-    op_frame_.iface = box_.console_iface();
+    op_ = bench_.next_request(kind, mode);
     op_pending_ = true;
   }
 
@@ -148,18 +148,14 @@ class Scene {
  private:
   Params p_;
   tools::Scene scene_;
-  KeyRing keys_{test_key_store()};                              // the box's link keys (the TEST keys, as the nodes')
-  LinkEnd console_{auth::Link::kConsole, test_key_store(), 0};  // keyed for the box's Session in the constructor
-  Box box_;
+  sim::Bench bench_;  // the box and both nodes on the TEST keys
+  Box& box_;
   plant::ShapeOperator shape_;
-  sim::MasterNode master_;
-  sim::SlaveNode slave_;
-  std::uint64_t now_us_ = 1000000;
+  sim::MasterNode& master_;
+  sim::SlaveNode& slave_;
   bool was_active_ = false;
-  CanFrame op_frame_;
+  proto::OperatorView op_;  // the request of the next cycle
   bool op_pending_ = false;
-  std::uint16_t seq_ = 0;
-  std::uint8_t counter_ = 0;
 };
 
 Params emulator_params() {
