@@ -13,6 +13,10 @@
 namespace cutbox {
 namespace {
 
+/// The inputs of a cycle with nothing in them: the motion-fault detection asks
+/// the fault predicates only for causes that do not read the cycle's inputs.
+const Inputs kNoInputs{};
+
 constexpr std::uint16_t kSubBabbling = 5;  // E2E sub-code: more frames per cycle than judged
 
 std::uint32_t saturate_u32(std::uint64_t v) noexcept {
@@ -424,7 +428,7 @@ bool Core::check_motion_faults(double dt_s) noexcept {
       FaultCode::kMasterTimeout, FaultCode::kSlaveTimeout,    FaultCode::kMasterAuth,     FaultCode::kSlaveAuth,
       FaultCode::kNonFinite,     FaultCode::kMasterNodeFault, FaultCode::kSlaveNodeFault, FaultCode::kForeignSender,
   };
-  const Inputs none{};
+  const Inputs& none = kNoInputs;  // none of these causes reads the cycle's inputs
   std::uint16_t s = 0;
   for (const FaultCode c : kOrder) {
     if (cause_present(c, none, &s)) {

@@ -133,9 +133,9 @@ std::uint64_t mask_of(std::uint8_t length) noexcept {
 
 }  // namespace
 
-const std::array<MessageDef, kMessageCount>& messages() noexcept { return kMessages; }
-
-const MessageDef& message(Msg m) noexcept { return kMessages[static_cast<std::size_t>(m)]; }
+namespace detail {
+constexpr std::array<MessageDef, kMessageCount> kMessageTable = kMessages;
+}  // namespace detail
 
 std::size_t message_index(std::uint32_t id) noexcept {
   for (std::size_t i = 0; i < kMessageCount; ++i) {

@@ -181,8 +181,13 @@ inline constexpr std::size_t kSessionCount = 11;
 }  // namespace key
 }  // namespace sig
 
-const std::array<MessageDef, kMessageCount>& messages() noexcept;
-const MessageDef& message(Msg m) noexcept;
+namespace detail {
+/// The message table (protocol.cc), constant-initialized: message() is a load, not a call.
+extern const std::array<MessageDef, kMessageCount> kMessageTable;
+}  // namespace detail
+
+inline const std::array<MessageDef, kMessageCount>& messages() noexcept { return detail::kMessageTable; }
+inline const MessageDef& message(Msg m) noexcept { return detail::kMessageTable[static_cast<std::size_t>(m)]; }
 /// Index of the message with this CAN ID, or kMessageCount when unknown.
 std::size_t message_index(std::uint32_t id) noexcept;
 

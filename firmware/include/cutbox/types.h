@@ -29,6 +29,9 @@ inline Vec3 z_b() noexcept { return Vec3(0.0, 0.0, 1.0); }
 /// Maps an angle to (-pi, pi]. Used only where an absolute yaw error between two
 /// different devices enters a law (CONTROL_SPEC 1).
 inline double wrap(double a) noexcept {
+  if (a > -kPi && a <= kPi) {
+    return a;  // what remainder() returns for it, exactly (|a / 2 pi| <= 1/2 rounds to 0), without the call
+  }
   double r = std::remainder(a, 2.0 * kPi);  // in [-pi, pi]
   if (r <= -kPi) {
     r += 2.0 * kPi;
@@ -39,9 +42,9 @@ inline double wrap(double a) noexcept {
 inline Vec3 trans(const Vec4& p) noexcept { return p.head<3>(); }
 
 inline Vec4 make_vec4(const Vec3& t, double a) noexcept {
-  Vec4 v;
-  v << t, a;
-  return v;
+  // Element by element: Eigen's comma initializer goes through blocks of
+  // run-time size (a loop per call), this is four moves.
+  return Vec4(t(0), t(1), t(2), a);
 }
 
 /// e(p_d, p) = p_d - p with the yaw part wrapped (CONTROL_SPEC 3).
