@@ -1,6 +1,8 @@
 # Fuzz targets (issue 6): the frame decoder with its E2E check, the parameter
-# image parser and the A/B store reader, and Box::step() driven by arbitrary
-# frame sequences with the output invariants asserted every cycle.
+# image parser and the A/B store reader, Box::step() driven by arbitrary
+# frame sequences with the output invariants asserted every cycle, and the
+# whole rig (host_tools/sim/bench.h: the daemon's cycle, both device nodes)
+# under lost and corrupted frames, late cycles, bus faults and nodes switched off.
 #
 # Every build (g++ or clang) gets a regression runner per target,
 # fuzz_<target>_regress, that runs the committed seed corpus
@@ -14,11 +16,14 @@
 # what host_tools/fuzz/run-fuzz does.
 option(CUTBOX_FUZZ "Build the libFuzzer targets (clang only)" OFF)
 
-set(cutbox_fuzz_targets frame param_image box)
+set(cutbox_fuzz_targets frame param_image box bench)
 set(cutbox_fuzz_libs_frame cutbox_firmware)
 set(cutbox_fuzz_libs_param_image cutbox_firmware cutbox_drivers)
 # box: the TEST keys and Nettle's CMAC (issue 12: the box verifies and seals frames).
 set(cutbox_fuzz_libs_box cutbox_firmware cutbox_drivers)
+# bench: the simulator library (the rig, the nodes and plants; it brings the
+# daemon's cycle, the drivers and the firmware).
+set(cutbox_fuzz_libs_bench cutbox_sim)
 
 foreach(t ${cutbox_fuzz_targets})
   add_executable(fuzz_${t}_regress fuzz_${t}.cc regress_main.cc)

@@ -296,6 +296,48 @@ def box_seeds(out):
     write(out, "box", "auth_cycle_wrap", [NEAR_WRAP] + engage(3) + op(2, step=2) + idle(20))
 
 
+def bench_seeds(out):
+    # fuzz_bench.cc: a configuration byte, then chunks [ctl, arg] (ctl bits 0-2
+    # what, bits 3-7 ticks - 1; "corrupt" takes two more bytes).
+    CLEAN, REQ, LOSE_FROM, CORRUPT, LOSE_TO, LATE, BUS, OFF = range(8)
+    ENGAGE, DISENGAGE, RESET = 1, 2, 3
+
+    def ticks(what, n, arg=0):
+        return [what | ((n - 1) << 3), arg]
+
+    def run(n):
+        b = []
+        while n > 0:
+            k = min(n, 32)
+            b += ticks(CLEAN, k)
+            n -= k
+        return b
+
+    def engage(mode):
+        return run(100) + ticks(REQ, 1, ENGAGE | (mode << 3)) + run(1500)
+
+    def reset():
+        return run(50) + ticks(REQ, 1, RESET) + run(100)
+
+    for mode, name in ((1, "T"), (2, "U"), (3, "C")):
+        write(out, "bench", f"engage_{name}_disengage",
+              [0] + run(50) + engage(mode) + ticks(REQ, 1, DISENGAGE) + run(100))
+    # ACTIVE, then each kind of trouble once, each followed by a reset and a new engage.
+    write(out, "bench", "active_slave_lost", [0] + engage(1) + ticks(LOSE_FROM, 32, 2) + reset() + engage(2))
+    write(out, "bench", "active_master_cmd_lost", [1] + engage(2) + ticks(LOSE_TO, 32, 1) + reset() + engage(3))
+    write(out, "bench", "active_corrupt_frames",
+          [0] + engage(3) + sum((ticks(CORRUPT, 2, k & 1) + [5 + k, 0x40] for k in range(12)), []) + run(200))
+    write(out, "bench", "active_late_cycles",
+          [0] + engage(1) + sum((ticks(LATE, 3, 20 * k) for k in range(1, 10)), []) + run(200))
+    write(out, "bench", "active_bus_faults",
+          [2] + engage(2) + ticks(BUS, 4, 0x04) + ticks(BUS, 4, 0x31) + ticks(BUS, 2, 0x08) + ticks(BUS, 8, 0x02)
+          + reset() + engage(1))
+    write(out, "bench", "active_nodes_and_box_off",
+          [0] + engage(3) + ticks(OFF, 32, 4) + reset() + engage(1) + ticks(OFF, 32, 1) + reset()
+          + engage(2) + ticks(OFF, 8, 2) + reset())
+    write(out, "bench", "requests_out_of_table", [0] + run(20) + [REQ, 6, REQ, 7 | (3 << 3)] + engage(1) + [REQ, 7])
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--image", help="a compiled default parameter image (.cbp)")
@@ -303,6 +345,7 @@ def main():
     a = ap.parse_args()
     frame_seeds(a.out)
     box_seeds(a.out)
+    bench_seeds(a.out)
     if a.image:
         with open(a.image, "rb") as f:
             image_seeds(a.out, f.read())
