@@ -434,9 +434,7 @@ class BoxDriver {
       }
     }
     if (op_pending_) {
-      proto::CanFrame& f = frames_[n++];
-      proto::encode_operator(op_, op_counter_++, &f);
-      console_.seal_op(&f);
+      frames_[n++] = sealed_request(console_.end(), op_, op_counter_++);
       op_pending_ = false;
     }
     box_.step(CycleInput{now_us_, frames_.data(), n});

@@ -310,10 +310,8 @@ struct Nodes {
     o.console = console_id;
     o.seq = ++op_seq;
     o.session = box != nullptr ? box->session() : 0U;
-    proto::CanFrame f;
-    proto::encode_operator(o, op_counter++, &f);
+    proto::CanFrame f = sealed_request(console.end(), o, op_counter++);
     f.iface = console_iface;  // the console bus (bus.console_bus = 0: the master bus)
-    console.seal_op(&f);
     return f;
   }
   void seal_op(proto::CanFrame* f) { console.seal_op(f); }

@@ -419,11 +419,9 @@ class Cell {
     o.mode = mode;
     o.seq = ++seq_;
     o.session = kSession;
-    proto::CanFrame f;
-    proto::encode_operator(o, op_counter_++, &f);
+    proto::CanFrame f = sealed_request(console_.end(), o, op_counter_++);
     f.iface = kBusMaster;
     f.timestamp_us = now_us_;
-    console_.seal_op(&f);
     rx_.push_back(f);
   }
 

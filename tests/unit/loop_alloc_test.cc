@@ -157,9 +157,7 @@ TEST(LoopAlloc, TwentyThousandDaemonCyclesAllocateNothing) {
         ov.request = RequestKind::kDisengage;
         ov.seq = static_cast<std::uint16_t>(k / 500 + 1);
         ov.session = box_cfg.session;
-        proto::encode_operator(ov, static_cast<std::uint8_t>(k / 500), &f);
-        console_key.seal_op(&f);
-        console.peer_send(f);
+        console.peer_send(sealed_request(console_key.end(), ov, static_cast<std::uint8_t>(k / 500)));
       }
       master.set_error_passive(k % 2000 < 10);
     }
