@@ -71,8 +71,6 @@ long allocs() { return 0; }
 namespace cutbox {
 namespace {
 
-using proto::CanFrame;
-
 const Vec4 kMasterStart(-0.05, 0.0, 0.08, 0.0);
 const Vec4 kSlaveStart(-0.05, 0.0, 0.02, 0.0);  // 2 cm above the clay slab: free air
 // Largest excursion of the hand's pattern (amplitudes drawn per round up to these).

@@ -80,9 +80,7 @@ class Harness {
  public:
   explicit Harness(std::uint8_t config) : b_(setup_of(config)) {
     b_.to_box = [this](CanFrame& f) { return to_box(f); };
-    b_.to_node = [this](CanFrame& f) {
-      return (lose_to_ & (f.iface == kBusSlave ? 2U : 1U)) == 0;
-    };
+    b_.to_node = [this](CanFrame& f) { return (lose_to_ & (f.iface == kBusSlave ? 2U : 1U)) == 0; };
   }
 
   void run(fuzz::Reader& r) {
@@ -143,10 +141,11 @@ class Harness {
     }
     if (std::getenv("CUTBOX_FUZZ_VERBOSE") != nullptr) {
       const BoxCounters& k = b_.box.counters();
-      std::fprintf(stderr, "bench: %zu ticks, %llu box cycles: BOOT %zu IDLE %zu ENGAGE %zu ACTIVE %zu FAULT %zu; "
-                   "rx_bad %u %u, faults seen %zu\n", ticks_, static_cast<unsigned long long>(b_.box_cycles),
-                   state_cycles_[0], state_cycles_[1], state_cycles_[2], state_cycles_[3], state_cycles_[4],
-                   k.rx_bad[2], k.rx_bad[3], faults_);
+      std::fprintf(stderr,
+                   "bench: %zu ticks, %llu box cycles: BOOT %zu IDLE %zu ENGAGE %zu ACTIVE %zu FAULT %zu; "
+                   "rx_bad %u %u, faults seen %zu\n",
+                   ticks_, static_cast<unsigned long long>(b_.box_cycles), state_cycles_[0], state_cycles_[1],
+                   state_cycles_[2], state_cycles_[3], state_cycles_[4], k.rx_bad[2], k.rx_bad[3], faults_);
     }
   }
 
@@ -197,9 +196,10 @@ class Harness {
       const double mrate = k == 0 ? L.M_m_rate_max_Nmps : L.M_s_rate_max_Nmps;
       const Vec4& w = cmd[k]->wrench;
       const double fn = w.head<3>().norm();
-      FUZZ_CHECK(w.allFinite() && fn <= fmax + fq && std::abs(w(3)) <= mmax + mq,
-                 "cycle %u device %d: command |f| %g N, |mz| %g Nm above its limit", static_cast<unsigned>(c.status.cycle),
-                 k, fn, std::abs(w(3)));
+      const double mz = std::abs(w(3));
+      FUZZ_CHECK(w.allFinite() && fn <= fmax + fq && mz <= mmax + mq,
+                 "cycle %u device %d: command |f| %g N, |mz| %g Nm above its limit",
+                 static_cast<unsigned>(c.status.cycle), k, fn, mz);
       FUZZ_CHECK(cmd[k]->enable || w == Vec4::Zero(), "cycle %u device %d: Enable = 0 with a nonzero wrench",
                  static_cast<unsigned>(c.status.cycle), k);
       FUZZ_CHECK(running || (!cmd[k]->enable && w == Vec4::Zero()), "cycle %u device %d: a command in state %u",

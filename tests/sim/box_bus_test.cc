@@ -17,8 +17,8 @@
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/node_codec.h"
 #include "key_store.h"
-#include "sim/device_node.h"
 #include "sim/bench.h"
+#include "sim/device_node.h"
 #include "sim/node_contract.h"
 
 namespace cutbox {

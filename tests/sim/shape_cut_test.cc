@@ -18,15 +18,13 @@
 #include "key_store.h"
 #include "params/param_source.h"
 #include "plant/shape_operator.h"
-#include "sim/device_node.h"
 #include "sim/bench.h"
+#include "sim/device_node.h"
 #include "sim/node_contract.h"
 #include "tools/tool_support.h"
 
 namespace cutbox {
 namespace {
-
-using proto::CanFrame;
 
 struct CutResult {
   bool active = false;
