@@ -1,5 +1,6 @@
 #include "study/candump.h"
 
+#include <array>
 #include <cctype>
 #include <cinttypes>
 #include <cstdio>
@@ -24,24 +25,48 @@ bool valid_fd_len(std::size_t n) {
 }  // namespace
 
 void append_candump_line(std::string* out, const proto::CanFrame& f) {
-  char head[64];
-  const unsigned long long sec = f.timestamp_us / 1000000ULL;
-  const unsigned long long usec = f.timestamp_us % 1000000ULL;
-  const int n = std::snprintf(head, sizeof head, "(%010llu.%06llu) vcan%u %03X", sec, usec,
-                              static_cast<unsigned>(f.iface), static_cast<unsigned>(f.id & 0x7FFU));
-  out->append(head, n > 0 ? static_cast<std::size_t>(n) : 0U);
-  const std::size_t len = f.len <= 64 ? f.len : 64;
+  // "(%010llu.%06llu) vcan%u %03X##<brs><hex>\n", written digit by digit
+  // into one buffer and appended once: this runs for every frame of a trial,
+  // and snprintf and a push_back per character were most of its cost.
+  constexpr std::size_t kHead = 40;  // the timestamp, the interface and the ID, right-aligned
+  std::array<char, kHead + 3 + 2 * 64 + 1> line{};
+  char* p = line.data() + kHead;  // the head is filled backwards from here
+  const auto put_dec = [&p](std::uint64_t v, int min_digits) {
+    int n = 0;
+    do {
+      *--p = static_cast<char>('0' + v % 10U);
+      v /= 10U;
+      ++n;
+    } while (v != 0 || n < min_digits);
+  };
+  const unsigned id = f.id & 0x7FFU;
+  for (unsigned k = 0; k < 3; ++k) {
+    *--p = kHex[(id >> (4U * k)) & 0xFU];
+  }
+  *--p = ' ';
+  put_dec(f.iface, 1);
+  for (const char c : {'n', 'a', 'c', 'v', ' ', ')'}) {
+    *--p = c;
+  }
+  put_dec(f.timestamp_us % 1000000ULL, 6);
+  *--p = '.';
+  put_dec(f.timestamp_us / 1000000ULL, 10);
+  *--p = '(';
+  char* q = line.data() + kHead;  // the rest forwards
   if (f.fd) {
-    out->append("##");
-    out->push_back(kHex[f.brs ? 1 : 0]);
+    *q++ = '#';
+    *q++ = '#';
+    *q++ = kHex[f.brs ? 1 : 0];
   } else {
-    out->push_back('#');
+    *q++ = '#';
   }
+  const std::size_t len = f.len <= 64 ? f.len : 64;
   for (std::size_t i = 0; i < len; ++i) {
-    out->push_back(kHex[f.data[i] >> 4U]);
-    out->push_back(kHex[f.data[i] & 0xFU]);
+    *q++ = kHex[f.data[i] >> 4U];
+    *q++ = kHex[f.data[i] & 0xFU];
   }
-  out->push_back('\n');
+  *q++ = '\n';
+  out->append(p, static_cast<std::size_t>(q - p));
 }
 
 bool parse_candump_line(const std::string& line, proto::CanFrame* f, std::string* why) {

@@ -37,7 +37,9 @@
 // analysis failed; 2 usage (an unknown --set key included).
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <charconv>
 #include <chrono>
 #include <cinttypes>
 #include <cmath>
@@ -48,6 +50,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include "plant/study_operator.h"
@@ -372,15 +375,51 @@ int run(int argc, char** argv) {
       flush();
     }
   };
+  // One row per cycle, the text printf("%.6f,%.9g,...") gave, through
+  // std::to_chars (specified to write what printf writes with that precision,
+  // and several times cheaper) into a buffer written out in blocks.
+  std::string rows;
+  rows.reserve(1U << 20U);
+  const auto flush_rows = [&]() {
+    if (!rows.empty() && std::fwrite(rows.data(), 1, rows.size(), csv) != rows.size()) {
+      write_ok = false;
+    }
+    rows.clear();
+  };
+  const auto num = [&rows](double v, std::chars_format fmt, int precision) {
+    char b[64];
+    const std::to_chars_result t = std::to_chars(b, b + sizeof b, v, fmt, precision);
+    if (t.ec == std::errc{}) {
+      rows.append(b, t.ptr);
+    } else {  // not for any value a trial produces; printf then
+      const int n = std::snprintf(b, sizeof b, fmt == std::chars_format::fixed ? "%.*f" : "%.*g", precision, v);
+      rows.append(b, n > 0 ? std::min<std::size_t>(static_cast<std::size_t>(n), sizeof b - 1) : 0U);
+    }
+    rows.push_back(',');
+  };
+  const auto g9 = [&num](double v) { num(v, std::chars_format::general, 9); };
+  const auto g6 = [&num](double v) { num(v, std::chars_format::general, 6); };
   const auto row_sink = [&](const study::CycleRow& r) {
-    std::fprintf(csv,
-                 "%.6f,%.9g,%.9g,%.9g,%.9g,%.6g,%.6g,%.6g,%.6g,%d,%.9g,%.9g,%.9g,%.9g,%s,%s,%d,%.9g,%.6g,"
-                 "%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g\n",
-                 r.t_s, r.ps(0), r.ps(1), r.ps(2), r.ps(3), r.fe(0), r.fe(1), r.fe(2), r.fe_lat, r.in_contact ? 1 : 0,
-                 r.pm(0), r.pm(1), r.pm(2), r.pm(3), tools::value_name("State", static_cast<int>(r.state)),
-                 tools::value_name("Mode", static_cast<int>(r.mode)), static_cast<int>(r.op_phase), r.s_track_m,
-                 r.dist_m, r.tau_m(0), r.tau_m(1), r.tau_m(2), r.tau_m(3), r.tau_s(0), r.tau_s(1), r.tau_s(2),
-                 r.tau_s(3));
+    num(r.t_s, std::chars_format::fixed, 6);
+    for (int i = 0; i < 4; ++i) g9(r.ps(i));
+    for (int i = 0; i < 3; ++i) g6(r.fe(i));
+    g6(r.fe_lat);
+    rows += r.in_contact ? "1," : "0,";
+    for (int i = 0; i < 4; ++i) g9(r.pm(i));
+    rows += tools::value_name("State", static_cast<int>(r.state));
+    rows.push_back(',');
+    rows += tools::value_name("Mode", static_cast<int>(r.mode));
+    rows.push_back(',');
+    rows += std::to_string(static_cast<int>(r.op_phase));
+    rows.push_back(',');
+    g9(r.s_track_m);
+    g6(r.dist_m);
+    for (int i = 0; i < 4; ++i) g6(r.tau_m(i));
+    for (int i = 0; i < 4; ++i) g6(r.tau_s(i));
+    rows.back() = '\n';
+    if (rows.size() > (1U << 20U) - 1024U) {
+      flush_rows();
+    }
   };
   const auto wall0 = std::chrono::steady_clock::now();
   const std::clock_t cpu0 = std::clock();
@@ -389,6 +428,7 @@ int run(int argc, char** argv) {
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   const double cpu_s = static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
   flush();
+  flush_rows();
   if (std::fclose(log) != 0) write_ok = false;
   if (std::fclose(csv) != 0) write_ok = false;
   if (!write_ok) {
