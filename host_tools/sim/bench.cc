@@ -20,6 +20,18 @@ NodeConfig node_config(const BenchSetup& s, NodeRole role) {
   return c;
 }
 
+/// A node's configuration for its constructor, its copy of the key wiped
+/// once the node holds it (at the end of the full-expression).
+struct WipedConfig {
+  NodeConfig c;
+  WipedConfig(const WipedConfig&) = delete;
+  WipedConfig& operator=(const WipedConfig&) = delete;
+  WipedConfig(WipedConfig&&) = delete;
+  WipedConfig& operator=(WipedConfig&&) = delete;
+  explicit WipedConfig(const NodeConfig& cfg) : c(cfg) {}
+  ~WipedConfig() { auth::wipe(&c.key, sizeof c.key); }
+};
+
 }  // namespace
 
 Bench::Bench(const BenchSetup& s)
@@ -27,8 +39,8 @@ Bench::Bench(const BenchSetup& s)
       keys_(s.keys),
       console_(auth::Link::kConsole, s.keys, 0),
       box(s.params, s.load_error, with_keys(s.box, keys_)),
-      master(node_config(s, NodeRole::kMaster), s.master, s.op, s.path, s.master_start),
-      slave(node_config(s, NodeRole::kSlave), s.slave, s.clay, s.clay_enabled, s.slave_start),
+      master(WipedConfig(node_config(s, NodeRole::kMaster)).c, s.master, s.op, s.path, s.master_start),
+      slave(WipedConfig(node_config(s, NodeRole::kSlave)).c, s.slave, s.clay, s.clay_enabled, s.slave_start),
       port_m("master", kBusMaster),
       port_s("slave", kBusSlave),
       cycle(box, BoxPorts{&port_m, &port_s}),
@@ -60,9 +72,13 @@ void Bench::run(int ticks) {
 }
 
 bool Bench::run_until(const std::function<bool()>& pred, int max_cycles) {
-  const std::uint64_t start = box_cycles;
-  while (box_cycles - start < static_cast<std::uint64_t>(max_cycles)) {
+  // Counts box cycles; with the box off, ticks (else it would never end).
+  for (int n = 0; n < max_cycles;) {
+    const std::uint64_t before = box_cycles;
     tick();
+    if (box_cycles != before || !box_on) {
+      ++n;
+    }
     if (box_cycles != 0 && pred()) {
       return true;
     }
@@ -186,6 +202,10 @@ void Bench::box_cycle() {
   }
   if (before_step) {
     before_step();
+  }
+  if (have_queued_) {
+    have_queued_ = false;
+    send_request(queued_, box.console_iface());
   }
   // The daemon's cycle (rtos_shim/box_cycle.h) on the loopback ports: the
   // same drain budgets, CycleInput and sends.

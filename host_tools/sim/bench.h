@@ -108,7 +108,7 @@ class Bench {
   void tick();
   void run(int ticks);
   /// Ticks until pred() holds (asked after every tick once the box has
-  /// stepped), at most max_cycles box cycles.
+  /// stepped), at most max_cycles box cycles (ticks while the box is off).
   bool run_until(const std::function<bool()>& pred, int max_cycles);
   bool run_until_state(State s, int max_cycles);
 
@@ -127,6 +127,12 @@ class Bench {
   proto::CanFrame request(RequestKind kind, Mode mode = Mode::kNone);
   /// A frame as given (a replay, a forgery) on bus `iface` (kBusMaster or kBusSlave), now.
   void send_frame(proto::CanFrame f, std::uint8_t iface);
+  /// Puts `o` on the console's bus in the next box cycle, after the nodes'
+  /// frames of that tick and before_step (a console sending between cycles).
+  void queue_request(const proto::OperatorView& o) noexcept {
+    queued_ = o;
+    have_queued_ = true;
+  }
   /// Requests engage in `mode` and runs until ACTIVE or FAULT (3000 cycles); true when ACTIVE.
   bool engage(Mode mode);
 
@@ -185,6 +191,8 @@ class Bench {
   std::uint64_t late_after_step_us_ = 0;
   std::uint8_t op_counter_ = 0;
   std::uint16_t op_seq_ = 0;
+  proto::OperatorView queued_;
+  bool have_queued_ = false;
   proto::StatusView status_frame_;
   std::uint64_t status_frames_ = 0;
 };

@@ -29,7 +29,7 @@ void append_candump_line(std::string* out, const proto::CanFrame& f) {
   // into one buffer and appended once: this runs for every frame of a trial,
   // and snprintf and a push_back per character were most of its cost.
   constexpr std::size_t kHead = 40;  // the timestamp, the interface and the ID, right-aligned
-  std::array<char, kHead + 3 + 2 * 64 + 1> line{};
+  std::array<char, kHead + 3 + std::size_t{2} * 64 + 1> line{};
   char* p = line.data() + kHead;  // the head is filled backwards from here
   const auto put_dec = [&p](std::uint64_t v, int min_digits) {
     int n = 0;

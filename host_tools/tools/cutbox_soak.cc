@@ -177,13 +177,6 @@ class Soak {
   Soak(const Params& p, std::uint64_t seed, bool quiet)
       : params_(p), bench_(bench_setup(p, seed)), rng_(seed), quiet_(quiet) {
     master_.set_operator(&op_);
-    // A request goes on the console's bus after the nodes' frames of its cycle.
-    bench_.before_step = [this] {
-      if (op_pending_) {
-        bench_.send_request(request_, box_.console_iface());
-        op_pending_ = false;
-      }
-    };
   }
 
   int run(std::uint64_t total_cycles) {
@@ -256,8 +249,8 @@ class Soak {
   }
 
   void request(RequestKind kind, Mode mode = Mode::kNone) {
-    request_ = bench_.next_request(kind, mode);  // Seq 16 bits: wraps in long runs (serial arithmetic at the box)
-    op_pending_ = true;
+    // Seq 16 bits: wraps in long runs (serial arithmetic at the box).
+    bench_.queue_request(bench_.next_request(kind, mode));
   }
 
   void run_cycles(std::uint64_t n) {
@@ -553,8 +546,6 @@ class Soak {
   std::uint64_t now_us_ = 1000000;
   std::uint64_t prev_now_ = 0;
   bool have_prev_ = false;
-  proto::OperatorView request_;  // the request of the next cycle
-  bool op_pending_ = false;
   bool slave_on_ = true;
   Status status_;
   FaultCode last_fault_ = FaultCode::kNone;

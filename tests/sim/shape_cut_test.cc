@@ -51,12 +51,6 @@ class Scene {
         master_(bench_.master),
         slave_(bench_.slave) {
     master_.set_operator(&shape_);
-    bench_.before_step = [this] {  // a request goes on the bus after the nodes' frames of its cycle
-      if (op_pending_) {
-        bench_.send_request(op_, box_.console_iface());
-        op_pending_ = false;
-      }
-    };
   }
 
   static sim::BenchSetup setup(const Params& p) {
@@ -94,10 +88,7 @@ class Scene {
     was_active_ = active;
   }
 
-  void request(RequestKind kind, Mode mode = Mode::kNone) {
-    op_ = bench_.next_request(kind, mode);
-    op_pending_ = true;
-  }
+  void request(RequestKind kind, Mode mode = Mode::kNone) { bench_.queue_request(bench_.next_request(kind, mode)); }
 
   const Status& status() const { return box_.outputs().status; }
 
@@ -152,8 +143,6 @@ class Scene {
   sim::MasterNode& master_;
   sim::SlaveNode& slave_;
   bool was_active_ = false;
-  proto::OperatorView op_;  // the request of the next cycle
-  bool op_pending_ = false;
 };
 
 Params emulator_params() {
