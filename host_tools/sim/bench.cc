@@ -130,10 +130,9 @@ void Bench::put(proto::CanFrame f, LoopbackPort& port) {
 }
 
 void Bench::take(DeviceNode& node, LoopbackPort& port) {
-  std::array<proto::CanFrame, DeviceNode::kTxCapacity> buf{};
-  const std::size_t n = node.take_tx(buf.data(), buf.size());
+  const std::size_t n = node.take_tx(node_tx_.data(), node_tx_.size());
   for (std::size_t i = 0; i < n; ++i) {
-    proto::CanFrame f = buf[i];
+    proto::CanFrame f = node_tx_[i];
     if (from_node) {
       from_node(node.role(), f);
     }
@@ -181,14 +180,6 @@ void Bench::nodes_send() {
 }
 
 void Bench::note_sent(const proto::CanFrame& f, CycleRecord* rec) {
-  proto::StatusView sv = status_frame_;  // a page-1 frame leaves the page-0 fields as they were
-  if (f.id == proto::kIdBoxStatus && f.iface == kBusMaster && proto::decode_status(f, &sv) == proto::Integrity::kOk) {
-    status_frame_ = sv;
-    ++status_frames_;
-  }
-  if (rec == nullptr) {
-    return;
-  }
   if (f.id == proto::kIdMasterCmd) {
     rec->have_master = proto::decode_command(f, proto::Msg::kMasterCmd, &rec->master) == proto::Integrity::kOk;
   } else if (f.id == proto::kIdSlaveCmd) {
@@ -231,7 +222,9 @@ void Bench::box_cycle() {
     if (from_box) {
       from_box(f);
     }
-    note_sent(f, r);
+    if (r != nullptr) {
+      note_sent(f, r);
+    }
   }
   // The frames reach the nodes at once (the bus is fast against the period).
   proto::CanFrame f;

@@ -114,10 +114,6 @@ class Bench {
 
   /// The box's status (its outputs, this cycle).
   const Status& status() const noexcept { return box.outputs().status; }
-  /// The newest BOX_STATUS the box sent on the master bus, decoded over the one
-  /// before (a page 1 leaves the page-0 fields as they were, and back).
-  const proto::StatusView& status_frame() const noexcept { return status_frame_; }
-  std::uint64_t status_frames() const noexcept { return status_frames_; }
 
   /// A request of this bench's console for the box's Session, Seq advanced by one.
   proto::OperatorView next_request(RequestKind kind, Mode mode = Mode::kNone);
@@ -182,7 +178,7 @@ class Bench {
   void take(DeviceNode& node, LoopbackPort& port);
   void put(proto::CanFrame f, LoopbackPort& port);
   void box_cycle();
-  void note_sent(const proto::CanFrame& f, CycleRecord* rec);
+  static void note_sent(const proto::CanFrame& f, CycleRecord* rec);
 
   bool answer_now_ = false;
   bool record_ = true;
@@ -193,8 +189,7 @@ class Bench {
   std::uint16_t op_seq_ = 0;
   proto::OperatorView queued_;
   bool have_queued_ = false;
-  proto::StatusView status_frame_;
-  std::uint64_t status_frames_ = 0;
+  std::array<proto::CanFrame, DeviceNode::kTxCapacity> node_tx_;  ///< take()'s buffer (not zeroed per call)
 };
 
 }  // namespace cutbox::sim

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 
 #include "cutbox/law.h"
 
@@ -202,6 +203,26 @@ TEST(Wrap, MapsToHalfOpenInterval) {
   EXPECT_NEAR(wrap(3.0 * kPi + 0.1), -kPi + 0.1, 1e-12);
   EXPECT_NEAR(wrap(-0.3), -0.3, 1e-15);
   EXPECT_NEAR(wrap(2.0 * kPi), 0.0, 1e-15);
+}
+
+TEST(Wrap, AnAngleAlreadyInRangeIsReturnedAsRemainderWouldReturnIt) {
+  // wrap() skips remainder() for (-pi, pi]; the results must not change by a bit.
+  const auto by_remainder = [](double a) {
+    double r = std::remainder(a, 2.0 * kPi);
+    if (r <= -kPi) r += 2.0 * kPi;
+    return r;
+  };
+  std::mt19937_64 rng(13);
+  std::uniform_real_distribution<double> u(-4.0 * kPi, 4.0 * kPi);
+  for (int i = 0; i < 100000; ++i) {
+    const double a = u(rng);
+    ASSERT_EQ(wrap(a), by_remainder(a)) << "a = " << a;
+  }
+  for (const double a : {kPi, -kPi, std::nextafter(kPi, 0.0), std::nextafter(-kPi, 0.0), std::nextafter(kPi, 4.0),
+                         std::nextafter(-kPi, -4.0), 0.0, -0.0, 1e-300, -1e-300}) {
+    EXPECT_EQ(wrap(a), by_remainder(a)) << "a = " << a;
+    EXPECT_EQ(std::signbit(wrap(a)), std::signbit(by_remainder(a))) << "a = " << a;
+  }
 }
 
 }  // namespace
