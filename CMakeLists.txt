@@ -27,6 +27,10 @@ find_package(Python3 REQUIRED COMPONENTS Interpreter)
 # AES-128-CMAC of authenticated frames (drivers/mac_nettle.cc): Debian's nettle-dev.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(NETTLE REQUIRED IMPORTED_TARGET nettle)
+# Command lines (rtos_shim/command_line.h) and JSON of every tool: Debian's
+# libcli11-dev and nlohmann-json3-dev, both header-only.
+find_package(CLI11 2.1 REQUIRED CONFIG)
+find_package(nlohmann_json 3.9 REQUIRED CONFIG)
 
 # Warnings as errors for the project's own code only (an interface target each
 # project target links privately, so third-party headers are not judged).

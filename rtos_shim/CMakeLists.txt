@@ -20,3 +20,18 @@ target_link_libraries(cutbox_rtos_shim PUBLIC cutbox_drivers PRIVATE cutbox_warn
 # host_tools for --params (init only; the loop never touches it).
 add_executable(cutbox cutbox_main.cc)
 target_link_libraries(cutbox PRIVATE cutbox_rtos_shim cutbox_params_host cutbox_warnings)
+
+# The command-line conventions of the daemon and every host tool (CLI11), and the
+# commit --version names: rtos_shim/version.cmake rewrites version_generated.cc
+# at each build only when the commit changed.
+set(CUTBOX_GIT_COMMIT "" CACHE STRING "The commit --version names (empty: git describe of the source tree)")
+set(cutbox_version_cc ${CMAKE_CURRENT_BINARY_DIR}/version_generated.cc)
+add_custom_target(cutbox_version
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT=${cutbox_version_cc}
+          -DCOMMIT=${CUTBOX_GIT_COMMIT} -P ${CMAKE_CURRENT_SOURCE_DIR}/version.cmake
+  BYPRODUCTS ${cutbox_version_cc}
+  VERBATIM)
+add_library(cutbox_cli STATIC command_line.cc ${cutbox_version_cc})
+add_dependencies(cutbox_cli cutbox_version)
+target_include_directories(cutbox_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cutbox_cli PUBLIC cutbox_firmware CLI11::CLI11 PRIVATE cutbox_warnings)

@@ -31,6 +31,9 @@ cutbox_gtest(param_source_test unit unit/param_source_test.cc)
 target_link_libraries(param_source_test PRIVATE cutbox_params_host)
 endif()
 
+cutbox_gtest(command_line_test unit unit/command_line_test.cc)
+target_link_libraries(command_line_test PRIVATE cutbox_cli)
+
 cutbox_gtest(plant_test unit unit/plant_test.cc)
 target_link_libraries(plant_test PRIVATE cutbox_plant)
 
