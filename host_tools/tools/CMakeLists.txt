@@ -1,0 +1,83 @@
+# The command-line tools. Every one follows rtos_shim/command_line.h (CLI11:
+# --help, --version, usage errors exit 2) and writes JSON with nlohmann-json.
+function(cutbox_tool name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE cutbox_cli nlohmann_json::nlohmann_json cutbox_warnings)
+endfunction()
+
+# Worst-case bus load of the frame set (cutbox-busload, the fault matrix).
+add_library(cutbox_bus_load STATIC bus_load.cc)
+target_include_directories(cutbox_bus_load PUBLIC ${CUTBOX_HOST_TOOLS_DIR})
+target_link_libraries(cutbox_bus_load PUBLIC cutbox_firmware PRIVATE cutbox_warnings)
+
+# What the bus tools share: the parameter source they run on, the protocol's
+# value names, the simulators' scene, the node watchdog rule (tool_support.h).
+add_library(cutbox_bus_tools STATIC tool_support.cc)
+target_include_directories(cutbox_bus_tools PUBLIC ${CUTBOX_HOST_TOOLS_DIR})
+target_link_libraries(cutbox_bus_tools PUBLIC cutbox_sim cutbox_params_host cutbox_drivers cutbox_rtos_shim
+                      PRIVATE cutbox_warnings)
+
+# The laws on CSV, the closed-loop demo, the image and key tools, the protocol tools.
+cutbox_tool(cutbox-law cutbox_law.cc)
+target_link_libraries(cutbox-law PRIVATE cutbox_firmware cutbox_params_host)
+cutbox_tool(cutbox-demo cutbox_demo.cc)
+target_link_libraries(cutbox-demo PRIVATE cutbox_sim cutbox_params_host cutbox_drivers)
+cutbox_tool(cutbox-param cutbox_param.cc)
+target_link_libraries(cutbox-param PRIVATE cutbox_params_host cutbox_drivers cutbox_firmware)
+cutbox_tool(cutbox-keys cutbox_keys.cc)
+target_link_libraries(cutbox-keys PRIVATE cutbox_drivers)
+cutbox_tool(cutbox-dbc cutbox_dbc.cc)
+target_link_libraries(cutbox-dbc PRIVATE cutbox_firmware)
+cutbox_tool(cutbox-frames cutbox_frames.cc)
+target_link_libraries(cutbox-frames PRIVATE cutbox_firmware)
+cutbox_tool(cutbox-busload cutbox_busload.cc)
+target_link_libraries(cutbox-busload PRIVATE cutbox_bus_load cutbox_params_host)
+
+# The images the build produces from config/ under <build>/config: default.cbp
+# from params.toml, the emulator profile and the expert example (docs/param_image.md).
+set(CUTBOX_IMAGE_DIR ${CMAKE_BINARY_DIR}/config)
+set(cutbox_image_files)
+foreach(entry "default=config/params.toml" "emulator=config/profiles/emulator.toml"
+              "expert=config/profiles/expert.toml")
+  string(REPLACE "=" ";" entry_parts "${entry}")
+  list(GET entry_parts 0 image_name)
+  list(GET entry_parts 1 image_source)
+  set(image_file ${CUTBOX_IMAGE_DIR}/${image_name}.cbp)
+  add_custom_command(
+    OUTPUT ${image_file}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${CUTBOX_IMAGE_DIR}
+    COMMAND cutbox-param compile ${PROJECT_SOURCE_DIR}/${image_source} -o ${image_file}
+    DEPENDS cutbox-param ${PROJECT_SOURCE_DIR}/${image_source}
+    COMMENT "Compiling the parameter image ${image_name}.cbp from ${image_source}"
+    VERBATIM)
+  list(APPEND cutbox_image_files ${image_file})
+endforeach()
+add_custom_target(cutbox_images ALL DEPENDS ${cutbox_image_files})
+
+# The bus tools on SocketCAN: device simulators, operator console, recorder,
+# conformance of a device node.
+foreach(tool sim console record conformance)
+  cutbox_tool(cutbox-${tool} cutbox_${tool}.cc)
+  target_link_libraries(cutbox-${tool} PRIVATE cutbox_bus_tools)
+endforeach()
+
+# The fault-injection matrix in simulated time (docs/fault_matrix.md with --markdown).
+cutbox_tool(cutbox-faults cutbox_faultmatrix.cc)
+target_link_libraries(cutbox-faults PRIVATE cutbox_bus_tools cutbox_sim cutbox_rtos_shim cutbox_drivers cutbox_bus_load)
+target_compile_definitions(cutbox-faults PRIVATE CUTBOX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Hours of simulated operation through Box::step() with both device nodes; counts
+# its allocations after start-up (support/alloc_counter.h) unless sanitized.
+cutbox_tool(cutbox-soak cutbox_soak.cc)
+target_link_libraries(cutbox-soak PRIVATE cutbox_sim)
+if(NOT CUTBOX_SANITIZE)
+  target_link_libraries(cutbox-soak PRIVATE cutbox_alloc_counter)
+  target_compile_definitions(cutbox-soak PRIVATE CUTBOX_SOAK_COUNT_ALLOCS EIGEN_RUNTIME_NO_MALLOC)
+endif()
+
+# The simulated experiment: one trial in process, and the replay of its log.
+cutbox_tool(cutbox-trial cutbox_trial.cc trial_files.cc)
+target_compile_definitions(cutbox-trial PRIVATE CUTBOX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(cutbox-trial PRIVATE cutbox_study cutbox_bus_tools)
+cutbox_tool(cutbox-replay cutbox_replay.cc)
+target_link_libraries(cutbox-replay PRIVATE cutbox_study cutbox_bus_tools)
