@@ -5,6 +5,7 @@ Usage:
   gen_params.py --schema config/params.toml \
                 --header OUT/cutbox/params_generated.h \
                 --source OUT/params_generated.cc
+  gen_params.py --help | --version
 
 Contract:
   * The schema is checked completely before anything is written. Every problem is
@@ -28,6 +29,7 @@ import re
 import sys
 import tempfile
 import tomllib
+import zlib
 from dataclasses import dataclass
 from typing import Any
 
@@ -115,25 +117,9 @@ class Schema:
 # ---------------------------------------------------------------- CRC-32
 
 
-def _make_crc_table() -> list[int]:
-    table = []
-    for n in range(256):
-        c = n
-        for _ in range(8):
-            c = (c >> 1) ^ 0xEDB88320 if c & 1 else c >> 1
-        table.append(c)
-    return table
-
-
-_CRC_TABLE = _make_crc_table()
-
-
 def crc32(data: bytes) -> int:
-    """CRC-32/ISO-HDLC (zlib's crc32): reflected, poly 0x04C11DB7, init and xorout 0xFFFFFFFF."""
-    c = 0xFFFFFFFF
-    for b in data:
-        c = _CRC_TABLE[(c ^ b) & 0xFF] ^ (c >> 8)
-    return c ^ 0xFFFFFFFF
+    """CRC-32/ISO-HDLC: reflected, poly 0x04C11DB7, init and xorout 0xFFFFFFFF (zlib's crc32; check 0xCBF43926)."""
+    return zlib.crc32(data) & 0xFFFFFFFF
 
 
 def canonical_field(f: Field) -> str:
@@ -907,7 +893,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--schema", required=True, help="path of params.toml")
     parser.add_argument("--header", required=True, help="output header, e.g. OUT/cutbox/params_generated.h")
     parser.add_argument("--source", required=True, help="output source, e.g. OUT/params_generated.cc")
-    args = parser.parse_args(argv)  # exits 2 on a usage error
+    # --version as every cutbox tool prints it (host_tools/support/cutbox_version.py).
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.realpath(__file__))), "support"))
+    import cutbox_version  # pylint: disable=import-outside-toplevel
+
+    cutbox_version.add_version_argument(parser)
+    args = parser.parse_args(argv)  # --help, --version: exit 0; a usage error: exit 2
 
     try:
         schema = load_schema(args.schema)

@@ -1,14 +1,24 @@
-"""--version for cutbox's Python tools, saying what the C++ tools' --version says
+#!/usr/bin/python3
+"""--version for cutbox's Python and bash tools, saying what the C++ tools' --version says
 (rtos_shim/command_line.h): "<tool> <git commit> (parameter schema 0x<hash> v<N>)".
 
-The commit is `git describe --always --dirty --abbrev=12` of the repository the
-tool runs from ("unknown" outside a work tree, or $CUTBOX_GIT_COMMIT when set);
-the schema hash is computed from config/params.toml the way the build computes
-kParamSchemaHash (host_tools/params/gen_params.py). Both are computed only when
---version is asked for, so a tool's start-up does not pay for them.
+The commit is what `git describe --always --dirty --abbrev=12` says of the
+repository the tool runs from (rtos_shim/version.cmake), found without writing
+the index (the dirty check is `git status` with GIT_OPTIONAL_LOCKS=0; describe
+--dirty would refresh and rewrite it): "unknown" outside a work tree, or
+$CUTBOX_GIT_COMMIT when set (as the build's COMMIT). The schema hash is
+computed from config/params.toml the way the build computes kParamSchemaHash
+(host_tools/params/gen_params.py). Both are computed only when --version is
+asked for, so a tool's start-up does not pay for them.
+
+From Python, with this directory on sys.path (relative to the tool's realpath):
 
     import cutbox_version
     cutbox_version.add_version_argument(parser)
+
+From bash (the line on stdout, exit 0):
+
+    /usr/bin/python3 host_tools/support/cutbox_version.py PROG
 """
 
 import argparse
@@ -19,16 +29,27 @@ import sys
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__))))
 
 
+def _git(repo: str, *args: str) -> str | None:
+    """stdout of `git -C repo ARGS` stripped, or None when git fails or is missing."""
+    env = dict(os.environ, GIT_OPTIONAL_LOCKS="0")
+    try:
+        r = subprocess.run(["git", "-C", repo, *args], capture_output=True, text=True, timeout=10,
+                           check=False, env=env, stdin=subprocess.DEVNULL)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return r.stdout.strip() if r.returncode == 0 else None
+
+
 def git_commit(repo: str = REPO) -> str:
     env = os.environ.get("CUTBOX_GIT_COMMIT")
     if env:
         return env
-    try:
-        r = subprocess.run(["git", "-C", repo, "describe", "--always", "--dirty", "--abbrev=12"],
-                           capture_output=True, text=True, timeout=10, check=False)
-    except (OSError, subprocess.SubprocessError):
+    commit = _git(repo, "describe", "--always", "--abbrev=12")
+    if not commit:
         return "unknown"
-    return r.stdout.strip() if r.returncode == 0 and r.stdout.strip() else "unknown"
+    # Tracked files changed against HEAD (staged or not), as describe --dirty counts them.
+    status = _git(repo, "status", "--porcelain", "--untracked-files=no")
+    return commit + "-dirty" if status else commit
 
 
 def schema_text(repo: str = REPO) -> str:
@@ -60,3 +81,19 @@ class _VersionAction(argparse.Action):
 
 def add_version_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--version", action=_VersionAction)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="cutbox_version.py",
+        description="Print the --version line of the tool PROG: "
+                    "\"PROG <git commit> (parameter schema 0x<hash> v<N>)\" (for the bash tools).")
+    ap.add_argument("tool", metavar="PROG", help="the tool's name, as its usage names it")
+    add_version_argument(ap)
+    a = ap.parse_args(argv)
+    print(version_text(a.tool))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

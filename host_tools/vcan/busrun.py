@@ -43,6 +43,10 @@ sys.path.insert(0, os.path.join(REPO, "host_tools", "analysis"))
 
 from cutbox_analysis import canlog  # noqa: E402
 
+# --version as every cutbox tool prints it (host_tools/support/cutbox_version.py).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.realpath(__file__))), "support"))
+import cutbox_version  # noqa: E402
+
 IDS = {
     "MASTER_CMD": 0x100,
     "SLAVE_CMD": 0x101,
@@ -263,12 +267,13 @@ def fmt(v, spec=".2f"):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description="report of a box run from its candump -L log")
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("log")
     ap.add_argument("--dbc", default=os.path.join(REPO, "config", "cutbox.dbc"))
     ap.add_argument("--period-us", type=int, default=None, help="the box period, for the nominal rates")
     ap.add_argument("--json", default=None, help="write every number as JSON")
     ap.add_argument("--quiet", action="store_true", help="no table (with --json)")
+    cutbox_version.add_version_argument(ap)
     a = ap.parse_args(argv)
     try:
         run = Run(a.log, a.dbc)

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job on the bus (issue 3). Runs INSIDE the vcan harness:
 #
-#   host_tools/with-vcan -- host_tools/vcan/main-job.sh [--shape line|bend] [--out DIR]
+#   host_tools/with-vcan -- host_tools/vcan/main-job.sh [--shape hold|line|bend|slant] [--out DIR]
+#   host_tools/vcan/main-job.sh --help | --version      (no harness needed)
 #
 # 1. flashes the image for the route into a fresh A/B store (emulator.cbp under
 #    user-mode-linux, default.cbp on native vcan: CUTBOX_VCAN_ROUTE);
@@ -24,15 +25,44 @@ set -uo pipefail
 BUS_NAME=main-job
 . "$(dirname "$0")/buslib.sh"
 
+prog=main-job.sh
+usage_lines="usage: main-job.sh [--shape hold|line|bend|slant] [--out DIR]"
+# The command-line conventions of every cutbox tool (rtos_shim/command_line.h),
+# judged before anything needs the harness: --help: the usage and the comment
+# above on stdout, exit 0; --version: the commit and the parameter schema,
+# exit 0; a usage error: what is wrong and the usage on stderr, exit 2.
+show_help() {
+  echo "$usage_lines"
+  echo
+  echo "Options (--opt value or --opt=value):"
+  echo "  --shape S  the master's operator shape, cutbox-sim --shape: hold, line (default), bend or slant"
+  echo "  --out DIR  parent of the run directory (default \$CUTBOX_BUILD_DIR/main-job, build/release/main-job)"
+  echo "  -h, --help this help; --version: the version (git commit, parameter schema)"
+  echo
+  sed -n '2,/^set -/{/^#/{s/^# \{0,1\}//;p}}' "${BASH_SOURCE[0]}"
+  exit 0
+}
+show_version() { exec /usr/bin/python3 "$(dirname "$0")/../support/cutbox_version.py" "$prog"; }
+usage_error() { printf "%s: %s\n%s\nTry '%s --help'.\n" "$prog" "$1" "$usage_lines" "$prog" >&2; exit 2; }
+
 shape=line  # slant: T mode cuts sideways into the clay and faults OUTPUT_LIMIT (see the closing note of 2026-12-13)
 out=""
 while [[ $# -gt 0 ]]; do
   case $1 in
-    --shape) shape=${2:?--shape needs a value}; shift 2 ;;
-    --out) out=${2:?--out needs a directory}; shift 2 ;;
-    *) echo "usage: main-job.sh [--shape hold|line|bend|slant] [--out DIR]" >&2; exit 2 ;;
+    --shape) [[ $# -ge 2 ]] || usage_error "--shape needs a value"; shape=$2; shift 2 ;;
+    --shape=*) shape=${1#*=}; shift ;;
+    --out) [[ $# -ge 2 && -n $2 ]] || usage_error "--out needs a directory"; out=$2; shift 2 ;;
+    --out=*) out=${1#*=}; [[ -n $out ]] || usage_error "--out needs a directory"; shift ;;
+    -h | --help) show_help ;;
+    --version) show_version ;;
+    -*) usage_error "unknown option '$1'" ;;
+    *) usage_error "unexpected argument '$1'" ;;
   esac
 done
+case $shape in
+  hold | line | bend | slant) ;;
+  *) usage_error "--shape wants hold, line, bend or slant, got '$shape'" ;;
+esac
 bus_init "${out:-${CUTBOX_BUILD_DIR:-$(cd "$(dirname "$0")/../.." && pwd)/build/release}/main-job}"
 trap bus_stop_all EXIT
 t_start=$(date +%s.%N)

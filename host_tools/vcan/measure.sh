@@ -2,12 +2,42 @@
 # Measures what the vcan harness route costs: harness start-to-exit time, the
 # cost of a system call, periodic-loop latency (own loop and cyclictest), CAN FD
 # over raw sockets, and whether UBSan and ASan binaries run there. Figures go
-# into docs/vcan.md. Usage: host_tools/vcan/measure.sh [--route auto|native|uml]
+# into docs/vcan.md. Options go to host_tools/with-vcan: --route auto|native|uml,
+# --timeout SECONDS, --verbose (also --help, --version).
 # Needs gcc; uses cyclictest (Debian rt-tests) when installed.
 set -uo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 W=$here/../with-vcan
-route_args=("$@")
+prog=measure.sh
+usage_lines="usage: measure.sh [--route auto|native|uml] [--timeout SECONDS] [--verbose]"
+# The command-line conventions of every cutbox tool (rtos_shim/command_line.h):
+# --help: the usage and the comment above on stdout, exit 0; --version: the
+# commit and the parameter schema, exit 0; a usage error: what is wrong and the
+# usage on stderr, exit 2.
+show_help() { echo "$usage_lines"; echo; sed -n '2,/^set -/{/^#/{s/^# \{0,1\}//;p}}' "${BASH_SOURCE[0]}"; exit 0; }
+show_version() { exec /usr/bin/python3 "$here/../support/cutbox_version.py" "$prog"; }
+usage_error() { printf "%s: %s\n%s\nTry '%s --help'.\n" "$prog" "$1" "$usage_lines" "$prog" >&2; exit 2; }
+route_args=()
+while [ $# -gt 0 ]; do
+  case $1 in
+    --route | --timeout) [ $# -ge 2 ] || usage_error "$1 needs a value"; route_args+=("$1=$2"); shift 2 ;;
+    --route=* | --timeout=* | -v | --verbose) route_args+=("$1"); shift ;;
+    -h | --help) show_help ;;
+    --version) show_version ;;
+    -*) usage_error "unknown option '$1'" ;;
+    *) usage_error "unexpected argument '$1'" ;;
+  esac
+done
+for a in "${route_args[@]}"; do
+  case $a in
+    --route=*)
+      case ${a#*=} in auto | native | uml) ;; *) usage_error "--route wants auto, native or uml, got '${a#*=}'" ;; esac ;;
+    --timeout=*)
+      case ${a#*=} in
+        '' | *[!0-9]* | 0) usage_error "--timeout wants a positive whole number of seconds, got '${a#*=}'" ;;
+      esac ;;
+  esac
+done
 b=$(mktemp -d /tmp/vcan-measure.XXXXXX)
 trap 'rm -rf "$b"' EXIT
 cc=${CC:-gcc}

@@ -17,6 +17,10 @@ import struct
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+# --version as every cutbox tool prints it (host_tools/support/cutbox_version.py).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__)))),
+                                "host_tools", "support"))
+import cutbox_version  # noqa: E402
 
 
 def write(out, target, name, data):
@@ -339,9 +343,10 @@ def bench_seeds(out):
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--image", help="a compiled default parameter image (.cbp)")
-    ap.add_argument("--out", default=os.path.join(HERE, "corpus"))
+    ap.add_argument("--out", default=os.path.join(HERE, "corpus"), help="corpus directory (default: %(default)s)")
+    cutbox_version.add_version_argument(ap)
     a = ap.parse_args()
     frame_seeds(a.out)
     box_seeds(a.out)

@@ -29,6 +29,16 @@ import sys
 
 import numpy as np
 
+# --version as every cutbox tool prints it (host_tools/support/cutbox_version.py);
+# a copy outside the repository (cutbox-study runs a snapshot of the trial
+# binary) cannot find it and says "unknown", as cutbox_version does without git.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__)))),
+                                "host_tools", "support"))
+try:
+    import cutbox_version  # noqa: E402
+except ImportError:
+    cutbox_version = None
+
 DEFAULT_MODELS = [("clay.k_lat", 200.0, "N/m", 1), ("op.gain", 1.0, "1", 1), ("master.mass", 1.2, "kg", 0)]
 SHAPES = {
     "L": [(0.0, 0.0), (0.15, 0.0)],
@@ -103,7 +113,8 @@ def resample(poly, step):
 
 
 def main(argv):
-    ap = argparse.ArgumentParser(prog="fake-trial")
+    ap = argparse.ArgumentParser(prog="fake-trial", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--mode")
     ap.add_argument("--shape")
     ap.add_argument("--subject", type=int)
@@ -116,15 +127,23 @@ def main(argv):
     ap.add_argument("--no-metrics", action="store_true")
     ap.add_argument("--quiet", action="store_true")
     ap.add_argument("--list-models", action="store_true")
+    if cutbox_version is not None:
+        cutbox_version.add_version_argument(ap)
+    else:
+        ap.add_argument("--version", action="version", version="%(prog)s unknown (parameter schema unknown)",
+                        help="print the version (git commit, parameter schema) and exit")
     a = ap.parse_args(argv)
     ms = models(a.models)
     if a.list_models:
         for k, v, u, s in ms:
             print(f"{k} {v:g} {u} {s}")
         return 0
-    if a.mode not in MODE_ERR or a.out is None or a.subject is None:
-        print("fake-trial: bad arguments", file=sys.stderr)
-        return 2
+    # Usage errors after parsing, as cutbox-trial reports them (the message and the usage on stderr, exit 2).
+    if a.mode not in MODE_ERR:
+        ap.error("--mode is required" if a.mode is None else f"--mode {a.mode}: expected T, U or C")
+    for flag, v in (("--shape", a.shape), ("--subject", a.subject), ("--out", a.out)):
+        if v is None:
+            ap.error(f"{flag} is required")
     const = {m[0]: m[1] for m in ms}
     flags = {}
     for s in a.set:
@@ -134,8 +153,7 @@ def main(argv):
         elif k in const:
             const[k] = float(v)
         else:
-            print(f"fake-trial: unknown model constant {k}", file=sys.stderr)
-            return 2
+            ap.error(f"--set {s}: unknown model constant {k}")
     me = f"{a.subject}/{a.mode}/{os.path.splitext(os.path.basename(a.shape))[0]}"
     if flags.get("fake.crash") == me:
         print("fake-trial: crash injected", file=sys.stderr)

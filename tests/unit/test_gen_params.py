@@ -6,7 +6,7 @@
 
 Checks that the generator carries every key, range and default of the real schema
 into the generated source, that kParamSchemaHash is the CRC-32 of the documented
-canonical text (recomputed here with zlib, independently of the generator's CRC),
+canonical text (recomputed here with zlib; the generator's crc32 checked against a bitwise CRC),
 that each kind of malformed schema is refused with exit code 1 and a message naming
 the key, and that outputs are rewritten only when they change.
 """
@@ -326,16 +326,51 @@ class SchemaHashCoversTest(GeneratorTestCase):
         self.assertEqual(len({plain, named, renamed}), 3)
 
 
+def reference_crc32(data: bytes) -> int:
+    """CRC-32/ISO-HDLC bit by bit (reflected poly 0xEDB88320, init and xorout 0xFFFFFFFF), independent of zlib."""
+    c = 0xFFFFFFFF
+    for b in data:
+        c ^= b
+        for _ in range(8):
+            c = (c >> 1) ^ 0xEDB88320 if c & 1 else c >> 1
+    return c ^ 0xFFFFFFFF
+
+
+def build_header() -> str | None:
+    """The build's generated header: $CUTBOX_BUILD_DIR's, else build/release's of this repository, if there."""
+    for build in (os.environ.get("CUTBOX_BUILD_DIR"), os.path.join(REPO, "build", "release")):
+        if build:
+            path = os.path.join(build, "generated", "cutbox", "params_generated.h")
+            if os.path.isfile(path):
+                return path
+    return None
+
+
 class Crc32Test(unittest.TestCase):
+    """The generator's crc32 is zlib's; these pin it to the CRC the schema hash always was."""
+
     def test_check_value(self):
         gen = load_generator_module()
         self.assertEqual(gen.crc32(b"123456789"), 0xCBF43926)
         self.assertEqual(gen.crc32(b""), 0)
 
-    def test_matches_zlib(self):
+    def test_matches_a_bitwise_crc(self):
         gen = load_generator_module()
-        for data in (b"a", b"loop.period_us:u32:us\n", bytes(range(256)) * 3, "é\n".encode()):
-            self.assertEqual(gen.crc32(data), zlib.crc32(data) & 0xFFFFFFFF)
+        canonical = gen.canonical_text(gen.load_schema(SCHEMA)).encode("utf-8")
+        for data in (b"a", b"loop.period_us:u32:us\n", bytes(range(256)) * 3, "\u00e9\n".encode(), canonical):
+            self.assertEqual(gen.crc32(data), reference_crc32(data))
+
+    def test_schema_hash_is_the_builds(self):
+        """kParamSchemaHash of config/params.toml as the build generated it (0x183DC9EB when zlib came in)."""
+        header = build_header()
+        if header is None:
+            self.skipTest("no build header (set CUTBOX_BUILD_DIR)")
+        with open(header, encoding="utf-8") as fh:
+            m = re.search(r"kParamSchemaHash = 0x([0-9A-F]{8})u;", fh.read())
+        self.assertIsNotNone(m, header)
+        gen = load_generator_module()
+        self.assertEqual(f"{gen.schema_hash(gen.load_schema(SCHEMA)):08X}", m.group(1),
+                         f"{header} is stale or the hash changed")
 
 
 class BrokenSchemaTest(GeneratorTestCase):
@@ -509,6 +544,28 @@ class UsageTest(unittest.TestCase):
     def test_unknown_argument_exit_2(self):
         result = subprocess.run([PYTHON, GENERATOR, "--bogus"], capture_output=True, text=True, check=False)
         self.assertEqual(result.returncode, 2)
+        self.assertIn("usage:", result.stderr)
+        with tempfile.TemporaryDirectory(prefix="gen_params_test.") as tmp:
+            header, source = os.path.join(tmp, "params_generated.h"), os.path.join(tmp, "params_generated.cc")
+            result = subprocess.run([PYTHON, GENERATOR, "--schema", SCHEMA, "--header", header, "--source", source,
+                                     "--bogus"], capture_output=True, text=True, check=False)
+            self.assertEqual(result.returncode, 2)
+            self.assertIn("usage:", result.stderr)
+            self.assertIn("--bogus", result.stderr)
+            self.assertEqual(result.stdout, "")
+            self.assertFalse(os.path.exists(header) or os.path.exists(source))
+
+    def test_help_and_version_exit_0(self):
+        result = subprocess.run([PYTHON, GENERATOR, "--help"], capture_output=True, text=True, check=False)
+        self.assertEqual(result.returncode, 0)
+        self.assertTrue(result.stdout.startswith("usage: gen_params.py"), result.stdout)
+        self.assertIn("--version", result.stdout)
+        gen = load_generator_module()
+        schema = gen.load_schema(SCHEMA)
+        result = subprocess.run([PYTHON, GENERATOR, "--version"], capture_output=True, text=True, check=False)
+        self.assertEqual(result.returncode, 0, result.stderr)
+        self.assertRegex(result.stdout, r"^gen_params\.py \S+ \(parameter schema 0x"
+                         + f"{gen.schema_hash(schema):08X} v{schema.version}" + r"\)\n$")
 
 
 if __name__ == "__main__":

@@ -39,6 +39,11 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import busrun  # noqa: E402
 import v2frames as v2  # noqa: E402
 
+# --version as every cutbox tool prints it (host_tools/support/cutbox_version.py).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__)))),
+                                "host_tools", "support"))
+import cutbox_version  # noqa: E402
+
 failures = []
 NAME = "bus_check"
 
@@ -519,7 +524,7 @@ def cmd_handshake(a) -> None:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("what", choices=("engage", "watchdog", "badframes", "handshake"))
     ap.add_argument("log")
     ap.add_argument("--dbc", default=os.path.join(REPO, "config", "cutbox.dbc"))
@@ -530,6 +535,7 @@ def main() -> int:
     ap.add_argument("--events", default=None)
     ap.add_argument("--replayed", default=None)
     ap.add_argument("--replayed-other", default=None)
+    cutbox_version.add_version_argument(ap)
     a = ap.parse_args()
     global NAME
     NAME = f"bus_check {a.what}"

@@ -31,7 +31,9 @@ Writes "steps" (JSON list), "burst", "burst_n", "garbage_n", "alive_after_garbag
 into EVENTS_FILE for bus_check.py badframes.
 """
 
+import argparse
 import json
+import os
 import random
 import subprocess
 import sys
@@ -39,7 +41,19 @@ import time
 
 import v2frames as v2
 
-BIN, STATE, EVENTS, PERIOD_US = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+# --version as every cutbox tool prints it (host_tools/support/cutbox_version.py).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__)))),
+                                "host_tools", "support"))
+import cutbox_version  # noqa: E402
+
+_ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+_ap.add_argument("bin_dir", metavar="BIN_DIR", help="where cutbox-console is")
+_ap.add_argument("state_file", metavar="STATE_FILE", help="cutbox-console's --state-file")
+_ap.add_argument("events_file", metavar="EVENTS_FILE", help="appended: what bus_check.py badframes reads")
+_ap.add_argument("period_us", metavar="PERIOD_US", type=int, help="the box's loop.period_us")
+cutbox_version.add_version_argument(_ap)
+_args = _ap.parse_args()
+BIN, STATE, EVENTS, PERIOD_US = _args.bin_dir, _args.state_file, _args.events_file, _args.period_us
 CODEC = v2.Codec()
 MASTER_STATE, SLAVE_STATE, OPERATOR = 0x110, 0x111, 0x120
 DATA_ID = {MASTER_STATE: 0xCB02, SLAVE_STATE: 0xCB03}

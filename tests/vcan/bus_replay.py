@@ -56,6 +56,11 @@ import time
 
 import v2frames as v2
 
+# --version as every cutbox tool prints it (host_tools/support/cutbox_version.py).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__)))),
+                                "host_tools", "support"))
+import cutbox_version  # noqa: E402
+
 R = v2.Report("bus_replay")
 CODEC = v2.Codec()
 ID = {n: CODEC.can_id(n) for n in ("MASTER_CMD", "SLAVE_CMD", "MASTER_STATE", "SLAVE_STATE", "OPERATOR_CMD",
@@ -439,7 +444,7 @@ def chain(box: Box):
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("phase", choices=("idle", "active", "flood", "chain"))
     ap.add_argument("bin_dir")
     ap.add_argument("run_dir")
@@ -447,6 +452,7 @@ def main() -> int:
     ap.add_argument("--timeout-ms", type=int, default=0)
     ap.add_argument("--master-pid", type=int, default=0)
     ap.add_argument("--slave-pid", type=int, default=0)
+    cutbox_version.add_version_argument(ap)
     a = ap.parse_args()
     global R
     R = v2.Report(f"bus_replay {a.phase}")

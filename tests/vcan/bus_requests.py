@@ -59,6 +59,11 @@ import time
 
 import v2frames as v2
 
+# --version as every cutbox tool prints it (host_tools/support/cutbox_version.py).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__)))),
+                                "host_tools", "support"))
+import cutbox_version  # noqa: E402
+
 R = v2.Report("bus_requests")
 CODEC = v2.Codec()
 ID_OP = CODEC.can_id("OPERATOR_CMD")
@@ -567,13 +572,14 @@ def after_restart(box: Box):
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("phase", choices=("session", "auth", "restart"))
     ap.add_argument("bin_dir")
     ap.add_argument("run_dir")
     ap.add_argument("--period-us", type=int, required=True)
     ap.add_argument("--block-hold-ms", type=int, default=1000)
     ap.add_argument("--auth-window", type=int, default=100)  # e2e.window (frames)
+    cutbox_version.add_version_argument(ap)
     a = ap.parse_args()
     box = Box(a)
     t0 = time.monotonic()
