@@ -76,7 +76,7 @@ SlotView inspect_slot(const std::vector<std::uint8_t>& slot, std::vector<std::ui
     image->assign(slot.begin(), slot.begin() + static_cast<std::ptrdiff_t>(len));
   } else {
     v.sequence = 0;
-    v.reason = describe_param_subcode(v.verdict);
+    v.reason = describe_param_subcode(v.verdict).c_str();
   }
   return v;
 }
@@ -92,44 +92,6 @@ const char* store_slot_name(int slot) noexcept {
     default:
       return "-";
   }
-}
-
-std::string describe_param_subcode(std::uint16_t code) {
-  switch (code) {
-    case 0:
-      return "no error";
-    case sub::kParamImageMissing:
-      return "no parameter image";
-    case sub::kParamImageCrc:
-      return "CRC-32/ISO-HDLC mismatch (corrupt image)";
-    case sub::kParamImageVersion:
-      return "image format version not supported by this build";
-    case sub::kParamImageSchema:
-      return "image built for another parameter schema (schema hash or version differs)";
-    case sub::kParamImageLength:
-      return "image length inconsistent (truncated, padded or wrong payload size)";
-    case sub::kParamImageMagic:
-      return "not a cutbox parameter image (bad magic)";
-    case sub::kParamImageBadBool:
-      return "a bool field holds a byte other than 0 or 1";
-    case sub::kParamStoreUnreadable:
-      return "parameter store unreadable";
-    case sub::kParamTarget:
-      return "an emulator image, and the daemon does not run with --emulator";
-    default:
-      break;
-  }
-  const unsigned index = code & 0x0FFFu;
-  if ((code & 0xF000u) == 0x1000u && index < kParamCount) {
-    return std::string(kParamInfo[index].key) + " out of range";
-  }
-  if ((code & 0xF000u) == 0x2000u && index < kParamRuleCount) {
-    return std::string("rule ") + kParamRules[index].id + " violated";
-  }
-  if ((code & 0xF000u) == sub::kParamEnvelope && index < kParamCount) {
-    return std::string(kParamInfo[index].key) + " outside the safety envelope (cell image)";
-  }
-  return "unknown PARAM_INVALID sub-code " + hex4(code);
 }
 
 // ---------------------------------------------------------------- FileBlockDevice
@@ -279,88 +241,6 @@ bool FileBlockDevice::sync() {
   return true;
 }
 
-// ---------------------------------------------------------------- MemBlockDevice
-
-MemBlockDevice::MemBlockDevice(std::vector<std::uint8_t> content)
-    : durable_(std::move(content)), current_(durable_) {}
-
-void MemBlockDevice::cut_after_bytes(std::size_t bytes) noexcept { budget_ = bytes; }
-
-void MemBlockDevice::cut_at_sync(int n) noexcept { sync_cut_ = syncs_ + n; }
-
-bool MemBlockDevice::read(std::uint64_t offset, std::uint8_t* out, std::size_t len) {
-  if (dead_) {
-    error_ = "power lost";
-    return false;
-  }
-  std::fill(out, out + len, kStoreErasedByte);
-  if (offset < current_.size()) {
-    const auto off = static_cast<std::size_t>(offset);
-    const std::size_t n = std::min(len, current_.size() - off);
-    std::memcpy(out, current_.data() + off, n);
-  }
-  return true;
-}
-
-bool MemBlockDevice::write(std::uint64_t offset, const std::uint8_t* data, std::size_t len) {
-  if (dead_) {
-    error_ = "power lost";
-    return false;
-  }
-  if (offset > current_.size() || len > current_.size() - offset) {
-    error_ = "write past the end of the device";
-    return false;
-  }
-  const std::size_t n = std::min(len, budget_);
-  const auto off = static_cast<std::size_t>(offset);
-  if (n > 0) {
-    std::memcpy(current_.data() + off, data, n);
-    for (std::size_t sector = off / kStoreSectorSize; sector <= (off + n - 1) / kStoreSectorSize; ++sector) {
-      if (std::find(pending_.begin(), pending_.end(), sector) == pending_.end()) {
-        pending_.push_back(sector);
-      }
-    }
-  }
-  budget_ -= n;
-  bytes_written_ += n;
-  if (n < len) {
-    dead_ = true;
-    error_ = "power lost during a write";
-    return false;
-  }
-  return true;
-}
-
-bool MemBlockDevice::sync() {
-  if (dead_ || syncs_ == sync_cut_) {
-    dead_ = true;
-    error_ = "power lost before the sync completed";
-    return false;
-  }
-  durable_ = current_;
-  pending_.clear();
-  ++syncs_;
-  return true;
-}
-
-std::vector<std::uint8_t> MemBlockDevice::after_cut(const std::vector<bool>& keep, std::size_t torn_index,
-                                                    std::size_t torn_bytes) const {
-  std::vector<std::uint8_t> out = durable_;
-  for (std::size_t k = 0; k < pending_.size() && k < keep.size(); ++k) {
-    if (!keep[k]) {
-      continue;
-    }
-    const std::size_t begin = pending_[k] * kStoreSectorSize;
-    std::size_t end = std::min(begin + kStoreSectorSize, out.size());
-    if (k == torn_index && torn_bytes < kStoreSectorSize) {
-      end = std::min(end, begin + torn_bytes);
-    }
-    std::copy(current_.begin() + static_cast<std::ptrdiff_t>(begin), current_.begin() + static_cast<std::ptrdiff_t>(end),
-              out.begin() + static_cast<std::ptrdiff_t>(begin));
-  }
-  return out;
-}
-
 // ---------------------------------------------------------------- store
 
 StoreView read_store(BlockDevice& dev) {
@@ -396,28 +276,41 @@ StoreView read_store(BlockDevice& dev) {
   // None boots: report the slot that got furthest (slot A on a tie).
   const std::size_t pick = progress(view.slots[1]) > progress(view.slots[0]) ? 1 : 0;
   view.verdict = view.slots[pick].verdict;
-  view.message = std::string("no valid image (slot A: ") + view.slots[0].reason + "; slot B: " +
-                 view.slots[1].reason + ")";
+  view.message =
+      std::string("no valid image (slot A: ") + view.slots[0].reason + "; slot B: " + view.slots[1].reason + ")";
   return view;
 }
 
-FlashResult flash_store(BlockDevice& dev, const std::uint8_t* image, std::size_t len) {
-  FlashResult r;
+namespace {
+
+// Why an image may not be flashed at all (it does not decode, fails validation
+// or does not fit a slot); empty when it may. The same text for a store file
+// that does not exist yet and one that does.
+std::string flash_refusal(const std::uint8_t* image, std::size_t len) {
   Params p = default_params();
   const std::uint16_t code = decode_param_image(image, len, &p, nullptr);
   if (code != 0) {
-    r.message = "refused: " + describe_param_subcode(code);
-    return r;
+    return std::string("refused: ") + describe_param_subcode(code).c_str();
   }
   const ParamErrors errors = validate(p);
   if (errors.count != 0) {
-    r.message = "refused: image fails validation (" + describe_param_subcode(param_error_subcode(errors)) +
-                (errors.count > 1 ? ", and " + std::to_string(errors.count - 1) + " more" : std::string()) + ")";
-    return r;
+    return std::string("refused: image fails validation (") +
+           describe_param_subcode(param_error_subcode(errors)).c_str() +
+           (errors.count > 1 ? ", and " + std::to_string(errors.count - 1) + " more" : std::string()) + ")";
   }
   if (len > kStoreSlotSize) {
-    r.message = "refused: image of " + std::to_string(len) + " bytes does not fit a slot of " +
-                std::to_string(kStoreSlotSize);
+    return "refused: image of " + std::to_string(len) + " bytes does not fit a slot of " +
+           std::to_string(kStoreSlotSize);
+  }
+  return {};
+}
+
+}  // namespace
+
+FlashResult flash_store(BlockDevice& dev, const std::uint8_t* image, std::size_t len) {
+  FlashResult r;
+  r.message = flash_refusal(image, len);
+  if (!r.message.empty()) {
     return r;
   }
   const StoreView before = read_store(dev);
@@ -428,7 +321,8 @@ FlashResult flash_store(BlockDevice& dev, const std::uint8_t* image, std::size_t
   r.previous_slot = before.active;
   r.previous_sequence = before.sequence;
   if (before.active >= 0 && before.sequence == UINT32_MAX) {
-    r.message = "refused: the store's sequence number is exhausted (slot " + std::string(store_slot_name(before.active)) +
+    r.message = "refused: the store's sequence number is exhausted (slot " +
+                std::string(store_slot_name(before.active)) +
                 " holds sequence 4294967295); erase the store to start again at 1";
     return r;
   }
@@ -451,7 +345,8 @@ FlashResult flash_store(BlockDevice& dev, const std::uint8_t* image, std::size_t
   std::copy(magic.begin(), magic.end(), slot.begin());
   const StoreView after = read_store(dev);
   if (after.active != target || after.sequence != sequence ||
-      !std::equal(after.image.begin(), after.image.end(), slot.begin(), slot.begin() + static_cast<std::ptrdiff_t>(len)) ||
+      !std::equal(after.image.begin(), after.image.end(), slot.begin(),
+                  slot.begin() + static_cast<std::ptrdiff_t>(len)) ||
       after.image.size() != len) {
     r.message = "flash of slot " + std::string(store_slot_name(target)) + " failed: read-back gives " + after.message;
     return r;
@@ -473,11 +368,9 @@ FlashResult flash_store_file(const std::string& path, const std::vector<std::uin
   std::unique_ptr<FileBlockDevice> dev = FileBlockDevice::open(path, true, &error, &missing);
   if (dev == nullptr && missing) {
     // Check the image before creating anything.
-    Params p = default_params();
-    const std::uint16_t code = decode_param_image(image.data(), image.size(), &p, nullptr);
-    if (code != 0 || validate(p).count != 0) {
-      MemBlockDevice scratch(std::vector<std::uint8_t>(kStoreSize, kStoreErasedByte));
-      return flash_store(scratch, image.data(), image.size());  // the same refusal text
+    r.message = flash_refusal(image.data(), image.size());
+    if (!r.message.empty()) {
+      return r;
     }
     if (!FileBlockDevice::create(path, &error)) {
       r.message = error;
@@ -510,15 +403,15 @@ BootParams load_boot_params(const std::string& store_path) {
   const StoreView view = read_store_file(store_path);
   if (view.verdict != 0) {
     bp.load_error = view.verdict;
-    bp.message = "parameters: " + store_path + ": " + view.message + " -> PARAM_INVALID " + hex4(view.verdict) +
-                 " (" + describe_param_subcode(view.verdict) + ")";
+    bp.message = "parameters: " + store_path + ": " + view.message + " -> PARAM_INVALID " + hex4(view.verdict) + " (" +
+                 describe_param_subcode(view.verdict).c_str() + ")";
     return bp;
   }
   Params p = default_params();
   const std::uint16_t code = decode_param_image(view.image.data(), view.image.size(), &p, &bp.sequence);
   if (code != 0) {
     bp.load_error = code;  // unreachable: read_store decoded the same bytes
-    bp.message = "parameters: " + store_path + ": " + describe_param_subcode(code);
+    bp.message = "parameters: " + store_path + ": " + describe_param_subcode(code).c_str();
     return bp;
   }
   bp.params = p;

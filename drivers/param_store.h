@@ -31,10 +31,11 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
-#include <utility>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "cutbox/param_image.h"  // describe_param_subcode()
 #include "cutbox/params_generated.h"
 
 namespace cutbox {
@@ -100,55 +101,6 @@ class FileBlockDevice final : public BlockDevice {
   std::string error_;
 };
 
-/// In-memory device with power-cut injection, for the power-cut tests. It keeps
-/// the durable content (as of the last successful sync) and the current content
-/// (what a reader sees while powered), and the sectors written since the last
-/// sync, in first-write order.
-class MemBlockDevice final : public BlockDevice {
- public:
-  /// `content` is durable from the start; its size is the device size.
-  explicit MemBlockDevice(std::vector<std::uint8_t> content);
-
-  /// Truncation model: power is lost once `bytes` more bytes have been written;
-  /// the write that crosses the budget keeps its first bytes, every later call
-  /// fails. All bytes written before the cut persist, in order.
-  void cut_after_bytes(std::size_t bytes) noexcept;
-  /// Sector model: power is lost at the sync call number `n` (0 = the next one):
-  /// that sync and every later call fail; the written sectors stay pending.
-  void cut_at_sync(int n) noexcept;
-
-  bool read(std::uint64_t offset, std::uint8_t* out, std::size_t len) override;
-  bool write(std::uint64_t offset, const std::uint8_t* data, std::size_t len) override;
-  bool sync() override;
-  std::string error() const override { return error_; }
-
-  /// What a reader sees now; after a truncation cut, the content that persisted.
-  const std::vector<std::uint8_t>& current() const noexcept { return current_; }
-  const std::vector<std::uint8_t>& durable() const noexcept { return durable_; }
-  /// Sectors written since the last sync (indices of kStoreSectorSize blocks).
-  const std::vector<std::size_t>& pending_sectors() const noexcept { return pending_; }
-  /// The content after a power cut in the sector model: the durable content with
-  /// pending sector k taken from current() when keep[k]; when torn_index is a
-  /// valid index into pending_sectors() and torn_bytes < kStoreSectorSize, that
-  /// sector is taken only partly (its first torn_bytes bytes new, the rest old).
-  std::vector<std::uint8_t> after_cut(const std::vector<bool>& keep, std::size_t torn_index = SIZE_MAX,
-                                      std::size_t torn_bytes = 0) const;
-  bool powered() const noexcept { return !dead_; }
-  std::size_t bytes_written() const noexcept { return bytes_written_; }
-  int syncs() const noexcept { return syncs_; }
-
- private:
-  std::vector<std::uint8_t> durable_;
-  std::vector<std::uint8_t> current_;
-  std::vector<std::size_t> pending_;
-  std::size_t budget_ = SIZE_MAX;
-  int sync_cut_ = -1;
-  int syncs_ = 0;
-  std::size_t bytes_written_ = 0;
-  bool dead_ = false;
-  std::string error_;
-};
-
 /// One slot as read.
 struct SlotView {
   std::uint16_t verdict = 0;   ///< 0 valid, else a PARAM_INVALID loader sub-code
@@ -160,11 +112,11 @@ struct SlotView {
 /// The store as the box would see it at boot.
 struct StoreView {
   std::array<SlotView, kStoreSlotCount> slots{};
-  int active = -1;             ///< slot that boots (0 A, 1 B), -1 none
-  std::uint32_t sequence = 0;  ///< of the active slot
-  std::uint16_t verdict = 0;   ///< 0 when a slot boots, else why none does
+  int active = -1;                  ///< slot that boots (0 A, 1 B), -1 none
+  std::uint32_t sequence = 0;       ///< of the active slot
+  std::uint16_t verdict = 0;        ///< 0 when a slot boots, else why none does
   std::vector<std::uint8_t> image;  ///< the active slot's image, exactly its bytes
-  std::string message;         ///< one line, e.g. "slot B, sequence 7 (slot A: sequence 6, valid)"
+  std::string message;              ///< one line, e.g. "slot B, sequence 7 (slot A: sequence 6, valid)"
 };
 
 /// Reads both slots of a store on `dev`.
@@ -176,7 +128,7 @@ struct FlashResult {
   std::uint32_t sequence = 0;  ///< sequence stamped into it
   int previous_slot = -1;      ///< the slot that booted before (-1 none)
   std::uint32_t previous_sequence = 0;
-  std::string message;         ///< what was done, or why not
+  std::string message;  ///< what was done, or why not
 };
 
 /// Flashes `image` (exactly one image) into the store on `dev` as described at the
@@ -196,15 +148,11 @@ struct BootParams {
   std::uint16_t load_error = 0;      ///< 0 loaded, else a PARAM_INVALID loader sub-code
   int slot = -1;                     ///< slot booted, -1 none
   std::uint32_t sequence = 0;
-  std::string message;               ///< one line for the log
+  std::string message;  ///< one line for the log
 };
 
 /// Reads the store at `store_path` once (no retries, no writes) and decodes the
 /// image that boots. Ranges and rules are not checked here: Core does at BOOT.
 BootParams load_boot_params(const std::string& store_path);
-
-/// Text of a PARAM_INVALID sub-code: the loader reasons, "<key> out of range"
-/// for 0x1000|field and "rule <id> violated" for 0x2000|rule.
-std::string describe_param_subcode(std::uint16_t code);
 
 }  // namespace cutbox

@@ -51,7 +51,7 @@ add_test(NAME gen_params_py
          COMMAND ${CUTBOX_PYTHON} -m unittest -v test_gen_params
          WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/unit)
 set_tests_properties(gen_params_py PROPERTIES LABELS unit
-                     ENVIRONMENT "CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+                     ENVIRONMENT "CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR};CUTBOX_BUILD_DIR=${CMAKE_BINARY_DIR}")
 
 add_test(NAME cutbox_law_py
          COMMAND ${CUTBOX_PYTHON} -m unittest -v cutbox_law_test
@@ -72,7 +72,7 @@ cutbox_gtest(param_image_test unit unit/param_image_test.cc)
 target_link_libraries(param_image_test PRIVATE cutbox_firmware)
 
 cutbox_gtest(param_store_test unit unit/param_store_test.cc)
-target_link_libraries(param_store_test PRIVATE cutbox_drivers)
+target_link_libraries(param_store_test PRIVATE cutbox_drivers cutbox_sim)
 
 cutbox_gtest(param_boot_test unit unit/param_boot_test.cc)
 target_link_libraries(param_boot_test PRIVATE cutbox_drivers cutbox_params_host)
@@ -117,6 +117,14 @@ add_test(NAME bus_tools_cli_py
          WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 set_tests_properties(bus_tools_cli_py PROPERTIES LABELS tools
                      ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+
+# The Python and bash tools' command lines: --help, usage errors, --opt=value,
+# --version with the build's parameter schema; no bus.
+add_test(NAME python_cli_py
+         COMMAND ${CUTBOX_PYTHON} -m unittest -v python_cli_test
+         WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+set_tests_properties(python_cli_py PROPERTIES LABELS tools TIMEOUT 300
+                     ENVIRONMENT "CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR};CUTBOX_BUILD_DIR=${CMAKE_BINARY_DIR}")
 
 # --- vcan harness (issue 3): real SocketCAN through host_tools/with-vcan
 # (native vcan where the kernel has it, user-mode-linux otherwise). ASan cannot

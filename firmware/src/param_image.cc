@@ -42,9 +42,7 @@ void put_u64(std::uint8_t* p, std::uint64_t v) noexcept {
   }
 }
 
-std::uint16_t get_u16(const std::uint8_t* p) noexcept {
-  return static_cast<std::uint16_t>(p[0] | (p[1] << 8));
-}
+std::uint16_t get_u16(const std::uint8_t* p) noexcept { return static_cast<std::uint16_t>(p[0] | (p[1] << 8)); }
 
 std::uint32_t get_u32(const std::uint8_t* p) noexcept {
   std::uint32_t v = 0;
@@ -152,8 +150,7 @@ std::size_t param_image_claimed_size(const std::uint8_t* data, std::size_t len) 
   return static_cast<std::size_t>(total);
 }
 
-std::size_t encode_param_image(const Params& p, std::uint32_t sequence, std::uint8_t* out,
-                               std::size_t cap) noexcept {
+std::size_t encode_param_image(const Params& p, std::uint32_t sequence, std::uint8_t* out, std::size_t cap) noexcept {
   const std::size_t payload = param_image_payload_size();
   const std::size_t total = kParamImageHeaderSize + payload;
   if (out == nullptr || cap < total) {
@@ -256,6 +253,79 @@ bool restamp_param_image(std::uint8_t* data, std::size_t len, std::uint32_t sequ
   put_u32(data + kParamImageOffSequence, sequence);
   put_u32(data + kParamImageOffCrc, image_crc(data, h.header_size, h.payload_length));
   return true;
+}
+
+namespace {
+
+// Appends text to out (bounded, always terminated); returns the new length.
+std::size_t append(ParamSubcodeText* out, std::size_t len, const char* text) noexcept {
+  const std::size_t cap = sizeof out->text - 1;
+  while (len < cap && *text != '\0') {
+    out->text[len++] = *text++;
+  }
+  out->text[len] = '\0';
+  return len;
+}
+
+}  // namespace
+
+ParamSubcodeText describe_param_subcode(std::uint16_t code) noexcept {
+  ParamSubcodeText t{};
+  const char* fixed = nullptr;
+  switch (code) {
+    case 0:
+      fixed = "no error";
+      break;
+    case sub::kParamImageMissing:
+      fixed = "no parameter image";
+      break;
+    case sub::kParamImageCrc:
+      fixed = "CRC-32/ISO-HDLC mismatch (corrupt image)";
+      break;
+    case sub::kParamImageVersion:
+      fixed = "image format version not supported by this build";
+      break;
+    case sub::kParamImageSchema:
+      fixed = "image built for another parameter schema (schema hash or version differs)";
+      break;
+    case sub::kParamImageLength:
+      fixed = "image length inconsistent (truncated, padded or wrong payload size)";
+      break;
+    case sub::kParamImageMagic:
+      fixed = "not a cutbox parameter image (bad magic)";
+      break;
+    case sub::kParamImageBadBool:
+      fixed = "a bool field holds a byte other than 0 or 1";
+      break;
+    case sub::kParamStoreUnreadable:
+      fixed = "parameter store unreadable";
+      break;
+    case sub::kParamTarget:
+      fixed = "an emulator image, and the daemon does not run with --emulator";
+      break;
+    default:
+      break;
+  }
+  if (fixed != nullptr) {
+    append(&t, 0, fixed);
+    return t;
+  }
+  const unsigned index = code & 0x0FFFu;
+  const unsigned family = code & 0xF000u;
+  if (family == 0x1000u && index < kParamCount) {
+    append(&t, append(&t, 0, kParamInfo[index].key), " out of range");
+  } else if (family == 0x2000u && index < kParamRuleCount) {
+    append(&t, append(&t, append(&t, 0, "rule "), kParamRules[index].id), " violated");
+  } else if (family == sub::kParamEnvelope && index < kParamCount) {
+    append(&t, append(&t, 0, kParamInfo[index].key), " outside the safety envelope (cell image)");
+  } else {
+    static constexpr char kHex[] = "0123456789ABCDEF";
+    char hex[7] = {
+        '0', 'x', kHex[(code >> 12U) & 0xFU], kHex[(code >> 8U) & 0xFU], kHex[(code >> 4U) & 0xFU], kHex[code & 0xFU],
+        '\0'};
+    append(&t, append(&t, 0, "unknown PARAM_INVALID sub-code "), hex);
+  }
+  return t;
 }
 
 }  // namespace cutbox

@@ -68,6 +68,7 @@
 #include "key_store.h"
 #include "loopback_port.h"
 #include "param_store.h"
+#include "sim/mem_block_device.h"
 #include "sim/bench.h"
 #include "sim/device_node.h"
 #include "sim/node_contract.h"

@@ -280,7 +280,7 @@ std::vector<std::string> integrity_problems(const std::vector<std::uint8_t>& b) 
   }
   const std::uint16_t code = cutbox::decode_param_image(b.data(), b.size(), nullptr, nullptr);
   if (out.empty() && code != 0) {
-    out.push_back(cutbox::describe_param_subcode(code));  // a check above missed it
+    out.emplace_back(cutbox::describe_param_subcode(code).c_str());  // a check above missed it
   }
   return out;
 }

@@ -135,7 +135,7 @@ bool load_params(const ParamsChoice& choice, LoadedParams* out, std::string* err
     std::uint32_t sequence = 0;
     const std::uint16_t why = decode_param_image(bytes.data(), bytes.size(), &out->params, &sequence);
     if (why != 0) {
-      *error = choice.image_path + ": not a usable parameter image: " + describe_param_subcode(why);
+      *error = choice.image_path + ": not a usable parameter image: " + describe_param_subcode(why).c_str();
       return false;
     }
     out->note = "image " + choice.image_path + " (sequence " + std::to_string(sequence) + ")";
@@ -144,7 +144,7 @@ bool load_params(const ParamsChoice& choice, LoadedParams* out, std::string* err
   if (!choice.store_path.empty()) {
     const BootParams bp = load_boot_params(choice.store_path);
     if (bp.load_error != 0) {
-      *error = choice.store_path + ": the store does not boot: " + describe_param_subcode(bp.load_error);
+      *error = choice.store_path + ": the store does not boot: " + describe_param_subcode(bp.load_error).c_str();
       return false;
     }
     out->params = bp.params;

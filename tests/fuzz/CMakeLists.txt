@@ -18,7 +18,7 @@ option(CUTBOX_FUZZ "Build the libFuzzer targets (clang only)" OFF)
 
 set(cutbox_fuzz_targets frame param_image box bench)
 set(cutbox_fuzz_libs_frame cutbox_firmware)
-set(cutbox_fuzz_libs_param_image cutbox_firmware cutbox_drivers)
+set(cutbox_fuzz_libs_param_image cutbox_firmware cutbox_drivers cutbox_sim)  # sim: the simulated flash
 # box: the TEST keys and Nettle's CMAC (issue 12: the box verifies and seals frames).
 set(cutbox_fuzz_libs_box cutbox_firmware cutbox_drivers)
 # bench: the simulator library (the rig, the nodes and plants; it brings the
@@ -42,17 +42,18 @@ if(CUTBOX_FUZZ)
     message(WARNING "CUTBOX_FUZZ: CMAKE_CXX_FLAGS lacks -fsanitize=fuzzer-no-link: the firmware is not "
                     "instrumented, the fuzzer gets no coverage from it (use host_tools/fuzz/run-fuzz)")
   endif()
-  # The store reader alone (drivers/param_store.cc), not all of cutbox_drivers:
-  # the fuzz build needs nothing of SocketCAN.
+  # The store reader alone (drivers/param_store.cc) and the simulated flash, not
+  # all of cutbox_drivers and cutbox_sim: the fuzz build needs nothing of SocketCAN.
   set(cutbox_fuzz_libs_param_image cutbox_firmware)
-  set(cutbox_fuzz_srcs_param_image ${PROJECT_SOURCE_DIR}/drivers/param_store.cc)
+  set(cutbox_fuzz_srcs_param_image ${PROJECT_SOURCE_DIR}/drivers/param_store.cc
+                                   ${PROJECT_SOURCE_DIR}/host_tools/sim/mem_block_device.cc)
   # The box: the key store and Nettle's CMAC only.
   set(cutbox_fuzz_libs_box cutbox_firmware PkgConfig::NETTLE)
   set(cutbox_fuzz_srcs_box ${PROJECT_SOURCE_DIR}/drivers/key_store.cc ${PROJECT_SOURCE_DIR}/drivers/mac_nettle.cc)
   foreach(t ${cutbox_fuzz_targets})
     add_executable(fuzz_${t} fuzz_${t}.cc ${cutbox_fuzz_srcs_${t}})
     target_include_directories(fuzz_${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/drivers
-                               ${PROJECT_SOURCE_DIR}/tests/unit)
+                               ${PROJECT_SOURCE_DIR}/host_tools ${PROJECT_SOURCE_DIR}/tests/unit)
     target_compile_options(fuzz_${t} PRIVATE -fsanitize=fuzzer,address,undefined)
     target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer,address,undefined)
     target_link_libraries(fuzz_${t} PRIVATE ${cutbox_fuzz_libs_${t}} cutbox_warnings)

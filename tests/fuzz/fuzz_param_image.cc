@@ -34,6 +34,7 @@
 #include "cutbox/param_image.h"
 #include "fuzz_support.h"
 #include "param_store.h"
+#include "sim/mem_block_device.h"
 
 namespace cutbox {
 namespace {

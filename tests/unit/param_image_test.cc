@@ -348,5 +348,31 @@ TEST(ParamImage, ClaimedSizeCutsAnImageOutOfASlot) {
   EXPECT_EQ(param_image_claimed_size(slot.data(), slot.size()), 0u);
 }
 
+TEST(ParamSubcodeText, NamesEveryFieldRuleAndEnvelopeRowWhole) {
+  for (std::size_t i = 0; i < kParamCount; ++i) {
+    const auto code = static_cast<std::uint16_t>(0x1000u | i);
+    EXPECT_EQ(std::string(describe_param_subcode(code).c_str()), std::string(kParamInfo[i].key) + " out of range");
+    const auto env = static_cast<std::uint16_t>(sub::kParamEnvelope | i);
+    EXPECT_EQ(std::string(describe_param_subcode(env).c_str()),
+              std::string(kParamInfo[i].key) + " outside the safety envelope (cell image)");
+  }
+  for (std::size_t i = 0; i < kParamRuleCount; ++i) {
+    const auto code = static_cast<std::uint16_t>(0x2000u | i);
+    EXPECT_EQ(std::string(describe_param_subcode(code).c_str()),
+              std::string("rule ") + kParamRules[i].id + " violated");
+  }
+}
+
+TEST(ParamSubcodeText, LoaderReasonsAndUnknownCodes) {
+  EXPECT_STREQ(describe_param_subcode(0).c_str(), "no error");
+  EXPECT_STREQ(describe_param_subcode(sub::kParamImageCrc).c_str(), "CRC-32/ISO-HDLC mismatch (corrupt image)");
+  EXPECT_STREQ(describe_param_subcode(sub::kParamTarget).c_str(),
+               "an emulator image, and the daemon does not run with --emulator");
+  EXPECT_STREQ(describe_param_subcode(0x4ABC).c_str(), "unknown PARAM_INVALID sub-code 0x4ABC");
+  // An index past the table is not read: it is an unknown code.
+  const auto past = static_cast<std::uint16_t>(0x1000u | kParamCount);
+  EXPECT_EQ(std::string(describe_param_subcode(past).c_str()).rfind("unknown PARAM_INVALID sub-code 0x1", 0), 0u);
+}
+
 }  // namespace
 }  // namespace cutbox

@@ -17,6 +17,7 @@
 #include "cutbox/param_image.h"
 #include "cutbox/params_generated.h"
 #include "param_store.h"
+#include "sim/mem_block_device.h"
 
 namespace cutbox {
 namespace {

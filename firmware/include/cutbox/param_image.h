@@ -100,8 +100,7 @@ std::size_t param_image_claimed_size(const std::uint8_t* data, std::size_t len) 
 
 /// Encodes p with the given sequence number into out[0, cap). Returns the image
 /// size (param_image_size()), or 0 when out is null or cap is too small.
-std::size_t encode_param_image(const Params& p, std::uint32_t sequence, std::uint8_t* out,
-                               std::size_t cap) noexcept;
+std::size_t encode_param_image(const Params& p, std::uint32_t sequence, std::uint8_t* out, std::size_t cap) noexcept;
 
 /// Decodes the image data[0, len), which must be exactly one image (no trailing
 /// bytes). Returns 0 and fills *out (and *sequence when not null), or a
@@ -122,5 +121,17 @@ std::uint16_t decode_param_image(const std::uint8_t* data, std::size_t len, Para
 /// Rewrites the sequence number of the image data[0, len) and recomputes its CRC.
 /// Returns false (data untouched) when the header or its payload does not fit len.
 bool restamp_param_image(std::uint8_t* data, std::size_t len, std::uint32_t sequence) noexcept;
+
+/// The text of a PARAM_INVALID sub-code, in a fixed buffer (no allocation).
+struct ParamSubcodeText {
+  char text[112];
+  const char* c_str() const noexcept { return text; }
+};
+
+/// Text of a PARAM_INVALID sub-code (fault_subcodes.h): the loader reasons,
+/// "<key> out of range" for 0x1000|field, "rule <id> violated" for 0x2000|rule,
+/// "<key> outside the safety envelope (cell image)" for 0x3000|field, else
+/// "unknown PARAM_INVALID sub-code 0x....".
+ParamSubcodeText describe_param_subcode(std::uint16_t code) noexcept;
 
 }  // namespace cutbox
