@@ -1,15 +1,13 @@
 # drivers: the OS side of I/O (SocketCAN ports, the parameter flash store).
-# May use OS headers; links firmware for the frame and parameter types. Sources
-# arrive with the CAN issue (#3) and the parameter image issue (#4).
-# --- parameter image (issue 4): the A/B parameter store makes this a real library;
-# the SocketCAN sources join the same add_library list.
+# May use OS headers; links firmware for the frame and parameter types.
+# The A/B parameter store (docs/param_image.md).
 add_library(cutbox_drivers STATIC
   param_store.cc)
 target_include_directories(cutbox_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cutbox_drivers PUBLIC cutbox_firmware PRIVATE cutbox_warnings)
 
-# --- SocketCAN + loop (issue 3): the Port interface, the SocketCAN FD port and
-# the in-process LoopbackPort join the same library.
+# The Port interface, the SocketCAN FD port and the in-process LoopbackPort
+# (docs/daemon.md).
 target_sources(cutbox_drivers PRIVATE
   os_error.cc
   socketcan_port.cc

@@ -1,4 +1,4 @@
-// LoopbackPort: an in-process Port (issue 3). What the box sends is queued for a
+// LoopbackPort: an in-process Port. What the box sends is queued for a
 // peer (a test, an in-process device model); what the peer sends is queued for
 // the box. Fixed-capacity rings: no allocation after construction. Faults can
 // be injected (bus-off, error-passive, controller problem, refused sends), so

@@ -1,5 +1,5 @@
 // The A/B parameter store: where flashed parameter images live and where the box
-// reads its parameters once, at boot (issue 4; docs/param_image.md). Host/OS
+// reads its parameters once, at boot (docs/param_image.md). Host/OS
 // side: allocates, uses files; never called from the control loop.
 //
 // Store layout (one file or partition of kStoreSize bytes, erased = 0xFF):

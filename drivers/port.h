@@ -1,4 +1,4 @@
-// Port: one CAN (FD) interface as the daemon's loop sees it (issue 3).
+// Port: one CAN (FD) interface as the daemon's loop sees it.
 //
 // Two implementations: SocketCanPort (socketcan_port.h, a raw CAN FD socket on a
 // Linux interface) and LoopbackPort (loopback_port.h, in-process queues, for

@@ -1,4 +1,4 @@
-// SocketCanPort: a CAN FD interface through a Linux raw CAN socket (issue 3).
+// SocketCanPort: a CAN FD interface through a Linux raw CAN socket.
 //
 //   socket(PF_CAN, SOCK_RAW | SOCK_NONBLOCK | SOCK_CLOEXEC, CAN_RAW)
 //   CAN_RAW_FD_FRAMES = 1       CAN FD frames (and classic ones) are received

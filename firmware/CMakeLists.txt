@@ -25,10 +25,10 @@ add_custom_command(
 add_library(cutbox_firmware STATIC
   src/auth.cc  # frame MACs through an injected AES-CMAC
   src/core.cc
-  src/envelope.cc  # --- safety envelope (issue 11)
+  src/envelope.cc  # the safety envelope of a cell image (docs/envelope.md)
   src/law.cc
   src/limits.cc
-  src/param_image.cc  # --- parameter image (issue 4)
+  src/param_image.cc  # the parameter image (docs/param_image.md)
   src/protocol.cc
   src/box.cc
   src/node_codec.cc

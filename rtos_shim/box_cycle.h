@@ -1,4 +1,4 @@
-// BoxCycle: one control cycle of the box on its ports, without a clock (issue 13).
+// BoxCycle: one control cycle of the box on its ports, without a clock.
 //
 // The daemon's BoxLoop (periodic wait + this) and the simulated-time rigs
 // (loopback ports, a simulated clock) run the same code, so what the rigs prove

@@ -1,6 +1,6 @@
 // BoxLoop: the daemon's run = PeriodicLoop (the clock, the 1 kHz grid, the
 // statistics) + BoxCycle (one cycle's work, box_cycle.h) + the systemd
-// notifications (issue 3; split in issue 13).
+// notifications.
 //
 // Per cycle (DESIGN.md "Per-cycle data flow"): PeriodicLoop::wait() ->
 // BoxCycle::run(now, the loop's statistics) -> the systemd watchdog ping when

@@ -1,5 +1,5 @@
 // The kind of a network link, as the kernel names it, and the rule of the
-// daemon's --emulator flag (issue 11; CONTROL_SPEC 7 "Image and start-up"):
+// daemon's --emulator flag (CONTROL_SPEC 7 "Image and start-up"):
 // --emulator runs only on virtual CAN links, vcan and vxcan.
 //
 // Why the link kind: /sys/class/net/IF/type is 280 (ARPHRD_CAN) for every CAN

@@ -1,4 +1,4 @@
-// PeriodicLoop: the timing of the control loop (issue 3).
+// PeriodicLoop: the timing of the control loop.
 //
 // A fixed grid of deadlines t0 + k * period on the Clock (CLOCK_MONOTONIC in the
 // daemon); absolute sleeps, so a late wake-up never shifts the grid. Per cycle:

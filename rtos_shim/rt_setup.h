@@ -1,5 +1,5 @@
 // Real-time setup of the daemon's process, and the report of what it got
-// (issue 3; DESIGN.md "Real time").
+// (DESIGN.md "Real time").
 //
 //   mlockall(MCL_CURRENT | MCL_FUTURE)   no page faults on the loop's memory
 //   stack prefault                       the stack pages the loop may touch are
@@ -15,8 +15,9 @@
 // LimitMEMLOCK, ...) it warns with one line naming what failed and the errno,
 // and runs on: the loop still works, only its latency is not bounded.
 // Required real time (RtOptions::required: a cell image without --emulator,
-// issue 11): a failure of mlockall or of SCHED_FIFO (or priority 0) is an error
-// line instead and is listed in RtReport::failures; the caller refuses to run.
+// CONTROL_SPEC 7 "Image and start-up"): a failure of mlockall or of SCHED_FIFO
+// (or priority 0) is an error line instead and is listed in RtReport::failures;
+// the caller refuses to run.
 // The other items (affinity, DMA latency, timer slack) stay warnings, and so
 // does the AddressSanitizer build's skipped mlockall (never a control build).
 //

@@ -1,4 +1,4 @@
-// SdNotifier: the systemd notification protocol, without libsystemd (issue 3).
+// SdNotifier: the systemd notification protocol, without libsystemd.
 //
 // A datagram of text ("READY=1", "WATCHDOG=1", "STOPPING=1", "STATUS=...") sent
 // to the AF_UNIX SOCK_DGRAM socket named by $NOTIFY_SOCKET: a path ("/run/...")

@@ -1,4 +1,4 @@
-// The stop request: SIGTERM and SIGINT set one flag that the loop polls (issue 3).
+// The stop request: SIGTERM and SIGINT set one flag that the loop polls.
 //
 // The flag is the one process-wide variable of the daemon outside the
 // composition root: a signal handler can reach nothing else (it cannot be handed

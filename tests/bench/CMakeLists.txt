@@ -15,7 +15,7 @@ target_link_libraries(core_step_count PRIVATE cutbox_firmware cutbox_sim cutbox_
 target_include_directories(core_step_count PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit)
 
 # Smoke (ctest label unit, not a timing): every core_step_count mode runs a few
-# cycles and stays in its state (exit 1 otherwise): the Box runs keyed (issue 12).
+# cycles and stays in its state (exit 1 otherwise): the Box runs keyed (the public TEST keys).
 foreach(args "200 T core" "200 T box" "200 U box" "200 C box" "200 IDLE box" "200 ENGAGE box" "200 FAULT box"
              "100 MAC seal" "100 MAC verify" "100 MAC cycle" "20 FLOOD wrongmac" "20 FLOOD hellos")
   string(REPLACE " " "_" name "${args}")

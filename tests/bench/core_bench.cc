@@ -1,10 +1,10 @@
 // Cost of one control cycle: Core::step() per mode (T, U, C in ACTIVE) and per
 // state (IDLE, ENGAGE align, FAULT), Box::step() likewise (the core plus frame
-// decoding, the E2E check and encoding of the commands and BOX_STATUS; issue 6;
-// since issue 12 with authentication: the states verified, the commands and
-// BOX_STATUS sealed), Law::step() alone per mode, and one closed-loop cycle
-// (core + plants at 10 sub-steps). Issue 12 also: the MAC of one frame
-// (BM_MacSeal, BM_MacVerify) and Box::step() with both drain budgets full
+// decoding, the E2E check and encoding of the commands and BOX_STATUS; with
+// authentication: the states verified, the commands and BOX_STATUS sealed),
+// Law::step() alone per mode, and one closed-loop cycle (core + plants at 10
+// sub-steps). Also the MAC of one frame (DESIGN.md "Security profile";
+// BM_MacSeal, BM_MacVerify) and Box::step() with both drain budgets full
 // (BM_BoxStepFlood: wrong-MAC states, or valid KEY_HELLOs).
 //
 // One source, two programs:
@@ -355,7 +355,7 @@ class CoreDriver {
 /// encoded into one MASTER_STATE and one SLAVE_STATE frame per cycle (and an
 /// OPERATOR_CMD for a request), Box::step() decodes, authenticates and judges
 /// them, steps the core and encodes and seals MASTER_CMD, SLAVE_CMD and (every
-/// 10th cycle) BOX_STATUS. Issue 12: the box holds the public TEST keys; the
+/// 10th cycle) BOX_STATUS. Authentication: the box holds the public TEST keys; the
 /// constructor runs the handshake cycle (the two KEY_HELLOs, the nodes adopt
 /// their KEY_SESSIONs); from then on the node side seals every state (one
 /// CMAC each, in the ns figures; not in "Box::step inclusive") and the
@@ -476,7 +476,7 @@ class BoxDriver {
   Flood flood_ = Flood::kNone;
 };
 
-/// The box's MAC work of one nominal cycle at 1 kHz, alone (issue 12): verify
+/// The box's MAC work of one nominal cycle at 1 kHz, alone: verify
 /// the MASTER_STATE and the SLAVE_STATE, seal MASTER_CMD and SLAVE_CMD, and
 /// every 10th cycle seal BOX_STATUS on the master and the slave bus (the
 /// periodic status at 100 Hz); auth::seal includes redoing the frame's CRC.
@@ -532,7 +532,7 @@ class MacCycleDriver {
   long ok_ = 0;
 };
 
-/// The MAC of one frame (issue 12): auth::seal or auth::verify of a
+/// The MAC of one frame: auth::seal or auth::verify of a
 /// MASTER_STATE under a session key of Nettle's pre-keyed CMAC (what the box
 /// does per state received, per command and status sent).
 class MacDriver {
@@ -745,7 +745,7 @@ void BM_CoreStep(benchmark::State& state, Case c) { run_case<CoreDriver>(state, 
 /// state frames included in the time).
 void BM_BoxStep(benchmark::State& state, Case c) { run_case<BoxDriver>(state, c); }
 
-/// The MAC of one frame (issue 12): auth::seal (fills the 8 MAC bytes and
+/// The MAC of one frame: auth::seal (fills the 8 MAC bytes and
 /// redoes the CRC) and auth::verify of a 64-byte MASTER_STATE, Nettle's
 /// AES-128-CMAC under a pre-keyed session key; the freshness changes every call.
 void BM_MacSeal(benchmark::State& state) {
@@ -772,7 +772,7 @@ void BM_MacVerify(benchmark::State& state) {
 }
 
 /// The box's MAC work of one nominal cycle (MacCycleDriver): the budget of
-/// issue 12 is 2 us. macs = MACs per cycle (4.2 on average).
+/// DESIGN.md "Security profile" is 2 us. macs = MACs per cycle (4.2 on average).
 void BM_MacNominalCycle(benchmark::State& state) {
   MacCycleDriver d;
   std::uint64_t c = 1;
@@ -950,7 +950,7 @@ BENCHMARK(BM_ClosedLoopCycle);
 //        core_step_count CYCLES MAC seal|verify|cycle
 //        core_step_count CYCLES FLOOD wrongmac|hellos
 //        (defaults 100000, T, core)
-// MAC: CYCLES seals (or verifies) of one MASTER_STATE (issue 12, BM_MacSeal /
+// MAC: CYCLES seals (or verifies) of one MASTER_STATE (BM_MacSeal /
 // BM_MacVerify), or CYCLES nominal cycles of the box's MAC work
 // (BM_MacNominalCycle). FLOOD: CYCLES cycles of Box::step() with both drain
 // budgets full (BM_BoxStepFlood).

@@ -1,4 +1,4 @@
-# Fuzz targets (issue 6): the frame decoder with its E2E check, the parameter
+# Fuzz targets: the frame decoder with its E2E check, the parameter
 # image parser and the A/B store reader, Box::step() driven by arbitrary
 # frame sequences with the output invariants asserted every cycle, and the
 # whole rig (host_tools/sim/bench.h: the daemon's cycle, both device nodes)
@@ -19,7 +19,7 @@ option(CUTBOX_FUZZ "Build the libFuzzer targets (clang only)" OFF)
 set(cutbox_fuzz_targets frame param_image box bench)
 set(cutbox_fuzz_libs_frame cutbox_firmware)
 set(cutbox_fuzz_libs_param_image cutbox_firmware cutbox_drivers cutbox_sim)  # sim: the simulated flash
-# box: the TEST keys and Nettle's CMAC (issue 12: the box verifies and seals frames).
+# box: the TEST keys and Nettle's CMAC (the box verifies and seals frames).
 set(cutbox_fuzz_libs_box cutbox_firmware cutbox_drivers)
 # bench: the simulator library (the rig, the nodes and plants; it brings the
 # daemon's cycle, the drivers and the firmware).

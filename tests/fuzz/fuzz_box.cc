@@ -1,7 +1,7 @@
 // Fuzz target: Box::step() driven by arbitrary frame sequences, with the
 // output invariants asserted every cycle.
 //
-// Authentication (issue 12): the box holds the public TEST keys (box_keys_rig.h);
+// Authentication: the box holds the public TEST keys (box_keys_rig.h);
 // the node models key through KEY_HELLO / KEY_SESSION (a KEY_HELLO every 10
 // cycles while unkeyed, no state before they are keyed) and seal their states;
 // requests are sealed with the console key. The input chooses, per frame, a

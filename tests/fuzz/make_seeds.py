@@ -233,7 +233,7 @@ def box_seeds(out):
     rng = random.Random(66)
     write(out, "box", "random", [rng.randrange(256) for _ in range(400)])
 
-    # --- issue 12: authentication. The node models key through KEY_HELLO in the
+    # --- authentication. The node models key through KEY_HELLO in the
     # first cycle (the harness); these seeds attack it.
     NO_PROVIDER, NO_CONSOLE_KEY, NEAR_WRAP = 0x20, 0x40, 0x80
     WRONG_KEY, NO_MAC, TAMPERED = 1, 2, 3

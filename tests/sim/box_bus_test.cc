@@ -883,7 +883,7 @@ TEST(BoxBusV2, AKeylessReplayOfRecordedStatesNeitherEngagesNorKeepsTheBoxActive)
     bus.fresh_status();
     EXPECT_EQ(bus.status.state, State::kIdle);
     // The replayed frames answer older commands than the last valid state: stale,
-    // not even "present" (before issue 12 a replay kept the node present, nothing more).
+    // not even "present": a replay must not keep the node present.
     EXPECT_EQ(bus.status.event, Event::kRefusedMasterAbsent);
     EXPECT_NE(bus.status.absent_mask & node_bit(Node::kMaster), 0) << "a replay does not keep it present";
   }

@@ -395,7 +395,8 @@ TEST_P(RoleTest, AfterItsWatchdogOnlyEnableZeroThenOneRestartsIt) {
   ASSERT_TRUE(d.until_watchdog());
   EXPECT_FALSE(d.node().applying());
   EXPECT_EQ(d.node().counters().watchdog_trips, 1U);
-  // The box is back, commanding Enable = 1 (the lunge of issue 10): refused.
+  // The box is back, commanding Enable = 1 (the lunge on re-enable that CONTROL_SPEC 7
+  // "Device contract" forbids): refused.
   for (int i = 0; i < 10; ++i) {
     EXPECT_FALSE(d.answer(d.send(true, kW)).enabled) << "command " << i << " after the watchdog";
   }
@@ -936,7 +937,7 @@ TEST(DeviceNodeTest, NoncesFollowTheSeedTheRoleAndTheReKeyCount) {
 }
 
 TEST_P(RoleTest, AForgedCommandWithAValidCrcAndCycleButAWrongMacChangesNothing) {
-  // The attack of issue 12 on the slave: 500 N, Enable = 1, the next alive
+  // The forged-command attack on the slave: 500 N, Enable = 1, the next alive
   // counter and Cycle, a good CRC; the MAC zero, or under a key the node does
   // not hold. The box commands HOLD (Enable = 0) meanwhile.
   Driver d(GetParam());

@@ -1,4 +1,4 @@
-// The simulated experiment (issue 5): the models file and its loader, the
+// The simulated experiment (docs/trial.md): the models file and its loader, the
 // study shapes, the subject draw and operator determinism, and whole trials
 // through Box::step() in simulated time (each mode completes the line; the
 // same spec gives the same frames). The CLI (exit codes, replay bit-exactness

@@ -1,9 +1,9 @@
 #!/usr/bin/python3
 """docs/hazard_log.md cites fault-matrix rows as FM n "row name": every such
 citation must name row n of the matrix as `cutbox-faults --list` gives it now,
-every row must be cited (issue 6), and every known-finding row (a hazard the
+every row must be cited, and every known-finding row (a hazard the
 box alone does not close, `cutbox-faults --list-findings`) must be cited by
-number and name among the residual risks, marked FINDING (issue 10).
+number and name among the residual risks, marked FINDING.
 
     hazard_log_refs_test.py CUTBOX_FAULTS_BINARY HAZARD_LOG_MD
 """

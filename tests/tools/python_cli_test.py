@@ -1,4 +1,4 @@
-"""The command-line conventions of cutbox's Python and bash tools (issue 14, part 1),
+"""The command-line conventions of cutbox's Python and bash tools,
 the same as the C++ tools' (rtos_shim/command_line.h):
 
   --help       usage and options on stdout, nothing on stderr, exit 0;

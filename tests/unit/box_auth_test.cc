@@ -1,6 +1,6 @@
-// The box's side of frame authentication (issue 12; CONTROL_SPEC 7
-// "Authentication"), one test per attack: each would pass its frames on a box
-// that checks only the CRC, echo and counter, and fails here by construction.
+// The box's side of frame authentication (CONTROL_SPEC 7 "Authentication"),
+// one test per attack: each would pass its frames on a box that checks only the
+// CRC, echo and counter, and fails here by construction.
 // The rig (box_keys_rig.h): the box and its nodes hold the fixed public TEST
 // keys; the nodes key through KEY_HELLO / KEY_SESSION on the first step and
 // seal every state; the console seals its requests with the console key of
@@ -45,7 +45,7 @@ void go_active(BoxRig& r) {
   ASSERT_EQ(r.status().state, State::kActive);
 }
 
-/// The attack of issue 12: just before the node's real state, a frame with the
+/// The front-running forged-state attack: just before the node's real state, a frame with the
 /// counter the real one is about to carry, the same echo, a valid CRC, the pose
 /// `offset` away and Limited set, sealed without the link's key.
 CanFrame forged_before(BoxRig& r, Forger& fg, bool slave, const Vec4& offset) {

@@ -1,5 +1,5 @@
 // The safety envelope of a cell image (envelope.h, docs/envelope.md): the
-// defaults pass it with margin, each unsafe-but-valid image of issue 11 is
+// defaults pass it with margin, each unsafe-but-valid image below is
 // refused with its sub-code, every bound is live (inside the schema range), and a
 // store holding an image outside it boots a Box into FAULT(PARAM_INVALID,
 // 0x3000 | field) that never commands Enable = 1 (decoded from the MASTER_CMD and
@@ -209,14 +209,14 @@ TEST(Envelope, ScalesOfSection8HaveBoundsBeforeTheirParametersAndAuthIsInside) {
   EXPECT_LE(1.0 * 1.0, kEnvSigmaPhiMax);
   EXPECT_LT(kEnvAuthBadMax, default_params().e2e.window);
   EXPECT_GT(kEnvKeyingMaxMs, 0u);
-  // No dummy parameter was added for section 8; the authentication parameters
-  // arrived (issue 12) inside the bounds fixed before them, with their rows.
+  // No dummy parameter is added for section 8; the authentication parameters
+  // are inside the bounds fixed for them ahead of time, with their rows.
   EXPECT_EQ(param_index("scale.sigma"), kParamCount);
   EXPECT_LE(default_params().e2e.auth_bad_max, kEnvAuthBadMax);
   EXPECT_LE(default_params().e2e.keying_ms, kEnvKeyingMaxMs);
 }
 
-// ---------------------------------------------------------------- issue 11's unsafe images
+// ---------------------------------------------------------------- unsafe images
 
 struct Unsafe {
   const char* what;
@@ -393,7 +393,7 @@ TEST(EnvelopeBoot, LoadErrorComesFirst) {
 // Two conforming nodes in memory: each cycle each sends one state answering the
 // last command it received (echo of its Cycle, Enabled as commanded, deadman
 // pressed, enabling chain closed, at rest). Every command the box sends is
-// decoded and kept. Issue 12: the box holds the TEST keys; the nodes send their
+// decoded and kept. Authentication: the box holds the TEST keys; the nodes send their
 // KEY_HELLO in the first cycle (no state before they are keyed), seal their
 // states and act on commands that verify; requests are sealed with the
 // console key.

@@ -1,4 +1,5 @@
-// The daemon's --emulator rule (issue 11): runs only on virtual CAN links.
+// The daemon's --emulator rule (CONTROL_SPEC 7 "Image and start-up"): runs only
+// on virtual CAN links.
 // The decision from the kinds and the parser of the kernel's RTM_GETLINK
 // answer are pure: a CAN controller ("can") is simulated here; the one system
 // call is checked against links every Linux has (lo) or never has.

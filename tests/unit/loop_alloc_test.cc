@@ -3,7 +3,7 @@
 // Box::step, send, watchdog ping) over LoopbackPorts on a fake clock, with a
 // peer answering every command, floods beyond a port's budget, requests on the
 // console port and faults injected, allocate nothing; a deliberate allocation
-// is counted (positive control). Issue 12: the box holds the TEST keys, the
+// is counted (positive control). Authentication: the box holds the TEST keys, the
 // peer keys through KEY_HELLO, seals its states and requests, verifies the
 // commands, and its master re-keys mid-run (a node reboot: the box derives and
 // installs a session key inside the counted loop). Built only

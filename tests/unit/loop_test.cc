@@ -1,9 +1,9 @@
-// The daemon's loop (issue 3), in simulated time: histogram math, overrun
+// The daemon's loop, in simulated time: histogram math, overrun
 // accounting on a fake clock, LoopStats windows, the LoopbackPort, the
 // sd_notify datagrams, and the stop path that sends the safe final commands;
 // v2 (CONTROL_SPEC 7): each port drained with its own budget, the console's own
 // port, the boot's Session from the OS random source onto BOX_STATUS page 1.
-// Issue 12: the box holds the public TEST keys (box_keys_rig.h); peers that
+// Authentication: the box holds the public TEST keys (box_keys_rig.h); peers that
 // play a node key through KEY_HELLO / KEY_SESSION and verify the commands,
 // requests are sealed with the console key.
 // No test here reads the wall clock or asserts a real duration.

@@ -530,7 +530,7 @@ TEST(ParamText, DescribeInvalidError) {
 }  // namespace
 }  // namespace cutbox
 
-// ---------------------------------------------------------------- value names (issue 11)
+// ---------------------------------------------------------------- value names
 
 namespace cutbox {
 namespace {

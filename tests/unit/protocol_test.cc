@@ -1,8 +1,8 @@
 // The CAN FD protocol: the table (proto::messages()), the fixed-point codec,
 // the E2E header, the typed node codec, and Box fed bad frames (counted,
 // judged, faulted beyond e2e.bad_max, never crashing) plus a fuzz-ish loop of
-// random frames with the output invariants. The Box runs keyed (issue 12,
-// tests/unit/box_keys_rig.h): its nodes key on the first step and seal every
+// random frames with the output invariants. The Box runs keyed
+// (tests/unit/box_keys_rig.h): its nodes key on the first step and seal every
 // state, the console seals its requests; the attacks on authentication are
 // tests/unit/box_auth_test.cc.
 #include <gtest/gtest.h>

@@ -212,8 +212,9 @@ class RealSchemaTest(GeneratorTestCase):
 
     def test_schema_hash_is_crc_of_canonical_text(self):
         header, _ = self.generate()
-        # Ranges and value names are part of it (issue 11): an image compiled for other
-        # ranges is refused as another schema, not read against ranges it never saw.
+        # Ranges and value names are part of it (CONTROL_SPEC 7 "Image and start-up"): an
+        # image compiled for other ranges is refused as another schema, not read against
+        # ranges it never saw.
         text = "".join(
             f"{key}:{a['type']}:{a['unit']}:{float(a['min'])!r}:{float(a['max'])!r}"
             + (f":names={','.join(a['names'])}" if "names" in a else "")
@@ -297,7 +298,7 @@ def schema_hash_of(text: str, tmp: str) -> str:
 
 
 class SchemaHashCoversTest(GeneratorTestCase):
-    """What the hash covers: ranges and value names too (issue 11), not defaults or text."""
+    """What the hash covers: ranges and value names too, not defaults or text."""
 
     def test_range_changes_the_hash(self):
         base = schema_hash_of(dump_schema(base_schema()), self.tmp)

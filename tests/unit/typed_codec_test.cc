@@ -1,5 +1,5 @@
-// The typed codecs (issue 13: each field at its table position, resolved at
-// compile time) against the generic, table-driven codec they replaced: the
+// The typed codecs (each field at its table position, resolved at compile
+// time) against the generic, table-driven codec they replaced: the
 // same bytes from the same views, the same views from the same bytes, for
 // random values including NaN, infinities, saturation and rounding ties.
 #include <gtest/gtest.h>
@@ -580,11 +580,11 @@ TEST(TypedCodec, CommandsStatesAndRequestsDecodeAsTheGenericCodecDoes) {
   }
 }
 
-/// to_raw before issue 13, with std::round.
+/// The reference to_raw: the generic codec's, with std::round.
 std::uint64_t ref_to_raw(const SignalDef& s, double physical) {
   const auto mask = s.length >= 64 ? ~std::uint64_t{0} : ((std::uint64_t{1} << s.length) - 1U);
   if (s.is_signed) {
-    // As before issue 13, with the bounds computed without signed overflow at 64 bits.
+    // As the generic codec does, with the bounds computed without signed overflow at 64 bits.
     const auto lo = static_cast<std::int64_t>(~std::uint64_t{0} << (s.length - 1U));
     const auto hi = static_cast<std::int64_t>((std::uint64_t{1} << (s.length - 1U)) - 1U);
     const std::int64_t lo_valid = s.has_na ? lo + 1 : lo;

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Checks of a box run on vcan, from its candump -L log (issue 3). Called by the
+"""Checks of a box run on vcan, from its candump -L log. Called by the
 tests/vcan/bus_*_test.sh scripts after the run, inside or outside the harness:
 
     bus_check.py engage    LOG --period-us N [--route uml|native]
@@ -13,7 +13,7 @@ python3-canmatrix frame by frame (Database.decode_frame) where the check is
 in box cycles or frames; wall time appears only in the printed measurements
 (rates, ages).
 
-Authentication (issue 12): every run's box frames (MASTER_CMD, SLAVE_CMD,
+Authentication (CONTROL_SPEC 7 "Authentication"): every run's box frames (MASTER_CMD, SLAVE_CMD,
 BOX_STATUS) and the simulators' states must verify under the public TEST keys
 the harness runs on, recomputed in Python (tests/vcan/v2frames.py,
 python3-cryptography) from what the log itself holds: the node keys from the

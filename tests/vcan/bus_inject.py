@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Bad frames for the box, injected with can-utils' cansend (issue 3). Runs
+"""Bad frames for the box, injected with can-utils' cansend. Runs
 INSIDE the vcan harness, called by tests/vcan/bus_badframes_test.sh while the
 box runs (the master simulator stopped, the slave simulator running):
 
@@ -16,7 +16,7 @@ and page 1's AuthBadMaster):
     (resynchronisation: bad or not, depending on the counter the box saw
     last), then valid counter+1 (+0 bad), the same counter again (stale: +0
     bad), a jump of 10 (+1 bad, resynchronised), valid again (+0); then
-    (issue 12) the next counter with another payload and a wrong MAC (CRC
+    (authentication) the next counter with another payload and a wrong MAC (CRC
     good): not a bad frame (+0), an authentication failure (AuthBadMaster +1),
     and it changes no receiver state: the good frame with that same counter
     that follows is +0 (had the forged one been taken, it would be a twin, +1);

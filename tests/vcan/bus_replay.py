@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Replay, flood and the enabling chain on the bus, v2 (issue 10, CONTROL_SPEC 7).
+"""Replay, flood and the enabling chain on the bus, v2 (CONTROL_SPEC 7).
 Runs INSIDE the vcan harness, called by tests/vcan/bus_replay_test.sh phase by
 phase while the box and the simulators run (the route's profile); the script
 restarts the simulators between phases:
@@ -13,11 +13,10 @@ b. Keyless replay: the master's MASTER_STATE frames are recorded with candump
    for a few seconds; the real master simulator is killed (SIGKILL) and the
    recorded frames are sent again at the box's period, their alive counter
    continued from the master's last one and the CRC recomputed, their recorded
-   EchoCycle kept: what an attacker without the key can do. Before
-   authentication (issue 10) that kept the master present and was caught by
-   echo age only; now (issue 12) the counter is under the MAC, so every
-   replayed frame fails it (sealed by the master under another counter) and
-   none is taken:
+   EchoCycle kept: what an attacker without the key can do. Without
+   authentication that would keep the master present, caught by echo age
+   only; the counter is under the MAC, so every replayed frame fails it
+   (sealed by the master under another counter) and none is taken:
    idle:   the replay does not keep the master present: ABSENT within the
            timeout plus 2 cycles of the cycle that read its last real state,
            never fresh; AuthBadMaster (page 1) counts the replayed frames; an

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Requests and a second sender on the bus, v2 (issue 10, CONTROL_SPEC 7). Runs
+"""Requests and a second sender on the bus, v2 (CONTROL_SPEC 7). Runs
 INSIDE the vcan harness, called by tests/vcan/bus_requests_test.sh while the box
 and both simulators run (the route's profile):
 
@@ -25,7 +25,7 @@ session:
      foreign sender (ForeignId 0x100) and refuses an engage
      (REFUSED_FOREIGN_SENDER) for block_hold_ms, then takes one; while ACTIVE:
      FAULT(FOREIGN_SENDER, sub-code 0x100); reset after the hold.
-auth (issue 12, the attacks on the daemon; the same boot):
+auth (the attacks on the daemon; the same boot):
   h1. a forged ENGAGE (this boot's Session, a new Seq, MAC 0; then sealed under
       a wrong console key): REFUSED_AUTH, IDLE, the Seq not consumed,
       AuthBadConsole (page 1) +6; the same Seq sealed properly then engages;
@@ -329,7 +329,7 @@ def foreign_sender(box: Box):
     R.check(reset_until_idle(box), "e: reset to IDLE after the hold")
 
 
-# ----------------------------------------------------------------- h (issue 12)
+# ----------------------------------------------------------------- h (authentication)
 
 def forged_engage(box: Box) -> bool:
     """h1: a forged ENGAGE (MAC 0, then a wrong console key) and the positive control. True when ACTIVE after it."""

@@ -1,4 +1,4 @@
-"""The daemon on real SocketCAN (issue 3). Runs INSIDE the vcan harness:
+"""The daemon on real SocketCAN. Runs INSIDE the vcan harness:
 
     host_tools/with-vcan -- /usr/bin/python3 tests/vcan/daemon_socketcan_test.py BIN_DIR
 
@@ -14,12 +14,12 @@ Checks, with python-can as the peer on vcan0 and vcan1:
     unknown ID never reach it;
   - SIGTERM: exit 0, and the last command on each bus is enable=0 with the
     alive counter and the cycle number continuing, as the nodes expect;
-  - issue 11, targets and real time: --emulator runs on vcan and vxcan links
-    and is refused on a link of another kind (dummy, lo) with exit 1, before any
-    frame; a cell image (the defaults) without --emulator and without the rights
-    for real time (prlimit, setpriv) exits 3 naming the failed call, and not one
-    frame appears on vcan0 or vcan1, while the same run with --emulator sends
-    its commands;
+  - targets and real time (CONTROL_SPEC 7 "Image and start-up"): --emulator runs
+    on vcan and vxcan links and is refused on a link of another kind (dummy, lo)
+    with exit 1, before any frame; a cell image (the defaults) without --emulator
+    and without the rights for real time (prlimit, setpriv) exits 3 naming the
+    failed call, and not one frame appears on vcan0 or vcan1, while the same run
+    with --emulator sends its commands;
   - v2, the Session and the console bus: the Session the daemon prints at start
     is the one BOX_STATUS page 1 carries, and a restart draws another;
     --console-if against an image with bus.console_bus 0 and an image with
@@ -29,7 +29,8 @@ Checks, with python-can as the peer on vcan0 and vcan1:
     reported on page 1) and the same request on the master bus is counted on
     the wrong bus (RxWrongBus) and consumes nothing.
 Under user-mode-linux (CUTBOX_VCAN_ROUTE=uml) the daemon runs on the emulator
-profile (config/profiles/emulator.toml: 8 ms period); natively, on the defaults.
+profile (the image <build>/config/emulator.cbp of config/profiles/emulator.toml: 8 ms
+period); natively, on the defaults.
 Every start passes --emulator (the harness's links are vcan) but the ones that
 check what happens without it.
 Asserts in frames and box counters, never in wall time. Exits 1 naming the
@@ -53,7 +54,9 @@ REPO = pathlib.Path(__file__).resolve().parents[2]
 BIN = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else REPO / "build" / "bin")
 CUTBOX = str(BIN / "cutbox")
 ROUTE = os.environ.get("CUTBOX_VCAN_ROUTE", "")
-PROFILE = ["--params", str(REPO / "config" / "profiles" / "emulator.toml")] if ROUTE == "uml" else []
+# The daemon boots from a parameter image: the build compiles the profiles into <build>/config.
+IMAGE_DIR = pathlib.Path(os.environ.get("CUTBOX_IMAGE_DIR", str(BIN.parent / "config")))
+PROFILE = ["--image", str(IMAGE_DIR / "emulator.cbp")] if ROUTE == "uml" else []
 
 ID_MASTER_CMD, ID_SLAVE_CMD, ID_MASTER_STATE, ID_OPERATOR_CMD, ID_BOX_STATUS = 0x100, 0x101, 0x110, 0x120, 0x130
 MASTER_STATE_LEN, MASTER_STATE_DATA_ID = 64, 0xCB02  # frames v2
@@ -61,7 +64,7 @@ CMD_LEN = 32
 
 failures = []
 
-# issue 12: a run without --emulator needs link keys that are not the public TEST
+# A run without --emulator needs link keys that are not the public TEST
 # keys (else exit 4 before any socket): random ones, mode 0600, for this test only.
 _KEYS_DIR = tempfile.TemporaryDirectory(prefix="cutbox-vcan-keys-")
 CELL_KEYS_PATH = pathlib.Path(_KEYS_DIR.name) / "cutbox.keys"
@@ -170,7 +173,7 @@ def quiet_after(buses, p_args, what):
 
 
 def emulator_links():
-    """issue 11: --emulator only on virtual CAN links (the kernel's link kind)."""
+    """--emulator only on virtual CAN links (the kernel's link kind)."""
     a, b = "cbxvx0", "cbxvx1"
     if add_link(a, "type", "vxcan", "peer", "name", b):
         try:
@@ -210,7 +213,7 @@ def emulator_links():
 
 
 def realtime_refusal():
-    """issue 11: a cell image without --emulator and without real time: exit 3, no frame."""
+    """A cell image without --emulator and without real time: exit 3, no frame."""
     drop = ["prlimit", "--rtprio=0", "--memlock=65536"]
     if os.geteuid() == 0:
         drop += ["setpriv", "--bounding-set=-sys_nice,-ipc_lock", "--inh-caps=-sys_nice,-ipc_lock", "--"]
@@ -346,7 +349,12 @@ def console_bus_run():
         params = pathlib.Path(d) / "console2.toml"
         base = (REPO / "config" / "profiles" / "emulator.toml").read_text() if PROFILE else ""
         params.write_text(base + "\n[bus]\nconsole_bus = 2\n")
-        usage_refused(["--master-if", "vcan0", "--slave-if", "vcan1", "--params", str(params)],
+        image = pathlib.Path(d) / "console2.cbp"
+        r = subprocess.run([str(BIN / "cutbox-param"), "compile", str(params), "-o", str(image)], capture_output=True,
+                           text=True, timeout=120)
+        if not check(r.returncode == 0, f"cutbox-param compile {params} ({r.stderr.strip()})"):
+            return
+        usage_refused(["--master-if", "vcan0", "--slave-if", "vcan1", "--image", str(image)],
                       "--console-if IF is required", "bus.console_bus = 2 without --console-if")
         name = "cbxconsole0"
         r = ip("link", "add", "dev", name, "type", "vcan")
@@ -358,7 +366,7 @@ def console_bus_run():
             busc = can.Bus(interface="socketcan", channel=name, fd=True)
             bus0 = can.Bus(interface="socketcan", channel="vcan0", fd=True)
             cmd = [CUTBOX, "--emulator", "--master-if", "vcan0", "--slave-if", "vcan1", "--console-if", name,
-                   "--priority", "0", "--params", str(params)]
+                   "--priority", "0", "--image", str(image)]
             print("$ " + " ".join(cmd), flush=True)
             p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             try:

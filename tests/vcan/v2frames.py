@@ -1,4 +1,4 @@
-"""Frames v2 for the vcan tests, from the project's DBC (issue 10).
+"""Frames v2 for the vcan tests, from the project's DBC (DESIGN.md "Frames v2").
 
 The layout comes from config/cutbox.dbc (printed from the protocol table,
 firmware/src/protocol.cc) through host_tools/analysis/cutbox_analysis/canlog.py,
@@ -18,7 +18,7 @@ StatusWatch reads BOX_STATUS from a python-can bus, verifies its MAC and keeps
 the last page 0 and page 1 (Session, the consoles' Seq); every helper counts in
 box cycles.
 
-Authentication (issue 12), mirroring firmware/include/cutbox/auth.h and
+Authentication (DESIGN.md "Security profile"), mirroring firmware/include/cutbox/auth.h and
 firmware/src/auth.cc byte for byte, with python3-cryptography's AES-CMAC:
     MAC = AES-128-CMAC(K, data ID (2 bytes LE) || freshness (8 bytes LE) ||
           bytes 2 .. len-9 of the frame)[:8], written at bytes len-8 .. len-1;

@@ -23,7 +23,7 @@ struct LoopStats {
   std::uint32_t overruns_total = 0;  ///< missed deadlines since start (monotonic)
 };
 
-/// Everything one Box::step needs (issue 13): the loop (the daemon's, or a
+/// Everything one Box::step needs: the loop (the daemon's, or a
 /// simulated-time rig's) fills one per cycle; nothing reaches the box another way.
 struct CycleInput {
   std::uint64_t now_us = 0;

@@ -71,7 +71,7 @@ inline constexpr std::uint32_t kNodeWatchdogMinPeriods = 4;
 inline constexpr double kEnvDampingRatioMin = 0.3;
 
 // ---------------------------------------------------------------- bounds of parameters to come
-// CONTROL_SPEC 8 (scaling) and the authentication profile (DESIGN.md, issue 12)
+// CONTROL_SPEC 8 (scaling) and the authentication profile (DESIGN.md "Security profile")
 // name parameters that do not exist yet. Their bounds are fixed here so that the
 // parameters arrive inside an envelope already reviewed; docs/envelope.md lists
 // them. No dummy parameter is added.

@@ -7,20 +7,20 @@
 namespace cutbox::sub {
 
 // PARAM_INVALID: 0x1000 | field index (range), 0x2000 | rule index (cross-field),
-// 0x3000 | field index (ENVELOPE, issue 11: a cell image outside the safety
+// 0x3000 | field index (ENVELOPE: a cell image outside the safety
 // envelope of envelope.h; for a cross-parameter envelope rule the field it judges,
 // e.g. the damping of a stiffness/damping pair or the timeout of a travel rule),
-// 0x01xx image-level reasons from the loader (drivers/, issue 4).
+// 0x01xx image-level reasons from the loader (drivers/, docs/param_image.md).
 inline constexpr std::uint16_t kParamImageMissing = 0x0101;
 inline constexpr std::uint16_t kParamImageCrc = 0x0102;
 inline constexpr std::uint16_t kParamImageVersion = 0x0103;
 inline constexpr std::uint16_t kParamImageSchema = 0x0104;
 inline constexpr std::uint16_t kParamImageLength = 0x0105;
 inline constexpr std::uint16_t kParamImageMagic = 0x0106;
-// Appended with issue 4 (docs/param_image.md):
+// The image's bool bytes and the store itself (docs/param_image.md):
 inline constexpr std::uint16_t kParamImageBadBool = 0x0107;     // a bool byte other than 0 or 1
 inline constexpr std::uint16_t kParamStoreUnreadable = 0x0108;  // the store exists but cannot be read / is not a store
-// Appended with issue 11 (CONTROL_SPEC 7 "Image and start-up"):
+// The image's target and its safety envelope (CONTROL_SPEC 7 "Image and start-up"):
 inline constexpr std::uint16_t kParamTarget = 0x0109;  // an emulator image without the daemon's --emulator
 inline constexpr std::uint16_t kParamEnvelope = 0x3000;  // | field index: a cell image outside the envelope
 

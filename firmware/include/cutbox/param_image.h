@@ -1,5 +1,5 @@
 // The parameter image: the flashable, self-checking binary form of a Params set
-// (issue 4; byte layout in docs/param_image.md). Pure: no heap, no exceptions,
+// (byte layout in docs/param_image.md). Pure: no heap, no exceptions,
 // no OS; every function is noexcept and works on caller-provided buffers.
 //
 // Layout, all integers little-endian, no padding, written byte by byte (never a
