@@ -110,12 +110,11 @@ LawOutput Law::step_uc(const LawInput& in, const Params& p, bool car_like) noexc
     // (10)-(12): the operator steers the curvature; the pivot follows the
     // rotation that forward travel produced, so no rotation without travel.
     const double da = a_m - a_md_;  // both continuous: no wrap
-    const double kappa =
-        std::min(std::pow(std::abs(da), p.carlike.curv_n) / p.carlike.curv_k, 1.0 / p.carlike.R_min_m);
+    const double kappa = std::min(std::pow(std::abs(da), p.carlike.curv_n) / p.carlike.curv_k, 1.0 / p.carlike.R_min_m);
     const double v_f = tdot_m.dot(x_m);
-    adot_sd = sgn(da) * std::abs(v_f) * kappa;            // (11)
+    adot_sd = sgn(da) * std::abs(v_f) * kappa;  // (11)
     const double step_a = sgn(da) * std::abs(fwd_m) * kappa;
-    a_md_ += step_a;                                      // (12)
+    a_md_ += step_a;  // (12)
     a_sd_ += step_a;
     a_sd = a_sd_;
   } else {
@@ -133,8 +132,8 @@ LawOutput Law::step_uc(const LawInput& in, const Params& p, bool car_like) noexc
   const Vec3 tau_ls = -p.unicycle.K_ls * d_ls * n_ls - p.unicycle.B_ls * tdot_s.dot(n_ls) * n_ls;  // (9)
 
   const Mat3 r = tool_axes(a_s);
-  out.tau_s = apply_tool_gain(k, r, pose_error(out.p_sd, in.p_s)) +
-              apply_tool_gain(d, r, out.pdot_sd - in.v_s) + make_vec4(tau_ls, 0.0);  // (8)
+  out.tau_s = apply_tool_gain(k, r, pose_error(out.p_sd, in.p_s)) + apply_tool_gain(d, r, out.pdot_sd - in.v_s) +
+              make_vec4(tau_ls, 0.0);  // (8)
 
   out.tau_c = make_vec4(tau_lm, 0.0);
   if (car_like) {

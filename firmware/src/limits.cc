@@ -38,8 +38,7 @@ double keep_fraction(const Vec3& c, const Vec3& n, double limit) noexcept {
 
 }  // namespace
 
-Vec4 saturate_master(const Vec4& tau_c, const Vec4& tau_nc, const NormLimits& lim,
-                     std::uint16_t* flags) noexcept {
+Vec4 saturate_master(const Vec4& tau_c, const Vec4& tau_nc, const NormLimits& lim, std::uint16_t* flags) noexcept {
   Vec4 out;
   const Vec3 f_c = tau_c.head<3>();
   const Vec3 f_nc = tau_nc.head<3>();
@@ -83,11 +82,9 @@ Vec4 saturate_slave(const Vec4& tau, const NormLimits& lim, std::uint16_t* flags
   return out;
 }
 
-Vec4 rate_limit(const Vec4& prev, const Vec4& target, const RateLimits& rate, double dt_s,
-                bool* limited) noexcept {
+Vec4 rate_limit(const Vec4& prev, const Vec4& target, const RateLimits& rate, double dt_s, bool* limited) noexcept {
   const Vec4 delta = target - prev;
-  const Vec4 max_step(rate.force_Nps * dt_s, rate.force_Nps * dt_s, rate.force_Nps * dt_s,
-                      rate.torque_Nmps * dt_s);
+  const Vec4 max_step(rate.force_Nps * dt_s, rate.force_Nps * dt_s, rate.force_Nps * dt_s, rate.torque_Nmps * dt_s);
   double scale = 1.0;
   for (int i = 0; i < 4; ++i) {
     const double mag = std::abs(delta(i));

@@ -16,12 +16,12 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
-static int fail(const char *what) {
+static int fail(const char* what) {
   fprintf(stderr, "canfd_probe: %s: %s\n", what, strerror(errno));
   return 1;
 }
 
-static int open_fd_socket(const char *iface) {
+static int open_fd_socket(const char* iface) {
   int s = socket(PF_CAN, SOCK_RAW, CAN_RAW);
   if (s < 0) return -1;
   int on = 1;
@@ -34,12 +34,12 @@ static int open_fd_socket(const char *iface) {
   memset(&addr, 0, sizeof addr);
   addr.can_family = AF_CAN;
   addr.can_ifindex = ifr.ifr_ifindex;
-  if (bind(s, (struct sockaddr *)&addr, sizeof addr) < 0) return -1;
+  if (bind(s, (struct sockaddr*)&addr, sizeof addr) < 0) return -1;
   return s;
 }
 
-int main(int argc, char **argv) {
-  const char *iface = argc > 1 ? argv[1] : "vcan0";
+int main(int argc, char** argv) {
+  const char* iface = argc > 1 ? argv[1] : "vcan0";
   int rx = open_fd_socket(iface);
   if (rx < 0) return fail("rx socket (socket/setsockopt CAN_RAW_FD_FRAMES/bind)");
   int tx = open_fd_socket(iface);
@@ -50,8 +50,7 @@ int main(int argc, char **argv) {
   snprintf(ifr.ifr_name, sizeof ifr.ifr_name, "%s", iface);
   if (ioctl(tx, SIOCGIFMTU, &ifr) < 0) return fail("SIOCGIFMTU");
   if (ifr.ifr_mtu != CANFD_MTU) {
-    fprintf(stderr, "canfd_probe: %s has mtu %d, want %d (CAN FD)\n", iface, ifr.ifr_mtu,
-            (int)CANFD_MTU);
+    fprintf(stderr, "canfd_probe: %s has mtu %d, want %d (CAN FD)\n", iface, ifr.ifr_mtu, (int)CANFD_MTU);
     return 1;
   }
 
@@ -76,12 +75,10 @@ int main(int argc, char **argv) {
     fprintf(stderr, "canfd_probe: read %zd bytes, want %zu (a CAN FD frame)\n", n, sizeof in);
     return 1;
   }
-  if (in.can_id != out.can_id || in.len != out.len || memcmp(in.data, out.data, 64) != 0 ||
-      !(in.flags & CANFD_BRS)) {
+  if (in.can_id != out.can_id || in.len != out.len || memcmp(in.data, out.data, 64) != 0 || !(in.flags & CANFD_BRS)) {
     fprintf(stderr, "canfd_probe: received frame differs from the one sent\n");
     return 1;
   }
-  printf("canfd_probe: %s ok: 64-byte CAN FD frame 0x123 (BRS) round-tripped, mtu %d\n", iface,
-         ifr.ifr_mtu);
+  printf("canfd_probe: %s ok: 64-byte CAN FD frame 0x123 (BRS) round-tripped, mtu %d\n", iface, ifr.ifr_mtu);
   return 0;
 }

@@ -10,9 +10,9 @@
 #include <sys/mman.h>
 #include <time.h>
 
-static long long ns(const struct timespec *t) { return t->tv_sec * 1000000000LL + t->tv_nsec; }
+static long long ns(const struct timespec* t) { return t->tv_sec * 1000000000LL + t->tv_nsec; }
 
-int main(int argc, char **argv) {
+int main(int argc, char** argv) {
   long period_us = argc > 1 ? atol(argv[1]) : 4000;
   double seconds = argc > 2 ? atof(argv[2]) : 5.0;
   struct sched_param sp = {.sched_priority = 80};
@@ -38,9 +38,10 @@ int main(int argc, char **argv) {
       next = woke; /* skip ahead rather than bursting to catch up */
     }
   }
-  printf("period_loop: period %ld us, %ld cycles, latency min %.0f avg %.0f max %.0f us, "
-         "overruns %ld (SCHED_FIFO %s, mlockall %s)\n",
-         period_us, cycles, min / 1e3, (double)sum / cycles / 1e3, max / 1e3, overruns,
-         fifo ? "yes" : "no", locked ? "yes" : "no");
+  printf(
+      "period_loop: period %ld us, %ld cycles, latency min %.0f avg %.0f max %.0f us, "
+      "overruns %ld (SCHED_FIFO %s, mlockall %s)\n",
+      period_us, cycles, min / 1e3, (double)sum / cycles / 1e3, max / 1e3, overruns, fifo ? "yes" : "no",
+      locked ? "yes" : "no");
   return 0;
 }

@@ -7,11 +7,11 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-int main(int argc, char **argv) {
+int main(int argc, char** argv) {
   (void)argv;
   volatile int big = INT_MAX;
   int sum = big + argc; /* signed overflow: UBSan reports it */
-  char *volatile p = calloc(8, 1);
+  char* volatile p = calloc(8, 1);
   volatile int i = 8 + argc - 1;
   int x = 0;
 #ifdef __SANITIZE_ADDRESS__

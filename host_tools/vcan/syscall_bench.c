@@ -14,7 +14,7 @@ static double now_s(void) {
   return t.tv_sec + t.tv_nsec * 1e-9;
 }
 
-int main(int argc, char **argv) {
+int main(int argc, char** argv) {
   long n = argc > 1 ? atol(argv[1]) : 10000;
   struct timespec t;
   double t0 = now_s();
@@ -22,7 +22,7 @@ int main(int argc, char **argv) {
   double t1 = now_s();
   for (long i = 0; i < n; ++i) syscall(SYS_getppid);
   double t2 = now_s();
-  printf("syscall_bench: %ld calls: clock_gettime %.2f us/call, getppid %.2f us/call\n", n,
-         (t1 - t0) / n * 1e6, (t2 - t1) / n * 1e6);
+  printf("syscall_bench: %ld calls: clock_gettime %.2f us/call, getppid %.2f us/call\n", n, (t1 - t0) / n * 1e6,
+         (t2 - t1) / n * 1e6);
   return 0;
 }

@@ -124,8 +124,8 @@ TEST(ClosedLoop, EngagingWhileMovingCausesNoJump) {
       }
       const Outputs o = loop.step().out;
       ASSERT_NE(o.status.state, State::kFault) << static_cast<int>(o.status.fault);
-      ASSERT_NE(o.status.state == State::kIdle && requested, true) << "engage was refused or dropped, event "
-                                                                << static_cast<int>(o.status.event);
+      ASSERT_NE(o.status.state == State::kIdle && requested, true)
+          << "engage was refused or dropped, event " << static_cast<int>(o.status.event);
       for (int i = 0; i < 3; ++i) {
         ASSERT_LE(std::abs(o.master.wrench(i) - prev.master.wrench(i)), f_m) << "t " << loop.time_s();
         ASSERT_LE(std::abs(o.slave.wrench(i) - prev.slave.wrench(i)), f_s) << "t " << loop.time_s();

@@ -141,9 +141,9 @@ TEST_F(FrameMac, EveryAuthenticatedMessageEndsInItsMac) {
 TEST(Freshness, RebuildsTheHighWordAcrossTheWrap) {
   EXPECT_EQ(auth::rebuild_freshness(10, 9), 9U);
   EXPECT_EQ(auth::rebuild_freshness(10, 13), 13U);
-  EXPECT_EQ(auth::rebuild_freshness(0xFFFFFFFFULL, 2), 0x100000002ULL);          // just after the wrap
+  EXPECT_EQ(auth::rebuild_freshness(0xFFFFFFFFULL, 2), 0x100000002ULL);            // just after the wrap
   EXPECT_EQ(auth::rebuild_freshness(0x100000001ULL, 0xFFFFFFFEU), 0xFFFFFFFEULL);  // just before it
-  EXPECT_EQ(auth::rebuild_freshness(5, 0xFFFFFFF0U), 0xFFFFFFF0ULL);             // never below 0
+  EXPECT_EQ(auth::rebuild_freshness(5, 0xFFFFFFF0U), 0xFFFFFFF0ULL);               // never below 0
   EXPECT_EQ(auth::rebuild_freshness(0x300000010ULL, 0x10), 0x300000010ULL);
 }
 
@@ -162,10 +162,10 @@ TEST(SessionKey, DependsOnSessionNonceLinkAndLongTermKey) {
     return auth::fingerprint(p, auth::slot_session(auth::Link::kMaster));
   };
   const auto base = fp(auth::Link::kMaster, auth::Link::kMaster, 1, 2, true);
-  EXPECT_EQ(base, fp(auth::Link::kMaster, auth::Link::kMaster, 1, 2, true));  // deterministic: both ends agree
-  EXPECT_NE(base, fp(auth::Link::kMaster, auth::Link::kMaster, 3, 2, true));  // another boot of the box
-  EXPECT_NE(base, fp(auth::Link::kMaster, auth::Link::kMaster, 1, 4, true));  // another boot of the node
-  EXPECT_NE(base, fp(auth::Link::kSlave, auth::Link::kSlave, 1, 2, true));    // same long-term bytes, other link
+  EXPECT_EQ(base, fp(auth::Link::kMaster, auth::Link::kMaster, 1, 2, true));   // deterministic: both ends agree
+  EXPECT_NE(base, fp(auth::Link::kMaster, auth::Link::kMaster, 3, 2, true));   // another boot of the box
+  EXPECT_NE(base, fp(auth::Link::kMaster, auth::Link::kMaster, 1, 4, true));   // another boot of the node
+  EXPECT_NE(base, fp(auth::Link::kSlave, auth::Link::kSlave, 1, 2, true));     // same long-term bytes, other link
   EXPECT_NE(base, fp(auth::Link::kConsole, auth::Link::kMaster, 1, 2, true));  // another long-term key
   // The console key ignores the Nonce.
   EXPECT_EQ(fp(auth::Link::kConsole, auth::Link::kConsole, 9, 1, false),

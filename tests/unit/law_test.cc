@@ -22,8 +22,7 @@ void expect_vec(const Vec4& got, const Vec4& want, double tol = kTol) {
   }
 }
 
-LawInput make_in(const Vec4& p_m, const Vec4& v_m, const Vec4& p_s, const Vec4& v_s,
-                 const Vec4& tau_e = Vec4::Zero()) {
+LawInput make_in(const Vec4& p_m, const Vec4& v_m, const Vec4& p_s, const Vec4& v_s, const Vec4& tau_e = Vec4::Zero()) {
   LawInput in;
   in.p_m = p_m;
   in.v_m = v_m;
@@ -60,8 +59,8 @@ TEST(LawT, MasterStepForwardPullsSlave) {
   const Vec4 p_s0(0.0, 0.0, 0.1, 0.5);
   Law law = engaged(Mode::kT, make_in(p_m0, Vec4::Zero(), p_s0, Vec4::Zero()));
   const Vec4 tau_e(1.0, -2.0, 3.0, 0.1);
-  const LawOutput out = law.step(
-      make_in(p_m0 + Vec4(0.01, 0, 0, 0), Vec4(0.05, 0, 0, 0), p_s0, Vec4::Zero(), tau_e), default_params());
+  const LawOutput out =
+      law.step(make_in(p_m0 + Vec4(0.01, 0, 0, 0), Vec4(0.05, 0, 0, 0), p_s0, Vec4::Zero(), tau_e), default_params());
   expect_vec(out.tau_s, Vec4(7.2, 0, 0, 0));
   expect_vec(out.tau_m, Vec4(0.8, -2.0, 3.0, 0.1));
 }
@@ -98,9 +97,9 @@ TEST(LawU, ForwardTravelMapsToSlaveCuttingDirection) {
   const Vec4 p_m0(0, 0, 0.05, 0);
   const Vec4 p_s0(0.1, 0, 0, half_pi);
   Law law = engaged(Mode::kU, make_in(p_m0, Vec4::Zero(), p_s0, Vec4::Zero()));
-  const LawOutput out = law.step(make_in(Vec4(0.002, 0.001, 0.05, 0), Vec4(0.05, 0.02, 0, 0), p_s0, Vec4::Zero(),
-                                         Vec4(1.0, 2.0, 3.0, 0.04)),
-                                 default_params());
+  const LawOutput out = law.step(
+      make_in(Vec4(0.002, 0.001, 0.05, 0), Vec4(0.05, 0.02, 0, 0), p_s0, Vec4::Zero(), Vec4(1.0, 2.0, 3.0, 0.04)),
+      default_params());
   expect_vec(out.tau_c, Vec4(0, -0.82, 0, 0));
   EXPECT_NEAR(out.d_tot, 0.002, kTol);
   expect_vec(out.p_sd, Vec4(0.1, 0.002, 0, half_pi));
@@ -120,8 +119,8 @@ TEST(LawU, SlaveLateralDriftMeetsPlaneSpring) {
   //  D'(0 - v_s) = (0, -50*0.01, 0) = (0, -0.5, 0) (y gain along l(a_s))
   //  tau_s = (-0.5, -0.5 - 2.63, 0, 0) = (-0.5, -3.13, 0, 0)
   Law law = engaged(Mode::kU, make_in(Vec4::Zero(), Vec4::Zero(), Vec4::Zero(), Vec4::Zero()));
-  const LawOutput out = law.step(
-      make_in(Vec4::Zero(), Vec4::Zero(), Vec4(0.001, 0.002, 0, 0), Vec4(0, 0.01, 0, 0)), default_params());
+  const LawOutput out =
+      law.step(make_in(Vec4::Zero(), Vec4::Zero(), Vec4(0.001, 0.002, 0, 0), Vec4(0, 0.01, 0, 0)), default_params());
   EXPECT_NEAR(out.d_tot, -0.001, kTol);
   expect_vec(out.p_sd, Vec4(0, 0.002, 0, 0));
   expect_vec(out.tau_s, Vec4(-0.5, -3.13, 0, 0));
@@ -143,8 +142,7 @@ TEST(LawC, NoRotationInPlaceThenCurvatureFromTravel) {
   const Vec4 p_m0(0, 0, 0.05, 0);
   Law law = engaged(Mode::kC, make_in(p_m0, Vec4::Zero(), Vec4::Zero(), Vec4::Zero()));
   const Params p = default_params();
-  const LawOutput out1 =
-      law.step(make_in(Vec4(0, 0, 0.05, 0.2), Vec4(0, 0, 0, 0.5), Vec4::Zero(), Vec4::Zero()), p);
+  const LawOutput out1 = law.step(make_in(Vec4(0, 0, 0.05, 0.2), Vec4(0, 0, 0, 0.5), Vec4::Zero(), Vec4::Zero()), p);
   EXPECT_NEAR(out1.pivot, 0.0, kTol);
   EXPECT_NEAR(out1.p_sd(3), 0.0, kTol);
   EXPECT_NEAR(out1.tau_c(3), -0.30, kTol);
@@ -173,8 +171,7 @@ TEST(LawC, CurvatureSaturatesAtMinimumRadius) {
     Law law = engaged(Mode::kC, make_in(Vec4::Zero(), Vec4::Zero(), Vec4::Zero(), Vec4::Zero()));
     (void)law.step(make_in(Vec4(0, 0, 0, da), Vec4::Zero(), Vec4::Zero(), Vec4::Zero()), p);
     const Vec3 x_m = u_dir(da);
-    const LawOutput out = law.step(
-        make_in(make_vec4(0.001 * x_m, da), Vec4::Zero(), Vec4::Zero(), Vec4::Zero()), p);
+    const LawOutput out = law.step(make_in(make_vec4(0.001 * x_m, da), Vec4::Zero(), Vec4::Zero(), Vec4::Zero()), p);
     EXPECT_NEAR(out.p_sd(3), want, 1e-12) << "da " << da;
   }
 }
@@ -185,8 +182,8 @@ TEST(LawC, BackwardTravelTurnsTheSameWay) {
   const Params p = default_params();
   Law law = engaged(Mode::kC, make_in(Vec4::Zero(), Vec4::Zero(), Vec4::Zero(), Vec4::Zero()));
   (void)law.step(make_in(Vec4(0, 0, 0, 0.5), Vec4::Zero(), Vec4::Zero(), Vec4::Zero()), p);
-  const LawOutput out = law.step(
-      make_in(make_vec4(-0.001 * u_dir(0.5), 0.5), Vec4::Zero(), Vec4::Zero(), Vec4::Zero()), p);
+  const LawOutput out =
+      law.step(make_in(make_vec4(-0.001 * u_dir(0.5), 0.5), Vec4::Zero(), Vec4::Zero(), Vec4::Zero()), p);
   EXPECT_NEAR(out.p_sd(3), 0.001 * 0.25 / 0.025, 1e-12);  // kappa = 0.5^2/0.025 = 10
 }
 

@@ -297,16 +297,16 @@ TEST(ParamSource, ValueAndSchemaFormOfOneKeyIsADuplicate) {
 
 TEST(ParamSource, AllErrorsAreReportedInLineOrderThenRules) {
   const SourceResult r = parse(
-      "[workspace]\n"          // 1
-      "x_min_m = 0.5\n"        // 2  rule workspace_x (x_min < x_max = 0.30) violated
-      "[gains]\n"              // 3
-      "K_z = \"stiff\"\n"      // 4  wrong type
-      "K_x = 9000.0\n"         // 5  out of range
-      "K_w = 1.0\n"            // 6  unknown key
-      "[loop]\n"               // 7
-      "period_us = 100.25\n"   // 8  not integral
-      "[bogus]\n"              // 9  unknown section
-      "a = 1\n");              // 10
+      "[workspace]\n"         // 1
+      "x_min_m = 0.5\n"       // 2  rule workspace_x (x_min < x_max = 0.30) violated
+      "[gains]\n"             // 3
+      "K_z = \"stiff\"\n"     // 4  wrong type
+      "K_x = 9000.0\n"        // 5  out of range
+      "K_w = 1.0\n"           // 6  unknown key
+      "[loop]\n"              // 7
+      "period_us = 100.25\n"  // 8  not integral
+      "[bogus]\n"             // 9  unknown section
+      "a = 1\n");             // 10
   ASSERT_EQ(r.errors.size(), 6u) << all_messages(r);
   EXPECT_EQ(r.errors[0].line, 4);
   EXPECT_EQ(r.errors[0].key, "gains.K_z");

@@ -118,8 +118,8 @@ TEST(ParamStore, NoValidSlotReportsTheMostInformativeReason) {
   Bytes store = blank_store();
   ASSERT_TRUE(flash(&store, image_with(1)).ok);
   ASSERT_TRUE(flash(&store, image_with(2)).ok);
-  store[store_slot_offset(0) + 1] = 'x';    // A: bad magic
-  store[store_slot_offset(1) + 300] ^= 1;   // B: CRC
+  store[store_slot_offset(0) + 1] = 'x';   // A: bad magic
+  store[store_slot_offset(1) + 300] ^= 1;  // B: CRC
   StoreView v = view_of(store);
   EXPECT_EQ(v.active, -1);
   EXPECT_EQ(v.verdict, sub::kParamImageCrc);
@@ -263,8 +263,8 @@ struct Scenario {
   std::string name;
   Bytes store;
   StoreView before;
-  Bytes image;     // the image being flashed (sequence 0)
-  Bytes new_image;  // what the store boots once the flash completed
+  Bytes image;                  // the image being flashed (sequence 0)
+  Bytes new_image;              // what the store boots once the flash completed
   std::size_t write_bytes = 0;  // bytes the uninterrupted flash writes
 };
 
@@ -313,8 +313,8 @@ enum class Outcome { kOld, kNew, kNone };
 Outcome check_boot(const Scenario& s, const Bytes& after, const std::string& what) {
   const StoreView v = view_of(after);
   if (v.active < 0) {
-    EXPECT_LT(s.before.active, 0) << s.name << ", " << what << ": nothing boots though an image was valid: "
-                                  << v.message;
+    EXPECT_LT(s.before.active, 0) << s.name << ", " << what
+                                  << ": nothing boots though an image was valid: " << v.message;
     return Outcome::kNone;
   }
   // Decode as the box does; equal bytes imply equal values, but check the values too.
@@ -326,8 +326,8 @@ Outcome check_boot(const Scenario& s, const Bytes& after, const std::string& wha
   if (s.before.active >= 0 && v.image == s.before.image && v.sequence == s.before.sequence) {
     return Outcome::kOld;
   }
-  ADD_FAILURE() << s.name << ", " << what << ": boots neither the old nor the new image: " << v.message
-                << " (K_x " << got.gains.K_x << ")";
+  ADD_FAILURE() << s.name << ", " << what << ": boots neither the old nor the new image: " << v.message << " (K_x "
+                << got.gains.K_x << ")";
   return Outcome::kNone;
 }
 
@@ -388,8 +388,8 @@ TEST(ParamStorePowerCut, EverySubsetOfUnsyncedSectorsPersisting) {
         for (std::size_t k = 0; k < pending; ++k) {
           keep[k] = ((mask >> k) & 1u) != 0u;
         }
-        const std::string what = "cut at sync " + std::to_string(at_sync) + ", sectors kept mask " +
-                                 std::to_string(mask);
+        const std::string what =
+            "cut at sync " + std::to_string(at_sync) + ", sectors kept mask " + std::to_string(mask);
         const Bytes after = dev.after_cut(keep);
         const Outcome o = check_boot(s, after, what);
         // Phase 1 alone never makes the image eligible; phase 2's sector does.
@@ -470,8 +470,8 @@ TEST(ParamStorePowerCut, SeededSampleOfCutsSubsetsAndTornSectors) {
       torn = rng() % pending;
       torn_bytes = rng() % kStoreSectorSize;
       keep[torn] = true;
-      what += ", sector " + std::to_string(dev.pending_sectors()[torn]) + " torn after " +
-              std::to_string(torn_bytes) + " bytes";
+      what += ", sector " + std::to_string(dev.pending_sectors()[torn]) + " torn after " + std::to_string(torn_bytes) +
+              " bytes";
     }
     const Bytes after = dev.powered() ? dev.current() : dev.after_cut(keep, torn, torn_bytes);
     const Outcome o = check_boot(s, after, what);
@@ -484,9 +484,10 @@ TEST(ParamStorePowerCut, SeededSampleOfCutsSubsetsAndTornSectors) {
   EXPECT_GT(outcomes[static_cast<int>(Outcome::kOld)], 0u);
   EXPECT_GT(outcomes[static_cast<int>(Outcome::kNew)], 0u);
   RecordProperty("seeded_sample_cases", static_cast<int>(cases));
-  std::printf("power cut, seeded sample: %zu cases over %d random store states (old %zu, new %zu, "
-              "none-before-and-after %zu)\n",
-              cases, kStates, outcomes[0], outcomes[1], outcomes[2]);
+  std::printf(
+      "power cut, seeded sample: %zu cases over %d random store states (old %zu, new %zu, "
+      "none-before-and-after %zu)\n",
+      cases, kStates, outcomes[0], outcomes[1], outcomes[2]);
 }
 
 }  // namespace

@@ -70,6 +70,8 @@ void engage_t(Rig& r) {
 void nothing(Rig&) {}
 
 const std::vector<Row>& rows() {
+  // One row per line: the table reads as CONTROL_SPEC's transition table.
+  // clang-format off
   static const std::vector<Row> kRows = {
       {"boot with valid params", State::kBoot, nothing, once, State::kIdle, Event::kNone},
       {"idle engage, all guards", State::kIdle, nothing, engage_t, State::kEngage, Event::kEngageAccepted},
@@ -135,6 +137,7 @@ const std::vector<Row>& rows() {
       {"fault, disengage keeps fault", State::kFault, nothing,
        [](Rig& r) { r.request(RequestKind::kDisengage); r.step(); }, State::kFault, Event::kNone},
   };
+  // clang-format on
   return kRows;
 }
 
@@ -179,9 +182,9 @@ struct FaultCase {
   FaultCode code;
   std::uint16_t sub;
   Mode mode;
-  std::function<void(Rig&)> before;    // before engaging
-  std::function<void(Rig&)> perturb;   // applied once ACTIVE, then the rig runs
-  int max_cycles;                      // detection bound, in cycles after perturb
+  std::function<void(Rig&)> before;   // before engaging
+  std::function<void(Rig&)> perturb;  // applied once ACTIVE, then the rig runs
+  int max_cycles;                     // detection bound, in cycles after perturb
 };
 
 const std::vector<FaultCase>& fault_cases() {
@@ -195,9 +198,17 @@ const std::vector<FaultCase>& fault_cases() {
       {"slave counter jumps", FaultCode::kSlaveE2e, static_cast<std::uint16_t>(E2eVerdict::kBadCounter), Mode::kU,
        nothing, [](Rig& r) { r.slave_verdict = E2eVerdict::kBadCounter; }, 6},
       {"master node fault", FaultCode::kMasterNodeFault, 0x42, Mode::kT, nothing,
-       [](Rig& r) { r.master.node_fault = true; r.master.node_fault_code = 0x42; }, 1},
+       [](Rig& r) {
+         r.master.node_fault = true;
+         r.master.node_fault_code = 0x42;
+       },
+       1},
       {"slave node fault", FaultCode::kSlaveNodeFault, 0x17, Mode::kC, nothing,
-       [](Rig& r) { r.slave.node_fault = true; r.slave.node_fault_code = 0x17; }, 1},
+       [](Rig& r) {
+         r.slave.node_fault = true;
+         r.slave.node_fault_code = 0x17;
+       },
+       1},
       {"slave bus off", FaultCode::kBusError, (1U << 8) | sub::kBusOff, Mode::kT, nothing,
        [](Rig& r) { r.bus[1].bus_off = true; }, 1},
       {"master bus tx queue full", FaultCode::kBusError, sub::kBusTxOverflow, Mode::kT, nothing,
@@ -211,10 +222,18 @@ const std::vector<FaultCase>& fault_cases() {
       {"slave pose jump", FaultCode::kOverspeed, sub::kStepSlaveLinear, Mode::kT, nothing,
        [](Rig& r) { r.slave.pose(1) += 0.01; }, 1},
       {"slave leaves the workspace", FaultCode::kWorkspace, sub::kWsXMax, Mode::kT,
-       [](Rig& r) { r.slave.pose(0) = 0.2995; r.master.pose(0) = 0.2995; },
+       [](Rig& r) {
+         r.slave.pose(0) = 0.2995;
+         r.master.pose(0) = 0.2995;
+       },
        [](Rig& r) { r.slave.pose(0) = 0.3005; }, 1},
       {"slave blocked while the master moves", FaultCode::kTracking, sub::kTrackPosition, Mode::kT, nothing,
-       [](Rig& r) { r.master.vel(0) = 0.0; r.extra.loop_overruns = 0; r.master.pose(0) += 0.001; }, 0},
+       [](Rig& r) {
+         r.master.vel(0) = 0.0;
+         r.extra.loop_overruns = 0;
+         r.master.pose(0) += 0.001;
+       },
+       0},
       {"travel debt grows", FaultCode::kTracking, sub::kTrackDebt, Mode::kU, nothing, nothing, 0},
       {"feedback above twice its limit", FaultCode::kOutputLimit, sub::kOutMasterForce, Mode::kT, nothing,
        [](Rig& r) { r.slave.wrench = Vec4(25.0, 0, 0, 0); }, 1},
@@ -296,8 +315,8 @@ TEST(SupervisorFaults, TimeoutDetectedWithinTimeoutPlusOneCycle) {
   r.send_slave = false;
   ASSERT_TRUE(r.run_until_state(State::kFault, 100));
   EXPECT_EQ(r.last.status.fault, FaultCode::kSlaveTimeout);
-  EXPECT_GT(r.last.status.fault_cycle - k0, 10U);   // not before the timeout
-  EXPECT_LE(r.last.status.fault_cycle - k0, 11U);   // within timeout + one cycle
+  EXPECT_GT(r.last.status.fault_cycle - k0, 10U);  // not before the timeout
+  EXPECT_LE(r.last.status.fault_cycle - k0, 11U);  // within timeout + one cycle
 }
 
 TEST(SupervisorFaults, InvalidParametersStayInFaultAndNeverEngage) {
@@ -474,7 +493,7 @@ TEST(Supervisor, AlignmentSpringPullsTheHandleTowardTheSlaveYaw) {
   r.request(RequestKind::kEngage, Mode::kT);
   const Outputs o = r.run(200);  // rate limit reached, spring saturated or not
   ASSERT_EQ(o.status.phase, EngagePhase::kAlign);
-  EXPECT_LT(o.master.wrench(3), 0.0);  // torque turns it back (clockwise)
+  EXPECT_LT(o.master.wrench(3), 0.0);                 // torque turns it back (clockwise)
   EXPECT_NEAR(o.master.wrench(3), -0.5 * 0.4, 1e-9);  // K_align * err
   EXPECT_EQ(o.master.wrench.head<3>().norm(), 0.0);
   EXPECT_FALSE(o.slave.enable);
@@ -598,13 +617,13 @@ TEST(SupervisorV2, ANodeStillEnabledWhileCommandedZeroBlocksEngageThenFaults) {
   const Params p = default_params();
   const auto hold_cycles = static_cast<int>(p.engage.block_hold_ms * 1000U / p.loop.period_us);
   Rig r;
-  r.run(30);              // past enable_ack_ms since boot's Enable = 0
-  r.slave_enabled = 1;    // ignores HOLD and says so
+  r.run(30);            // past enable_ack_ms since boot's Enable = 0
+  r.slave_enabled = 1;  // ignores HOLD and says so
   r.step();
   r.request(RequestKind::kEngage, Mode::kT);
   EXPECT_EQ(r.step().status.event, Event::kRefusedSlaveEnabled);
   EXPECT_EQ(r.last.status.blocked_by, Event::kRefusedSlaveEnabled);
-  r.slave_enabled = -1;   // behaves again: still blocked for block_hold_ms after the last such state
+  r.slave_enabled = -1;  // behaves again: still blocked for block_hold_ms after the last such state
   r.run(hold_cycles - 5);
   r.request(RequestKind::kEngage, Mode::kT);
   EXPECT_EQ(r.step().status.event, Event::kRefusedSlaveEnabled);
@@ -788,8 +807,8 @@ TEST(SupervisorV2, TheCycleCounterWrapsWithoutAFault) {
     const Outputs o = r.step();
     crossed = crossed || o.status.cycle < prev;
     prev = o.status.cycle;
-    ASSERT_EQ(o.status.state, State::kActive) << "cycle " << o.status.cycle << " fault "
-                                               << static_cast<int>(o.status.fault);
+    ASSERT_EQ(o.status.state, State::kActive)
+        << "cycle " << o.status.cycle << " fault " << static_cast<int>(o.status.fault);
     ASSERT_TRUE(o.status.master_fresh && o.status.slave_fresh);
     ASSERT_EQ(o.status.master_echo_age, 1);
   }

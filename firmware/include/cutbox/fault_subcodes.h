@@ -21,7 +21,7 @@ inline constexpr std::uint16_t kParamImageMagic = 0x0106;
 inline constexpr std::uint16_t kParamImageBadBool = 0x0107;     // a bool byte other than 0 or 1
 inline constexpr std::uint16_t kParamStoreUnreadable = 0x0108;  // the store exists but cannot be read / is not a store
 // The image's target and its safety envelope (CONTROL_SPEC 7 "Image and start-up"):
-inline constexpr std::uint16_t kParamTarget = 0x0109;  // an emulator image without the daemon's --emulator
+inline constexpr std::uint16_t kParamTarget = 0x0109;    // an emulator image without the daemon's --emulator
 inline constexpr std::uint16_t kParamEnvelope = 0x3000;  // | field index: a cell image outside the envelope
 
 // *_E2E: the E2eVerdict of the frame that crossed the bound (2 CRC, 3 length, 4 counter,

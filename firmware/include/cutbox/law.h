@@ -56,13 +56,13 @@ class Law {
 
   Mode mode_ = Mode::kNone;
   Vec4 offset_ = Vec4::Zero();
-  Vec3 t_lm_ = Vec3::Zero();    // master plane point
-  Vec3 t_ls_ = Vec3::Zero();    // slave plane point
+  Vec3 t_lm_ = Vec3::Zero();  // master plane point
+  Vec3 t_ls_ = Vec3::Zero();  // slave plane point
   Vec3 prev_t_m_ = Vec3::Zero();
   Vec3 prev_t_s_ = Vec3::Zero();
-  double d_tot_ = 0.0;          // (7) travel debt
-  double a_md_ = 0.0;           // (12) master pivot
-  double a_sd_ = 0.0;           // integrated slave yaw (C)
+  double d_tot_ = 0.0;  // (7) travel debt
+  double a_md_ = 0.0;   // (12) master pivot
+  double a_sd_ = 0.0;   // integrated slave yaw (C)
 };
 
 }  // namespace cutbox

@@ -21,8 +21,7 @@ bool exceeds(const Vec4& raw, const NormLimits& lim, double factor, int* which) 
 /// Master saturation that keeps the constraint wall: tau_nc is scaled down
 /// first so that |f| <= force_N and |m| <= torque_Nm; tau_c is reduced (along
 /// its own direction) only if it alone exceeds the limit.
-Vec4 saturate_master(const Vec4& tau_c, const Vec4& tau_nc, const NormLimits& lim,
-                     std::uint16_t* flags) noexcept;
+Vec4 saturate_master(const Vec4& tau_c, const Vec4& tau_nc, const NormLimits& lim, std::uint16_t* flags) noexcept;
 
 /// Slave saturation: force scaled along its direction, torque clipped.
 Vec4 saturate_slave(const Vec4& tau, const NormLimits& lim, std::uint16_t* flags) noexcept;
@@ -37,7 +36,6 @@ struct RateLimits {
 /// combination of prev and target: if both are inside the norm limits, so is
 /// the result, and the wrench keeps its direction. Returns true in *limited
 /// when the target was not reached.
-Vec4 rate_limit(const Vec4& prev, const Vec4& target, const RateLimits& rate, double dt_s,
-                bool* limited) noexcept;
+Vec4 rate_limit(const Vec4& prev, const Vec4& target, const RateLimits& rate, double dt_s, bool* limited) noexcept;
 
 }  // namespace cutbox

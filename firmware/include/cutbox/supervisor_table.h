@@ -21,7 +21,7 @@ inline constexpr std::array<Transition, 9> kLegalTransitions{{
     {State::kEngage, State::kActive},  // ramp done
     {State::kEngage, State::kIdle},    // deadman released, disengage, align timeout
     {State::kEngage, State::kFault},
-    {State::kActive, State::kIdle},    // deadman released, disengage
+    {State::kActive, State::kIdle},  // deadman released, disengage
     {State::kActive, State::kFault},
 }};
 
