@@ -11,3 +11,5 @@ add_subdirectory(plant)    # plants and scripted operators: cutbox_plant
 add_subdirectory(sim)      # device nodes, closed loop, the simulated-time rig: cutbox_sim
 add_subdirectory(study)    # model constants, candump writer, the in-process trial: cutbox_study
 add_subdirectory(tools)    # the command-line tools, the images under <build>/config
+add_subdirectory(faults)   # the fault-injection matrix in simulated time: cutbox-faults
+add_subdirectory(conformance)  # cutbox-conformance: a device node against docs/device_contract.md

@@ -1,6 +1,6 @@
 # rtos_shim: time and scheduling (monotonic clock, 1 kHz periodic wait, RT setup,
 # cycle statistics) and the daemon's composition root.
-# --- SocketCAN + loop (issue 3): the loop library and the daemon `cutbox`.
+# The loop library and the daemon `cutbox` (docs/daemon.md).
 add_library(cutbox_rtos_shim STATIC
   clock.cc
   latency_histogram.cc
@@ -10,16 +10,16 @@ add_library(cutbox_rtos_shim STATIC
   stop_signal.cc
   box_cycle.cc
   box_loop.cc
-  loop_report.cc
   link_kind.cc
   session.cc)
 target_include_directories(cutbox_rtos_shim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cutbox_rtos_shim PUBLIC cutbox_drivers PRIVATE cutbox_warnings)
 
-# The daemon (build/bin/cutbox). It links the TOML parameter source reader of
-# host_tools for --params (init only; the loop never touches it).
-add_executable(cutbox cutbox_main.cc)
-target_link_libraries(cutbox PRIVATE cutbox_rtos_shim cutbox_params_host cutbox_warnings)
+# The daemon (build/bin/cutbox): its command line, its start-up steps and its
+# exit report (nlohmann-json, written after the loop). It boots from a parameter
+# image (--image, compiled by cutbox-param) or a store (--store): no TOML reader.
+add_executable(cutbox cutbox_main.cc daemon_options.cc daemon_start.cc loop_report.cc)
+target_link_libraries(cutbox PRIVATE cutbox_rtos_shim cutbox_cli nlohmann_json::nlohmann_json cutbox_warnings)
 
 # The command-line conventions of the daemon and every host tool (CLI11), and the
 # commit --version names: rtos_shim/version.cmake rewrites version_generated.cc

@@ -1,30 +1,17 @@
 #include "loop_report.h"
 
 #include <cinttypes>
+#include <cmath>
+#include <utility>
+
+#include <nlohmann/json.hpp>
 
 #include "os_error.h"
 
 namespace cutbox {
 namespace {
 
-std::string json_string(const std::string& s) {
-  std::string o = "\"";
-  for (const char c : s) {
-    if (c == '"' || c == '\\') {
-      o += '\\';
-      o += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", static_cast<unsigned>(static_cast<unsigned char>(c)));
-      o += buf;
-    } else {
-      o += c;
-    }
-  }
-  return o + "\"";
-}
-
-std::string num(std::uint64_t v) { return std::to_string(v); }
+using Json = nlohmann::ordered_json;
 
 std::string hex64(std::uint64_t v) {
   char buf[24];
@@ -32,51 +19,46 @@ std::string hex64(std::uint64_t v) {
   return buf;
 }
 
-std::string num(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.3f", v);
-  return buf;
-}
+// A double as the report has always written it: 3 decimals.
+double milli(double v) { return std::round(v * 1000.0) / 1000.0; }
 
-std::string hist_json(const LatencyHistogram& h) {
-  std::string s = "{\"count\": " + num(h.count()) + ", \"min\": " + num(h.min_us()) + ", \"avg\": " + num(h.avg_us()) +
-                  ", \"p99\": " + num(h.percentile_us(99, 100)) + ", \"max\": " + num(h.max_us()) +
-                  ", \"overflow\": " + num(h.overflow()) + ", \"range_us\": " + num(std::uint64_t{h.range_us()}) +
-                  ", \"histogram\": [";
-  bool first = true;
+Json hist_json(const LatencyHistogram& h) {
+  Json bins = Json::array();
   for (std::size_t i = 0; i < h.range_us(); ++i) {
-    if (h.bin(i) == 0) {
-      continue;
+    if (h.bin(i) != 0) {
+      bins.push_back(Json::array({std::uint64_t{i}, h.bin(i)}));
     }
-    s += first ? "" : ", ";
-    s += "[" + num(std::uint64_t{i}) + ", " + num(h.bin(i)) + "]";
-    first = false;
   }
-  return s + "]}";
+  return Json{{"count", h.count()},
+              {"min", h.min_us()},
+              {"avg", milli(h.avg_us())},
+              {"p99", h.percentile_us(99, 100)},
+              {"max", h.max_us()},
+              {"overflow", h.overflow()},
+              {"range_us", std::uint64_t{h.range_us()}},
+              {"histogram", std::move(bins)}};
 }
 
-std::string port_json(const Port& p) {
+Json port_json(const Port& p) {
   const PortStats& s = p.stats();
-  std::string o = "{\"name\": " + json_string(p.name());
-  const auto field = [&o](const char* k, std::uint64_t v) { o += std::string(", \"") + k + "\": " + num(v); };
-  field("rx_frames", s.rx_frames);
-  field("rx_classic", s.rx_classic);
-  field("rx_error_frames", s.rx_error_frames);
-  field("rx_malformed", s.rx_malformed);
-  field("rx_kernel_drops", s.rx_kernel_drops);
-  field("rx_cap_hits", s.rx_cap_hits);
-  field("rx_errors", s.rx_errors);
-  field("tx_frames", s.tx_frames);
-  field("tx_full", s.tx_full);
-  field("tx_errors", s.tx_errors);
-  field("bus_off_events", s.bus_off_events);
-  field("restarts", s.restarts);
-  field("passive_events", s.passive_events);
-  field("warning_events", s.warning_events);
-  field("controller_problems", s.controller_problems);
-  field("protocol_errors", s.protocol_errors);
-  field("ack_errors", s.ack_errors);
-  return o + "}";
+  return Json{{"name", p.name()},
+              {"rx_frames", s.rx_frames},
+              {"rx_classic", s.rx_classic},
+              {"rx_error_frames", s.rx_error_frames},
+              {"rx_malformed", s.rx_malformed},
+              {"rx_kernel_drops", s.rx_kernel_drops},
+              {"rx_cap_hits", s.rx_cap_hits},
+              {"rx_errors", s.rx_errors},
+              {"tx_frames", s.tx_frames},
+              {"tx_full", s.tx_full},
+              {"tx_errors", s.tx_errors},
+              {"bus_off_events", s.bus_off_events},
+              {"restarts", s.restarts},
+              {"passive_events", s.passive_events},
+              {"warning_events", s.warning_events},
+              {"controller_problems", s.controller_problems},
+              {"protocol_errors", s.protocol_errors},
+              {"ack_errors", s.ack_errors}};
 }
 
 void print_hist(std::FILE* out, const char* what, const LatencyHistogram& h) {
@@ -107,23 +89,25 @@ const char* state_text(State s) noexcept {
 
 std::string run_report_json(const RunReport& r) {
   const PeriodicLoop& l = *r.loop;
-  std::string s = "{\n";
-  s += "  \"period_us\": " + num(std::uint64_t{l.period_us()}) + ",\n";
-  s += "  \"cycles\": " + num(l.cycles()) + ",\n";
-  s += "  \"missed_deadlines\": " + num(l.missed_total()) + ",\n";
-  s += "  \"overrun_cycles\": " + num(l.overrun_cycles()) + ",\n";
-  s += "  \"end\": " + json_string(r.end) + ",\n";
-  s += "  \"wake_latency_us\": " + hist_json(l.wake_latency()) + ",\n";
-  s += "  \"compute_us\": " + hist_json(l.compute()) + ",\n";
+  Json j;
+  j["period_us"] = std::uint64_t{l.period_us()};
+  j["cycles"] = l.cycles();
+  j["missed_deadlines"] = l.missed_total();
+  j["overrun_cycles"] = l.overrun_cycles();
+  j["end"] = r.end;
+  j["wake_latency_us"] = hist_json(l.wake_latency());
+  j["compute_us"] = hist_json(l.compute());
   if (r.rt != nullptr) {
     const RtReport& rt = *r.rt;
-    s += "  \"rt\": {\"kernel\": " + json_string(rt.kernel) +
-         ", \"preempt_rt\": " + (rt.preempt_rt ? "true" : "false") + ", \"policy\": " + json_string(rt.policy) +
-         ", \"priority\": " + std::to_string(rt.priority) + ", \"affinity\": " + json_string(rt.affinity) +
-         ", \"isolated_cpus\": " + json_string(rt.isolated_cpus) +
-         ", \"memory_locked\": " + (rt.memory_locked ? "true" : "false") +
-         ", \"dma_latency_held\": " + (rt.dma_latency_held ? "true" : "false") +
-         ", \"warnings\": " + std::to_string(rt.warnings) + "},\n";
+    j["rt"] = Json{{"kernel", rt.kernel},
+                   {"preempt_rt", rt.preempt_rt},
+                   {"policy", rt.policy},
+                   {"priority", rt.priority},
+                   {"affinity", rt.affinity},
+                   {"isolated_cpus", rt.isolated_cpus},
+                   {"memory_locked", rt.memory_locked},
+                   {"dma_latency_held", rt.dma_latency_held},
+                   {"warnings", rt.warnings}};
   }
   if (r.box != nullptr) {
     const Status& st = r.box->outputs().status;
@@ -136,31 +120,39 @@ std::string run_report_json(const RunReport& r) {
       bad += c.rx_bad[i];
       stale += c.rx_stale[i];
     }
-    s += "  \"box\": {\"state\": " + json_string(state_text(st.state)) +
-         ", \"fault\": " + std::to_string(static_cast<unsigned>(st.fault)) +
-         ", \"fault_sub\": " + std::to_string(st.fault_sub) + ", \"cycle\": " + std::to_string(st.cycle) +
-         ", \"missed_deadlines\": " + std::to_string(st.missed_deadlines) + ", \"rx\": " + num(rx) +
-         ", \"rx_bad\": " + num(bad) + ", \"rx_stale\": " + num(stale) +
-         ", \"rx_unknown\": " + std::to_string(c.rx_unknown) + ", \"rx_dropped\": " + std::to_string(c.rx_dropped) +
-         ", \"rx_foreign\": " + std::to_string(c.rx_foreign) + ", \"rx_wrong_bus\": " + std::to_string(c.rx_wrong_bus) +
-         ", \"session\": \"" + hex64(r.box->session()) + "\"" +
-         ", \"tx_failed_total\": " + std::to_string(r.box->tx_failed_total()) + "},\n";
+    j["box"] = Json{{"state", state_text(st.state)},
+                    {"fault", static_cast<unsigned>(st.fault)},
+                    {"fault_sub", st.fault_sub},
+                    {"cycle", st.cycle},
+                    {"missed_deadlines", st.missed_deadlines},
+                    {"rx", rx},
+                    {"rx_bad", bad},
+                    {"rx_stale", stale},
+                    {"rx_unknown", c.rx_unknown},
+                    {"rx_dropped", c.rx_dropped},
+                    {"rx_foreign", c.rx_foreign},
+                    {"rx_wrong_bus", c.rx_wrong_bus},
+                    {"session", hex64(r.box->session())},
+                    {"tx_failed_total", r.box->tx_failed_total()}};
   }
   if (r.box_loop != nullptr) {
     const BoxLoopCounters& c = r.box_loop->counters();
-    s += "  \"loop\": {\"cycles\": " + num(c.cycles) + ", \"rx_frames\": " + num(c.rx_frames) +
-         ", \"tx_frames\": " + num(c.tx_frames) + ", \"tx_failed\": " + num(c.tx_failed) +
-         ", \"no_port\": " + num(c.no_port) + ", \"final_sent\": " + (c.final_sent ? "true" : "false") +
-         ", \"final_failed\": " + std::to_string(c.final_failed) + ", \"rx_budget_hits\": [" +
-         num(c.rx_budget_hits[kBusMaster]) + ", " + num(c.rx_budget_hits[kBusSlave]) + ", " +
-         num(c.rx_budget_hits[kBusTrace]) + ", " + num(c.rx_budget_hits[kBusConsole]) + "]},\n";
+    j["loop"] = Json{{"cycles", c.cycles},
+                     {"rx_frames", c.rx_frames},
+                     {"tx_frames", c.tx_frames},
+                     {"tx_failed", c.tx_failed},
+                     {"no_port", c.no_port},
+                     {"final_sent", c.final_sent},
+                     {"final_failed", c.final_failed},
+                     {"rx_budget_hits", Json::array({c.rx_budget_hits[kBusMaster], c.rx_budget_hits[kBusSlave],
+                                                     c.rx_budget_hits[kBusTrace], c.rx_budget_hits[kBusConsole]})}};
   }
-  s += "  \"ports\": [";
-  for (std::size_t i = 0; i < r.ports.size(); ++i) {
-    s += (i > 0 ? ", " : "") + port_json(*r.ports[i]);
+  Json ports = Json::array();
+  for (const Port* p : r.ports) {
+    ports.push_back(port_json(*p));
   }
-  s += "]\n}\n";
-  return s;
+  j["ports"] = std::move(ports);
+  return j.dump(2) + "\n";
 }
 
 void print_run_report(std::FILE* out, const RunReport& r) {

@@ -1,6 +1,6 @@
 // The daemon's statistics at exit: a text summary and a JSON document
-// (--stats-json), from the loop, the box, the ports and the RT report. Exit
-// path only (allocates).
+// (--stats-json, written with nlohmann-json), from the loop, the box, the ports
+// and the RT report. Exit path only (allocates): never inside the loop.
 //
 // JSON: {"period_us", "cycles", "missed_deadlines", "overrun_cycles",
 //   "wake_latency_us" and "compute_us": {"count","min","avg","p99","max",

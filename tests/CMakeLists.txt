@@ -66,8 +66,8 @@ if(CUTBOX_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
 
-# --- parameter image (issue 4): codec, A/B store with the power-cut proof, boot
-# from the store, and the cutbox-param tool. docs/param_image.md.
+# The parameter image: codec, A/B store with the power-cut proof, boot from the
+# store, and the cutbox-param tool. docs/param_image.md.
 cutbox_gtest(param_image_test unit unit/param_image_test.cc)
 target_link_libraries(param_image_test PRIVATE cutbox_firmware)
 
@@ -77,7 +77,7 @@ target_link_libraries(param_store_test PRIVATE cutbox_drivers cutbox_sim)
 cutbox_gtest(param_boot_test unit unit/param_boot_test.cc)
 target_link_libraries(param_boot_test PRIVATE cutbox_drivers cutbox_params_host)
 
-# --- safety envelope of a cell image (issue 11): docs/envelope.md.
+# The safety envelope of a cell image: docs/envelope.md.
 cutbox_gtest(auth_test unit unit/auth_test.cc)
 target_link_libraries(auth_test PRIVATE cutbox_firmware cutbox_drivers)
 
@@ -90,14 +90,14 @@ add_test(NAME cutbox_param_py
 set_tests_properties(cutbox_param_py PROPERTIES LABELS tools
                      ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR};CUTBOX_IMAGE_DIR=${CMAKE_BINARY_DIR}/config")
 
-# --- authenticated frames (issue 12): the link key store tool.
+# Authenticated frames (docs/authentication.md): the link key store tool.
 add_test(NAME cutbox_keys_py
          COMMAND ${CUTBOX_PYTHON} -m unittest -v cutbox_keys_test
          WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 set_tests_properties(cutbox_keys_py PROPERTIES LABELS tools
                      ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 
-# --- authenticated frames (issue 12), the bus tools' side: tools::StatusAuth
+# Authenticated frames, the bus tools' side: tools::StatusAuth
 # (the console's and recorder's BOX_STATUS check) on a keyed Box, and the Python
 # MAC of tests/vcan/v2frames.py against frames the C++ side sealed (no CAN).
 cutbox_gtest(status_auth_test tools tools/status_auth_test.cc)
@@ -118,6 +118,13 @@ add_test(NAME bus_tools_cli_py
 set_tests_properties(bus_tools_cli_py PROPERTIES LABELS tools
                      ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 
+# cutbox-conformance's command line (--help, --version, usage errors) without a CAN interface.
+add_test(NAME conformance_cli_py
+         COMMAND ${CUTBOX_PYTHON} -m unittest -v conformance_cli_test
+         WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+set_tests_properties(conformance_cli_py PROPERTIES LABELS tools
+                     ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+
 # The Python and bash tools' command lines: --help, usage errors, --opt=value,
 # --version with the build's parameter schema; no bus.
 add_test(NAME python_cli_py
@@ -126,7 +133,7 @@ add_test(NAME python_cli_py
 set_tests_properties(python_cli_py PROPERTIES LABELS tools TIMEOUT 300
                      ENVIRONMENT "CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR};CUTBOX_BUILD_DIR=${CMAKE_BINARY_DIR}")
 
-# --- vcan harness (issue 3): real SocketCAN through host_tools/with-vcan
+# The vcan harness (docs/vcan.md): real SocketCAN through host_tools/with-vcan
 # (native vcan where the kernel has it, user-mode-linux otherwise). ASan cannot
 # run under user-mode-linux, so host_tools/check runs this label from the
 # release preset only, and says so.
@@ -138,14 +145,14 @@ add_test(NAME vcan_exit_codes
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(vcan_harness vcan_exit_codes PROPERTIES LABELS vcan TIMEOUT 900)
 
-# --- protocol tools and device nodes (issue 3): the protocol table and codec,
+# Protocol tools and device nodes: the protocol table and codec,
 # Box fed bad frames, the bus load count, the DBC (committed = generated, and
 # decoded by python3-canmatrix), and Box + device nodes on an in-memory bus.
 cutbox_gtest(protocol_test unit unit/protocol_test.cc)
-target_link_libraries(protocol_test PRIVATE cutbox_firmware cutbox_drivers)  # drivers: the TEST keys (issue 12)
+target_link_libraries(protocol_test PRIVATE cutbox_firmware cutbox_drivers)  # drivers: the TEST keys
 cutbox_gtest(typed_codec_test unit unit/typed_codec_test.cc)
 target_link_libraries(typed_codec_test PRIVATE cutbox_firmware)
-# issue 12: the box's side of authentication, one test per attack.
+# The box's side of authentication, one test per attack.
 cutbox_gtest(box_auth_test unit unit/box_auth_test.cc)
 target_link_libraries(box_auth_test PRIVATE cutbox_firmware cutbox_drivers)
 
@@ -175,11 +182,11 @@ add_test(NAME busload_over_budget_exits_1
 set_tests_properties(busload_default_within_budget busload_shared_within_budget busload_over_budget_exits_1
                      PROPERTIES LABELS tools)
 
-# --- SocketCAN + loop (issue 3): the loop in simulated time, the SocketCAN
-# port's pure parts, the daemon's command line.
+# The loop in simulated time, the SocketCAN port's pure parts, the daemon's
+# command line.
 cutbox_gtest(loop_test unit unit/loop_test.cc)
 target_link_libraries(loop_test PRIVATE cutbox_rtos_shim)
-# issue 11: --emulator only on virtual CAN links (the link-kind decision and parser).
+# --emulator only on virtual CAN links (the link-kind decision and parser).
 cutbox_gtest(link_kind_test unit unit/link_kind_test.cc)
 target_link_libraries(link_kind_test PRIVATE cutbox_rtos_shim)
 cutbox_gtest(socketcan_port_test unit unit/socketcan_port_test.cc)
@@ -188,13 +195,13 @@ if(NOT CUTBOX_SANITIZE)
   cutbox_gtest(loop_alloc_test unit unit/loop_alloc_test.cc)
   target_link_libraries(loop_alloc_test PRIVATE cutbox_rtos_shim cutbox_alloc_counter)
 endif()
-# --- SocketCAN + loop (issue 3): the daemon's command line and life cycle (--null-port).
+# The daemon's command line and life cycle (--null-port).
 add_test(NAME cutbox_daemon_py
          COMMAND ${CUTBOX_PYTHON} -m unittest -v cutbox_daemon_test
          WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 set_tests_properties(cutbox_daemon_py PROPERTIES LABELS tools
                      ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
-# --- SocketCAN + loop (issue 3): the daemon on real SocketCAN through the harness
+# The daemon on real SocketCAN through the harness
 # (python-can as the peer; the emulator profile under user-mode-linux).
 add_test(NAME vcan_daemon_socketcan
          COMMAND ${PROJECT_SOURCE_DIR}/host_tools/with-vcan -- ${CUTBOX_PYTHON}
@@ -202,13 +209,13 @@ add_test(NAME vcan_daemon_socketcan
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(vcan_daemon_socketcan PROPERTIES LABELS vcan TIMEOUT 900)
 
-# --- analysis (issue 5): metrics, statistics, report (Python, Debian packages)
+# Analysis (docs/analysis.md): metrics, statistics, report (Python, Debian packages)
 add_test(NAME analysis_py
          COMMAND ${CUTBOX_PYTHON} -m unittest discover -s tests/analysis -v
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(analysis_py PROPERTIES LABELS tools TIMEOUT 300)
 
-# --- CLI tools and vcan tests (issue 3): the simulators' scene (shape operator,
+# CLI tools and vcan tests: the simulators' scene (shape operator,
 # device nodes, box) in simulated time; the tools on real SocketCAN through the
 # harness (one user-mode-linux boot per script).
 cutbox_gtest(shape_cut_test sim sim/shape_cut_test.cc)
@@ -223,7 +230,7 @@ foreach(t bus_engage bus_watchdog bus_badframes bus_conformance bus_requests bus
                        ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_BUILD_DIR=${CMAKE_BINARY_DIR}")
 endforeach()
 
-# --- fuzzing and soak (issue 6): the fuzz targets' seed corpora through their
+# Fuzzing and soak: the fuzz targets' seed corpora through their
 # regression runners (label unit; libFuzzer binaries with clang and
 # CUTBOX_FUZZ=ON, host_tools/fuzz/run-fuzz), and a short simulated soak.
 add_subdirectory(fuzz)
@@ -237,7 +244,7 @@ endif()
 add_test(NAME soak_short COMMAND cutbox-soak --minutes ${cutbox_soak_minutes} --seed 1 --quiet)
 set_tests_properties(soak_short PROPERTIES LABELS sim TIMEOUT 300)
 
-# --- proof (issue 6): the fault-injection matrix in simulated time (every row
+# The fault-injection matrix in simulated time (docs/fault_matrix.md; every row
 # must pass), and the check that its proofs catch planted violations.
 add_test(NAME fault_matrix COMMAND cutbox-faults)
 add_test(NAME fault_matrix_self_check COMMAND cutbox-faults --self-check)
@@ -248,8 +255,14 @@ add_test(NAME hazard_log_refs_py
          COMMAND ${CUTBOX_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/tools/hazard_log_refs_test.py
                  $<TARGET_FILE:cutbox-faults> ${PROJECT_SOURCE_DIR}/docs/hazard_log.md)
 set_tests_properties(hazard_log_refs_py PROPERTIES LABELS tools TIMEOUT 60)
+# Its command line (--help, --version, usage errors, --opt=value) and the reports of one row.
+add_test(NAME fault_matrix_cli_py
+         COMMAND ${CUTBOX_PYTHON} -m unittest -v faults_cli_test
+         WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+set_tests_properties(fault_matrix_cli_py PROPERTIES LABELS tools TIMEOUT 120
+                     ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 
-# --- the simulated experiment (issue 5): models, shapes, operator, trials; the CLI and replay
+# The simulated experiment (docs/trial.md): models, shapes, operator, trials; the CLI and replay
 if(TARGET cutbox_study)
   cutbox_gtest(study_trial_test sim sim/study_trial_test.cc)
   target_link_libraries(study_trial_test PRIVATE cutbox_study)
@@ -260,7 +273,7 @@ if(TARGET cutbox_study)
                        ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endif()
 
-# --- the simulated study (issue 5, points 5, 6, 8): cutbox-study on a stand-in
+# The simulated study (docs/study.md): cutbox-study on a stand-in
 # trial binary (study/fake_trial.py), and a 5-subject study with the real cutbox-trial.
 # Python only (the trial binary has its own tests): not in sanitized builds, where
 # a sanitized cutbox-trial would make the 45-trial study several times slower.
@@ -278,7 +291,7 @@ if(TARGET cutbox-trial AND NOT CUTBOX_SANITIZE)
                        ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 endif()
 
-# --- proof (issue 6): `cmake --build <dir> --target bench` builds what the
+# Benchmarks (docs/benchmarks.md): `cmake --build <dir> --target bench` builds what the
 # benchmarks need and runs host_tools/bench/bench-all on this build (minutes;
 # never part of ctest).
 if(CUTBOX_BUILD_BENCH)

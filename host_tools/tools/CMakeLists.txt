@@ -15,20 +15,20 @@ target_link_libraries(cutbox_bus_load PUBLIC cutbox_firmware PRIVATE cutbox_warn
 add_library(cutbox_bus_tools STATIC tool_support.cc)
 target_include_directories(cutbox_bus_tools PUBLIC ${CUTBOX_HOST_TOOLS_DIR})
 target_link_libraries(cutbox_bus_tools PUBLIC cutbox_sim cutbox_params_host cutbox_drivers cutbox_rtos_shim
-                      PRIVATE cutbox_warnings)
+                      PRIVATE cutbox_cli cutbox_warnings)
 
 # The laws on CSV, the closed-loop demo, the image and key tools, the protocol tools.
-cutbox_tool(cutbox-law cutbox_law.cc)
+cutbox_tool(cutbox-law cutbox_law.cc law_csv.cc)
 target_link_libraries(cutbox-law PRIVATE cutbox_firmware cutbox_params_host)
 cutbox_tool(cutbox-demo cutbox_demo.cc)
 target_link_libraries(cutbox-demo PRIVATE cutbox_sim cutbox_params_host cutbox_drivers)
-cutbox_tool(cutbox-param cutbox_param.cc)
+cutbox_tool(cutbox-param cutbox_param.cc param_files.cc param_commands.cc)
 target_link_libraries(cutbox-param PRIVATE cutbox_params_host cutbox_drivers cutbox_firmware)
-cutbox_tool(cutbox-keys cutbox_keys.cc)
+cutbox_tool(cutbox-keys cutbox_keys.cc keys_files.cc keys_commands.cc)
 target_link_libraries(cutbox-keys PRIVATE cutbox_drivers)
-cutbox_tool(cutbox-dbc cutbox_dbc.cc)
+cutbox_tool(cutbox-dbc cutbox_dbc.cc dbc_text.cc)
 target_link_libraries(cutbox-dbc PRIVATE cutbox_firmware)
-cutbox_tool(cutbox-frames cutbox_frames.cc)
+cutbox_tool(cutbox-frames cutbox_frames.cc frames_typed.cc)
 target_link_libraries(cutbox-frames PRIVATE cutbox_firmware)
 cutbox_tool(cutbox-busload cutbox_busload.cc)
 target_link_libraries(cutbox-busload PRIVATE cutbox_bus_load cutbox_params_host)
@@ -54,21 +54,18 @@ foreach(entry "default=config/params.toml" "emulator=config/profiles/emulator.to
 endforeach()
 add_custom_target(cutbox_images ALL DEPENDS ${cutbox_image_files})
 
-# The bus tools on SocketCAN: device simulators, operator console, recorder,
-# conformance of a device node.
-foreach(tool sim console record conformance)
-  cutbox_tool(cutbox-${tool} cutbox_${tool}.cc)
-  target_link_libraries(cutbox-${tool} PRIVATE cutbox_bus_tools)
-endforeach()
-
-# The fault-injection matrix in simulated time (docs/fault_matrix.md with --markdown).
-cutbox_tool(cutbox-faults cutbox_faultmatrix.cc)
-target_link_libraries(cutbox-faults PRIVATE cutbox_bus_tools cutbox_sim cutbox_rtos_shim cutbox_drivers cutbox_bus_load)
-target_compile_definitions(cutbox-faults PRIVATE CUTBOX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The bus tools on SocketCAN: device simulators, operator console, recorder
+# (the conformance of a device node: ../conformance).
+cutbox_tool(cutbox-sim cutbox_sim.cc sim_node_loop.cc)
+target_link_libraries(cutbox-sim PRIVATE cutbox_bus_tools)
+cutbox_tool(cutbox-console cutbox_console.cc console_requests.cc console_status.cc)
+target_link_libraries(cutbox-console PRIVATE cutbox_bus_tools)
+cutbox_tool(cutbox-record cutbox_record.cc record_iface.cc)
+target_link_libraries(cutbox-record PRIVATE cutbox_bus_tools)
 
 # Hours of simulated operation through Box::step() with both device nodes; counts
 # its allocations after start-up (support/alloc_counter.h) unless sanitized.
-cutbox_tool(cutbox-soak cutbox_soak.cc)
+cutbox_tool(cutbox-soak cutbox_soak.cc soak_rig.cc soak_checks.cc)
 target_link_libraries(cutbox-soak PRIVATE cutbox_sim)
 if(NOT CUTBOX_SANITIZE)
   target_link_libraries(cutbox-soak PRIVATE cutbox_alloc_counter)
@@ -76,7 +73,7 @@ if(NOT CUTBOX_SANITIZE)
 endif()
 
 # The simulated experiment: one trial in process, and the replay of its log.
-cutbox_tool(cutbox-trial cutbox_trial.cc trial_files.cc)
+cutbox_tool(cutbox-trial cutbox_trial.cc)
 target_compile_definitions(cutbox-trial PRIVATE CUTBOX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(cutbox-trial PRIVATE cutbox_study cutbox_bus_tools)
 cutbox_tool(cutbox-replay cutbox_replay.cc)

@@ -4,11 +4,11 @@
 // (ISO 11898-1:2015, worst-case stuffing).
 //
 // Exit: 0 within budget, 1 over budget (or a bad parameter file), 2 usage.
+#include <cstdint>
 #include <cstdio>
-#include <cstdlib>
-#include <cstring>
 #include <string>
 
+#include "command_line.h"
 #include "cutbox/box.h"
 #include "cutbox/params_generated.h"
 #include "params/param_source.h"
@@ -17,12 +17,11 @@
 namespace cutbox {
 namespace {
 
-constexpr const char* kUsage =
-    "usage: cutbox-busload [--params FILE] [--arb-bps N] [--data-bps N] [--period-us N]\n"
-    "                      [--shared] [--trace] [--operator-hz X]\n";
+constexpr const char* kSynopsis =
+    "cutbox-busload [--params FILE] [--arb-bps N] [--data-bps N] [--period-us N]\n"
+    "               [--shared] [--trace] [--operator-hz X]";
 
-constexpr const char* kHelp =
-    "\n"
+constexpr const char* kDescription =
     "Worst-case load of each CAN FD control bus from the box's frame set:\n"
     "  master bus  MASTER_CMD + MASTER_STATE every cycle, BOX_STATUS at 100 Hz, OPERATOR_CMD\n"
     "  slave bus   SLAVE_CMD + SLAVE_STATE every cycle, BOX_STATUS at 100 Hz, OPERATOR_CMD\n"
@@ -34,43 +33,9 @@ constexpr const char* kHelp =
     "\n"
     "Frames: CAN FD base format with bit-rate switch; the arbitration phase (SOF..BRS, CRC\n"
     "delimiter..IFS) at the arbitration rate, the data phase (ESI, DLC, data, stuff count,\n"
-    "CRC-17/21 with its fixed stuff bits) at the data rate, worst-case dynamic stuffing.\n"
-    "\n"
-    "Options:\n"
-    "  --params FILE   parameter source (TOML, as cutbox-law): bus.arb_bitrate_bps,\n"
-    "                  bus.data_bitrate_bps, loop.period_us, trace.decimation. Flags override it.\n"
-    "  --arb-bps N     arbitration bit rate (default 1000000)\n"
-    "  --data-bps N    data phase bit rate (default 5000000)\n"
-    "  --period-us N   box cycle (default 1000)\n"
-    "  --shared        master and slave on one bus (budget 60 %; separate: 30 % each)\n"
-    "  --trace         add BOX_TRACE every trace.decimation cycles on its own interface\n"
-    "  --operator-hz X worst-case OPERATOR_CMD rate (default 10)\n"
-    "Exit 0 within budget, 1 over budget or a bad parameter file, 2 usage error.\n";
+    "CRC-17/21 with its fixed stuff bits) at the data rate, worst-case dynamic stuffing.";
 
-bool parse_u32(const char* s, std::uint32_t* out) {
-  char* end = nullptr;
-  const unsigned long long v = std::strtoull(s, &end, 10);
-  if (end == s || *end != '\0' || v == 0 || v > 0xFFFFFFFFULL || s[0] == '-') {
-    return false;
-  }
-  *out = static_cast<std::uint32_t>(v);
-  return true;
-}
-
-bool parse_double(const char* s, double* out) {
-  char* end = nullptr;
-  const double v = std::strtod(s, &end);
-  if (end == s || *end != '\0' || !(v >= 0.0) || v > 1e6) {
-    return false;
-  }
-  *out = v;
-  return true;
-}
-
-int usage_error(const std::string& what) {
-  std::fprintf(stderr, "cutbox-busload: %s\n%s", what.c_str(), kUsage);
-  return 2;
-}
+constexpr const char* kFooter = "Exit 0 within budget, 1 over budget or a bad parameter file, 2 usage error.";
 
 void print_report(const busload::LoadConfig& cfg, const busload::LoadReport& r) {
   std::printf("CAN FD, ISO 11898-1:2015 base format, BRS, worst-case stuffing\n");
@@ -125,51 +90,42 @@ void print_report(const busload::LoadConfig& cfg, const busload::LoadReport& r) 
 
 int run(int argc, char** argv) {
   busload::LoadConfig cfg;
-  const char* params_path = nullptr;
-  bool have_arb = false;
-  bool have_data = false;
-  bool have_period = false;
+  std::string params_path;
   std::uint32_t arb = 0;
   std::uint32_t data = 0;
   std::uint32_t period = 0;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> const char* { return (i + 1 < argc) ? argv[++i] : nullptr; };
-    if (a == "--help" || a == "-h") {
-      std::printf("%s%s", kUsage, kHelp);
-      return 0;
-    }
-    if (a == "--shared") {
-      cfg.shared = true;
-    } else if (a == "--trace") {
-      cfg.trace = true;
-    } else if (a == "--params") {
-      params_path = value();
-      if (params_path == nullptr) return usage_error("--params needs a file");
-    } else if (a == "--arb-bps" || a == "--data-bps" || a == "--period-us") {
-      const char* v = value();
-      std::uint32_t x = 0;
-      if (v == nullptr || !parse_u32(v, &x)) return usage_error(a + " needs a positive integer");
-      if (a == "--arb-bps") {
-        arb = x;
-        have_arb = true;
-      } else if (a == "--data-bps") {
-        data = x;
-        have_data = true;
-      } else {
-        period = x;
-        have_period = true;
-      }
-    } else if (a == "--operator-hz") {
-      const char* v = value();
-      if (v == nullptr || !parse_double(v, &cfg.operator_hz)) return usage_error("--operator-hz needs a rate >= 0");
-    } else {
-      return usage_error("unknown argument '" + a + "'");
-    }
+  auto app = cli::make_app("cutbox-busload", kSynopsis, kDescription, kFooter);
+  app->add_option("--params", params_path,
+                  "parameter source (TOML, as cutbox-law): bus.arb_bitrate_bps,\n"
+                  "bus.data_bitrate_bps, loop.period_us, trace.decimation. Flags override it.")
+      ->type_name("FILE");
+  const auto positive = CLI::Range(std::uint32_t{1}, std::uint32_t{0xFFFFFFFFU});
+  CLI::Option* arb_opt =
+      app->add_option("--arb-bps", arb, "arbitration bit rate (default 1000000)")->type_name("N")->check(positive);
+  CLI::Option* data_opt =
+      app->add_option("--data-bps", data, "data phase bit rate (default 5000000)")->type_name("N")->check(positive);
+  CLI::Option* period_opt =
+      app->add_option("--period-us", period, "box cycle (default 1000)")->type_name("N")->check(positive);
+  app->add_flag("--shared", cfg.shared, "master and slave on one bus (budget 60 %; separate: 30 % each)");
+  app->add_flag("--trace", cfg.trace, "add BOX_TRACE every trace.decimation cycles on its own interface");
+  app->add_option("--operator-hz", cfg.operator_hz, "worst-case OPERATOR_CMD rate (default 10)")
+      ->type_name("X")
+      ->check(CLI::Validator(
+          [](const std::string& v) {
+            double x = -1.0;
+            return CLI::detail::lexical_cast(v, x) && x >= 0.0 && x <= 1e6 ? std::string()
+                                                                           : std::string("needs a rate >= 0");
+          },
+          ""));
+  const int code = cli::parse(*app, argc, argv);
+  if (code >= 0) {
+    return code;
   }
-
+  const bool have_arb = arb_opt->count() > 0;
+  const bool have_data = data_opt->count() > 0;
+  const bool have_period = period_opt->count() > 0;
   Params p = default_params();
-  if (params_path != nullptr) {
+  if (!params_path.empty()) {
     const SourceResult src = load_param_source(params_path);
     if (!src.ok()) {
       for (const SourceError& e : src.errors) {
@@ -184,7 +140,7 @@ int run(int argc, char** argv) {
   cfg.period_us = have_period ? period : p.loop.period_us;
   cfg.trace_decimation = p.trace.decimation;
   if (cfg.data_bps < cfg.arb_bps) {
-    return usage_error("the data bit rate must not be below the arbitration bit rate");
+    return cli::usage_error(*app, "the data bit rate must not be below the arbitration bit rate");
   }
 
   const busload::LoadReport r = busload::compute_load(cfg);

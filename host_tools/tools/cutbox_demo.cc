@@ -7,10 +7,10 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <string>
 #include <vector>
 
+#include "command_line.h"
 #include "param_store.h"
 #include "params/param_source.h"
 #include "sim/closed_loop.h"
@@ -24,18 +24,10 @@ using cutbox::State;
 using cutbox::Vec3;
 using cutbox::Vec4;
 
-int usage(const char* msg) {
-  if (msg != nullptr) {
-    std::fprintf(stderr, "cutbox-demo: %s\n", msg);
-  }
-  std::fprintf(stderr,
-               "usage: cutbox-demo [--quick] [--params FILE | --store FILE]\n"
-               "  Closed-loop cut in simulated time for each mode T, U, C (no bus).\n"
-               "  --quick        a shorter cut (used by the test suite)\n"
-               "  --params FILE  a parameter source (TOML values) over the defaults\n"
-               "  --store FILE   boot from a parameter store, as the box does (cutbox-param flash)\n");
-  return 2;
-}
+constexpr const char* kSynopsis = "cutbox-demo [--quick] [--params FILE | --store FILE]";
+constexpr const char* kDescription = "Closed-loop cut in simulated time for each mode T, U, C (no bus).";
+constexpr const char* kFooter =
+    "Exit 0 every mode completed its cut in ACTIVE, 1 not (or a bad parameter source), 2 usage.";
 
 /// Planar distance from q to the polyline (segments, not only vertices).
 double distance_to_path(const std::vector<Vec3>& path, const Vec3& q) {
@@ -89,9 +81,9 @@ Row run_mode(Mode mode, const Params& params, std::uint16_t load_error, bool qui
   const double extra = depth * k_n / params.gains.K_z;
   const Vec3 dz(0.0, 0.0, -(cfg.slave_start(2) + depth + extra));
   cfg.op.push = Vec4(0.0, 0.0, -k_n * depth, 0.0);
-  std::vector<Vec3> master_path = {m0, m0 + Vec3(0.01, 0.0, 0.0) + dz, m0 + Vec3(0.01 + straight, 0.0, 0.0) + dz,
-                                   m0 + Vec3(0.01 + straight, 0.0, 0.0) + dz +
-                                       straight * Vec3(std::cos(bend), std::sin(bend), 0.0)};
+  std::vector<Vec3> master_path = {
+      m0, m0 + Vec3(0.01, 0.0, 0.0) + dz, m0 + Vec3(0.01 + straight, 0.0, 0.0) + dz,
+      m0 + Vec3(0.01 + straight, 0.0, 0.0) + dz + straight * Vec3(std::cos(bend), std::sin(bend), 0.0)};
   cfg.use_polyline = true;
   for (const Vec3& p : master_path) {
     cfg.polyline.push_back(p);
@@ -162,21 +154,30 @@ Row run_mode(Mode mode, const Params& params, std::uint16_t load_error, bool qui
 
 const char* state_name(State s) {
   switch (s) {
-    case State::kBoot: return "BOOT";
-    case State::kIdle: return "IDLE";
-    case State::kEngage: return "ENGAGE";
-    case State::kActive: return "ACTIVE";
-    case State::kFault: return "FAULT";
+    case State::kBoot:
+      return "BOOT";
+    case State::kIdle:
+      return "IDLE";
+    case State::kEngage:
+      return "ENGAGE";
+    case State::kActive:
+      return "ACTIVE";
+    case State::kFault:
+      return "FAULT";
   }
   return "?";
 }
 
 const char* mode_name(Mode m) {
   switch (m) {
-    case Mode::kNone: return "-";
-    case Mode::kT: return "T";
-    case Mode::kU: return "U";
-    case Mode::kC: return "C";
+    case Mode::kNone:
+      return "-";
+    case Mode::kT:
+      return "T";
+    case Mode::kU:
+      return "U";
+    case Mode::kC:
+      return "C";
   }
   return "?";
 }
@@ -187,23 +188,16 @@ int main(int argc, char** argv) {
   bool quick = false;
   std::string params_path;
   std::string store_path;
-  for (int i = 1; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--quick") == 0) {
-      quick = true;
-    } else if (std::strcmp(argv[i], "--params") == 0) {
-      if (i + 1 >= argc) return usage("--params needs a file");
-      params_path = argv[++i];
-    } else if (std::strcmp(argv[i], "--store") == 0) {
-      if (i + 1 >= argc) return usage("--store needs a file");
-      store_path = argv[++i];
-    } else if (std::strcmp(argv[i], "--help") == 0 || std::strcmp(argv[i], "-h") == 0) {
-      usage(nullptr);
-      return 0;
-    } else {
-      return usage((std::string("unknown argument '") + argv[i] + "'").c_str());
-    }
+  auto app = cutbox::cli::make_app("cutbox-demo", kSynopsis, kDescription, kFooter);
+  app->add_flag("--quick", quick, "a shorter cut (used by the test suite)");
+  app->add_option("--params", params_path, "a parameter source (TOML values) over the defaults")->type_name("FILE");
+  app->add_option("--store", store_path, "boot from a parameter store, as the box does (cutbox-param flash)")
+      ->type_name("FILE");
+  const int code = cutbox::cli::parse(*app, argc, argv);
+  if (code >= 0) return code;
+  if (!params_path.empty() && !store_path.empty()) {
+    return cutbox::cli::usage_error(*app, "--params and --store exclude each other");
   }
-  if (!params_path.empty() && !store_path.empty()) return usage("--params and --store exclude each other");
   Params params = cutbox::default_params();
   std::uint16_t load_error = 0;
   if (!store_path.empty()) {

@@ -3,54 +3,36 @@
 //
 // No supervisor, no engage ramp, no limits: the raw cutbox::Law output. Row 0 is the
 // engage instant (registration and law reset), then evaluated as the first cycle;
-// each later row is one cycle. See kHelp for the full contract.
-//
-// Performance contract: input is read in large chunks and split in place; no
-// allocation per row (the line buffer grows only for a line longer than it);
-// numbers are parsed with std::from_chars and printed with std::to_chars.
+// each later row is one cycle. See kFooter for the full contract; the CSV reading
+// and writing (no allocation per row) is in law_csv.h.
 #include <algorithm>
 #include <array>
-#include <charconv>
 #include <cstdio>
-#include <cstring>
 #include <string>
 #include <string_view>
-#include <system_error>
 #include <vector>
 
+#include "command_line.h"
 #include "cutbox/core_io.h"
 #include "cutbox/law.h"
 #include "cutbox/params_generated.h"
+#include "law_csv.h"
 #include "params/param_source.h"
 
 namespace cutbox {
 namespace {
 
-constexpr const char* kProg = "cutbox-law";
+using law_csv::kInputColumns;
+using law_csv::kInputCount;
+using law_csv::kProg;
 
-constexpr std::size_t kInputCount = 21;
-constexpr std::array<std::string_view, kInputCount> kInputColumns = {
-    "t",    "pm_x", "pm_y", "pm_z", "pm_a", "vm_x", "vm_y", "vm_z", "vm_a", "ps_x", "ps_y",
-    "ps_z", "ps_a", "vs_x", "vs_y", "vs_z", "vs_a", "fe_x", "fe_y", "fe_z", "me_a"};
-constexpr const char* kOutputHeader = "t,fm_x,fm_y,fm_z,mm_a,fs_x,fs_y,fs_z,ms_a\n";
+constexpr const char* kSynopsis = "cutbox-law --mode T|U|C [--params FILE] < input.csv > output.csv";
 
-constexpr const char* kUsage =
-    "usage: cutbox-law --mode T|U|C [--params FILE] < input.csv > output.csv\n"
-    "       cutbox-law --help\n";
-
-constexpr const char* kHelp =
-    "\n"
+constexpr const char* kDescription =
     "Evaluates one control law of the cutting box (CONTROL_SPEC section 3) alone:\n"
-    "no supervisor, no engage ramp, no saturation or rate limits, no fault checks.\n"
-    "\n"
-    "Options:\n"
-    "  --mode M       T (teleoperation), U (unicycle) or C (car-like). Required.\n"
-    "  --params FILE  TOML parameter source: a sparse values file ([gains] K_x = 800)\n"
-    "                 or the schema config/params.toml itself. Default: the built-in\n"
-    "                 defaults. Every error of the file is printed; exit 1.\n"
-    "  --help, -h     This text.\n"
-    "  (--mode=M and --params=FILE are accepted too.)\n"
-    "\n"
+    "no supervisor, no engage ramp, no saturation or rate limits, no fault checks.";
+
+constexpr const char* kFooter =
     "Input (stdin): CSV with a header line naming exactly these 21 columns, in any order:\n"
     "  t                    time [s] (copied to the output; the laws do not use dt)\n"
     "  pm_x,pm_y,pm_z,pm_a  master pose [m, m, m, rad]\n"
@@ -82,289 +64,46 @@ constexpr const char* kHelp =
     "\n"
     "Exit status: 0 success; 1 bad input (the message names the line and column)\n"
     "or bad parameter file; 2 usage error. Output is streamed: on a bad input row\n"
-    "the rows before it have already been written.\n";
-
-// ----------------------------------------------------------------- command line
+    "the rows before it have already been written.";
 
 struct Options {
   Mode mode = Mode::kNone;
   std::string params_path;
-  bool has_params = false;
-  bool help = false;
 };
-
-int usage_error(const std::string& what) {
-  std::fprintf(stderr, "%s: %s\n%s", kProg, what.c_str(), kUsage);
-  return 2;
-}
 
 // Parses argv into opt. Returns -1 to proceed, else the exit code.
 int parse_args(int argc, char** argv, Options& opt) {
-  bool has_mode = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string_view arg(argv[i]);
-    if (arg == "--help" || arg == "-h") {
-      opt.help = true;
-      return -1;
-    }
-    std::string_view name = arg;
-    std::string_view value;
-    bool has_value = false;
-    const std::size_t eq = arg.find('=');
-    if (arg.substr(0, 2) == "--" && eq != std::string_view::npos) {
-      name = arg.substr(0, eq);
-      value = arg.substr(eq + 1);
-      has_value = true;
-    }
-    if (name != "--mode" && name != "--params") {
-      if (arg.empty() || arg[0] != '-') {
-        return usage_error("unexpected argument '" + std::string(arg) + "' (input is read from stdin)");
-      }
-      return usage_error("unknown option '" + std::string(arg) + "'");
-    }
-    if (!has_value) {
-      if (i + 1 >= argc) {
-        return usage_error("option " + std::string(name) + " needs a value");
-      }
-      value = argv[++i];
-    }
-    if (name == "--mode") {
-      if (has_mode) {
-        return usage_error("--mode given twice");
-      }
-      has_mode = true;
-      if (value == "T") {
-        opt.mode = Mode::kT;
-      } else if (value == "U") {
-        opt.mode = Mode::kU;
-      } else if (value == "C") {
-        opt.mode = Mode::kC;
-      } else {
-        return usage_error("invalid --mode '" + std::string(value) + "' (expected T, U or C)");
-      }
-    } else {
-      if (opt.has_params) {
-        return usage_error("--params given twice");
-      }
-      if (value.empty()) {
-        return usage_error("option --params needs a file name");
-      }
-      opt.has_params = true;
-      opt.params_path = std::string(value);
-    }
+  auto app = cli::make_app(kProg, kSynopsis, kDescription, kFooter);
+  std::string mode;
+  app->add_option("--mode", mode, "T (teleoperation), U (unicycle) or C (car-like). Required.")
+      ->type_name("M")
+      ->check(CLI::Validator(
+          [](const std::string& v) {
+            return v == "T" || v == "U" || v == "C" ? std::string() : "invalid --mode '" + v + "' (expected T, U or C)";
+          },
+          ""));
+  app->add_option("--params", opt.params_path,
+                  "TOML parameter source: a sparse values file ([gains] K_x = 800)\n"
+                  "or the schema config/params.toml itself. Default: the built-in\n"
+                  "defaults. Every error of the file is printed; exit 1.")
+      ->type_name("FILE")
+      ->check(CLI::Validator(
+          [](const std::string& v) { return v.empty() ? std::string("option --params needs a file name") : ""; }, ""));
+  const int code = cli::parse(*app, argc, argv);
+  if (code >= 0) {
+    return code;
   }
-  if (!has_mode) {
-    return usage_error("missing --mode");
+  if (mode.empty()) {
+    return cli::usage_error(*app, "missing --mode");
   }
+  opt.mode = mode == "T" ? Mode::kT : mode == "U" ? Mode::kU : Mode::kC;
   return -1;
 }
 
-// ----------------------------------------------------------------- input
-
-// Splits a stream into lines without copying: a line is valid until the next call.
-// The buffer grows only when a single line is longer than it.
-class LineReader {
- public:
-  explicit LineReader(std::FILE* f) : file_(f), buf_(kChunk) {}
-
-  /// Next line without its '\n' and without one trailing '\r'. False at the end.
-  bool next(std::string_view& line) {
-    for (;;) {
-      const char* begin = buf_.data() + pos_;
-      const void* nl = std::memchr(begin, '\n', end_ - pos_);
-      if (nl != nullptr) {
-        const std::size_t len = static_cast<std::size_t>(static_cast<const char*>(nl) - begin);
-        pos_ += len + 1;
-        line = strip_cr(std::string_view(begin, len));
-        return true;
-      }
-      if (eof_) {
-        if (pos_ == end_) {
-          return false;
-        }
-        line = strip_cr(std::string_view(begin, end_ - pos_));
-        pos_ = end_;
-        return true;
-      }
-      fill();
-    }
-  }
-
-  bool read_error() const { return error_; }
-
- private:
-  static constexpr std::size_t kChunk = std::size_t{1} << 20;
-
-  static std::string_view strip_cr(std::string_view s) {
-    if (!s.empty() && s.back() == '\r') {
-      s.remove_suffix(1);
-    }
-    return s;
-  }
-
-  void fill() {
-    // Keep the partial line at the front; grow only when it fills the buffer.
-    if (pos_ > 0) {
-      std::memmove(buf_.data(), buf_.data() + pos_, end_ - pos_);
-      end_ -= pos_;
-      pos_ = 0;
-    }
-    if (end_ == buf_.size()) {
-      buf_.resize(buf_.size() * 2);
-    }
-    const std::size_t n = std::fread(buf_.data() + end_, 1, buf_.size() - end_, file_);
-    end_ += n;
-    if (n == 0) {
-      eof_ = true;
-      error_ = std::ferror(file_) != 0;
-    }
-  }
-
-  std::FILE* file_;
-  std::vector<char> buf_;
-  std::size_t pos_ = 0;  // start of the unread data
-  std::size_t end_ = 0;  // end of the valid data
-  bool eof_ = false;
-  bool error_ = false;
-};
-
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) {
-    s.remove_prefix(1);
-  }
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) {
-    s.remove_suffix(1);
-  }
-  return s;
-}
-
-// Text of a field for a message: at most 40 characters.
-std::string shown(std::string_view s) {
-  return s.size() <= 40 ? std::string(s) : std::string(s.substr(0, 37)) + "...";
-}
-
-enum class NumberStatus { kOk, kNotNumber, kOutOfRange };
-
-// Parses the whole of s (already trimmed) as a double: from_chars syntax plus an
-// optional leading '+'. nan/inf are numbers.
-NumberStatus parse_number(std::string_view s, double& out) {
-  if (s.size() >= 2 && s[0] == '+' && s[1] != '-' && s[1] != '+') {
-    s.remove_prefix(1);
-  }
-  if (s.empty()) {
-    return NumberStatus::kNotNumber;
-  }
-  const char* end = s.data() + s.size();
-  const std::from_chars_result r = std::from_chars(s.data(), end, out);
-  if (r.ec == std::errc::result_out_of_range && r.ptr == end) {
-    return NumberStatus::kOutOfRange;
-  }
-  if (r.ec != std::errc() || r.ptr != end) {
-    return NumberStatus::kNotNumber;
-  }
-  return NumberStatus::kOk;
-}
-
-// Maps the header's field positions to input slots (index into kInputColumns).
-// Reports every problem of the header; false when there is one.
-bool parse_header(std::string_view line, std::vector<std::size_t>& slot_of_field) {
-  if (line.size() >= 3 && line.substr(0, 3) == "\xEF\xBB\xBF") {
-    line.remove_prefix(3);  // UTF-8 byte order mark
-  }
-  bool ok = true;
-  std::array<bool, kInputCount> seen{};
-  std::size_t field = 0;
-  for (;;) {
-    const std::size_t comma = line.find(',');
-    const std::string_view name = trim(line.substr(0, comma));
-    ++field;
-    std::size_t slot = kInputCount;
-    for (std::size_t i = 0; i < kInputCount; ++i) {
-      if (kInputColumns[i] == name) {
-        slot = i;
-      }
-    }
-    if (name.empty()) {
-      std::fprintf(stderr, "%s: line 1: header field %zu is empty\n", kProg, field);
-      ok = false;
-    } else if (slot == kInputCount) {
-      std::fprintf(stderr, "%s: line 1, column %s: unknown column (extra columns are not allowed)\n", kProg,
-                   shown(name).c_str());
-      ok = false;
-    } else if (seen[slot]) {
-      std::fprintf(stderr, "%s: line 1, column %s: column appears twice\n", kProg, shown(name).c_str());
-      ok = false;
-    } else {
-      seen[slot] = true;
-    }
-    slot_of_field.push_back(slot);
-    if (comma == std::string_view::npos) {
-      break;
-    }
-    line.remove_prefix(comma + 1);
-  }
-  for (std::size_t i = 0; i < kInputCount; ++i) {
-    if (!seen[i]) {
-      std::fprintf(stderr, "%s: line 1, column %.*s: missing column\n", kProg, static_cast<int>(kInputColumns[i].size()),
-                   kInputColumns[i].data());
-      ok = false;
-    }
-  }
-  return ok;
-}
-
-// ----------------------------------------------------------------- output
-
-class OutputBuffer {
- public:
-  explicit OutputBuffer(std::FILE* f) : file_(f), buf_(kSize) {}
-
-  void text(const char* s) {
-    const std::size_t n = std::strlen(s);
-    reserve(n);
-    std::memcpy(buf_.data() + used_, s, n);
-    used_ += n;
-  }
-
-  /// v as printf's "%.17g" would print it, followed by `sep`.
-  void number(double v, char sep) {
-    reserve(kMaxNumber);
-    char* begin = buf_.data() + used_;
-    const std::to_chars_result r =
-        std::to_chars(begin, buf_.data() + buf_.size() - 1, v, std::chars_format::general, 17);
-    *r.ptr = sep;
-    used_ += static_cast<std::size_t>(r.ptr - begin) + 1;
-  }
-
-  /// Writes everything out. False on a write error.
-  bool flush() {
-    if (used_ > 0 && std::fwrite(buf_.data(), 1, used_, file_) != used_) {
-      error_ = true;
-    }
-    used_ = 0;
-    return !error_;
-  }
-
-  bool finish() { return flush() && std::fflush(file_) == 0 && std::ferror(file_) == 0; }
-
- private:
-  static constexpr std::size_t kSize = std::size_t{1} << 20;
-  static constexpr std::size_t kMaxNumber = 40;  // "%.17g" is at most 24 characters
-
-  void reserve(std::size_t n) {
-    if (buf_.size() - used_ < n + 1) {
-      flush();
-      if (buf_.size() < n + 1) {
-        buf_.resize(n + 1);
-      }
-    }
-  }
-
-  std::FILE* file_;
-  std::vector<char> buf_;
-  std::size_t used_ = 0;
-  bool error_ = false;
-};
+using law_csv::NumberStatus;
+using law_csv::parse_number;
+using law_csv::shown;
+using law_csv::trim;
 
 LawInput make_input(const std::array<double, kInputCount>& v) {
   LawInput in;
@@ -376,11 +115,9 @@ LawInput make_input(const std::array<double, kInputCount>& v) {
   return in;
 }
 
-// ----------------------------------------------------------------- main loop
-
 int run(const Options& opt) {
   Params params = default_params();
-  if (opt.has_params) {
+  if (!opt.params_path.empty()) {
     const SourceResult src = load_param_source(opt.params_path);
     if (!src.ok()) {
       for (const SourceError& e : src.errors) {
@@ -393,8 +130,8 @@ int run(const Options& opt) {
     params = src.params;
   }
 
-  LineReader reader(stdin);
-  OutputBuffer out(stdout);
+  law_csv::LineReader reader(stdin);
+  law_csv::OutputBuffer out(stdout);
   std::string_view line;
   std::size_t line_no = 0;
 
@@ -405,7 +142,7 @@ int run(const Options& opt) {
   }
   line_no = 1;
   std::vector<std::size_t> slot_of_field;
-  if (!parse_header(line, slot_of_field)) {
+  if (!law_csv::parse_header(line, slot_of_field)) {
     return 1;
   }
   const std::size_t field_count = slot_of_field.size();
@@ -452,7 +189,7 @@ int run(const Options& opt) {
     }
     const LawInput in = make_input(values);
     if (rows == 0) {
-      out.text(kOutputHeader);  // only once the first row is good
+      out.text(law_csv::kOutputHeader);                              // only once the first row is good
       law.reset(opt.mode, in, registration_offset(in.p_m, in.p_s));  // engage instant
     }
     const LawOutput o = law.step(in, params);
@@ -490,11 +227,6 @@ int main(int argc, char** argv) {
   const int code = cutbox::parse_args(argc, argv, opt);
   if (code >= 0) {
     return code;
-  }
-  if (opt.help) {
-    std::fputs(cutbox::kUsage, stdout);
-    std::fputs(cutbox::kHelp, stdout);
-    return 0;
   }
   return cutbox::run(opt);
 }

@@ -15,6 +15,8 @@
 #include <utility>
 #include <vector>
 
+#include <CLI/CLI.hpp>
+
 #include "cutbox/auth.h"
 #include "cutbox/core.h"
 #include "cutbox/envelope.h"
@@ -100,6 +102,20 @@ const proto::ValueTable* find_table(const char* table) noexcept {
 }
 
 }  // namespace
+
+void add_params_options(CLI::App& app, ParamsChoice* choice, const std::string& what) {
+  const std::string whose = what.empty() ? "the" : what;
+  CLI::Option* p =
+      app.add_option("--params", choice->params_path, whose + " parameter source (TOML)")->type_name("FILE");
+  CLI::Option* i = app.add_option("--image", choice->image_path, whose + " parameter image (cutbox-param compile)")
+                       ->type_name("FILE");
+  CLI::Option* s =
+      app.add_option("--store", choice->store_path, whose + " parameter store (A/B, as the box boots from)")
+          ->type_name("FILE");
+  p->excludes(i)->excludes(s);
+  i->excludes(p)->excludes(s);
+  s->excludes(p)->excludes(i);
+}
 
 const char* params_choice_conflict(const ParamsChoice& choice) noexcept {
   const int given = static_cast<int>(!choice.params_path.empty()) + static_cast<int>(!choice.image_path.empty()) +

@@ -20,6 +20,10 @@
 #include "plant/slave_robot.h"
 #include "sim/device_node.h"
 
+namespace CLI {
+class App;
+}  // namespace CLI
+
 namespace cutbox::tools {
 
 // ----------------------------------------------------------------- parameters
@@ -31,6 +35,12 @@ struct ParamsChoice {
   std::string image_path;   ///< --image FILE: a compiled image (cutbox-param compile)
   std::string store_path;   ///< --store FILE: the A/B store the box boots from
 };
+
+/// Adds --params FILE, --image FILE and --store FILE to `app`, filling
+/// *choice, each excluding the other two (CLI11 ->excludes(): giving two is a
+/// usage error, "--params excludes --image"). `what` names whose parameters
+/// they are in the help ("the box's", "the node's"; empty: none).
+void add_params_options(CLI::App& app, ParamsChoice* choice, const std::string& what = "");
 
 /// nullptr when at most one of --params, --image, --store is given, else the
 /// message naming the conflict (a usage error: tools exit 2 on it).

@@ -129,10 +129,11 @@ bus_status_json() { bus_console --if "${1:-vcan0}" status --json --timeout "${2:
 bus_field() { /usr/bin/python3 -c 'import json,sys; print(json.loads(sys.argv[1])[sys.argv[2]])' "$1" "$2"; }
 
 # bus_start_box [ARGS...]: the box on vcan0 (master) / vcan1 (slave), then
-# waits for its first BOX_STATUS. Extra ARGS go to cutbox (e.g. --params F).
-# --emulator (issue 11): the harness's links are vcan, the daemon checks it; it
-# boots the emulator profile (image.target emulator) and, natively, the
-# default (cell) image without refusing to run when real time fails.
+# waits for its first BOX_STATUS. Extra ARGS go to cutbox (e.g. --image F or --store S).
+# --emulator (CONTROL_SPEC 7 "Image and start-up"): the harness's links are
+# vcan, the daemon checks it; it boots the emulator profile (image.target
+# emulator) and, natively, the default (cell) image without refusing to run when
+# real time fails.
 bus_start_box() {
   bus_start box "$BUS_BIN/cutbox" --emulator --master-if vcan0 --slave-if vcan1 --priority "$BUS_BOX_PRIO" \
     --stats-json "$BUS_DIR/box.json" "$@"

@@ -1,10 +1,11 @@
-"""Command lines of the bus tools that need no CAN bus to judge (issue 3, requests
-v2): cutbox-console's and cutbox-sim's flags, usage errors (exit 2 with the
-usage) and the exit code when the interface cannot be opened (exit 1, nothing
-sent, the console's state file untouched); the link keys (issue 12): --keys of
-the console and the recorder (--verify), a store that cannot be used is exit 1
-naming it (never a key), before any interface is opened. What they do on a bus
-is the vcan tests' (tests/vcan/*).
+"""Command lines of the bus tools that need no CAN bus to judge (requests v2):
+cutbox-console's, cutbox-sim's, cutbox-record's and cutbox-soak's flags
+(rtos_shim/command_line.h: --help and --version on stdout exit 0,
+--opt=value), usage errors (exit 2 with the usage) and the exit code when the
+interface cannot be opened (exit 1, nothing sent, the console's state file
+untouched); the link keys: --keys of the console and the recorder (--verify),
+a store that cannot be used is exit 1 naming it (never a key), before any
+interface is opened. What they do on a bus is the vcan tests' (tests/vcan/*).
 
 Run with /usr/bin/python3 -m unittest -v bus_tools_cli_test (from tests/tools).
 The binaries are in $CUTBOX_BIN_DIR (default build/bin of this repository).
@@ -21,6 +22,7 @@ BIN_DIR = pathlib.Path(os.environ.get("CUTBOX_BIN_DIR", str(REPO / "build" / "bi
 CONSOLE = str(BIN_DIR / "cutbox-console")
 SIM = str(BIN_DIR / "cutbox-sim")
 RECORD = str(BIN_DIR / "cutbox-record")
+SOAK = str(BIN_DIR / "cutbox-soak")
 KEY_HEX = "00112233445566778899aabbccddeeff"
 
 
@@ -44,6 +46,27 @@ def cannot_open(test, r):
     test.assertNotIn("usage:", r.stderr)
 
 
+class Version(unittest.TestCase):
+    def test_every_bus_tool_prints_its_version_and_help_on_stdout(self):
+        for tool, name in ((CONSOLE, "cutbox-console"), (SIM, "cutbox-sim"), (RECORD, "cutbox-record"),
+                           (SOAK, "cutbox-soak")):
+            with self.subTest(tool=name):
+                r = run(tool, "--version")
+                self.assertEqual(r.returncode, 0, r.stderr)
+                self.assertEqual(r.stderr, "")
+                self.assertRegex(r.stdout, rf"^{name} \S+ \(parameter schema 0x[0-9A-F]{{8}} v\d+\)\n$")
+                for flag in ("--help", "-h"):
+                    r = run(tool, flag)
+                    self.assertEqual(r.returncode, 0, r.stderr)
+                    self.assertEqual(r.stderr, "")
+                    self.assertTrue(r.stdout.startswith(f"usage: {name}"), r.stdout)
+                r = run(tool, "--no-such-flag")
+                self.assertEqual(r.returncode, 2)
+                self.assertEqual(r.stdout, "")
+                self.assertTrue(r.stderr.startswith(f"{name}: "), r.stderr)
+                self.assertIn(f"usage: {name}", r.stderr)
+
+
 class Console(unittest.TestCase):
     def assert_usage(self, args, needle):
         r = run(CONSOLE, *args)
@@ -55,6 +78,9 @@ class Console(unittest.TestCase):
     def test_help_names_the_v2_flags(self):
         r = run(CONSOLE, "--help")
         self.assertEqual(r.returncode, 0)
+        self.assertEqual(r.stderr, "")
+        self.assertTrue(r.stdout.startswith("usage: cutbox-console --if IF"), r.stdout)
+        self.assertIn("Exit status: 0 done", r.stdout)
         for flag in ("--console N", "--session HEX", "--seq N", "--state-file FILE", "--wait-state STATE",
                      "--timeout S", "--json", "engage --mode T|U|C", "disengage", "reset", "status",
                      "--keys FILE"):
@@ -67,8 +93,9 @@ class Console(unittest.TestCase):
         self.assert_usage(["--if", NO_IF, "engage"], "engage needs --mode")
         self.assert_usage(["--if", NO_IF, "reset", "--mode", "T"], "--mode is for engage only")
         self.assert_usage(["--if", NO_IF, "status", "reset"], "one command only")
-        self.assert_usage(["--if", NO_IF, "status", "--bogus"], "unknown argument '--bogus'")
-        self.assert_usage(["--if", NO_IF, "status", "--console"], "--console needs a value")
+        self.assert_usage(["--if", NO_IF, "status", "--bogus"], "not expected: --bogus")
+        self.assert_usage(["--if", NO_IF, "status", "bogus"], "unknown argument 'bogus'")
+        self.assert_usage(["--if", NO_IF, "status", "--console"], "--console: 1 required N missing")
         for bad in ("4", "-1", "x", "1.5", ""):
             with self.subTest(console=bad):
                 self.assert_usage(["--if", NO_IF, "--console", bad, "status"], "--console wants a console ID 0..3")
@@ -82,7 +109,7 @@ class Console(unittest.TestCase):
         self.assert_usage(["--if", NO_IF, "--session", "ab", "status"], "--session and --seq are for a request")
         self.assert_usage(["--if", NO_IF, "status", "--timeout", "0"], "--timeout wants a positive number")
         self.assert_usage(["--if", NO_IF, "status", "--wait-state", "RUNNING"], "--wait-state wants one of")
-        self.assert_usage(["--if", NO_IF, "status", "--keys"], "--keys needs a value")
+        self.assert_usage(["--if", NO_IF, "status", "--keys"], "--keys: 1 required FILE missing")
         self.assert_usage(["--if", NO_IF, "status", "--keys", ""], "--keys wants a key store file")
 
     def test_key_stores_that_cannot_be_used_exit_1_before_the_bus(self):
@@ -125,13 +152,14 @@ class Console(unittest.TestCase):
             cases = [
                 ["status", "--json"],
                 ["--console", "3", "engage", "--mode", "C", "--wait-state", "ACTIVE"],
+                ["--console=2", "engage", "--mode=T", "--wait-state=ACTIVE", "--seq=7", "--session=0xab"],
                 ["--console", "0", "--session", "0xFFFFFFFFFFFFFFFF", "--seq", "65535", "reset"],
                 ["--session", "1", "--seq", "0", "engage", "--mode", "u"],
                 ["disengage"],  # sent at once when the interface opens: here it cannot
             ]
             for args in cases:
                 with self.subTest(args=args):
-                    r = run(CONSOLE, "--if", NO_IF, "--state-file", str(state), "--timeout", "0.05", *args)
+                    r = run(CONSOLE, f"--if={NO_IF}", f"--state-file={state}", "--timeout=0.05", *args)
                     cannot_open(self, r)
                     self.assertFalse(state.exists(), "the state file changed although nothing was sent")
 
@@ -156,6 +184,20 @@ class Record(unittest.TestCase):
             r = run(RECORD, "--if", NO_IF, "-o", out, "--keys", str(REPO / "config" / "test.keys"))
             self.assertEqual(r.returncode, 2, r.stderr)
             self.assertIn("--keys is for --verify", r.stderr)
+            self.assertIn("usage: cutbox-record", r.stderr)
+            for args, needle in ((["--if", NO_IF], "-o FILE is required"), (["-o", out], "--if is required"),
+                                 (["--if", f"{NO_IF},", "-o", out], "--if: empty interface name"),
+                                 (["--if", NO_IF, "-o", out, "--batch-ms=0"], "--batch-ms wants 1..1000"),
+                                 (["--if", NO_IF, "-o", out, "--seconds", "0"], "--seconds wants a positive number"),
+                                 (["--if", NO_IF, "-o", out, "--bogus"], "not expected: --bogus")):
+                with self.subTest(args=args):
+                    r = run(RECORD, *args)
+                    self.assertEqual(r.returncode, 2, r.stderr)
+                    self.assertIn(needle, r.stderr)
+                    self.assertIn("usage: cutbox-record", r.stderr)
+            r = run(RECORD, f"--if={NO_IF}", "-o", out, "--seconds=0.1", "--batch-ms=5")
+            self.assertEqual(r.returncode, 1, r.stderr)
+            self.assertIn(NO_IF, r.stderr)
             r = run(RECORD, "--if", NO_IF, "-o", out, "--verify", "--keys", str(pathlib.Path(d) / "missing.keys"))
             self.assertEqual(r.returncode, 1, r.stderr)
             self.assertIn("missing.keys", r.stderr)
@@ -181,6 +223,9 @@ class Sim(unittest.TestCase):
     def test_help_names_the_enabling_chain_and_lie_enabled(self):
         r = run(SIM, "--help")
         self.assertEqual(r.returncode, 0)
+        self.assertEqual(r.stderr, "")
+        for flag in ("--params FILE", "--image FILE", "--store FILE", "--watchdog-ms N", "--keys PATH"):
+            self.assertIn(flag, r.stdout)
         self.assertIn("--chain-open-after-ms N", r.stdout)
         self.assertIn("SIGUSR1", r.stdout)
         self.assertIn("lie_enabled", r.stdout)
@@ -191,16 +236,40 @@ class Sim(unittest.TestCase):
         self.assert_usage(["--role", "slave", "--if", NO_IF, "--chain-open-after-ms", "soon"],
                           "--chain-open-after-ms wants 0..3600000 ms")
         self.assert_usage(["--role", "slave", "--if", NO_IF, "--chain-open-after-ms"],
-                          "--chain-open-after-ms needs a value")
+                          "--chain-open-after-ms: 1 required N missing")
+        self.assert_usage(["--role=slave", f"--if={NO_IF}", "--chain-open-after-ms=soon"],
+                          "--chain-open-after-ms wants 0..3600000 ms")
+        self.assert_usage(["--role", "slave", "--if", NO_IF, "--bogus"], "not expected: --bogus")
+        self.assert_usage(["--role", "slave", "--if", NO_IF, "--params", "a.toml", "--image", "b.cbp"],
+                          "--params excludes --image")
+        self.assert_usage(["--role", "slave", "--if", NO_IF, "--store", "s", "--image", "b.cbp"],
+                          "excludes")
         self.assert_usage(["--role", "slave", "--if", NO_IF, "--bad", "lie"], "unknown misbehaviour 'lie'")
 
     def test_valid_flags_reach_the_interface(self):
         for args in (["--role", "slave", "--chain-open-after-ms", "500"],
                      ["--role", "slave", "--bad", "lie_enabled,ignore_hold"],
-                     ["--role", "master", "--bad", "lie_enabled"]):
+                     ["--role", "master", "--bad", "lie_enabled"],
+                     ["--role=slave", "--chain-open-after-ms=500", "--bad=lie_enabled"]):
             with self.subTest(args=args):
                 r = run(SIM, "--if", NO_IF, "--seconds", "0.1", *args)
                 cannot_open(self, r)
+
+
+class Soak(unittest.TestCase):
+    def test_usage_errors_exit_2(self):
+        for args, needle in ((["--minutes", "0"], "the duration must be a positive number"),
+                             (["--minutes=x"], "the duration must be a positive number"),
+                             (["--hours", "1", "--minutes", "1"], "--hours and --minutes given twice"),
+                             (["--seed", "one"], "--seed needs a whole number"),
+                             (["--hours", "2000"], "at most 4e9 cycles"),
+                             (["--minutes"], "--minutes: 1 required M missing")):
+            with self.subTest(args=args):
+                r = run(SOAK, *args)
+                self.assertEqual(r.returncode, 2, r.stderr)
+                self.assertEqual(r.stdout, "")
+                self.assertIn(needle, r.stderr)
+                self.assertIn("usage: cutbox-soak [--hours H | --minutes M]", r.stderr)
 
 
 if __name__ == "__main__":

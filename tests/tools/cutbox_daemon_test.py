@@ -42,6 +42,10 @@ CUTBOX = str(BIN_DIR / "cutbox")
 # --emulator: without it a cell image (the defaults) refuses --priority 0 (issue 11).
 QUIET = ["--emulator", "--priority", "0"]
 EMULATOR_TOML = REPO / "config" / "profiles" / "emulator.toml"
+# The daemon boots from a parameter image (--image) or a store: the build compiles
+# the profiles into <build>/config (cutbox-param compile).
+IMAGE_DIR = pathlib.Path(os.environ.get("CUTBOX_IMAGE_DIR", str(BIN_DIR.parent / "config")))
+EMULATOR_CBP = IMAGE_DIR / "emulator.cbp"
 SUB_PARAM_TARGET = 0x0109  # firmware/include/cutbox/fault_subcodes.h kParamTarget
 TEST_KEYS = REPO / "config" / "test.keys"
 EXIT_NO_KEYS = 4  # rtos_shim/cutbox_main.cc kExitNoKeys
@@ -111,32 +115,61 @@ class Usage(unittest.TestCase):
 
     def test_bad_flags_exit_2_with_usage(self):
         self.assert_usage([], "--master-if and --slave-if are required")
-        self.assert_usage(["--bogus"], "unknown argument '--bogus'")
-        self.assert_usage(["--null-port", "--cycles"], "--cycles needs a value")
+        self.assert_usage(["--bogus"], "--bogus")
+        self.assert_usage(["--null-port", "--cycles"], "--cycles")
         self.assert_usage(["--null-port", "--cycles", "0"], "--cycles wants a positive number")
+        self.assert_usage(["--null-port", "--cycles=0"], "--cycles wants a positive number")
         self.assert_usage(["--null-port", "--priority", "99"], "reserved for the kernel")
         self.assert_usage(["--null-port", "--priority", "high"], "--priority wants 0..98")
         self.assert_usage(["--null-port", "--cpu", "-1"], "--cpu wants a CPU number")
-        self.assert_usage(["--null-port", "--params", "a.toml", "--store", "b.store"], "exclude each other")
+        self.assert_usage(["--null-port", "--image", "a.cbp", "--store", "b.store"], "exclude each other")
+        self.assert_usage(["--null-port", "--image=a.cbp", "--store=b.store"], "--image and --store exclude each other")
         # issue 11: no real time asked for a cell image (the defaults) without --emulator
         self.assert_usage(["--null-port", "--priority", "0"], "--priority 0 (no real time) is refused for a cell image")
 
+    def test_params_is_gone_and_the_error_names_image_and_store(self):
+        # The daemon reads no TOML: a source is compiled into an image by cutbox-param.
+        rc, out, err = run(["--null-port", "--params", str(EMULATOR_TOML), *QUIET])
+        self.assertEqual((rc, out), (2, ""), err)
+        self.assertIn("cutbox: --params is not a daemon option", err)
+        self.assertIn("--image FILE", err)
+        self.assertIn("--store FILE", err)
+        self.assertIn("usage: cutbox --master-if IF --slave-if IF [--image FILE | --store FILE]", err)
+
     def test_help_exits_0(self):
-        rc, out, _ = run(["--help"])
-        self.assertEqual(rc, 0)
-        self.assertIn("usage: cutbox", out)
+        for flag in ("--help", "-h"):
+            rc, out, err = run([flag])
+            self.assertEqual((rc, err), (0, ""))
+            self.assertTrue(out.startswith("usage: cutbox --master-if IF --slave-if IF [--image FILE | --store FILE]"),
+                            out)
+            for needle in ("--image FILE", "--keys FILE", "--version", "never the keys"):
+                self.assertIn(needle, out)
+            self.assertNotIn("--params", out)
+
+    def test_version(self):
+        rc, out, err = run(["--version"])
+        self.assertEqual((rc, err), (0, ""))
+        self.assertRegex(out, r"^cutbox \S+ \(parameter schema 0x[0-9A-F]{8} v\d+\)\n$")
 
 
 class StartUp(unittest.TestCase):
-    def test_bad_parameter_source_prints_every_error_and_exits_1(self):
+    def test_an_image_that_does_not_load_runs_in_fault(self):
+        # As a store that does not boot: the box runs and reports FAULT(PARAM_INVALID).
         with tempfile.TemporaryDirectory() as d:
-            src = pathlib.Path(d) / "bad.toml"
-            src.write_text("[loop]\nperiod_us = 5\n[gains]\nK_x = -3\n")
-            rc, out, err = run(["--null-port", "--params", str(src), *QUIET])
-        self.assertEqual(rc, 1)
-        self.assertIn("bad.toml:2: loop.period_us = 5 is out of range", err)
-        self.assertIn("bad.toml:4: gains.K_x = -3 is out of range", err)
-        self.assertNotIn("running", out)
+            bad = pathlib.Path(d) / "bad.cbp"
+            bad.write_bytes(EMULATOR_CBP.read_bytes()[:-3])
+            for image, sub in ((bad, None), (pathlib.Path(d) / "missing.cbp", 0x0101)):
+                stats = pathlib.Path(d) / "stats.json"
+                rc, out, err = run(["--null-port", "--cycles", "5", *QUIET, "--stats-json", str(stats),
+                                    "--image", str(image)])
+                self.assertEqual(rc, 0, err)
+                box = json.loads(stats.read_text())["box"]
+                self.assertEqual((box["state"], box["fault"]), ("FAULT", 1), err)  # PARAM_INVALID
+                if sub is not None:
+                    self.assertEqual(box["fault_sub"], sub)  # kParamImageMissing
+                self.assertIn(f"cutbox: warning: parameter image {image}: ", err)
+                self.assertIn("stays in FAULT(PARAM_INVALID)", err)
+                self.assertIn(f"parameters: image {image}", out)
 
     def test_missing_interface_is_named_and_exits_1(self):
         rc, out, err = run(["--master-if", "cbxnone0", "--slave-if", "cbxnone1", *QUIET])
@@ -176,10 +209,11 @@ class Runs(unittest.TestCase):
         self.assertIn("one shared bus", out)
 
     def test_period_comes_from_the_parameters(self):
-        s, _, _ = self.run_json(["--cycles", "3", "--params", str(REPO / "config" / "profiles" / "emulator.toml")])
+        s, out, _ = self.run_json(["--cycles", "3", "--image", str(EMULATOR_CBP)])
         profile = tomllib.loads((REPO / "config" / "profiles" / "emulator.toml").read_text())
         self.assertEqual(s["period_us"], profile["loop"]["period_us"])
         self.assertNotEqual(s["period_us"], 1000, "the profile's period, not the default")
+        self.assertIn(f"parameters: image {EMULATOR_CBP}: ", out)
 
     def test_store_that_does_not_boot_runs_in_fault(self):
         with tempfile.TemporaryDirectory() as d:
@@ -378,7 +412,7 @@ class Targets(unittest.TestCase):
             # --priority 0 without --emulator: this image does not boot, the box
             # never engages, real time is not required of it.
             rc, out, err = run(["--null-port", "--cycles", "5", "--priority", "0", "--stats-json", str(stats),
-                                "--params", str(EMULATOR_TOML), *CELL_KEYS])
+                                "--image", str(EMULATOR_CBP), *CELL_KEYS])
             self.assertEqual(rc, 0, err)
             s = json.loads(stats.read_text())
         self.assertEqual((s["box"]["state"], s["box"]["fault"], s["box"]["fault_sub"]),
@@ -391,7 +425,7 @@ class Targets(unittest.TestCase):
         with tempfile.TemporaryDirectory() as d:
             stats = pathlib.Path(d) / "stats.json"
             rc, out, err = run(["--null-port", "--cycles", "5", *QUIET, "--stats-json", str(stats),
-                                "--params", str(EMULATOR_TOML)])
+                                f"--image={EMULATOR_CBP}"])
             self.assertEqual(rc, 0, err)
             s = json.loads(stats.read_text())
         assert_not_engaged(self, s["box"])
@@ -619,10 +653,13 @@ class Keys(unittest.TestCase):
     def test_keys_flag_needs_a_value(self):
         rc, out, err = run(["--null-port", *QUIET, "--keys"])
         self.assertEqual(rc, 2)
-        self.assertIn("--keys needs a value", err)
+        self.assertIn("cutbox: --keys: 1 required FILE missing", err)
         rc, out, err = run(["--null-port", *QUIET, "--keys", ""])
         self.assertEqual(rc, 2)
         self.assertIn("--keys needs a key store file", err)
+        rc, out, err = run(["--null-port", *QUIET, "--keys="])
+        self.assertEqual(rc, 2)
+        self.assertIn("--keys", err)
 
 
 class InstalledUnit(unittest.TestCase):

@@ -104,35 +104,47 @@ class Usage(unittest.TestCase):
         self.assertEqual(out, "")
 
     def test_help_to_stdout_exit_0(self):
-        for args in (["--help"], ["-h"], ["show", "--help"]):
+        for args in (["--help"], ["-h"]):
             rc, out, err = run(args)
             self.assertEqual(rc, 0, err)
-            self.assertIn("usage: cutbox-keys generate --out PATH", out)
+            self.assertTrue(out.startswith("usage: cutbox-keys generate --out PATH"), out)
+            self.assertIn("one link's fingerprint (16 hex digits), for scripts", out)
             self.assertEqual(err, "")
+        rc, out, err = run(["show", "--help"])  # a command's help: its own usage first
+        self.assertEqual((rc, err), (0, ""))
+        self.assertTrue(out.startswith("usage: cutbox-keys show PATH\n"), out)
+
+    def test_version(self):
+        rc, out, err = run(["--version"])
+        self.assertEqual((rc, err), (0, ""))
+        self.assertRegex(out, r"^cutbox-keys \S+ \(parameter schema 0x[0-9A-F]{8} v\d+\)\n$")
 
     def test_bad_flags_exit_2_with_usage(self):
         self.assert_usage([], "missing command")
         self.assert_usage(["bogus"], "unknown command 'bogus'")
-        self.assert_usage(["generate"], "generate: needs --out PATH")
-        self.assert_usage(["generate", "--out"], "--out needs a value")
-        self.assert_usage(["generate", "--out="], "--out needs a value")
-        self.assert_usage(["generate", "--out", "x", "--out", "y"], "--out given twice")
+        self.assert_usage(["generate"], "--out is required")
+        self.assert_usage(["generate", "--out"], "--out")
+        self.assert_usage(["generate", "--out="], "--out")
+        self.assert_usage(["generate", "--out", ""], "--out: needs a value")
+        self.assert_usage(["generate", "--out", "x", "--out", "y"], "--out")
         self.assert_usage(["generate", "--out", "x", "--links", "master,boss"], "unknown link 'boss'")
+        self.assert_usage(["generate", "--out=x", "--links=master,boss"], "unknown link 'boss'")
         self.assert_usage(["generate", "--out", "x", "--links", "master,master"], "master given twice")
         self.assert_usage(["generate", "--out", "x", "--links", "master,"], "unknown link ''")
-        self.assert_usage(["generate", "--out", "x", "--link", "master"], "generate takes no --link")
-        self.assert_usage(["generate", "--out", "x", "--bogus"], "unknown option '--bogus'")
-        self.assert_usage(["generate", "--out", "x", "--force=yes"], "--force takes no value")
-        self.assert_usage(["show"], "show: missing argument")
-        self.assert_usage(["show", "a", "b"], "unexpected argument 'b'")
-        self.assert_usage(["show", "a", "--force"], "show takes no --force")
-        self.assert_usage(["rotate", "a"], "rotate: needs --link")
+        self.assert_usage(["generate", "--out", "x", "--link", "master"], "--link")
+        self.assert_usage(["generate", "--out", "x", "--bogus"], "--bogus")
+        self.assert_usage(["generate", "--out", "x", "--force=yes"], "--force")
+        self.assert_usage(["show"], "PATH is required")
+        self.assert_usage(["show", "a", "b"], "not expected: b")
+        self.assert_usage(["show", "a", "--force"], "--force")
+        self.assert_usage(["rotate", "a"], "--link is required")
         self.assert_usage(["rotate", "a", "--link", "boss"], "unknown link 'boss'")
-        self.assert_usage(["fingerprint", "a"], "fingerprint: needs --link")
-        self.assert_usage(["install"], "install: missing argument")
-        self.assert_usage(["install", "a", "--out", "b"], "install takes no --out")
-        self.assert_usage(["test-store"], "test-store: needs --out PATH")
-        self.assert_usage(["test-store", "--out", "x", "--links", "master"], "test-store takes no --links")
+        self.assert_usage(["rotate", "a", "--link=boss"], "unknown link 'boss'")
+        self.assert_usage(["fingerprint", "a"], "--link is required")
+        self.assert_usage(["install"], "SRC is required")
+        self.assert_usage(["install", "a", "--out", "b"], "--out")
+        self.assert_usage(["test-store"], "--out is required")
+        self.assert_usage(["test-store", "--out", "x", "--links", "master"], "--links")
 
     def test_bad_flags_write_nothing(self):
         with tempfile.TemporaryDirectory() as d:

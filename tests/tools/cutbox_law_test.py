@@ -437,8 +437,22 @@ class UsageTest(unittest.TestCase):
         self.assertIn("nan", out)
         self.assertEqual(err, "")
 
+    def test_help_lists_the_options_and_the_exit_status(self):
+        rc, out, _ = run_law(["-h"], "")
+        self.assertEqual(rc, 0)
+        self.assertTrue(out.startswith("usage: cutbox-law --mode T|U|C [--params FILE]"), out)
+        for needle in ("--mode M", "--params FILE", "--version", "Exit status: 0 success"):
+            self.assertIn(needle, out)
+
+    def test_version(self):
+        rc, out, err = run_law(["--version"], "")
+        self.assertEqual(rc, 0, err)
+        self.assertEqual(err, "")
+        self.assertRegex(out, r"^cutbox-law \S+ \(parameter schema 0x[0-9A-F]{8} v\d+\)\n$")
+
     def test_bad_mode(self):
         self.assertIn("'X'", self.expect_usage(["--mode", "X"]))
+        self.assertIn("'X'", self.expect_usage(["--mode=X"]))
 
     def test_missing_mode(self):
         self.assertIn("missing --mode", self.expect_usage([]))

@@ -513,9 +513,40 @@ class Usage(ToolCase):
                 self.assertIn("usage: cutbox-param", err)
 
     def test_help(self):
-        rc, out, _ = run("--help")
+        for args in (["--help"], ["-h"], ["help"]):
+            with self.subTest(args=args):
+                rc, out, err = run(*args)
+                self.assertEqual(rc, 0)
+                self.assertEqual(err, "")
+                self.assertTrue(out.startswith("usage: cutbox-param compile SRC -o IMAGE\n"), out)
+                self.assertIn("Exit 0 ok, 1 invalid/failed (diff: differ), 2 usage.", out)
+        rc, out, _ = run("flash", "--help")
         self.assertEqual(rc, 0)
-        self.assertIn("usage: cutbox-param compile SRC -o IMAGE", out)
+        self.assertTrue(out.startswith("usage: cutbox-param flash IMAGE --store FILE\n"), out)
+
+    def test_version(self):
+        rc, out, err = run("--version")
+        self.assertEqual((rc, err), (0, ""))
+        self.assertRegex(out, r"^cutbox-param \S+ \(parameter schema 0x[0-9A-F]{8} v\d+\)\n$")
+
+    def test_usage_names_the_problem(self):
+        rc, _, err = run("frobnicate")
+        self.assertIn("unknown command 'frobnicate'", err)
+        rc, _, err = run()
+        self.assertIn("missing command", err)
+        rc, _, err = run("compile", SCHEMA_PATH)
+        self.assertEqual(rc, 2)
+        self.assertIn("-o", err)
+        self.assertIn("usage: cutbox-param compile SRC -o IMAGE", err)
+
+    def test_store_with_equals(self):
+        image = self.compile_ok(SCHEMA_PATH)
+        store = self.tmp / "eq.store"
+        rc, out, err = run("flash", image, f"--store={store}")
+        self.assertEqual(rc, 0, err)
+        back = self.tmp / "back.cbp"
+        rc, out, err = run("read", f"--store={store}", "-o", back)
+        self.assertEqual(rc, 0, err)
 
 
 class BuildProducts(ToolCase):

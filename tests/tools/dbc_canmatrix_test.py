@@ -378,5 +378,45 @@ class DbcAgainstCodec(unittest.TestCase):
         self.assertTrue(any("BOX_TRACE" in p and "TareBiasFy" in p for p in typed), typed[:5])
 
 
+class CommandLine(unittest.TestCase):
+    """cutbox-frames and cutbox-dbc follow rtos_shim/command_line.h."""
+
+    DBC_TOOL = os.path.join(BIN_DIR, "cutbox-dbc")
+
+    def run_tool(self, *args):
+        p = subprocess.run(list(args), capture_output=True, text=True, timeout=120)
+        return p.returncode, p.stdout, p.stderr
+
+    def test_help_and_version(self):
+        for tool, synopsis in ((FRAMES, "usage: cutbox-frames [--seed N]"), (self.DBC_TOOL, "usage: cutbox-dbc ")):
+            name = os.path.basename(tool)
+            rc, out, err = self.run_tool(tool, "--help")
+            self.assertEqual((rc, err), (0, ""))
+            self.assertTrue(out.startswith(synopsis), out)
+            rc, out, err = self.run_tool(tool, "--version")
+            self.assertEqual((rc, err), (0, ""))
+            self.assertRegex(out, r"^" + name + r" \S+ \(parameter schema 0x[0-9A-F]{8} v\d+\)\n$")
+
+    def test_usage_errors_exit_2(self):
+        for args in ([FRAMES, "--per-message", "2"], [FRAMES, "--typed=100001"], [FRAMES, "--seed", "x"],
+                     [FRAMES, "--bogus"], [self.DBC_TOOL, "--check"], [self.DBC_TOOL, "stray"]):
+            with self.subTest(args=args[1:]):
+                rc, out, err = self.run_tool(*args)
+                self.assertEqual((rc, out), (2, ""), err)
+                self.assertIn("usage: " + os.path.basename(args[0]), err)
+
+    def test_values_with_an_equals_sign(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            a, b = os.path.join(tmp, "a.json"), os.path.join(tmp, "b.json")
+            ra = self.run_tool(FRAMES, "--seed", "5", "--per-message", "3", "--typed", "1", "--json", a)
+            rb = self.run_tool(FRAMES, "--seed=5", "--per-message=3", "--typed=1", f"--json={b}")
+            self.assertEqual(ra, rb)
+            with open(a, encoding="ascii") as fa, open(b, encoding="ascii") as fb:
+                self.assertEqual(json.load(fa), json.load(fb))
+        rc, out, err = self.run_tool(self.DBC_TOOL, f"--check={DBC}")
+        self.assertEqual(rc, 0, err)
+        self.assertIn("is up to date", out)
+
+
 if __name__ == "__main__":
     unittest.main()

@@ -3,8 +3,8 @@
 # The box and both device simulators on vcan0/vcan1 (the route's profile),
 # recorded; the master simulator is then stopped (ABSENT in IDLE, no fault) so
 # that tests/vcan/bus_inject.py owns the MASTER_STATE counter (it keys the
-# master link itself with the public TEST key and seals its good frames; issue
-# 12: a wrong MAC is an authentication failure, not a bad frame), and injects with
+# master link itself with the public TEST key and seals its good frames; a
+# wrong MAC is an authentication failure, not a bad frame), and injects with
 # cansend: wrong CRC, repeated counter, jumping counter, wrong length, classic
 # frame, unknown ID (each counted in BOX_STATUS E2eBadTotal, or not counted
 # where the contract says so, and no fault while within e2e.bad_max), then a
@@ -25,7 +25,7 @@ failed=0
 bus_log "route $BUS_ROUTE, period $BUS_PERIOD_US us, parameters $params"
 
 bus_start rec "$BUS_BIN/cutbox-record" --if vcan0,vcan1 -o "$BUS_DIR/bus.log"
-bus_start_box --params "$params"
+bus_start_box --image "$BUS_IMAGE"  # the route's image: $params compiled by the build
 BUS_MASTER_ARGS="--shape hold" bus_start_sims --params "$params"
 bus_stop master
 /usr/bin/python3 "$BUS_ROOT/tests/vcan/bus_inject.py" "$BUS_BIN" "$BUS_DIR/console.state" "$events" "$BUS_PERIOD_US" || failed=1

@@ -15,7 +15,7 @@
 #                                           answer: na reads the next phase's; cycle
 #                                           sees its echoes go backwards; limited;
 #                                           mac, replay_key_session)
-#   and the stricter contract of CONTROL_SPEC 7 (issue 11):
+#   and the stricter contract of CONTROL_SPEC 7 "Device contract":
 #     --bad resume_without_disable (master, slave) -> latch
 #     --bad old_cycle (slave)            -> cycle
 #     --bad no_wrench_bound (master, slave) -> bound (and limited: it never bounds)
@@ -28,7 +28,7 @@
 #     --torque-rate-limit 100 on the simulator, --node-force-limit 20
 #     --node-rate-limit 1000 --node-torque-rate-limit 100 on the tool) conforms;
 #     the tool holding a slave bounded at 40 N to a declared 15 N -> bound
-#   and authentication (issue 12; the tool plays the box's side of the handshake
+#   and authentication (the tool plays the box's side of the handshake
 #   on the public TEST keys). The node's authentication is role-independent
 #   (one DeviceNode for both roles, host_tools/sim/device_node.h), so each case
 #   runs against one role only:

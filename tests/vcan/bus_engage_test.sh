@@ -24,7 +24,9 @@ BUS_PERIOD_US=$(bus_param_of "$params" loop.period_us)  # what the box runs on
 bus_log "route $BUS_ROUTE, period $BUS_PERIOD_US us, parameters $params ($(basename "$BUS_PARAMS_SRC") + trace)"
 
 bus_start rec "$BUS_BIN/cutbox-record" --if vcan0,vcan1 -o "$BUS_DIR/bus.log"
-bus_start_box --params "$params"
+image=$BUS_DIR/params.cbp  # the daemon boots from an image: the source above, compiled
+"$BUS_BIN/cutbox-param" compile "$params" -o "$image" >/dev/null || bus_die "cutbox-param compile $params failed"
+bus_start_box --image "$image"
 BUS_MASTER_ARGS="--shape line --length-mm 30" bus_start_sims --params "$params"
 cut_s=$(sed -n 's/.*shape [a-z]* (\([0-9.]*\) s per engage).*/\1/p' "$BUS_DIR/master.out")
 failed=0

@@ -6,7 +6,7 @@
 # restarted in between), reads the box's reaction on BOX_STATUS in box cycles:
 #   b. keyless replay of the master's MASTER_STATE frames recorded with candump
 #      (counters continued, CRC recomputed, EchoCycle kept) after the real master
-#      was killed: every replayed frame fails its MAC (issue 12): in IDLE the
+#      was killed: every replayed frame fails its MAC: in IDLE the
 #      master goes ABSENT within timeout + 2 and an engage is refused
 #      REFUSED_MASTER_ABSENT; in ACTIVE FAULT(MASTER_AUTH) before the timeout;
 #   f. a bounded cangen flood of the master bus in IDLE and in ACTIVE: the slave
@@ -14,7 +14,7 @@
 #   g. the slave's enabling chain opening while ACTIVE (cutbox-sim
 #      --chain-open-after-ms): IDLE, ENABLING_CHAIN_OPEN, no fault; engage
 #      refused REFUSED_CHAIN_OPEN until SIGUSR1 closes it.
-# Then cutbox-replay replays the recording (issue 12): with the TEST keys the
+# Then cutbox-replay replays the recording: with the TEST keys the
 # replayed box answers every recorded KEY_HELLO as the daemon did (same Nonce,
 # Session, MAC), its frames verify under the keys of those handshakes and it
 # verifies the recorded states; with another store it keys nothing. (The
@@ -48,7 +48,7 @@ phase() { # NAME [ARGS...]
 }
 
 bus_start rec "$BUS_BIN/cutbox-record" --if vcan0,vcan1 -o "$BUS_DIR/bus.log"
-bus_start_box --params "$params"
+bus_start_box --image "$BUS_IMAGE"  # the route's image: $params compiled by the build
 start_node master
 start_node slave
 bus_wait_present

@@ -13,7 +13,7 @@
 #   e. a MASTER_CMD (0x100) from cansend: in IDLE engage refused
 #      (REFUSED_FOREIGN_SENDER) for block_hold_ms; while ACTIVE
 #      FAULT(FOREIGN_SENDER, sub-code 0x100);
-#   h. the attacks on authentication (issue 12; everything runs on the public
+#   h. the attacks on authentication (everything runs on the public
 #      TEST keys, the console and the recorder say so): a forged ENGAGE (right
 #      Session, wrong MAC) is REFUSED_AUTH and never engages; a DISENGAGE with a
 #      wrong MAC disengages; forged MASTER_STATE frames racing every real one
@@ -36,7 +36,7 @@ failed=0
 bus_log "route $BUS_ROUTE, period $BUS_PERIOD_US us, block_hold_ms $hold_ms, parameters $params"
 
 bus_start rec "$BUS_BIN/cutbox-record" --if vcan0,vcan1 -o "$BUS_DIR/bus.log" --verify --keys "$BUS_ROOT/config/test.keys"
-bus_start_box --params "$params"
+bus_start_box --image "$BUS_IMAGE"  # the route's image: $params compiled by the build
 BUS_MASTER_ARGS="--shape hold" bus_start_sims --params "$params"
 /usr/bin/python3 "$BUS_ROOT/tests/vcan/bus_requests.py" session "$BUS_BIN" "$BUS_DIR" --period-us "$BUS_PERIOD_US" \
   --block-hold-ms "$hold_ms" || failed=1
@@ -46,7 +46,7 @@ session1=$(sed -n 's/^cutbox: session \(0x[0-9a-f]*\).*/\1/p' "$BUS_DIR/box.out"
 bus_stop box || { failed=1; bus_log "FAIL: the box did not exit 0 on SIGTERM"; }
 mv "$BUS_DIR/box.out" "$BUS_DIR/box1.out"
 bus_log "the daemon restarted (session $session1 before)"
-bus_start_box --params "$params"
+bus_start_box --image "$BUS_IMAGE"  # the route's image: $params compiled by the build
 bus_wait_present
 /usr/bin/python3 "$BUS_ROOT/tests/vcan/bus_requests.py" restart "$BUS_BIN" "$BUS_DIR" --period-us "$BUS_PERIOD_US" \
   || failed=1

@@ -57,7 +57,7 @@ reset_until_idle() { # node
 }
 
 bus_start rec "$BUS_BIN/cutbox-record" --if vcan0,vcan1 -o "$BUS_DIR/bus.log"
-bus_start_box --params "$params"
+bus_start_box --image "$BUS_IMAGE"  # the route's image: $params compiled by the build
 start_node master
 start_node slave
 bus_wait_present
