@@ -266,6 +266,8 @@ set_tests_properties(fault_matrix_cli_py PROPERTIES LABELS tools TIMEOUT 120
 if(TARGET cutbox_study)
   cutbox_gtest(study_trial_test sim sim/study_trial_test.cc)
   target_link_libraries(study_trial_test PRIVATE cutbox_study)
+  cutbox_gtest(trial_text_test sim sim/trial_text_test.cc)
+  target_link_libraries(trial_text_test PRIVATE cutbox_study)
   add_test(NAME cutbox_trial_py
            COMMAND ${CUTBOX_PYTHON} -m unittest -v cutbox_trial_test
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tools)

@@ -30,6 +30,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.realpath(__file__))
 sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.join(HERE, "..", "support"))
 
 from cutbox_analysis.metrics import PolylineIndex, closest_on_polyline_bruteforce, trial_metrics  # noqa: E402
 
@@ -80,7 +81,10 @@ def bench_log(seconds, dbc):
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    import cutbox_version
+
+    p = argparse.ArgumentParser(prog="bench_metrics.py", description=__doc__.split("\n\n")[0])
+    cutbox_version.add_version_argument(p)
     p.add_argument("--samples", type=int, default=3_600_000)
     p.add_argument("--vertices", type=int, default=10_000)
     p.add_argument("--check", type=int, default=2000)

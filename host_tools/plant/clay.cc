@@ -5,7 +5,13 @@
 
 namespace cutbox::plant {
 
-Clay::Clay(const ClayParams& params) : params_(params) {}
+Clay::Clay(const ClayParams& params) : params_(params) {
+  sweep_ = params_.yaw_sweep > 0.0 && params_.blade_length_m > 0.0;
+  sweep_dr_ = params_.blade_length_m / kSweepPoints;
+  for (int i = 0; i < kSweepPoints; ++i) {
+    sweep_r_[static_cast<std::size_t>(i)] = (i + 0.5) * sweep_dr_;
+  }
+}
 
 double Clay::depth(const Vec4& blade_pose) const noexcept {
   const bool inside =
@@ -39,19 +45,32 @@ Vec4 Clay::wrench(const Vec4& blade_pose, const Vec4& blade_vel) const noexcept 
 
   double f_lat = f_l;
   double m_yaw = m;
-  if (p.yaw_sweep > 0.0 && p.blade_length_m > 0.0) {
-    // The swept blade (see ClayParams::yaw_sweep): midpoint rule over r in [0, L].
-    constexpr int kN = 16;
-    const double L = p.blade_length_m;
-    const double dr = L / kN;
+  if (sweep_) {
+    // The swept blade (see ClayParams::yaw_sweep): midpoint rule over r in [0, L],
+    //   q_i = -(d / L) (c_lat_yield tanh(v_i / v_eps) + c_lat v_i),  v_i = vl - r_i w,
+    //   fi = sum q_i dr,  mi = -sum r_i q_i dr  (summed in the order of i).
+    // The 16 tanh are the cost of the whole model (a trial evaluates it ten
+    // times per box cycle): their arguments first, then the calls, then the
+    // sums, each value computed by the same operations as a single loop would.
+    const double dr = sweep_dr_;
+    const double neg_d_over_L = -(d / p.blade_length_m);
+    std::array<double, kSweepPoints> v_r{};
+    std::array<double, kSweepPoints> th{};
+    for (std::size_t i = 0; i < v_r.size(); ++i) {
+      v_r[i] = vl - sweep_r_[i] * w;
+    }
+    for (std::size_t i = 0; i < v_r.size(); ++i) {
+      th[i] = v_r[i] / p.v_eps_mps;
+    }
+    for (double& t : th) {
+      t = std::tanh(t);
+    }
     double fi = 0.0;
     double mi = 0.0;
-    for (int i = 0; i < kN; ++i) {
-      const double r = (i + 0.5) * dr;
-      const double v_r = vl - r * w;
-      const double q = -(d / L) * (p.c_lat_yield_N_per_m * std::tanh(v_r / p.v_eps_mps) + p.c_lat_Ns_per_m2 * v_r);
+    for (std::size_t i = 0; i < v_r.size(); ++i) {
+      const double q = neg_d_over_L * (p.c_lat_yield_N_per_m * th[i] + p.c_lat_Ns_per_m2 * v_r[i]);
       fi += q * dr;
-      mi -= r * q * dr;
+      mi -= sweep_r_[i] * q * dr;
     }
     f_lat = f_l + p.yaw_sweep * (fi - f_l);
     m_yaw = m + p.yaw_sweep * (mi - m);

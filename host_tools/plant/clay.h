@@ -30,6 +30,8 @@
 // slave: integrate the plant at 1e-4 s (10 sub-steps per 1 ms box cycle).
 #pragma once
 
+#include <array>
+
 #include "cutbox/types.h"
 
 namespace cutbox::plant {
@@ -128,8 +130,15 @@ class Clay {
 
   const ClayParams& params() const noexcept { return params_; }
 
+  /// Points of the swept blade's midpoint rule (ClayParams::yaw_sweep).
+  static constexpr int kSweepPoints = 16;
+
  private:
   ClayParams params_;
+  // Of params_, computed once (the same operations wrench() did per call).
+  bool sweep_ = false;                          ///< yaw_sweep > 0 and blade_length_m > 0
+  double sweep_dr_ = 0.0;                       ///< blade_length_m / kSweepPoints
+  std::array<double, kSweepPoints> sweep_r_{};  ///< (i + 0.5) dr
 };
 
 }  // namespace cutbox::plant

@@ -73,9 +73,20 @@ StudyOperator::StudyOperator(const SubjectParams& subject, const PopulationParam
     drift_phase_[i] = 2.0 * kPi * unit(rng);
     drift_hz_[i] = pop_.drift_hz_min + (pop_.drift_hz_max - pop_.drift_hz_min) * unit(rng);
   }
+  tremor_w_ = 2.0 * kPi * sub_.tremor_hz;
+  for (std::size_t i = 0; i < drift_w_.size(); ++i) {
+    drift_w_[i] = 2.0 * kPi * drift_hz_[i];
+  }
+  half_drift_N_ = 0.5 * sub_.drift_N;
 }
 
 void StudyOperator::observe(double t_s, const Vec4& slave_pose) noexcept {
+  const bool back =
+      obs_count_ > 0 ? !(t_s >= obs_t_[(obs_head_ + kDelayCapacity - 1) % kDelayCapacity]) : std::isnan(t_s);
+  if (back) {
+    obs_ordered_ = false;  // a time going back (or NaN): perceived() scans the line
+  }
+  ++obs_total_;
   obs_t_[obs_head_] = t_s;
   obs_p_[obs_head_] = slave_pose;
   obs_head_ = (obs_head_ + 1) % kDelayCapacity;
@@ -84,6 +95,30 @@ void StudyOperator::observe(double t_s, const Vec4& slave_pose) noexcept {
 
 bool StudyOperator::perceived(double t_s, Vec4* out) const noexcept {
   const double t_seen = t_s - sub_.delay_s;
+  if (obs_ordered_ && obs_count_ > 0) {
+    // The samples at or before the threshold are the oldest ones: the newest
+    // of them is where the one returned last moves to, forward or back.
+    const double limit = t_seen + 1e-9;
+    const std::uint64_t newest = obs_total_ - 1;
+    const std::uint64_t oldest = obs_total_ - obs_count_;
+    const auto time_of = [this](std::uint64_t n) { return obs_t_[n % kDelayCapacity]; };
+    std::uint64_t n = std::clamp(seen_, oldest, newest);
+    if (time_of(n) <= limit) {
+      while (n < newest && time_of(n + 1) <= limit) {
+        ++n;
+      }
+    } else {
+      while (n > oldest && !(time_of(n) <= limit)) {
+        --n;
+      }
+      if (!(time_of(n) <= limit)) {
+        return false;  // nothing old enough yet
+      }
+    }
+    seen_ = n;
+    *out = obs_p_[n % kDelayCapacity];
+    return true;
+  }
   for (std::size_t k = 0; k < obs_count_; ++k) {
     const std::size_t i = (obs_head_ + kDelayCapacity - 1 - k) % kDelayCapacity;
     if (obs_t_[i] <= t_seen + 1e-9) {
@@ -166,14 +201,15 @@ void StudyOperator::update_intent(double t_s, const Vec4& pm, double dt) noexcep
 }
 
 Vec4 StudyOperator::disturbance(double t_s) const noexcept {
+  // d_i = tremor_N sin(2 pi f_t t + phase_i)
+  //       + drift_N / 2 (sin(2 pi f_2i t + phase_2i) + sin(2 pi f_2i+1 t + phase_2i+1))
   Vec4 d = Vec4::Zero();
-  const double w_t = 2.0 * kPi * sub_.tremor_hz * t_s;
+  const double w_t = tremor_w_ * t_s;
   for (int i = 0; i < 3; ++i) {
     const auto k = static_cast<std::size_t>(i);
     d(i) = sub_.tremor_N * std::sin(w_t + tremor_phase_[k]) +
-           0.5 * sub_.drift_N *
-               (std::sin(2.0 * kPi * drift_hz_[2 * k] * t_s + drift_phase_[2 * k]) +
-                std::sin(2.0 * kPi * drift_hz_[2 * k + 1] * t_s + drift_phase_[2 * k + 1]));
+           half_drift_N_ * (std::sin(drift_w_[2 * k] * t_s + drift_phase_[2 * k]) +
+                            std::sin(drift_w_[2 * k + 1] * t_s + drift_phase_[2 * k + 1]));
   }
   return d;
 }

@@ -139,6 +139,13 @@ class StudyOperator final : public OperatorModel {
   std::array<Vec4, kDelayCapacity> obs_p_{};
   std::size_t obs_head_ = 0;  ///< next write
   std::size_t obs_count_ = 0;
+  // perceived() without a scan of the delay line: while the observation
+  // times never go back, the sample it returns is the newest one at or before
+  // the threshold, found from the one it returned last (samples numbered
+  // from 0 in the order observed).
+  std::uint64_t obs_total_ = 0;     ///< samples observed
+  bool obs_ordered_ = true;         ///< every observe() time >= the one before (not NaN)
+  mutable std::uint64_t seen_ = 0;  ///< the sample perceived() returned last
   Phase phase_ = Phase::kWait;
   Vec4 ref_ = Vec4::Zero();
   Vec4 ref_vel_ = Vec4::Zero();
@@ -152,6 +159,11 @@ class StudyOperator final : public OperatorModel {
   std::array<double, 3> tremor_phase_{};
   std::array<double, 6> drift_phase_{};
   std::array<double, 6> drift_hz_{};
+  // disturbance()'s constant factors, as its expressions evaluate them
+  // (left to right): 2 pi f_tremor, 2 pi f_drift, drift_N / 2.
+  double tremor_w_ = 0.0;
+  std::array<double, 6> drift_w_{};
+  double half_drift_N_ = 0.0;
 };
 
 }  // namespace cutbox::plant

@@ -80,20 +80,6 @@ double StudyShape::heading_at(double s_m) const noexcept {
   return std::atan2(t(1), t(0));
 }
 
-namespace {
-
-/// Closest point of segment [a, b] to p: parameter in [0, 1] and distance.
-double closest_on_segment(const Vec2& a, const Vec2& b, const Vec2& p, double* dist) noexcept {
-  const Vec2 d = b - a;
-  const double len2 = d.squaredNorm();
-  double f = len2 > 0.0 ? (p - a).dot(d) / len2 : 0.0;
-  f = std::clamp(f, 0.0, 1.0);
-  *dist = (a + f * d - p).norm();
-  return f;
-}
-
-}  // namespace
-
 double StudyShape::project(const Vec2& p, double* dist_m) const noexcept {
   return project_local(p, 0.0, 0.0, length_m() + 1.0, dist_m);
 }
@@ -109,13 +95,26 @@ double StudyShape::project_local(const Vec2& p, double s_from_m, double back_m, 
   const std::size_t i0 = segment_of(std::max(0.0, s_from_m - back_m));
   const std::size_t i1 = segment_of(std::min(length_m(), s_from_m + ahead_m));
   double best = std::numeric_limits<double>::infinity();
+  double best_sq = best;  // the squared distance best is the root of
   double best_s = s_from_m;
   for (std::size_t i = i0; i <= i1; ++i) {
-    double d = 0.0;
-    const double f = closest_on_segment(pts_[i], pts_[i + 1], p, &d);
-    if (d < best) {
-      best = d;
-      best_s = s_[i] + f * (s_[i + 1] - s_[i]);
+    // The closest point of segment [a, b] to p (parameter f in [0, 1]) and
+    // its distance, the root taken only where it can win: the root is
+    // monotonic, so a squared distance at or above best_sq has a distance at
+    // or above best (a NaN compares false either way).
+    const Vec2& a = pts_[i];
+    const Vec2 d = pts_[i + 1] - a;
+    const double len2 = d.squaredNorm();
+    double f = len2 > 0.0 ? (p - a).dot(d) / len2 : 0.0;
+    f = std::clamp(f, 0.0, 1.0);
+    const double dist_sq = (a + f * d - p).squaredNorm();
+    if (dist_sq < best_sq) {
+      const double dist = std::sqrt(dist_sq);
+      if (dist < best) {
+        best = dist;
+        best_sq = dist_sq;
+        best_s = s_[i] + f * (s_[i + 1] - s_[i]);
+      }
     }
   }
   if (dist_m != nullptr) {

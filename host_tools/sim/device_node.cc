@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "cutbox/box.h"
@@ -26,6 +27,20 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 /// v if it is a usable limit (finite, > 0), else the default.
 double limit_or(double v, double dflt) noexcept { return (std::isfinite(v) && v > 0.0) ? v : dflt; }
+
+/// a and b hold the same bits (not ==: NaN, and the sign of a zero).
+bool same_bits(const Vec4& a, const Vec4& b) noexcept {
+  for (Eigen::Index i = 0; i < 4; ++i) {
+    std::uint64_t x = 0;
+    std::uint64_t y = 0;
+    std::memcpy(&x, &a(i), sizeof x);
+    std::memcpy(&y, &b(i), sizeof y);
+    if (x != y) {
+      return false;
+    }
+  }
+  return true;
+}
 
 /// splitmix64's output function (Steele, Lea, Flood 2014).
 std::uint64_t splitmix64_mix(std::uint64_t z) noexcept {
@@ -592,7 +607,20 @@ SlaveNode::SlaveNode(const NodeConfig& cfg, const plant::SlaveParams& params, co
 }
 
 Vec4 SlaveNode::environment_wrench() const noexcept {
-  return clay_enabled_ ? clay_.wrench(robot_.pose(), robot_.vel()) : Vec4::Zero();
+  if (!clay_enabled_) {
+    return Vec4::Zero();
+  }
+  const Vec4& pose = robot_.pose();
+  const Vec4& vel = robot_.vel();
+  // Bitwise (a NaN never compares equal, and -0.0 == 0.0 would give the sign
+  // of the other's zero wrench terms): the same bits give the same wrench.
+  if (!env_valid_ || !same_bits(pose, env_pose_) || !same_bits(vel, env_vel_)) {
+    env_pose_ = pose;
+    env_vel_ = vel;
+    env_wrench_ = clay_.wrench(pose, vel);
+    env_valid_ = true;
+  }
+  return env_wrench_;
 }
 
 void SlaveNode::integrate(double t_s, double h_s, const Vec4& wrench, bool apply) noexcept {

@@ -118,6 +118,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 
 #include "cutbox/auth.h"
 #include "cutbox/core_io.h"
@@ -489,6 +490,14 @@ class SlaveNode final : public DeviceNode {
   plant::SlaveRobot robot_;
   plant::Clay clay_;
   bool clay_enabled_;
+  // The clay's wrench is a function of the pose and the velocity alone: the
+  // last one computed, for the same pose and velocity (bit for bit). Asked
+  // for at every physics step and again, for the same state, by every state
+  // frame and by a rig reading environment_wrench() between steps.
+  mutable Vec4 env_pose_ = Vec4::Constant(std::numeric_limits<double>::quiet_NaN());
+  mutable Vec4 env_vel_ = Vec4::Constant(std::numeric_limits<double>::quiet_NaN());
+  mutable Vec4 env_wrench_ = Vec4::Zero();
+  mutable bool env_valid_ = false;
 };
 
 }  // namespace cutbox::sim

@@ -7,6 +7,7 @@
 // Host side (allocates).
 #pragma once
 
+#include <charconv>
 #include <cstdint>
 #include <string>
 
@@ -22,5 +23,15 @@ void append_candump_line(std::string* out, const proto::CanFrame& f);
 /// be vcan<N> or can<N> (N the bus index, 0..255); timestamp_us is taken from
 /// the line (seconds x 1e6 + microseconds).
 bool parse_candump_line(const std::string& line, proto::CanFrame* f, std::string* why);
+
+/// std::to_chars(first, last, v, fmt, precision) for fmt fixed or general (the
+/// text printf("%.*f") / printf("%.*g") gives, as trial.csv is written), the
+/// same characters and the same result, several times cheaper: the decimal
+/// digits come from the exact binary value in 128-bit integer arithmetic
+/// (rounded half to even on the exact remainder) for |v| from about 1e-14 to
+/// 10^precision, with precision up to 17; anything else (zero excepted: NaN,
+/// infinities, subnormals, values outside that range, other formats, a buffer
+/// that may be too short) goes to std::to_chars itself.
+std::to_chars_result to_chars_printf(char* first, char* last, double v, std::chars_format fmt, int precision) noexcept;
 
 }  // namespace cutbox::study

@@ -1,5 +1,5 @@
 // cutbox-replay: feeds a recorded candump -L log into Box::step() and writes
-// the box's frames (issue 5, point 7):
+// the box's frames:
 //
 //   cutbox-replay IN.log [--params FILE | --image FILE] [--keys FILE] [--compare] > OUT.log
 //
@@ -45,6 +45,7 @@
 #include <string>
 #include <vector>
 
+#include "command_line.h"
 #include "cutbox/box.h"
 #include "cutbox/node_codec.h"
 #include "key_store.h"
@@ -54,18 +55,17 @@
 namespace cutbox {
 namespace {
 
-constexpr const char* kUsage =
-    "usage: cutbox-replay IN.log [--params FILE | --image FILE] [--keys FILE] [--compare] > OUT.log\n"
-    "  feeds the device and operator frames of a candump -L log into Box::step(), one cycle per\n"
-    "  group of the box's own frames in the log, and prints the box's frames (candump -L)\n"
-    "  --params FILE  the box's parameter source (as the recording ran)\n"
-    "  --image FILE   a compiled parameter image\n"
-    "  --keys FILE    the link key store the recording ran on (cutbox-keys; default the public TEST keys)\n"
-    "  --compare      compare with the recorded box frames; exit 1 when a cycle differs\n";
+constexpr const char* kSynopsis =
+    "cutbox-replay IN.log [--params FILE | --image FILE] [--keys FILE] [--compare] > OUT.log";
+constexpr const char* kDescription =
+    "Feeds the device and operator frames of a candump -L log into Box::step(), one cycle per\n"
+    "group of the box's own frames in the log, and prints the box's frames (candump -L).";
+constexpr const char* kFooter =
+    "exit: 0 ok, 1 unreadable log, parameters or key store, or --compare found a difference; 2 usage";
 
-int usage_error(const std::string& msg) {
-  std::fprintf(stderr, "cutbox-replay: %s\n%s", msg.c_str(), kUsage);
-  return 2;
+int input_error(const std::string& msg) {
+  std::fprintf(stderr, "cutbox-replay: %s\n", msg.c_str());
+  return 1;
 }
 
 bool is_box_frame(std::uint32_t id) {
@@ -93,58 +93,28 @@ bool same_frame(const proto::CanFrame& a, const proto::CanFrame& b) {
 }
 
 int run(int argc, char** argv) {
+  auto app = cli::make_app("cutbox-replay", kSynopsis, kDescription, kFooter);
   std::string in_path;
   tools::ParamsChoice choice;
   std::string keys_path;
   bool compare = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      std::printf("%s", kUsage);
-      return 0;
-    }
-    if (a == "--params" || a == "--image") {
-      if (i + 1 >= argc) {
-        return usage_error(a + " needs a value");
-      }
-      (a == "--params" ? choice.params_path : choice.image_path) = argv[++i];
-    } else if (a == "--keys") {
-      if (i + 1 >= argc || argv[i + 1][0] == '\0') {
-        return usage_error("--keys needs a key store file");
-      }
-      keys_path = argv[++i];
-    } else if (a == "--compare") {
-      compare = true;
-    } else if (!a.empty() && a[0] == '-') {
-      return usage_error("unknown argument " + a);
-    } else if (in_path.empty()) {
-      in_path = a;
-    } else {
-      return usage_error("only one input log");
-    }
-  }
-  if (in_path.empty()) {
-    return usage_error("IN.log is required");
-  }
-  if (!choice.params_path.empty() && !choice.image_path.empty()) {
-    return usage_error("--params and --image are exclusive");
-  }
+  app->add_option("IN.log", in_path, "the recorded candump -L log")->required();
+  CLI::Option* params =
+      app->add_option("--params", choice.params_path, "the box's parameter source (as the recording ran)");
+  app->add_option("--image", choice.image_path, "a compiled parameter image")->excludes(params);
+  CLI::Option* keys_opt = app->add_option(
+      "--keys", keys_path, "the link key store the recording ran on (cutbox-keys; default the public TEST keys)");
+  app->add_flag("--compare", compare, "compare with the recorded box frames; exit 1 when a cycle differs");
+  const int pr = cli::parse(*app, argc, argv);
+  if (pr >= 0) return pr;
+  if (keys_opt->count() > 0 && keys_path.empty()) return cli::usage_error(*app, "--keys needs a key store file");
   tools::LoadedParams lp;
   std::string err;
-  if (!tools::load_params(choice, &lp, &err)) {
-    std::fprintf(stderr, "cutbox-replay: %s\n", err.c_str());
-    return 1;
-  }
+  if (!tools::load_params(choice, &lp, &err)) return input_error(err);
   tools::LoadedKeys lk;
-  if (!tools::load_keys(keys_path, &lk, &err)) {
-    std::fprintf(stderr, "cutbox-replay: %s\n", err.c_str());
-    return 1;
-  }
+  if (!tools::load_keys(keys_path, &lk, &err)) return input_error(err);
   std::ifstream in(in_path);
-  if (!in) {
-    std::fprintf(stderr, "cutbox-replay: %s: cannot read\n", in_path.c_str());
-    return 1;
-  }
+  if (!in) return input_error(in_path + ": cannot read");
 
   // Pass 1: the box's config from the recording: the trace's interface
   // (BOX_TRACE on bus 2: its own interface) and the Session (BOX_STATUS page

@@ -7,6 +7,7 @@ import io
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -226,6 +227,31 @@ class AnalyzeEndToEnd(unittest.TestCase):
             code, _, err = run_main(self.mod, argv)
             self.assertEqual(code, 1, (argv, err))
             self.assertIn(text, err, argv)
+
+
+class CommandLineConventions(unittest.TestCase):
+    """Every Python tool of host_tools/analysis: --help on stdout exit 0,
+    --version as the C++ tools print it (host_tools/support/cutbox_version.py),
+    a usage error on stderr with the usage, exit 2."""
+
+    TOOLS = ("cutbox-analyze", "cutbox-report", "cutbox-study", "bench_metrics.py")
+
+    def test_help_version_usage_error(self):
+        for tool in self.TOOLS:
+            path = os.path.join(S.ANALYSIS_DIR, tool)
+            with self.subTest(tool=tool):
+                r = subprocess.run(["/usr/bin/python3", path, "--help"], capture_output=True, text=True, timeout=120)
+                self.assertEqual((r.returncode, r.stderr), (0, ""))
+                self.assertTrue(r.stdout.startswith(f"usage: {tool}"), r.stdout[:200])
+                r = subprocess.run(["/usr/bin/python3", path, "--version"], capture_output=True, text=True, timeout=120,
+                                   env=dict(os.environ, CUTBOX_GIT_COMMIT="abc123"))
+                self.assertEqual(r.returncode, 0, r.stderr)
+                self.assertRegex(r.stdout, rf"^{re.escape(tool)} abc123 \(parameter schema (0x[0-9A-F]{{8}} v\d+|unknown)\)\n$")
+                r = subprocess.run(["/usr/bin/python3", path, "--no-such-flag"], capture_output=True, text=True,
+                                   timeout=120)
+                self.assertEqual(r.returncode, 2)
+                self.assertEqual(r.stdout, "")
+                self.assertIn(f"usage: {tool}", r.stderr)
 
 
 if __name__ == "__main__":

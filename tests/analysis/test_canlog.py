@@ -32,6 +32,26 @@ class Crc(unittest.TestCase):
         self.assertEqual(canlog.crc16_ccitt_false(b"123456789"), 0x29B1)
         self.assertEqual(S.crc16_bitwise(b"123456789"), 0x29B1)
 
+    def test_rows_and_chaining_agree_with_the_bitwise_reference(self):
+        rng = np.random.default_rng(3)
+        for width in (0, 1, 7, 62, 64):
+            rows = rng.integers(0, 256, (50, width), dtype=np.uint8)
+            got = canlog._crc16_rows(rows)
+            self.assertEqual(got.dtype, np.uint16)
+            self.assertEqual([int(c) for c in got], [S.crc16_bitwise(bytes(r)) for r in rows], width)
+        data = bytes(range(40))
+        self.assertEqual(canlog.crc16_ccitt_false(data[10:], canlog.crc16_ccitt_false(data[:10])),
+                         S.crc16_bitwise(data))
+
+
+def write_frames_bin(path, frames):
+    """slave_state.bin as cutbox-trial writes it (host_tools/tools/trial_files.h):
+    frames = [(t_us, bus, data bytes)], CAN FD with BRS."""
+    with open(path, "wb") as f:
+        f.write(b"CUTBOXSS" + (1).to_bytes(4, "little") + (80).to_bytes(4, "little"))
+        for t_us, bus, data in frames:
+            f.write(t_us.to_bytes(8, "little") + bytes([bus, len(data), 1, 1]) + bytes(4) + data + bytes(64 - len(data)))
+
 
 class AgreesWithProtocolSource(unittest.TestCase):
     """The built-in data IDs and the test DBC mirror firmware/src/protocol.cc."""
@@ -339,6 +359,45 @@ class Decode(unittest.TestCase):
         self.assertEqual(s["ifaces_seen"], {"vcan1": 30, "mirror": 10})
         self.assertEqual(len(s["t_s"]), 30)
         self.assertAlmostEqual(s["t_s"][-1], 0.029)
+
+    def test_the_trials_frame_file_gives_the_logs_frames_and_samples(self):
+        """slave_state.bin (the trial's own copy of its SLAVE_STATE frames) read
+        back is read_candump's series of the same frames in a log, and decodes
+        to the same samples bit for bit (a bad CRC and a stale frame included)."""
+        vals = self.frames(60)
+        frames = []
+        for i, v in enumerate(vals):
+            d = bytearray(S.encode_frame(self.fr, v, i, 0xCB03))
+            if i == 7:
+                d[30] ^= 0x10
+            frames.append((1_000_000 + 1000 * i, 1, bytes(d)))
+            if i == 9:
+                frames.append(frames[-1])
+        frames.append((3_000_000, 0, S.encode_frame(self.fr, vals[0], 0, 0xCB03)))
+        with tempfile.TemporaryDirectory() as tmp:
+            log_path, bin_path = os.path.join(tmp, "trial.log"), os.path.join(tmp, "slave_state.bin")
+            with open(log_path, "w") as f:
+                f.write("".join(S.candump_line(t, f"vcan{b}", SLAVE, d) + "\n" for t, b, d in frames))
+            write_frames_bin(bin_path, frames)
+            a = canlog.read_candump(log_path, ids=[SLAVE])
+            b = canlog.read_frames_bin(bin_path)
+            with open(bin_path, "r+b") as f:
+                f.truncate(16 + 80 * 3 + 5)
+            with self.assertRaises(canlog.FrameFileError):
+                canlog.read_frames_bin(bin_path)
+            with open(bin_path, "r+b") as f:
+                f.write(b"NOTAFILE")
+            with self.assertRaises(canlog.FrameFileError):
+                canlog.read_frames_bin(bin_path)
+        sa, sb = a.series[SLAVE], b.series[SLAVE]
+        for k in ("t_us", "iface", "length", "fd", "data"):
+            self.assertTrue(np.array_equal(getattr(sa, k), getattr(sb, k)), k)
+        ssa, ssb = canlog.slave_state_samples(a, self.db), canlog.slave_state_samples(b, self.db)
+        self.assertEqual(ssa["decode"], ssb["decode"])
+        self.assertEqual((ssa["decode"]["bad_crc"], ssa["decode"]["stale"]), (1, 1))
+        self.assertEqual(ssa["ifaces_seen"], {"vcan0": 1, "vcan1": 61})
+        for k in ("t_s", "x", "y", "z", "yaw", "fe_x", "fe_y", "fe_z"):
+            self.assertTrue(np.array_equal(ssa[k], ssb[k], equal_nan=True), k)
 
     def test_slave_velocities_are_int24(self):
         # v2: Vx..YawRate are 24 bits at 224, 248, 272, 296; what a 32-bit

@@ -125,6 +125,7 @@ def main(argv):
     ap.add_argument("--params")
     ap.add_argument("--timeout-s", type=float)
     ap.add_argument("--no-metrics", action="store_true")
+    ap.add_argument("--no-csv", action="store_true")
     ap.add_argument("--quiet", action="store_true")
     ap.add_argument("--list-models", action="store_true")
     if cutbox_version is not None:
@@ -212,8 +213,9 @@ def main(argv):
     timed_out = flags.get("fake.timeout") == me
     with open(os.path.join(a.out, "trial.log"), "w") as f:
         f.write("\n".join(out_log) + "\n")
-    with open(os.path.join(a.out, "trial.csv"), "w") as f:
-        f.write("t,ps_x,ps_y,ps_z,ps_a,fe_lat,in_contact\n" + "\n".join(rows) + "\n")
+    if not a.no_csv:  # as cutbox-trial --no-csv
+        with open(os.path.join(a.out, "trial.csv"), "w") as f:
+            f.write("t,ps_x,ps_y,ps_z,ps_a,fe_lat,in_contact\n" + "\n".join(rows) + "\n")
     with open(os.path.join(a.out, "shape.csv"), "w") as f:
         f.write("x_m,y_m\n" + "".join(f"{x:.9g},{y:.9g}\n" for x, y in poly))
     failed = flags.get("fake.fail") == me

@@ -524,5 +524,18 @@ class Sensitivity(unittest.TestCase):
         self.assertIn("--set fixes constants the sensitivity varies: op.gain", err)
 
 
+class Defaults(unittest.TestCase):
+    def test_per_trial_plots_only_when_asked(self):
+        """fig4.png always; trial_path.png and lateral_force.png (about 3 s of CPU
+        per trial) only with --trial-plots all|first."""
+        mod = S.load_script(S.STUDY, "cutbox_study_defaults")
+        a = mod.parse_args(["--subjects", "1", "--out", "x"])
+        self.assertEqual(a.trial_plots, "none")
+        from cutbox_analysis.study import StudyConfig
+
+        self.assertEqual(StudyConfig(out_dir="x", subjects=1).trial_plots, "none")
+        self.assertEqual((a.modes, a.shapes), (["T", "U", "C"], ["L", "B", "S"]))  # today's design: 9 cells
+
+
 if __name__ == "__main__":
     unittest.main()

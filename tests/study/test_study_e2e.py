@@ -58,6 +58,8 @@ class RealStudy(unittest.TestCase):
         self.assertIn("| C | S |", self.p.stdout)
         for t in trials:  # simulated time passed, the log had contact samples
             self.assertGreater(float(t["sim_s"]), float(t["time_s"]))
+            self.assertFalse(os.path.exists(os.path.join(t["dir"], "trial.csv")))  # --no-csv by default
+            self.assertTrue(os.path.exists(os.path.join(t["dir"], "trial.log")))  # the record
             self.assertGreater(int(t["n_contact"]), 1000)
 
     def test_results_csv(self):
@@ -99,6 +101,32 @@ class RealStudy(unittest.TestCase):
         self.assertEqual(man["outcomes"], {"completed": SUBJECTS * 9})
         self.assertGreater(man["speed_x_real_time"], 1.0)
 
+    def test_metrics_from_the_trials_frames_are_the_candump_logs_to_the_bit(self):
+        """The study computes each trial's metrics from the slave_state.bin the
+        trial writes (its SLAVE_STATE frames, no text to parse); the candump log
+        trial.log stays the record. On subject 1's nine trials (every mode and
+        shape): the same frames, and the five metrics, the sample counts and the
+        decoder's counters decoded from trial.log are those from slave_state.bin
+        exactly (tolerance 0: the same bytes through the same decoder)."""
+        from cutbox_analysis.canlog import read_candump, read_frames_bin
+        from cutbox_analysis.trial import analyze_frames_bin, analyze_log
+
+        rows = [t for t in read_csv(os.path.join(self.out, "trials.csv")) if t["subject"] == "s01"]
+        self.assertEqual(len(rows), 9)
+        for t in rows:
+            with self.subTest(trial=t["dir"]):
+                log, bin_, shape = (os.path.join(t["dir"], n) for n in ("trial.log", "slave_state.bin", "shape.csv"))
+                a = read_candump(log, ids=[0x111]).series[0x111]
+                b = read_frames_bin(bin_).series[0x111]
+                for k in ("t_us", "iface", "length", "fd", "data"):
+                    self.assertTrue((getattr(a, k) == getattr(b, k)).all(), k)
+                from_log, from_bin = analyze_log(log, shape), analyze_frames_bin(bin_, shape)
+                for k in METRIC_NAMES:
+                    self.assertEqual(from_log[k], from_bin[k], k)
+                    self.assertEqual(f"{from_bin[k]:.9g}", t[k], k)  # what trials.csv holds
+                for k in ("n_samples", "n_contact", "decode", "iface", "t0_us"):
+                    self.assertEqual(from_log["info"][k], from_bin["info"][k], k)
+
     def test_rerun_is_identical_and_matches_the_trials_own_analysis(self):
         """Subject 1's S trials again, one process at a time, in a 1-subject
         study with the binary's own metrics.json: the same numbers (the
@@ -116,7 +144,8 @@ class RealStudy(unittest.TestCase):
         for r in again:
             self.assertEqual(r, first[(r["mode"], r["shape"])])
         for t in read_csv(os.path.join(out, "trials.csv")):
-            self.assertLess(float(t["trial_metrics_diff"]), 1e-9, t)
+            # the binary's analysis decodes trial.log, the study's slave_state.bin: the same frames
+            self.assertEqual(float(t["trial_metrics_diff"]), 0.0, t)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ Run with /usr/bin/python3 -m unittest -v cutbox_trial_test (from tests/tools).
 The binaries are in $CUTBOX_BIN_DIR (default build/bin of this repository).
 """
 
+import binascii
 import json
 import os
 import pathlib
@@ -36,13 +37,7 @@ def run(*args, **kw):
 
 
 def crc16_ccitt_false(data: bytes) -> int:
-    crc = 0xFFFF
-    for b in data:
-        crc ^= b << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-            crc &= 0xFFFF
-    return crc
+    return binascii.crc_hqx(data, 0xFFFF)
 
 
 def frames(text, can_id):
@@ -123,6 +118,32 @@ class Usage(unittest.TestCase):
             r = run(REPLAY, os.path.join(d, "none.log"), "--keys")
             self.assertEqual(r.returncode, 2, r.stderr)
 
+    def test_help_version_and_usage_conventions(self):
+        for tool in (TRIAL, REPLAY):
+            name = os.path.basename(tool)
+            with self.subTest(tool=name):
+                r = run(tool, "--help")
+                self.assertEqual((r.returncode, r.stderr), (0, ""))
+                self.assertTrue(r.stdout.startswith(f"usage: {name} "), r.stdout)
+                r = run(tool, "--version")
+                self.assertEqual(r.returncode, 0, r.stderr)
+                self.assertRegex(r.stdout, rf"^{name} \S+ \(parameter schema 0x[0-9A-F]{{8}} v\d+\)\n$")
+                r = run(tool, "--bogus")
+                self.assertEqual(r.returncode, 2)
+                self.assertEqual(r.stdout, "")
+                self.assertTrue(r.stderr.startswith(f"{name}: "), r.stderr)
+                self.assertIn(f"usage: {name} ", r.stderr)
+        with tempfile.TemporaryDirectory() as d:  # --opt=value; --no-csv
+            pathlib.Path(d, "trial.csv").write_text("an earlier run's\n")
+            r = run(TRIAL, "--mode=T", "--shape=L", "--subject=1", f"--out={d}", "--timeout-s=0.5", "--no-metrics",
+                    "--quiet", "--no-csv")
+            self.assertEqual(r.returncode, 3, r.stderr)
+            self.assertFalse(os.path.exists(os.path.join(d, "trial.csv")))
+            for f in ("trial.log", "slave_state.bin", "shape.csv"):
+                self.assertGreater(os.path.getsize(os.path.join(d, f)), 0, f)
+        r = run(REPLAY, "a.log", "--params", "p.toml", "--image", "i.cbp")  # exclusive
+        self.assertEqual(r.returncode, 2, r.stderr)
+
     def test_replay_usage(self):
         self.assertEqual(run(REPLAY).returncode, 2)
         self.assertEqual(run(REPLAY, "a.log", "--bogus").returncode, 2)
@@ -185,6 +206,12 @@ class ShortTrial(unittest.TestCase):
         for f in ("trial.log", "trial.csv", "shape.csv"):
             self.assertTrue(os.path.getsize(os.path.join(d, f)) > 0, f)
         self.assertFalse(os.path.exists(os.path.join(d, "metrics.json")))  # --no-metrics
+        with open(os.path.join(d, "slave_state.bin"), "rb") as f:  # the log's SLAVE_STATE frames, binary
+            head = f.read(16)
+            n = (os.path.getsize(f.name) - 16) // 80
+        self.assertEqual(head, b"CUTBOXSS" + (1).to_bytes(4, "little") + (80).to_bytes(4, "little"))
+        with open(os.path.join(d, "trial.log")) as f:
+            self.assertEqual(n, len(frames(f.read(), "111")))
         header = pathlib.Path(d, "trial.csv").read_text().splitlines()[0].split(",")
         for col in ("t", "ps_x", "ps_y", "ps_z", "ps_a", "fe_lat", "in_contact"):
             self.assertIn(col, header)

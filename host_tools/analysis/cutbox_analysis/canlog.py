@@ -48,6 +48,7 @@ diagnostics: box_status_samples() keeps both apart.
 
 from __future__ import annotations
 
+import binascii
 import logging
 import os
 from dataclasses import dataclass, field
@@ -65,6 +66,9 @@ __all__ = [
     "DecodedSeries",
     "parse_candump_line",
     "read_candump",
+    "read_frames_bin",
+    "FrameFileError",
+    "SLAVE_STATE_BIN",
     "crc16_ccitt_false",
     "KNOWN_DATA_IDS",
     "CAN_FD_LENGTHS",
@@ -507,36 +511,73 @@ def read_candump(path: str, ids=None, ifaces=None, max_examples: int = 5, fast: 
     return CanLog(path, series, stats)
 
 
+# ------------------------------------------------------------------ slave_state.bin
+
+SLAVE_STATE_BIN = "slave_state.bin"
+_BIN_MAGIC = b"CUTBOXSS"
+_BIN_RECORD = np.dtype([("t_us", "<u8"), ("bus", "u1"), ("length", "u1"), ("fd", "u1"), ("brs", "u1"),
+                        ("pad", "V4"), ("data", "u1", (64,))])
+
+
+class FrameFileError(ValueError):
+    """slave_state.bin is not one (bad magic, version or record size, truncated)."""
+
+
+def read_frames_bin(path: str, can_id: int = 0x111) -> CanLog:
+    """The frames cutbox-trial wrote to slave_state.bin (host_tools/tools/trial_files.h):
+    the SLAVE_STATE frames of its trial.log, the same bytes in the same order,
+    as a CanLog with the one series read_candump(trial.log, ids=[can_id])
+    gives (interface vcan<bus>, as the log names it). Decoding it
+    (slave_state_samples) therefore gives the same samples, bit for bit, without
+    parsing the text of the log (tests/analysis/test_canlog.py,
+    tests/study/test_study_e2e.py). Raises OSError or FrameFileError."""
+    with open(path, "rb") as f:
+        head = f.read(16)
+        if len(head) != 16 or head[:8] != _BIN_MAGIC:
+            raise FrameFileError(f"{path}: not a slave_state.bin (magic)")
+        version = int.from_bytes(head[8:12], "little")
+        size = int.from_bytes(head[12:16], "little")
+        if version != 1 or size != _BIN_RECORD.itemsize:
+            raise FrameFileError(f"{path}: version {version}, record size {size}: expected 1, {_BIN_RECORD.itemsize}")
+        raw = f.read()
+    if len(raw) % size:
+        raise FrameFileError(f"{path}: truncated ({len(raw)} bytes of records, not a multiple of {size})")
+    rec = np.frombuffer(raw, dtype=_BIN_RECORD)
+    n = len(rec)
+    stats = LogStats(lines=n, frames=n)
+    if n == 0:
+        return CanLog(path, {}, stats)
+    length = rec["length"].astype(np.int16)
+    buses, inv = np.unique(rec["bus"], return_inverse=True)
+    names = np.array([f"vcan{int(b)}" for b in buses], dtype=object)
+    width = int(length.max())
+    series = FrameSeries(int(can_id), rec["t_us"].astype(np.int64), names[inv.ravel()], length,
+                         rec["fd"].astype(bool), np.ascontiguousarray(rec["data"][:, :width]))
+    return CanLog(path, {int(can_id): series}, stats)
+
+
 # ------------------------------------------------------------------ CRC
-
-def _crc_table() -> np.ndarray:
-    table = np.zeros(256, dtype=np.uint16)
-    for i in range(256):
-        c = i << 8
-        for _ in range(8):
-            c = ((c << 1) ^ 0x1021) if c & 0x8000 else (c << 1)
-        table[i] = c & 0xFFFF
-    return table
-
-
-_CRC_TABLE = _crc_table()
 
 
 def crc16_ccitt_false(data, crc: int = 0xFFFF) -> int:
-    """CRC-16/CCITT-FALSE of bytes (table driven). Check: 0x29B1 for b"123456789"."""
-    for byte in bytes(data):
-        crc = ((crc << 8) & 0xFFFF) ^ int(_CRC_TABLE[((crc >> 8) ^ byte) & 0xFF])
-    return crc
+    """CRC-16/CCITT-FALSE of bytes (binascii.crc_hqx: poly 0x1021, no reflection,
+    xorout 0; init 0xFFFF). Check: 0x29B1 for b"123456789"."""
+    return binascii.crc_hqx(bytes(data), crc)
 
 
-def _crc16_rows(rows: np.ndarray, crc=None) -> np.ndarray:
-    """CRC-16/CCITT-FALSE of every row of a uint8 (n, m) array, vectorised over rows."""
-    n = rows.shape[0]
-    c = np.full(n, 0xFFFF, dtype=np.uint16) if crc is None else crc.astype(np.uint16)
-    for j in range(rows.shape[1]):
-        idx = ((c >> 8) ^ rows[:, j]) & 0xFF
-        c = ((c << 8) & 0xFFFF).astype(np.uint16) ^ _CRC_TABLE[idx]
-    return c
+def _crc16_rows(rows: np.ndarray) -> np.ndarray:
+    """CRC-16/CCITT-FALSE of every row of a uint8 (n, m) array.
+
+    binascii.crc_hqx on a memoryview slice per row: as fast as a table-driven
+    loop vectorised over the rows (numpy, one pass per column) on 24 k rows of
+    62 bytes (29 ms either way, docs/analysis.md), and the CRC is the library's."""
+    rows = np.ascontiguousarray(rows, dtype=np.uint8)
+    n, w = rows.shape
+    if n == 0 or w == 0:
+        return np.full(n, 0xFFFF, dtype=np.uint16)
+    mv = memoryview(rows.reshape(-1))
+    crc = binascii.crc_hqx
+    return np.fromiter((crc(mv[i : i + w], 0xFFFF) for i in range(0, n * w, w)), dtype=np.uint16, count=n)
 
 
 # ------------------------------------------------------------------ DBC
@@ -702,7 +743,10 @@ class Database:
         return out
 
     # -- bulk path: numpy, all frames of one message at once
-    def decode_series(self, series: FrameSeries, check_e2e: bool = True, drop_stale: bool = True) -> DecodedSeries:
+    def decode_series(self, series: FrameSeries, check_e2e: bool = True, drop_stale: bool = True,
+                      signals=None) -> DecodedSeries:
+        """The frames' physical values (NaN: not available), after the E2E checks.
+        signals: decode only these (and the page selector); default all."""
         m = self.messages.get(series.can_id)
         if m is None:
             raise DbcError(f"CAN database {self.path} has no message with id 0x{series.can_id:X}")
@@ -732,14 +776,16 @@ class Database:
         if drop_stale and has_e2e and len(s):
             keep = np.ones(len(s), dtype=bool)
             counter = data[:, 2]
-            for iface in np.unique(s.iface):
-                idx = np.flatnonzero(s.iface == iface)
+            _, inv, _ = _unique_names(s.iface)
+            for code in range(int(inv.max()) + 1):
+                idx = np.flatnonzero(inv == code)
                 c = counter[idx]
                 keep[idx[1:]] = c[1:] != c[:-1]
             stale = int((~keep).sum())
             s = s.select(keep)
             data = data[keep]
-        values = {sig.name: self._extract(sig, data, m) for sig in m.signals}
+        want = None if signals is None else set(signals) | {x.name for x in m.signals if x.mux == "M"}
+        values = {sig.name: self._extract(sig, data, m) for sig in m.signals if want is None or sig.name in want}
         stats = {
             "n_in": n_in,
             "bad_length": bad_length,
@@ -753,7 +799,7 @@ class Database:
             # A page's signals are in its own frames only (they share bits with other pages).
             page = values[sel.name]
             for sig in m.signals:
-                if isinstance(sig.mux, int):
+                if isinstance(sig.mux, int) and sig.name in values:
                     values[sig.name] = np.where(page == sig.mux, values[sig.name], np.nan)
             pages, counts = np.unique(page.astype(np.int64), return_counts=True) if len(page) else ([], [])
             stats["pages"] = {int(p): int(c) for p, c in zip(pages, counts)}
@@ -815,6 +861,16 @@ def _scale(raw: np.ndarray, sig: SignalLayout) -> np.ndarray:
 
 
 SLAVE_STATE = "SLAVE_STATE"
+_SLAVE_SIGNALS = ("Px", "Py", "Pz", "Yaw", "Fex", "Fey", "Fez")
+
+
+def _unique_names(names: np.ndarray):
+    """(sorted distinct names as a list of str, index of each element's name, counts) of an
+    object array of str: np.unique on fixed-width unicode, several times faster than on objects."""
+    if len(names) == 0:
+        return [], np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    u, inv, counts = np.unique(names.astype(str), return_inverse=True, return_counts=True)
+    return [str(x) for x in u], inv.ravel(), counts
 
 
 def slave_state_samples(log: CanLog, db: Database, iface: str | None = None, check_e2e: bool = True) -> dict:
@@ -829,18 +885,18 @@ def slave_state_samples(log: CanLog, db: Database, iface: str | None = None, che
     Raises DbcError when the DBC lacks SLAVE_STATE or one of its signals.
     """
     m = db.message(SLAVE_STATE)
-    for name in ("Px", "Py", "Pz", "Yaw", "Fex", "Fey", "Fez"):
+    for name in _SLAVE_SIGNALS:
         m.signal(name)
     series = log.series.get(m.can_id)
     empty = {k: np.zeros(0) for k in ("t_s", "x", "y", "z", "yaw", "fe_x", "fe_y", "fe_z")}
     if series is None or len(series) == 0:
         return dict(empty, iface=iface, ifaces_seen={}, t0_us=0, decode={"n_in": 0, "n_out": 0})
-    names, counts = np.unique(series.iface, return_counts=True)
+    names, inv, counts = _unique_names(series.iface)
     seen = {str(k): int(v) for k, v in zip(names, counts)}
     if iface is None:
         iface = str(names[np.argmax(counts)])
-    series = series.select(series.iface == iface)
-    dec = db.decode_series(series, check_e2e=check_e2e)
+    series = series.select(inv == names.index(iface) if iface in names else np.zeros(len(series), dtype=bool))
+    dec = db.decode_series(series, check_e2e=check_e2e, signals=_SLAVE_SIGNALS)
     order = np.argsort(dec.t_us, kind="stable")
     t_us = dec.t_us[order]
     t0 = int(t_us[0]) if len(t_us) else 0

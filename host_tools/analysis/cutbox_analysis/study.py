@@ -4,8 +4,10 @@ One Python process runs the whole study: it plans the trials (subjects x
 modes x shapes, a randomized, balanced order per subject), runs the trial
 binary J at a time (each trial is its own cutbox-trial process; threads only
 wait on them), computes the metrics of every finished trial in this process
-with trial.analyze_log (the one definition in docs/analysis.md, from the
-trial's candump log), and writes results.csv, trials.csv, the report
+with trial.analyze_frames_bin (the one definition in docs/analysis.md, from
+the SLAVE_STATE frames of the trial's candump log, which cutbox-trial also
+writes to slave_state.bin; trial.analyze_log of the log when it did not),
+and writes results.csv, trials.csv, the report
 (report.write_report: mean/SEM table, RM ANOVA with Mauchly and
 Greenhouse-Geisser, Bonferroni post hoc, Fig. 4, the paper's claims), per-trial
 plots, report.md and manifest.json. The sensitivity study reruns it with each
@@ -190,6 +192,22 @@ def parse_models_listing(text: str) -> list:
     return out
 
 
+_HELP_CACHE: dict = {}
+
+
+def trial_bin_has_flag(trial_bin: str, flag: str) -> bool:
+    """Whether `trial_bin --help` lists flag (an older binary, or a stand-in,
+    may not have --no-csv: the study then lets it write trial.csv)."""
+    key = (trial_bin, os.path.getmtime(trial_bin) if os.path.exists(trial_bin) else None)
+    if key not in _HELP_CACHE:
+        try:
+            p = subprocess.run([trial_bin, "--help"], capture_output=True, text=True, timeout=60)
+            _HELP_CACHE[key] = p.stdout + p.stderr
+        except (OSError, subprocess.SubprocessError):
+            _HELP_CACHE[key] = ""
+    return flag in _HELP_CACHE[key]
+
+
 def list_models(trial_bin: str, models: str | None = None, sets=()) -> list:
     """The model constants of the trial binary (`cutbox-trial --list-models`).
 
@@ -281,14 +299,18 @@ class TrialRun:
 
 
 def trial_command(trial_bin: str, spec: TrialSpec, models=None, params=None, timeout_s=None,
-                  trial_metrics: bool = False) -> list:
+                  trial_metrics: bool = False, trial_csv: bool = False) -> list:
     """The cutbox-trial command line of one trial. Without trial_metrics the
-    binary is told --no-metrics: the study computes the metrics itself (the
-    same analyze_log the binary would start a Python process for)."""
+    binary is told --no-metrics: the study computes the metrics itself (from
+    the trial's slave_state.bin; the binary would start a Python process for
+    analyze_log). Without trial_csv, --no-csv: the study does not read
+    trial.csv, and writing it is a quarter of the trial's CPU."""
     cmd = [trial_bin, "--mode", spec.mode, "--shape", spec.shape_arg, "--subject", str(spec.subject_index),
            "--out", spec.out_dir, "--seed", str(spec.seed)]
     if not trial_metrics:
         cmd.append("--no-metrics")
+    if not trial_csv:
+        cmd.append("--no-csv")
     if models:
         cmd += ["--models", models]
     if params:
@@ -386,7 +408,8 @@ def _meta_dicts(meta) -> list:
 
 def _sim_seconds(meta: dict | None, trial_csv: str) -> float:
     """Simulated duration: metrics.json's sim_time_s when it states one, else
-    the span of t in trial.csv."""
+    the span of t in trial.csv (NaN without one: analyze_trial then takes the
+    span of the SLAVE_STATE samples, one cycle less)."""
     for d in _meta_dicts(meta):
         v = d.get("sim_time_s")
         if isinstance(v, (int, float)) and math.isfinite(v):
@@ -437,8 +460,8 @@ def _outcome(run: TrialRun, meta) -> tuple:
 
 def analyze_trial(run: TrialRun, plots: bool, prune: bool) -> dict:
     """One trials.csv row from a finished run: outcome, metrics from the log."""
-    from .canlog import DbcError
-    from .trial import ShapeError, TrialError, analyze_log, trial_plots
+    from .canlog import SLAVE_STATE_BIN, DbcError, FrameFileError
+    from .trial import ShapeError, TrialError, analyze_frames_bin, analyze_log, trial_plots
 
     spec = run.spec
     d = spec.out_dir
@@ -454,14 +477,21 @@ def analyze_trial(run: TrialRun, plots: bool, prune: bool) -> dict:
     for k in METRIC_NAMES:
         row[k] = math.nan
     log, shape = os.path.join(d, "trial.log"), os.path.join(d, "shape.csv")
-    if os.path.exists(log) and os.path.exists(shape):
+    frames_bin = os.path.join(d, SLAVE_STATE_BIN)
+    # The trial's own copy of its SLAVE_STATE frames when it wrote one (the same
+    # frames as trial.log's, same decoder: the same metrics without parsing the
+    # log's text; test_study_e2e proves it); else the log.
+    src, analyze = (frames_bin, analyze_frames_bin) if os.path.exists(frames_bin) else (log, analyze_log)
+    if os.path.exists(src) and os.path.exists(shape):
         try:
-            r = analyze_log(log, shape, with_arrays=plots)
+            r = analyze(src, shape, with_arrays=plots)
             for k in METRIC_NAMES:
                 row[k] = float(r[k])
             row["n_samples"] = r["info"]["n_samples"]
             row["n_contact"] = r["info"]["n_contact"]
             row["analysis"] = "ok"
+            if not math.isfinite(row["sim_s"]):  # no trial.csv (--no-csv): the span of the SLAVE_STATE samples
+                row["sim_s"] = r["info"]["t_span_s"]
             if isinstance(meta, dict) and all(isinstance(meta.get(k), (int, float)) for k in METRIC_NAMES):
                 # the binary ran its own analysis (--trial-metrics): same definitions, must agree
                 row["trial_metrics_diff"] = max(abs(float(meta[k]) - row[k]) for k in METRIC_NAMES)
@@ -469,7 +499,7 @@ def analyze_trial(run: TrialRun, plots: bool, prune: bool) -> dict:
                 trial_plots(r, d)
         except OSError as e:
             row["analysis"] = f"unreadable: {e.strerror or e}"
-        except (ShapeError, DbcError, TrialError) as e:
+        except (ShapeError, DbcError, TrialError, FrameFileError) as e:
             row["analysis"] = f"no trial: {e}"[:300]
         except Exception as e:  # noqa: BLE001 - one bad log must not end the study; recorded
             row["analysis"] = f"analysis error: {type(e).__name__}: {e}"[:300]
@@ -479,7 +509,7 @@ def analyze_trial(run: TrialRun, plots: bool, prune: bool) -> dict:
         outcome = row["outcome"] = "no_metrics"
     row["in_results"] = outcome == OUTCOME_COMPLETED
     if prune:
-        for name in ("trial.log", "trial.csv"):
+        for name in ("trial.log", "trial.csv", SLAVE_STATE_BIN):
             try:
                 os.remove(os.path.join(d, name))
             except OSError:
@@ -489,7 +519,7 @@ def analyze_trial(run: TrialRun, plots: bool, prune: bool) -> dict:
 
 def run_trials(specs: list, trial_bin: str, jobs: int, models=None, params=None, timeout_s=None,
                wall_timeout_s: float = 900.0, plots_for=lambda spec: True, prune=False, progress: Progress | None = None,
-               trial_metrics: bool = False):
+               trial_metrics: bool = False, trial_csv: bool = False):
     """Runs every spec (at most `jobs` cutbox-trial processes at a time, in
     spec order) and analyses each finished trial in this thread. Returns the
     trials.csv rows in spec order."""
@@ -499,7 +529,8 @@ def run_trials(specs: list, trial_bin: str, jobs: int, models=None, params=None,
 
     def work(i, spec):
         try:
-            r = _run_one(trial_command(trial_bin, spec, models, params, timeout_s, trial_metrics), spec, wall_timeout_s)
+            r = _run_one(trial_command(trial_bin, spec, models, params, timeout_s, trial_metrics, trial_csv), spec,
+                         wall_timeout_s)
         except Exception as e:  # noqa: BLE001 - recorded as the trial's outcome, never lost
             r = TrialRun(spec, error=f"runner error: {e}")
         with cv:
@@ -759,10 +790,11 @@ class StudyConfig:
     shapes: tuple = SHAPES
     timeout_s: float | None = None
     wall_timeout_s: float = 900.0
-    trial_plots: str = "all"   # all | first (subject 1) | none
+    trial_plots: str = "none"  # all | first (subject 1) | none
     prune_logs: bool = False
     alpha: float = 0.05
     trial_metrics: bool = False  # let cutbox-trial write metrics.json too (cross-check; slower)
+    trial_csv: bool = False  # let cutbox-trial write trial.csv (the study does not read it; slower)
     snapshot_of: dict | None = None  # originals when trial_bin/models are snapshot copies
     study: str = "main"
     argv: list = field(default_factory=list)
@@ -903,7 +935,9 @@ def finish_study(cfg: StudyConfig, rows: list, order: dict, constants: list, sta
         "params": params_info((cfg.snapshot_of or {}).get("trial_bin") or cfg.trial_bin, cfg.params),
         "trial_metadata_common": common_trial_metadata(rows),
         "dbc": {"path": _dbc(), "sha256": _sha256(_dbc())},
-        "metrics": "in-process: cutbox_analysis.trial.analyze_log of each trial.log (docs/analysis.md)",
+        "metrics": "in-process: cutbox_analysis.trial.analyze_frames_bin of each trial's slave_state.bin (the "
+                   "SLAVE_STATE frames of its trial.log; analyze_log of trial.log when there is none), "
+                   "docs/analysis.md",
         "incomplete_trials": "kept in results.csv with empty metric cells; listwise out of the ANOVA of each metric",
         "outcomes": outcomes,
         "simulated_s_total": float(sum(sims)) if sims else None,
@@ -981,9 +1015,10 @@ def run_study(cfg: StudyConfig, progress_stream=None, tty=None, quiet=False, con
     specs, order = plan_trials(cfg.study, cfg.out_dir, cfg.subjects, cfg.modes, cfg.shapes, cfg.seed, cfg.sets)
     prog = Progress(len(specs), progress_stream, tty, quiet)
     plots_for = {"all": lambda s: True, "first": lambda s: s.subject_index == 1, "none": lambda s: False}[cfg.trial_plots]
+    csv = cfg.trial_csv or not trial_bin_has_flag(cfg.trial_bin, "--no-csv")
     try:
         rows = run_trials(specs, cfg.trial_bin, cfg.jobs, cfg.models, cfg.params, cfg.timeout_s, cfg.wall_timeout_s,
-                          plots_for, cfg.prune_logs, prog, cfg.trial_metrics)
+                          plots_for, cfg.prune_logs, prog, cfg.trial_metrics, csv)
     finally:
         prog.close()
     return finish_study(cfg, rows, order, constants, started, time.monotonic() - t0)
@@ -1206,7 +1241,8 @@ def run_sensitivity(cfg: StudyConfig, subjects: int, fraction: float = 0.5, keys
     prog = Progress(len(all_specs), progress_stream, tty, quiet)
     try:
         rows = run_trials(all_specs, cfg.trial_bin, cfg.jobs, cfg.models, cfg.params, cfg.timeout_s,
-                          cfg.wall_timeout_s, lambda s: False, True, prog, cfg.trial_metrics)
+                          cfg.wall_timeout_s, lambda s: False, True, prog, cfg.trial_metrics,
+                          cfg.trial_csv or not trial_bin_has_flag(cfg.trial_bin, "--no-csv"))
     finally:
         prog.close()
     wall = time.monotonic() - t0

@@ -1,4 +1,4 @@
-"""One trial from its candump log: shape file, contact rule, metrics.
+"""One trial from its candump log (or the trial's slave_state.bin): shape file, contact rule, metrics.
 
 Used by cutbox-analyze; importable for scripts and tests.
 """
@@ -12,10 +12,11 @@ import os
 import numpy as np
 
 from . import METRIC_NAMES, RESULT_COLUMNS
-from .canlog import Database, read_candump, slave_state_samples
+from .canlog import Database, read_candump, read_frames_bin, slave_state_samples
 from .metrics import RoughnessFilter, filtered_profile, lateral_force, trial_metrics
 
-__all__ = ["ShapeError", "TrialError", "load_shape_csv", "contact_mask", "analyze_log", "append_result_row", "default_dbc_path"]
+__all__ = ["ShapeError", "TrialError", "load_shape_csv", "contact_mask", "analyze_log", "analyze_frames_bin",
+           "load_database", "append_result_row", "default_dbc_path"]
 
 
 class ShapeError(ValueError):
@@ -82,6 +83,22 @@ def contact_mask(samples: dict, contact_z: float | None = None, contact_force: f
         return np.nan_to_num(z, nan=math.inf) < z0, f"z < {z0:g} m"
 
 
+_DB_CACHE: dict = {}
+
+
+def load_database(dbc_path: str) -> Database:
+    """Database(dbc_path), read once per process (per path, size and mtime):
+    a study analyses hundreds of trials with one DBC."""
+    st = os.stat(dbc_path) if os.path.isfile(dbc_path) else None
+    key = (os.path.abspath(dbc_path), st.st_size if st else None, st.st_mtime_ns if st else None)
+    db = _DB_CACHE.get(key)
+    if db is None:
+        db = Database(dbc_path)
+        _DB_CACHE.clear()
+        _DB_CACHE[key] = db
+    return db
+
+
 def analyze_log(log_path: str, shape_path: str, dbc_path: str | None = None, contact_z: float | None = None,
                 contact_force: float | None = None, iface: str | None = None,
                 roughness_filter: RoughnessFilter = RoughnessFilter(), with_arrays: bool = False) -> dict:
@@ -89,9 +106,31 @@ def analyze_log(log_path: str, shape_path: str, dbc_path: str | None = None, con
     readable), ShapeError, canlog.DbcError, TrialError."""
     target = load_shape_csv(shape_path)
     dbc_path = dbc_path or default_dbc_path()
-    db = Database(dbc_path)
+    db = load_database(dbc_path)
+    log = read_candump(log_path, ids=[db.message("SLAVE_STATE").can_id])
+    return _analyze(log, db, target, shape_path, dbc_path, contact_z, contact_force, iface, roughness_filter,
+                    with_arrays)
+
+
+def analyze_frames_bin(bin_path: str, shape_path: str, dbc_path: str | None = None, contact_z: float | None = None,
+                       contact_force: float | None = None, iface: str | None = None,
+                       roughness_filter: RoughnessFilter = RoughnessFilter(), with_arrays: bool = False) -> dict:
+    """analyze_log's metrics from the slave_state.bin cutbox-trial wrote next to
+    its trial.log (the log's SLAVE_STATE frames, canlog.read_frames_bin):
+    the same frames through the same decoder, so the same result, without
+    parsing the log's text. Raises what analyze_log raises, and
+    canlog.FrameFileError."""
+    target = load_shape_csv(shape_path)
+    dbc_path = dbc_path or default_dbc_path()
+    db = load_database(dbc_path)
+    log = read_frames_bin(bin_path, db.message("SLAVE_STATE").can_id)
+    return _analyze(log, db, target, shape_path, dbc_path, contact_z, contact_force, iface, roughness_filter,
+                    with_arrays)
+
+
+def _analyze(log, db, target, shape_path, dbc_path, contact_z, contact_force, iface, roughness_filter, with_arrays):
+    log_path = log.path
     slave_id = db.message("SLAVE_STATE").can_id
-    log = read_candump(log_path, ids=[slave_id])
     s = slave_state_samples(log, db, iface=iface)
     if len(s["t_s"]) == 0:
         raise TrialError(
@@ -117,6 +156,7 @@ def analyze_log(log_path: str, shape_path: str, dbc_path: str | None = None, con
         "n_contact_force_nan": m["n_contact_force_nan"],
         "path_length_mm": m["path_length_mm"],
         "t0_us": s["t0_us"],
+        "t_span_s": float(s["t_s"][-1]),
         "log_stats": log.stats.as_dict(),
         "decode": s["decode"],
     }
