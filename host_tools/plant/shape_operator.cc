@@ -86,14 +86,14 @@ void ShapeOperator::build() noexcept {
       const double y1 = s.length_m * std::sin(a0);
       const double x2 = x1 + s.length_m * std::cos(a1);
       const double y2 = y1 + s.length_m * std::sin(a1);
-      add(at(0.0, 0.0, dz, 0.0), push, t_z);              // plunge
-      add(at(x1, y1, dz, 0.0), push, t_leg);              // first leg
-      add(at(x1, y1, dz, s.turn_rad), push, s.turn_s);    // turn at the vertex
-      add(at(x2, y2, dz, s.turn_rad), push, t_leg);       // second leg
-      add(at(x2, y2, 0.0, s.turn_rad), 0.0, t_z);         // lift
-      add(at(x1, y1, 0.0, s.turn_rad), 0.0, t_leg);       // back along the second leg
-      add(at(x1, y1, 0.0, 0.0), 0.0, s.turn_s);           // turn back
-      add(Vec4::Zero(), 0.0, t_leg);                      // back along the first leg
+      add(at(0.0, 0.0, dz, 0.0), push, t_z);            // plunge
+      add(at(x1, y1, dz, 0.0), push, t_leg);            // first leg
+      add(at(x1, y1, dz, s.turn_rad), push, s.turn_s);  // turn at the vertex
+      add(at(x2, y2, dz, s.turn_rad), push, t_leg);     // second leg
+      add(at(x2, y2, 0.0, s.turn_rad), 0.0, t_z);       // lift
+      add(at(x1, y1, 0.0, s.turn_rad), 0.0, t_leg);     // back along the second leg
+      add(at(x1, y1, 0.0, 0.0), 0.0, s.turn_s);         // turn back
+      add(Vec4::Zero(), 0.0, t_leg);                    // back along the first leg
       break;
     }
   }

@@ -33,9 +33,9 @@
 namespace cutbox::plant {
 
 enum class Shape : unsigned char {
-  kHold = 0,  ///< stay at the start pose (a hand resting on the handle)
-  kLine = 1,  ///< plunge, straight cut along the start yaw, lift, back
-  kBend = 2,  ///< plunge, straight, turn 20 degrees left, straight, lift, back the same way
+  kHold = 0,   ///< stay at the start pose (a hand resting on the handle)
+  kLine = 1,   ///< plunge, straight cut along the start yaw, lift, back
+  kBend = 2,   ///< plunge, straight, turn 20 degrees left, straight, lift, back the same way
   kSlant = 3,  ///< as kLine, but the hand moves slant_rad off the blade's direction (yaw kept):
                ///< a sideways push the U and C constraints must hold against
 };
@@ -47,17 +47,17 @@ bool parse_shape(const char* name, Shape* out) noexcept;
 
 struct ShapeParams {
   Shape shape = Shape::kLine;
-  double depth_m = 0.008;          ///< target blade depth in the clay
-  double length_m = 0.05;          ///< cut length (bend: each of the two legs)
-  double speed_mps = 0.025;        ///< mean speed along the cut
-  double plunge_speed_mps = 0.02;  ///< mean vertical speed of plunge and lift
-  double lead_in_s = 0.3;          ///< rest at the start pose before moving
-  double turn_rad = 20.0 * kPi / 180.0;  ///< bend: heading change at the vertex (left, +z_b)
-  double turn_s = 0.6;             ///< bend: duration of the turn at the vertex
+  double depth_m = 0.008;                 ///< target blade depth in the clay
+  double length_m = 0.05;                 ///< cut length (bend: each of the two legs)
+  double speed_mps = 0.025;               ///< mean speed along the cut
+  double plunge_speed_mps = 0.02;         ///< mean vertical speed of plunge and lift
+  double lead_in_s = 0.3;                 ///< rest at the start pose before moving
+  double turn_rad = 20.0 * kPi / 180.0;   ///< bend: heading change at the vertex (left, +z_b)
+  double turn_s = 0.6;                    ///< bend: duration of the turn at the vertex
   double slant_rad = 10.0 * kPi / 180.0;  ///< slant: hand direction minus the blade's yaw (left, +z_b)
-  double slave_height_m = 0.005;   ///< blade tip above the clay when the shape starts
-  double k_normal_N_per_m = 300.0;  ///< the clay's normal stiffness (ClayParams)
-  double K_z_N_per_m = 150.0;      ///< the law's slave z stiffness (gains.K_z)
+  double slave_height_m = 0.005;          ///< blade tip above the clay when the shape starts
+  double k_normal_N_per_m = 300.0;        ///< the clay's normal stiffness (ClayParams)
+  double K_z_N_per_m = 150.0;             ///< the law's slave z stiffness (gains.K_z)
 };
 
 class ShapeOperator final : public OperatorModel {

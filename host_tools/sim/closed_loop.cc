@@ -10,8 +10,8 @@ ClosedLoop::ClosedLoop(const SimConfig& cfg)
       master_(cfg.master),
       slave_(cfg.slave),
       clay_(cfg.clay),
-      op_(cfg.op, cfg.use_polyline ? plant::TimedPath::from_polyline(cfg.polyline)
-                                : plant::TimedPath::from_line(cfg.ref)) {
+      op_(cfg.op,
+          cfg.use_polyline ? plant::TimedPath::from_polyline(cfg.polyline) : plant::TimedPath::from_line(cfg.ref)) {
   master_.reset(cfg.master_start);
   slave_.reset(cfg.slave_start);
 }

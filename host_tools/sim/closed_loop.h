@@ -26,7 +26,7 @@ struct SimConfig {
   plant::ClayParams clay;
   bool clay_enabled = true;
   plant::OperatorParams op;
-  plant::LineReference ref;          ///< the operator's path, unless use_polyline
+  plant::LineReference ref;  ///< the operator's path, unless use_polyline
   bool use_polyline = false;
   plant::PolylineReference polyline;  ///< used when use_polyline
   Vec4 master_start = Vec4::Zero();

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Report of a box run on the bus, from its candump -L log (issue 3).
+"""Report of a box run on the bus, from its candump -L log.
 
     /usr/bin/python3 host_tools/vcan/busrun.py LOG [--period-us N] [--json OUT] [--dbc FILE]
 

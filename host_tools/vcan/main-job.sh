@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The main job on the bus (issue 3). Runs INSIDE the vcan harness:
+# The main job on the bus. Runs INSIDE the vcan harness:
 #
 #   host_tools/with-vcan -- host_tools/vcan/main-job.sh [--shape hold|line|bend|slant] [--out DIR]
 #   host_tools/vcan/main-job.sh --help | --version      (no harness needed)
