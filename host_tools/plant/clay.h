@@ -92,7 +92,7 @@ struct ClayParams {
   // Smoothing yaw rate: the speed v_eps at the blade's mid-length L/2.
   double w_eps_radps = 0.002 / (kBladeLengthInClay_m / 2.0);
 
-  // Swept blade (issue 5). The lumped terms above treat the lateral force and
+  // Swept blade (docs/trial.md). The lumped terms above treat the lateral force and
   // the yaw torque apart, as if the whole blade moved sideways at the tip's
   // speed, and yaw made no net force. They are the two limits of one lateral
   // pressure spread over the blade's length L behind the tip,

@@ -1,4 +1,4 @@
-// Study operator (issue 5): the simulated subject of the paper's experiment
+// Study operator (docs/trial.md): the simulated subject of the paper's experiment
 // (Sec. III), one model in all three modes. Layers:
 // - perception: sees the slave's blade tip (x, y, z, yaw) through a delay line
 //   of statically sized capacity (observe() once per box cycle; perceived() is

@@ -1,5 +1,5 @@
-// Target shapes of the study (issue 5, paper Sec. III): polylines in F_b (m)
-// on the 25 x 17 cm clay slab (origin at its top centre).
+// Target shapes of the study (docs/trial.md, paper Sec. III): polylines in
+// F_b (m) on the 25 x 17 cm clay slab (origin at its top centre).
 //   L  a straight line, 16 cm along +x_b through the centre;
 //   B  a bent line: 8 cm straight, a 45 degree left arc of radius 4 cm, 4 cm straight;
 //   S  one period of a sinusoid, y = 2 cm sin(2 pi x / 16 cm), x in [-8, 8] cm

@@ -20,7 +20,7 @@ namespace cutbox::sim {
 
 struct SimConfig {
   Params params = default_params();
-  std::uint16_t load_error = 0;  ///< the loader's verdict, as Core(params, load_error) takes it (issue 4)
+  std::uint16_t load_error = 0;  ///< the loader's verdict, as Core(params, load_error) takes it (docs/param_image.md)
   plant::MasterParams master;
   plant::SlaveParams slave;
   plant::ClayParams clay;

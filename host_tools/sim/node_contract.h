@@ -1,6 +1,6 @@
 // The device contract's node configuration (docs/device_contract.md), written
 // once for every simulated node: the simulators (cutbox-sim), the conformance
-// tool, the trial runner, the soak, the fault matrix and the tests (issue 13).
+// tool, the trial runner, the soak, the fault matrix and the tests.
 #pragma once
 
 #include <cstdint>

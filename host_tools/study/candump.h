@@ -1,4 +1,4 @@
-// candump -L lines for the in-process trial and replay (issue 5):
+// candump -L lines for the in-process trial and replay (docs/trial.md):
 //   (0000000001.000000) vcan0 110##1<hex data>     CAN FD (flags nibble: 1 = BRS, 0 = no BRS)
 //   (0000000001.000000) vcan0 123#DEADBEEF         classic CAN
 // as cutbox-record writes them and host_tools/analysis reads them. Interface

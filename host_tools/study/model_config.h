@@ -1,4 +1,4 @@
-// Model constants of the study (issue 5, point 1): every constant of the
+// Model constants of the study (docs/trial.md): every constant of the
 // master, slave, clay and operator population in one TOML file,
 // config/models.toml, each entry
 //   key = { value = 1.0, unit = "N/m", source = "...", sensitivity = false }

@@ -1,4 +1,4 @@
-// One trial of the study in simulated time (issue 5, point 4): Box::step()
+// One trial of the study in simulated time (docs/trial.md): Box::step()
 // with a MasterNode (handle + StudyOperator) and a SlaveNode (blade + clay),
 // every frame encoded and decoded as on the bus, the operator's engage sent as
 // an OPERATOR_CMD frame. The in-memory bus of tests/sim/box_bus_test.cc:

@@ -17,11 +17,11 @@
 // recording's: read from the log's first BOX_STATUS page 1 (SessionLo/Hi)
 // before replaying, else from its first intact OPERATOR_CMD (a log shorter
 // than one page 1 period), else 0 (said on stderr).
-// Keys (issue 12, DESIGN.md "Security profile"). The box runs on the link keys
-// of --keys FILE (cutbox-keys; owner-only mode unless it holds exactly the
-// public TEST store), default the public TEST keys (named in the summary); no
-// key is ever printed. The recorded handshake is replayed like any other
-// input: the nodes' KEY_HELLO frames reach the box again, so with the
+// Keys (DESIGN.md "Security profile", docs/authentication.md). The box runs
+// on the link keys of --keys FILE (cutbox-keys; owner-only mode unless it holds
+// exactly the public TEST store), default the public TEST keys (named in the
+// summary); no key is ever printed. The recorded handshake is replayed like
+// any other input: the nodes' KEY_HELLO frames reach the box again, so with the
 // recording's Session and the same store it derives the same session keys
 // (KDF(K_link, link || Session || Nonce)) and the console key, and its
 // KEY_SESSION, commands and BOX_STATUS carry the recorded MACs. Another store

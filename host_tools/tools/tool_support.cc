@@ -83,7 +83,7 @@ constexpr Misbehaviour kMisbehaviours[] = {
     {"no_torque_bound", &sim::NodeMisbehaviour::no_torque_bound},
     {"safe_on_bad_frame", &sim::NodeMisbehaviour::safe_on_bad_frame},
     {"bad_frame_talks", &sim::NodeMisbehaviour::bad_frame_talks},
-    // Authentication (issue 12), named as the conformance cases that catch them:
+    // Authentication (docs/authentication.md), named as the conformance cases that catch them:
     {"wrong_key", &sim::NodeMisbehaviour::no_mac_check},
     {"replayed_command", &sim::NodeMisbehaviour::keeps_old_key},
     {"replayed_key_session", &sim::NodeMisbehaviour::any_key_session},

@@ -1,5 +1,5 @@
-"""A 5-subject study with the real cutbox-trial, end to end (issue 5: "a
-5-subject study runs in CI").
+"""A 5-subject study with the real cutbox-trial, end to end (docs/study.md: a
+5-subject study runs in CI).
 
 The binary comes from $CUTBOX_BIN_DIR (ctest sets it to the build's bin
 directory). Without the variable the test is skipped with that reason; with

@@ -1,4 +1,4 @@
-"""cutbox-conformance's command line without a CAN bus (issue 14): --help on
+"""cutbox-conformance's command line without a CAN bus: --help on
 stdout with exit 0, --version, usage errors on stderr with the usage and exit 2,
 --opt=value, and exit 1 naming the interface when it cannot be opened (or the
 key store when it cannot be used, before any interface). What the tool judges

@@ -2,16 +2,18 @@
 on the host, without a CAN bus: --null-port runs the real loop over in-process
 ports. Nothing here asserts a duration.
 
-Issue 11: image targets and real time. A cell image without --emulator refuses
-to run without real time (exit 3, before the loop: no READY=1, no statistics);
-the rights are dropped with prlimit (and, as root, setpriv: no CAP_SYS_NICE, no
-CAP_IPC_LOCK). The emulator profile boots only with --emulator, which the
-kernel's link kind allows only on virtual CAN links (lo, a real link on any
-Linux, has none; a CAN controller's kind "can" is simulated in
-tests/unit/link_kind_test.cc). The installed unit never has --emulator.
+Image targets and real time (CONTROL_SPEC 7 "Image and start-up"). A cell
+image without --emulator refuses to run without real time (exit 3, before the
+loop: no READY=1, no statistics); the rights are dropped with prlimit (and, as
+root, setpriv: no CAP_SYS_NICE, no CAP_IPC_LOCK). The emulator profile boots
+only with --emulator, which the kernel's link kind allows only on virtual CAN
+links (lo, a real link on any Linux, has none; a CAN controller's kind "can" is
+simulated in tests/unit/link_kind_test.cc). The installed unit never has
+--emulator.
 
-Issue 12: the link keys. --keys FILE, else $CREDENTIALS_DIRECTORY/cutbox.keys
-(systemd LoadCredential=), else the public TEST keys with --emulator only;
+The link keys (docs/authentication.md). --keys FILE, else
+$CREDENTIALS_DIRECTORY/cutbox.keys (systemd LoadCredential=), else the public
+TEST keys with --emulator only;
 without keys, or with the TEST keys, a cell run is refused (exit 4) before the
 Session is drawn; a store that does not load is exit 1 naming the mode or the
 line. Runs without --emulator here use a secret store made by the test (random
@@ -39,7 +41,8 @@ REPO = pathlib.Path(os.environ.get("CUTBOX_SOURCE_DIR", pathlib.Path(__file__).r
 BIN_DIR = pathlib.Path(os.environ.get("CUTBOX_BIN_DIR", str(REPO / "build" / "bin")))
 CUTBOX = str(BIN_DIR / "cutbox")
 # --priority 0: the tests must not compete with real-time work on the machine;
-# --emulator: without it a cell image (the defaults) refuses --priority 0 (issue 11).
+# --emulator: without it a cell image (the defaults) refuses --priority 0
+# (CONTROL_SPEC 7 "Image and start-up").
 QUIET = ["--emulator", "--priority", "0"]
 EMULATOR_TOML = REPO / "config" / "profiles" / "emulator.toml"
 # The daemon boots from a parameter image (--image) or a store: the build compiles
@@ -124,7 +127,7 @@ class Usage(unittest.TestCase):
         self.assert_usage(["--null-port", "--cpu", "-1"], "--cpu wants a CPU number")
         self.assert_usage(["--null-port", "--image", "a.cbp", "--store", "b.store"], "exclude each other")
         self.assert_usage(["--null-port", "--image=a.cbp", "--store=b.store"], "--image and --store exclude each other")
-        # issue 11: no real time asked for a cell image (the defaults) without --emulator
+        # CONTROL_SPEC 7 "Image and start-up": no real time asked for a cell image (the defaults) without --emulator
         self.assert_usage(["--null-port", "--priority", "0"], "--priority 0 (no real time) is refused for a cell image")
 
     def test_params_is_gone_and_the_error_names_image_and_store(self):
@@ -339,7 +342,7 @@ REFUSAL = "cutbox: refusing to run without real time (a cell image, no --emulato
 
 
 class RealTime(unittest.TestCase):
-    """Issue 11: a cell image without --emulator refuses to run without real time."""
+    """A cell image without --emulator refuses to run without real time (CONTROL_SPEC 7)."""
 
     def setUp(self):
         self.dropped = rights_dropped()
@@ -404,7 +407,7 @@ class RealTime(unittest.TestCase):
 
 
 class Targets(unittest.TestCase):
-    """Issue 11: an emulator image boots only with --emulator."""
+    """An emulator image boots only with --emulator (CONTROL_SPEC 7 "Image and start-up")."""
 
     def test_emulator_image_without_emulator_is_param_invalid_target(self):
         with tempfile.TemporaryDirectory() as d:
@@ -453,7 +456,7 @@ class Targets(unittest.TestCase):
 
 
 class EmulatorLinks(unittest.TestCase):
-    """Issue 11: --emulator only on virtual CAN links (the kernel's link kind)."""
+    """--emulator only on virtual CAN links (the kernel's link kind; CONTROL_SPEC 7)."""
 
     def assert_refused(self, args, needle):
         rc, out, err = run(["--emulator", "--priority", "0", "--cycles", "3", *args])
@@ -495,7 +498,7 @@ class EmulatorLinks(unittest.TestCase):
 
 
 class Keys(unittest.TestCase):
-    """Issue 12: where the link keys come from, and what is refused."""
+    """Where the link keys come from, and what is refused (docs/authentication.md)."""
 
     def assert_refused(self, args, rc_want, needle, env=None):
         """Refused before the loop: no READY=1, no statistics, no Session drawn or printed."""
@@ -674,8 +677,9 @@ class InstalledUnit(unittest.TestCase):
         self.assertTrue(1 <= prio <= 98, f"real time in the unit: --priority {prio}")
 
     def test_the_installed_unit_loads_the_keys_as_a_credential(self):
-        # issue 12: the store reaches the daemon through LoadCredential= (it reads
-        # $CREDENTIALS_DIRECTORY/cutbox.keys), never as a path the daemon opens itself.
+        # docs/authentication.md: the store reaches the daemon through
+        # LoadCredential= (it reads $CREDENTIALS_DIRECTORY/cutbox.keys), never as
+        # a path the daemon opens itself.
         unit = (REPO / "config" / "cutbox.service").read_text()
         creds = [line for line in unit.splitlines() if line.startswith("LoadCredential=")]
         self.assertEqual(creds, ["LoadCredential=cutbox.keys:/etc/cutbox/cutbox.keys"])

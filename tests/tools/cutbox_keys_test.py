@@ -1,5 +1,6 @@
 """Tests of cutbox-keys (host_tools/tools/cutbox_keys.cc), the link key store
-tool of issue 12: generate, show, rotate, install, test-store, fingerprint.
+tool (docs/authentication.md): generate, show, rotate, install, test-store,
+fingerprint.
 
 What they hold the tool to: files are created mode 0600 whatever the umask and
 never half-written (no temp file left behind), two generates give different

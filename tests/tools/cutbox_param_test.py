@@ -574,7 +574,7 @@ class BuildProducts(ToolCase):
 FIELD_INDEX = {f["key"]: i for i, f in enumerate(FIELDS)}
 UNIT = {f["key"]: ("" if f["unit"] == "1" else " " + f["unit"]) for f in FIELDS}
 
-# Issue 11's unsafe-but-valid cell images: (what, values, key judged, value text, "above"/"below", bound text).
+# CONTROL_SPEC 7's unsafe-but-valid cell images: (what, values, key judged, value text, "above"/"below", bound text).
 UNSAFE = [
     ("20 ms period", {"loop.period_us": 20000, "watchdog.master_timeout_ms": 40, "watchdog.slave_timeout_ms": 40,
                       "engage.enable_ack_ms": 80}, "loop.period_us", "20000", "above", "2000"),

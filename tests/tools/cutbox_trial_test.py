@@ -1,8 +1,9 @@
-"""Tests of cutbox-trial and cutbox-replay (issue 5; host_tools/tools/cutbox_trial.cc,
-cutbox_replay.cc): exit codes, files, determinism of trial.log, the metrics
-file, and replay reproducing the box's frames bit for bit; with link keys
-(issue 12, --keys): the handshake in the log and the same key store are what
-bit-exact replay needs, and no key is ever written.
+"""Tests of cutbox-trial and cutbox-replay (docs/trial.md;
+host_tools/tools/cutbox_trial.cc, cutbox_replay.cc): exit codes, files,
+determinism of trial.log, the metrics file, and replay reproducing the box's
+frames bit for bit; with link keys (docs/authentication.md, --keys): the
+handshake in the log and the same key store are what bit-exact replay needs,
+and no key is ever written.
 
 Run with /usr/bin/python3 -m unittest -v cutbox_trial_test (from tests/tools).
 The binaries are in $CUTBOX_BIN_DIR (default build/bin of this repository).
