@@ -76,6 +76,9 @@ std::unique_ptr<CLI::App> make_app(const std::string& name, const std::string& s
                                    const std::string& footer) {
   auto app = std::make_unique<CLI::App>(description, name);
   configure(*app, synopsis, footer);
+  // One command line, at most one command: a second command word is a usage
+  // error, never a second command sharing the first one's options.
+  app->require_subcommand(0, 1);
   app->set_version_flag("--version", version_text(name), "Print the version (git commit, parameter schema) and exit");
   return app;
 }

@@ -141,6 +141,13 @@ int parse_args(int argc, char** argv, Options* o) {
   if (given("--keys") && o->keys_path.empty()) {
     return usage_error("--keys needs a key store file");
   }
+  // An empty name (an unset variable in a unit) must not boot the defaults.
+  if (given("--image") && o->image_path.empty()) {
+    return usage_error("--image needs a parameter image file");
+  }
+  if (given("--store") && o->store_path.empty()) {
+    return usage_error("--store needs a parameter store file");
+  }
   if (!o->image_path.empty() && !o->store_path.empty()) {
     return usage_error("--image and --store exclude each other");
   }

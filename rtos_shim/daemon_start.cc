@@ -3,8 +3,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
-#include <iterator>
+#include <string>
 #include <tuple>
 #include <vector>
 
@@ -18,6 +17,29 @@
 
 namespace cutbox::daemon {
 namespace {
+
+// Reads an image file once, at most one byte more than a store slot holds (a
+// longer file is an image of the wrong length, not a reason to read on: the
+// path may be a device). False with the reason on an open or read error (a
+// directory, an I/O error), which the caller turns into PARAM_INVALID.
+bool read_image_file(const std::string& path, std::vector<std::uint8_t>* out, std::string* error) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (f == nullptr) {
+    *error = "cannot open: " + errno_text(errno);
+    return false;
+  }
+  out->assign(kStoreSlotSize + 1, 0);
+  const std::size_t n = std::fread(out->data(), 1, out->size(), f);
+  const int err = errno;
+  const bool failed = std::ferror(f) != 0;
+  std::fclose(f);
+  if (failed) {
+    *error = "cannot read: " + errno_text(err);
+    return false;
+  }
+  out->resize(n);
+  return true;
+}
 
 // The credential's name in $CREDENTIALS_DIRECTORY (config/cutbox.service, LoadCredential=).
 constexpr const char* kCredentialName = "cutbox.keys";
@@ -204,12 +226,12 @@ Loaded load_parameters(const Options& o) {
   if (!o.image_path.empty()) {
     // An image file, read once and decoded as the store's active slot is; what
     // does not load is a PARAM_INVALID loader sub-code, as with a store.
-    std::ifstream in(o.image_path, std::ios::binary);
-    const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::vector<std::uint8_t> bytes;
+    std::string error;
     std::uint32_t sequence = 0;
-    if (!in.is_open()) {
+    if (!read_image_file(o.image_path, &bytes, &error)) {
       l.load_error = sub::kParamImageMissing;
-      l.note = "image " + o.image_path + ": cannot open: " + errno_text(errno);
+      l.note = "image " + o.image_path + ": " + error;
     } else {
       l.load_error = decode_param_image(bytes.data(), bytes.size(), &l.params, &sequence);
       l.note = "image " + o.image_path +

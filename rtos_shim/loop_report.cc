@@ -152,7 +152,7 @@ std::string run_report_json(const RunReport& r) {
     ports.push_back(port_json(*p));
   }
   j["ports"] = std::move(ports);
-  return j.dump(2) + "\n";
+  return j.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n";  // argv text may not be UTF-8
 }
 
 void print_run_report(std::FILE* out, const RunReport& r) {

@@ -139,6 +139,13 @@ class Usage(unittest.TestCase):
         self.assertIn("--store FILE", err)
         self.assertIn("usage: cutbox --master-if IF --slave-if IF [--image FILE | --store FILE]", err)
 
+    def test_an_empty_image_or_store_name_is_a_usage_error_not_the_defaults(self):
+        # An unset variable in a unit (--image ${IMAGE}) must not boot the schema defaults.
+        for flag in ("--image", "--store"):
+            rc, out, err = run(["--null-port", *QUIET, flag, ""])
+            self.assertEqual((rc, out), (2, ""), err)
+            self.assertIn(f"cutbox: {flag} needs a parameter", err)
+
     def test_help_exits_0(self):
         for flag in ("--help", "-h"):
             rc, out, err = run([flag])
@@ -161,7 +168,8 @@ class StartUp(unittest.TestCase):
         with tempfile.TemporaryDirectory() as d:
             bad = pathlib.Path(d) / "bad.cbp"
             bad.write_bytes(EMULATOR_CBP.read_bytes()[:-3])
-            for image, sub in ((bad, None), (pathlib.Path(d) / "missing.cbp", 0x0101)):
+            # A directory cannot be read (EISDIR): the same, never a crash.
+            for image, sub in ((bad, None), (pathlib.Path(d) / "missing.cbp", 0x0101), (pathlib.Path(d), 0x0101)):
                 stats = pathlib.Path(d) / "stats.json"
                 rc, out, err = run(["--null-port", "--cycles", "5", *QUIET, "--stats-json", str(stats),
                                     "--image", str(image)])

@@ -108,6 +108,13 @@ TEST(CommandLine, AUsageErrorInsideASubcommandShowsThatSubcommandsUsage) {
   EXPECT_NE(r.err.find("usage: cutbox-x run FILE\n"), std::string::npos) << r.err;
 }
 
+TEST(CommandLine, ASecondCommandWordIsAUsageError) {
+  Tool t;
+  cutbox::cli::add_subcommand(*t.app, "show", "cutbox-x show", "Show.");
+  const Result r = t.parse({"run", "f", "show"});
+  EXPECT_EQ(r.code, 2) << r.err;
+}
+
 TEST(CommandLine, AUsageErrorFoundAfterParsingPrintsLikeOneCLI11Found) {
   Tool t;
   ASSERT_EQ(t.parse({"run", "f"}).code, -1);

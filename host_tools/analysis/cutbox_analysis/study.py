@@ -484,7 +484,14 @@ def analyze_trial(run: TrialRun, plots: bool, prune: bool) -> dict:
     src, analyze = (frames_bin, analyze_frames_bin) if os.path.exists(frames_bin) else (log, analyze_log)
     if os.path.exists(src) and os.path.exists(shape):
         try:
-            r = analyze(src, shape, with_arrays=plots)
+            try:
+                r = analyze(src, shape, with_arrays=plots)
+            except FrameFileError:
+                if src == log or not os.path.exists(log):
+                    raise
+                # A frame file cut short (a trial killed while writing it): the
+                # log is the record, and its reader copes with a cut last line.
+                r = analyze_log(log, shape, with_arrays=plots)
             for k in METRIC_NAMES:
                 row[k] = float(r[k])
             row["n_samples"] = r["info"]["n_samples"]
