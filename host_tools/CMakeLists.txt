@@ -13,3 +13,4 @@ add_subdirectory(study)    # model constants, candump writer, the in-process tri
 add_subdirectory(tools)    # the command-line tools, the images under <build>/config
 add_subdirectory(faults)   # the fault-injection matrix in simulated time: cutbox-faults
 add_subdirectory(conformance)  # cutbox-conformance: a device node against docs/device_contract.md
+add_subdirectory(analysis)     # the compiled closest-point search of the trial metrics (Python loads it)

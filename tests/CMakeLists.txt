@@ -214,6 +214,10 @@ add_test(NAME analysis_py
          COMMAND ${CUTBOX_PYTHON} -m unittest discover -s tests/analysis -v
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(analysis_py PROPERTIES LABELS tools TIMEOUT 300)
+if(TARGET cutbox_closest)
+  # The compiled closest-point search of this build, required (not the numpy fallback).
+  set_tests_properties(analysis_py PROPERTIES ENVIRONMENT "CUTBOX_LIB_DIR=${CMAKE_BINARY_DIR}/lib;CUTBOX_NATIVE=1")
+endif()
 
 # CLI tools and vcan tests: the simulators' scene (shape operator,
 # device nodes, box) in simulated time; the tools on real SocketCAN through the

@@ -32,7 +32,7 @@ HERE = os.path.dirname(os.path.realpath(__file__))
 sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.join(HERE, "..", "support"))
 
-from cutbox_analysis.metrics import PolylineIndex, closest_on_polyline_bruteforce, trial_metrics  # noqa: E402
+from cutbox_analysis.metrics import NATIVE_LIBRARY, PolylineIndex, closest_on_polyline_bruteforce, trial_metrics  # noqa: E402
 
 
 def make_case(n, m, seed=1):
@@ -95,6 +95,7 @@ def main():
     target, cut, yaw, fe = make_case(a.samples, a.vertices)
     n = a.samples
     print(f"samples N = {n} (1 kHz: {n / 3.6e6:.2f} h), target vertices M = {a.vertices}, CPUs {os.cpu_count()}")
+    print(f"closest-point search: {NATIVE_LIBRARY or 'numpy k-d tree (the compiled one is not loaded; CUTBOX_NATIVE=0 or not built)'}")
 
     t0 = time.perf_counter()
     c0 = time.process_time()

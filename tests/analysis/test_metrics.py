@@ -1,12 +1,14 @@
 """Metrics of one trial (host_tools/analysis/cutbox_analysis/metrics.py)."""
 
 import math
+import os
 import unittest
 
 import numpy as np
 from scipy import signal
 
 import _support  # noqa: F401  (sys.path)
+from cutbox_analysis import metrics
 from cutbox_analysis.metrics import (
     PolylineIndex,
     RoughnessFilter,
@@ -119,9 +121,10 @@ class SearchAgreesWithBruteForce(unittest.TestCase):
             ref_d, _ = closest_on_polyline_bruteforce(q, poly)
             ref_d2 = brute_distance(q[:40], poly)
             np.testing.assert_allclose(ref_d[:40], ref_d2, rtol=0, atol=1e-15, err_msg=name)
-            for k0 in (1, 4, 8):
-                d, c, seg, t = PolylineIndex(poly).query(q, k0=k0)
-                np.testing.assert_allclose(d, ref_d, rtol=1e-12, atol=1e-16, err_msg=f"{name} k0={k0}")
+            searches = [(k0, False) for k0 in (1, 4, 8)] + ([(4, True)] if metrics.NATIVE_LIBRARY else [])
+            for k0, native in searches:
+                d, c, seg, t = PolylineIndex(poly).query(q, k0=k0, native=native)
+                np.testing.assert_allclose(d, ref_d, rtol=1e-12, atol=1e-16, err_msg=f"{name} k0={k0} native={native}")
                 # the returned closest point is on the returned segment and at the returned distance
                 a, b = poly[seg], poly[seg + 1]
                 np.testing.assert_allclose(c, a + t[:, None] * (b - a), atol=1e-14, err_msg=name)
@@ -132,6 +135,67 @@ class SearchAgreesWithBruteForce(unittest.TestCase):
         self.assertAlmostEqual(d[0], 1.0)
         self.assertTrue(math.isnan(d[1]))
         self.assertEqual(seg[1], -1)
+
+
+@unittest.skipUnless(metrics.NATIVE_LIBRARY or os.environ.get("CUTBOX_NATIVE") == "1",
+                     "the compiled search is not built here (the release preset runs this with CUTBOX_NATIVE=1)")
+class CompiledSearchGivesTheSameBits(unittest.TestCase):
+    """libcutbox_closest.so against the numpy search: equal distances, bit for bit."""
+
+    def test_loaded_from_the_build(self):
+        self.assertTrue(metrics.NATIVE_LIBRARY.endswith("libcutbox_closest.so"), metrics.NATIVE_LIBRARY)
+
+    def test_distances_equal_numpy_bit_for_bit_in_any_query_order(self):
+        rng = np.random.default_rng(11)
+        for name, poly in SearchAgreesWithBruteForce().cases().items():
+            lo, hi = poly.min(axis=0) - 0.02, poly.max(axis=0) + 0.02
+            # a path (the warm start follows it), scattered points, far points, the circle's centre, vertices
+            path = np.cumsum(rng.normal(scale=2e-4, size=(2000, 2)), axis=0) + poly[0]
+            q = np.vstack([path, rng.uniform(lo, hi, size=(2000, 2)), rng.uniform(lo - 1, hi + 1, size=(100, 2)),
+                           np.zeros((1, 2)), poly])
+            index = PolylineIndex(poly)
+            d_np, c_np, _, _ = index.query(q, native=False)
+            d_c, c_c, seg_c, t_c = index.query(q, native=True)
+            np.testing.assert_array_equal(d_c, d_np, err_msg=name)
+            perm = rng.permutation(len(q))
+            d_p, _, _, _ = index.query(q[perm], native=True)
+            np.testing.assert_array_equal(d_p, d_c[perm], err_msg=f"{name} permuted")
+            # the closest point is on the returned segment, at the returned distance
+            a, b = index_vertices(poly, seg_c)
+            np.testing.assert_allclose(c_c, a + t_c[:, None] * (b - a), atol=1e-14, err_msg=name)
+            np.testing.assert_allclose(np.hypot(*(c_c - q).T), d_c, rtol=1e-12, atol=1e-15, err_msg=name)
+
+    def test_non_finite_rows_and_single_vertex(self):
+        d, _, seg, _ = PolylineIndex([[0, 0], [1, 0]]).query([[0.5, 1.0], [math.nan, 0.0], [2.0, 0.0]], native=True)
+        np.testing.assert_array_equal(d[[0, 2]], [1.0, 1.0])
+        self.assertTrue(math.isnan(d[1]))
+        self.assertEqual(seg[1], -1)
+        d, _, _, _ = PolylineIndex([[0.5, 0.5]]).query([[0.5, 1.5], [0.5, 0.5]], native=True)
+        np.testing.assert_array_equal(d, [1.0, 0.0])
+
+    def test_trial_metrics_equal(self):
+        rng = np.random.default_rng(3)
+        n = 5000
+        s = np.linspace(0, 1, n)
+        x = 0.1 * s + 1e-5 * rng.standard_normal(n)
+        y = 0.01 * np.sin(6 * s) + 2e-4 * np.sin(300 * s)
+        target = np.column_stack([np.linspace(0, 0.1, 400), 0.01 * np.sin(6 * np.linspace(0, 1, 400))])
+        args = (s * 10, x, y, rng.uniform(-3, 3, n), rng.normal(size=n), rng.normal(size=n), s > 0.1, target)
+        with_c = trial_metrics(*args)
+        saved = metrics._NATIVE
+        metrics._NATIVE = None
+        try:
+            with_np = trial_metrics(*args)
+        finally:
+            metrics._NATIVE = saved
+        self.assertEqual(with_c, with_np)
+
+
+def index_vertices(poly, seg):
+    p = np.asarray(poly, float)
+    if len(p) == 1:
+        p = np.vstack([p, p])
+    return p[seg], p[seg + 1]
 
 
 class LateralForce(unittest.TestCase):

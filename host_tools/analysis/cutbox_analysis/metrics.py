@@ -24,12 +24,18 @@ Metrics (names are the results.csv columns):
 
 Closest points use PolylineIndex: exact point-to-segment distances on the
 candidates a k-d tree of polyline vertices returns, with a stopping rule that
-proves no other segment can be closer (see PolylineIndex).
+proves no other segment can be closer (see PolylineIndex). Where the build
+has made it, the same search runs compiled (libcutbox_closest.so, from
+host_tools/analysis/native/closest_pieces.cc, loaded with ctypes): same
+pieces, same expressions, same bits, about ten times faster (NATIVE_LIBRARY
+names the file loaded, None when the numpy search is used).
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,6 +51,56 @@ __all__ = [
     "filtered_profile",
     "trial_metrics",
 ]
+
+
+_NATIVE_ABI = 1
+
+
+def _native_dirs():
+    """Where libcutbox_closest.so is looked for, in order."""
+    here = os.path.dirname(os.path.realpath(__file__))
+    dirs = []
+    if os.environ.get("CUTBOX_LIB_DIR"):
+        dirs.append(os.environ["CUTBOX_LIB_DIR"])
+    if os.environ.get("CUTBOX_BIN_DIR"):
+        dirs.append(os.path.join(os.environ["CUTBOX_BIN_DIR"], "..", "lib"))
+    dirs.append(os.path.join(here, "..", "..", "..", "build", "release", "lib"))
+    return dirs
+
+
+def _load_native():
+    """The compiled search, or None. CUTBOX_NATIVE=0 forces the numpy search;
+    CUTBOX_NATIVE=1 makes a missing or unloadable library an error."""
+    mode = os.environ.get("CUTBOX_NATIVE", "")
+    if mode == "0":
+        return None, None
+    tried = []
+    for d in _native_dirs():
+        path = os.path.normpath(os.path.join(d, "libcutbox_closest.so"))
+        if not os.path.isfile(path):
+            tried.append(f"{path}: not found")
+            continue
+        try:
+            lib = ctypes.CDLL(path)
+            if lib.cutbox_closest_abi() != _NATIVE_ABI:
+                tried.append(f"{path}: interface {lib.cutbox_closest_abi()}, expected {_NATIVE_ABI}")
+                continue
+        except OSError as e:
+            tried.append(f"{path}: {e}")
+            continue
+        dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+        ip = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")
+        i64 = ctypes.c_int64
+        lib.cutbox_closest_query.argtypes = [i64, dp, dp, dp, dp, dp, i64, dp, dp, dp, ip, dp]
+        lib.cutbox_closest_query.restype = ctypes.c_int
+        return lib, path
+    if mode == "1":
+        raise RuntimeError("CUTBOX_NATIVE=1 but the compiled closest-point search is not loadable: " + "; ".join(tried)
+                           + " (build it: cmake --build build/release --target cutbox_closest, or set CUTBOX_LIB_DIR)")
+    return None, None
+
+
+_NATIVE, NATIVE_LIBRARY = _load_native()
 
 
 def _as_points(a, name: str) -> np.ndarray:
@@ -159,7 +215,24 @@ class PolylineIndex:
         self._inv_len2 = np.where(len2 > 0.0, 1.0 / np.where(len2 > 0.0, len2, 1.0), 0.0)
         self.last_query_max_k = 0
 
-    def query(self, points, k0: int = 4, chunk: int = 262144):
+    def _query_native(self, q, rows, dist, closest, seg_out, t_out):
+        qx = np.ascontiguousarray(q[rows, 0])
+        qy = np.ascontiguousarray(q[rows, 1])
+        n = len(rows)
+        d2 = np.empty(n)
+        piece = np.empty(n, dtype=np.int64)
+        tb = np.empty(n)
+        rc = _NATIVE.cutbox_closest_query(self.n_pieces, self._ax, self._ay, self._ux, self._uy, self._inv_len2,
+                                          n, qx, qy, d2, piece, tb)
+        if rc != 0:
+            raise MemoryError(f"compiled closest-point search failed ({self.n_pieces} pieces, {n} points)")
+        dist[rows] = np.sqrt(d2)
+        closest[rows, 0] = self._ax[piece] + tb * self._ux[piece]
+        closest[rows, 1] = self._ay[piece] + tb * self._uy[piece]
+        seg_out[rows] = self._seg[piece]
+        t_out[rows] = self._t0[piece] + tb * (self._t1[piece] - self._t0[piece])
+
+    def query(self, points, k0: int = 4, chunk: int = 262144, native: bool | None = None):
         """Closest points of the polyline to `points` (N x 2).
 
         Returns (dist (N,), closest (N, 2), segment index (N,), t (N,)) where t
@@ -167,6 +240,10 @@ class PolylineIndex:
         segment. Rows of `points` that are not finite get NaN and index -1.
         k0 is the first number of nearest vertices asked for (doubled per
         point until the bound holds); it changes the speed, never the result.
+        native: use the compiled search (None: when it is loaded; True:
+        required; False: the numpy search). Either gives the same distances
+        bit for bit; on an exact tie between two pieces the closest point may
+        be the other one.
         """
         q_all = _as_points(points, "points")
         n = len(q_all)
@@ -175,6 +252,15 @@ class PolylineIndex:
         seg_out = np.full(n, -1, dtype=np.int64)
         t_out = np.full(n, np.nan)
         finite = np.flatnonzero(np.all(np.isfinite(q_all), axis=1))
+        if native is None:
+            native = _NATIVE is not None
+        if native:
+            if _NATIVE is None:
+                raise RuntimeError("the compiled closest-point search is not loaded (metrics.NATIVE_LIBRARY is None)")
+            self.last_query_max_k = 0
+            if finite.size:
+                self._query_native(q_all, finite, dist, closest, seg_out, t_out)
+            return dist, closest, seg_out, t_out
         n_vert = self.n_pieces + 1
         quarter_l2 = 0.25 * self.max_piece_m**2
         ax, ay, ux, uy, inv2 = self._ax, self._ay, self._ux, self._uy, self._inv_len2
