@@ -79,6 +79,10 @@ std::unique_ptr<CLI::App> make_app(const std::string& name, const std::string& s
   // One command line, at most one command: a second command word is a usage
   // error, never a second command sharing the first one's options.
   app->require_subcommand(0, 1);
+  // An option given twice: the last one counts (getopt's rule, so a script can
+  // override a default it passed earlier). Subcommands inherit it. Options that
+  // collect several values (std::vector) keep them all.
+  app->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   app->set_version_flag("--version", version_text(name), "Print the version (git commit, parameter schema) and exit");
   return app;
 }

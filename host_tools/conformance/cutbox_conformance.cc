@@ -118,7 +118,6 @@ std::string check_numbers(const CLI::App& app, const Texts& t, conf::Options* o)
 /// -1: go on; else the exit code (0 after --help or --version, 2 on a usage error).
 int parse_args(int argc, char** argv, conf::Options* o) {
   const auto app = cli::make_app(kTool, kSynopsis, kDescription, kFooter);
-  app->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);  // the last one given counts
   Texts t;
   app->add_option("--role", t.role, "the node's role (required)")->type_name("master|slave");
   app->add_option("--if", o->ifname, "the CAN FD interface the node is on, alone with this tool (required)")

@@ -66,7 +66,6 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
   std::string console;
   std::string session;
   std::string seq;
-  app.option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   app.add_option("COMMAND", commands, "engage, disengage, reset or status")
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
       ->type_name("");

@@ -83,7 +83,6 @@ int parse_args(CLI::App& app, int argc, char** argv, Args* a) {
   std::vector<std::string> ifs;
   std::string seconds;
   std::string batch;
-  app.option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   app.add_option("--if", ifs, "the interfaces, comma-separated (or --if given again)")
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
       ->allow_extra_args(false)

@@ -75,7 +75,6 @@ constexpr const char* kFooter =
 /// -1: go on; else the exit code (help, version, usage error).
 int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
   std::map<std::string, std::string> v;  // the raw values checked below
-  app.option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   app.add_option("--role", v["--role"],
                  "master: the haptic master with a scripted operator holding the deadman; the operator\n"
                  "cuts --shape each time the box reports ACTIVE; slave: the slave robot holding the blade\n"

@@ -71,7 +71,6 @@ int parse_args(int argc, char** argv, const Params& p, Args* a) {
   std::string hours;
   std::string minutes;
   std::string seed;
-  app->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   app->add_option("--hours", hours, "simulated hours (default 24: 86.4 million 1 ms cycles)")->type_name("H");
   app->add_option("--minutes", minutes, "simulated minutes instead")->type_name("M");
   app->add_option("--seed", seed, "seed of the per-round motion amplitudes (default 1)")->type_name("S");

@@ -24,12 +24,16 @@ struct Tool {
   std::string mode;
   int rate = 1000;
   std::string file;
+  std::string level = "info";
+  std::vector<std::string> sets;
   CLI::App* run = nullptr;
   Tool() {
     app->add_option("--mode", mode, "Control mode")->check(CLI::IsMember({"T", "U", "C"}));
     app->add_option("--rate", rate, "Rate in Hz")->check(CLI::Range(1, 2000));
     run = cutbox::cli::add_subcommand(*app, "run", "cutbox-x run FILE", "Run a file.");
     run->add_option("FILE", file, "The file")->required();
+    run->add_option("--level", level, "Log level");
+    run->add_option("--set", sets, "KEY=VALUE, repeatable")->allow_extra_args(false);
   }
   Result parse(std::vector<const char*> args) {
     args.insert(args.begin(), "cutbox-x");
@@ -82,6 +86,27 @@ TEST(CommandLine, OptionValuesAreTakenWithOrWithoutAnEqualsSign) {
   EXPECT_EQ(b.parse({"--mode", "C", "--rate=250"}).code, -1);
   EXPECT_EQ(b.mode, "C");
   EXPECT_EQ(b.rate, 250);
+}
+
+TEST(CommandLine, AnOptionGivenTwiceTakesTheLastValueInTheToolAndItsSubcommands) {
+  Tool a;
+  EXPECT_EQ(a.parse({"--mode", "T", "--rate=10", "--mode=C", "--rate", "20"}).code, -1);
+  EXPECT_EQ(a.mode, "C");
+  EXPECT_EQ(a.rate, 20);
+  Tool b;
+  EXPECT_EQ(b.parse({"run", "--level", "debug", "f", "--level=warn"}).code, -1);
+  EXPECT_EQ(b.level, "warn");
+  EXPECT_EQ(b.file, "f");
+  Tool c;  // a repeated value that is out of range is still refused
+  EXPECT_EQ(c.parse({"--rate", "10", "--rate", "0"}).code, 2);
+}
+
+TEST(CommandLine, ARepeatableOptionKeepsEveryValueAndAStrayPositionalIsStillAnError) {
+  Tool a;
+  EXPECT_EQ(a.parse({"run", "f", "--set", "a=1", "--set=b=2", "--set", "c=3"}).code, -1);
+  EXPECT_EQ(a.sets, (std::vector<std::string>{"a=1", "b=2", "c=3"}));
+  Tool b;
+  EXPECT_EQ(b.parse({"run", "f", "g"}).code, 2);
 }
 
 TEST(CommandLine, UsageErrorsGoToStderrNamingTheProblemWithTheUsageAndExitTwo) {
