@@ -83,7 +83,7 @@ def bench_log(seconds, dbc):
 def main():
     import cutbox_version
 
-    p = argparse.ArgumentParser(prog="bench_metrics.py", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(allow_abbrev=False, prog="bench_metrics.py", description=__doc__.split("\n\n")[0])
     cutbox_version.add_version_argument(p)
     p.add_argument("--samples", type=int, default=3_600_000)
     p.add_argument("--vertices", type=int, default=10_000)

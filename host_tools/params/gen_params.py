@@ -888,6 +888,7 @@ def load_schema(path: str) -> Schema:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
+        allow_abbrev=False,
         prog="gen_params.py", description="Generate the C++ parameter struct from params.toml."
     )
     parser.add_argument("--schema", required=True, help="path of params.toml")

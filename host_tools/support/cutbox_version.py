@@ -85,6 +85,7 @@ def add_version_argument(parser: argparse.ArgumentParser) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
+        allow_abbrev=False,
         prog="cutbox_version.py",
         description="Print the --version line of the tool PROG: "
                     "\"PROG <git commit> (parameter schema 0x<hash> v<N>)\" (for the bash tools).")

@@ -267,7 +267,7 @@ def fmt(v, spec=".2f"):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(allow_abbrev=False, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("log")
     ap.add_argument("--dbc", default=os.path.join(REPO, "config", "cutbox.dbc"))
     ap.add_argument("--period-us", type=int, default=None, help="the box period, for the nominal rates")

@@ -343,7 +343,7 @@ def bench_seeds(out):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(allow_abbrev=False, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--image", help="a compiled default parameter image (.cbp)")
     ap.add_argument("--out", default=os.path.join(HERE, "corpus"), help="corpus directory (default: %(default)s)")
     cutbox_version.add_version_argument(ap)

@@ -113,7 +113,7 @@ def resample(poly, step):
 
 
 def main(argv):
-    ap = argparse.ArgumentParser(prog="fake-trial", description=__doc__,
+    ap = argparse.ArgumentParser(allow_abbrev=False, prog="fake-trial", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--mode")
     ap.add_argument("--shape")

@@ -4,6 +4,8 @@ the same as the C++ tools' (rtos_shim/command_line.h):
   --help       usage and options on stdout, nothing on stderr, exit 0;
   a bad flag   the problem named and the usage on stderr, nothing on stdout, exit 2;
   --opt=value  parsed as --opt value (a bad value so given is named);
+  --op         an abbreviation of an option is an unknown option (argparse's
+               allow_abbrev=False), as CLI11 has it;
   --version    "<prog> <git commit> (parameter schema 0x<hash> v<N>)" on stdout, exit 0,
                the hash and version those of the build (kParamSchemaHash and
                kParamSchemaVersion of $CUTBOX_BUILD_DIR/generated/cutbox/params_generated.h)
@@ -43,12 +45,15 @@ def tool(path):
 PYTHON_TOOLS = [
     ("gen_params.py", [PYTHON, tool("host_tools/params/gen_params.py")],
      ["--schema", tool("config/params.toml"), "--header", f"{TMP.name}/h.h", "--source", f"{TMP.name}/s.cc"],
-     [(["--schema"], "--schema")]),
+     [(["--schema"], "--schema"),
+      # no abbreviations (allow_abbrev=False), as in the C++ tools
+      (["--sche", tool("config/params.toml"), "--header", f"{TMP.name}/h.h", "--source", f"{TMP.name}/s.cc"],
+       "--sche")]),
     ("cutbox_version.py", [PYTHON, tool("host_tools/support/cutbox_version.py")], ["x"], []),
     ("busrun.py", [PYTHON, tool("host_tools/vcan/busrun.py")], [NOWHERE],
      [([NOWHERE, "--period-us=fast"], "--period-us")]),
     ("make_seeds.py", [PYTHON, tool("tests/fuzz/make_seeds.py")], ["--out", f"{TMP.name}/corpus"],
-     [(["--out"], "--out")]),
+     [(["--out"], "--out"), (["--ou", f"{TMP.name}/corpus"], "--ou")]),
     ("fake-trial", [PYTHON, tool("tests/study/fake_trial.py")], [],
      [(["--subject=one"], "--subject"), (["--mode", "X", "--subject", "1", "--out", TMP.name], "--mode"),
       (["--mode", "T", "--shape", "L", "--subject", "1"], "--out is required"),

@@ -524,7 +524,7 @@ def cmd_handshake(a) -> None:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(allow_abbrev=False, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("what", choices=("engage", "watchdog", "badframes", "handshake"))
     ap.add_argument("log")
     ap.add_argument("--dbc", default=os.path.join(REPO, "config", "cutbox.dbc"))

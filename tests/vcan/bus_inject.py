@@ -46,7 +46,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
                                 "host_tools", "support"))
 import cutbox_version  # noqa: E402
 
-_ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+_ap = argparse.ArgumentParser(allow_abbrev=False, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
 _ap.add_argument("bin_dir", metavar="BIN_DIR", help="where cutbox-console is")
 _ap.add_argument("state_file", metavar="STATE_FILE", help="cutbox-console's --state-file")
 _ap.add_argument("events_file", metavar="EVENTS_FILE", help="appended: what bus_check.py badframes reads")

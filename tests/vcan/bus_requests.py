@@ -572,7 +572,7 @@ def after_restart(box: Box):
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(allow_abbrev=False, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("phase", choices=("session", "auth", "restart"))
     ap.add_argument("bin_dir")
     ap.add_argument("run_dir")
