@@ -10,6 +10,7 @@ target_link_libraries(cutbox_drivers PUBLIC cutbox_firmware PRIVATE cutbox_warni
 # (docs/daemon.md).
 target_sources(cutbox_drivers PRIVATE
   os_error.cc
+  file_bytes.cc
   socketcan_port.cc
   loopback_port.cc
   mac_nettle.cc

@@ -12,15 +12,10 @@
 
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/param_image.h"
+#include "file_bytes.h"
 
 namespace cutbox {
 namespace {
-
-std::string hex4(std::uint32_t v) {
-  char buf[16];
-  std::snprintf(buf, sizeof buf, "0x%04X", v);
-  return buf;
-}
 
 std::string dir_of(const std::string& path) {
   const std::size_t slash = path.rfind('/');
@@ -82,6 +77,19 @@ SlotView inspect_slot(const std::vector<std::uint8_t>& slot, std::vector<std::ui
 }
 
 }  // namespace
+
+bool read_image_file(const std::string& path, std::vector<std::uint8_t>* out, std::string* error) {
+  if (!read_file_bytes(path, kStoreSlotSize, out, error)) {
+    *error = path + ": " + *error;
+    return false;
+  }
+  if (out->size() > kStoreSlotSize) {
+    out->clear();
+    *error = path + ": longer than a store slot (" + std::to_string(kStoreSlotSize) + " bytes): not a parameter image";
+    return false;
+  }
+  return true;
+}
 
 const char* store_slot_name(int slot) noexcept {
   switch (slot) {

@@ -54,6 +54,12 @@ constexpr std::uint64_t store_slot_offset(int slot) noexcept {
 /// "A" or "B" (or "-" for no slot).
 const char* store_slot_name(int slot) noexcept;
 
+/// An image file (cutbox-param compile), read once: false with "<path>: <why>"
+/// when it cannot be opened or read, or is longer than a store slot (then it is
+/// not an image, and nothing past the slot is read). A short or corrupt image
+/// is returned as it is: decode_param_image() says what is wrong with it.
+bool read_image_file(const std::string& path, std::vector<std::uint8_t>* out, std::string* error);
+
 /// The storage a store sits on. Every call returns false on failure and then
 /// error() says why. Reads past the end of the device give erased bytes.
 class BlockDevice {

@@ -9,6 +9,7 @@
 
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/param_image.h"
+#include "file_bytes.h"
 #include "link_kind.h"
 #include "loopback_port.h"
 #include "os_error.h"
@@ -18,37 +19,8 @@
 namespace cutbox::daemon {
 namespace {
 
-// Reads an image file once, at most one byte more than a store slot holds (a
-// longer file is an image of the wrong length, not a reason to read on: the
-// path may be a device). False with the reason on an open or read error (a
-// directory, an I/O error), which the caller turns into PARAM_INVALID.
-bool read_image_file(const std::string& path, std::vector<std::uint8_t>* out, std::string* error) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (f == nullptr) {
-    *error = "cannot open: " + errno_text(errno);
-    return false;
-  }
-  out->assign(kStoreSlotSize + 1, 0);
-  const std::size_t n = std::fread(out->data(), 1, out->size(), f);
-  const int err = errno;
-  const bool failed = std::ferror(f) != 0;
-  std::fclose(f);
-  if (failed) {
-    *error = "cannot read: " + errno_text(err);
-    return false;
-  }
-  out->resize(n);
-  return true;
-}
-
 // The credential's name in $CREDENTIALS_DIRECTORY (config/cutbox.service, LoadCredential=).
 constexpr const char* kCredentialName = "cutbox.keys";
-
-std::string hex4(unsigned v) {
-  char buf[16];
-  std::snprintf(buf, sizeof buf, "0x%04X", v);
-  return buf;
-}
 
 // The links whose key in s is its public TEST key ("master, slave"), or "".
 std::string test_key_links(const cutbox::KeyStore& s) {
@@ -229,7 +201,7 @@ Loaded load_parameters(const Options& o) {
     std::vector<std::uint8_t> bytes;
     std::string error;
     std::uint32_t sequence = 0;
-    if (!read_image_file(o.image_path, &bytes, &error)) {
+    if (!read_file_bytes(o.image_path, kStoreSlotSize, &bytes, &error)) {
       l.load_error = sub::kParamImageMissing;
       l.note = "image " + o.image_path + ": " + error;
     } else {

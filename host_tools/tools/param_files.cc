@@ -16,6 +16,7 @@
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/param_image.h"
 #include "cutbox/params_generated.h"
+#include "file_bytes.h"
 #include "param_store.h"
 #include "params/param_source.h"
 #include "params/param_text.h"
@@ -26,41 +27,6 @@ using cutbox::kParamCount;
 using cutbox::kParamInfo;
 using cutbox::Params;
 using cutbox::ParamType;
-
-std::string hex8(std::uint32_t v) {
-  char buf[16];
-  std::snprintf(buf, sizeof buf, "0x%08X", v);
-  return buf;
-}
-
-std::string hex4(std::uint32_t v) {
-  char buf[16];
-  std::snprintf(buf, sizeof buf, "0x%04X", v);
-  return buf;
-}
-
-bool read_file(const std::string& path, std::vector<std::uint8_t>* out, std::string* error) {
-  errno = 0;
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (f == nullptr) {
-    *error = path + ": cannot open: " + std::strerror(errno);
-    return false;
-  }
-  out->clear();
-  std::uint8_t buf[65536];
-  std::size_t n = 0;
-  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) {
-    out->insert(out->end(), buf, buf + n);
-  }
-  const bool bad = std::ferror(f) != 0;
-  const int err = errno;
-  std::fclose(f);
-  if (bad) {
-    *error = path + ": cannot read: " + std::strerror(err);
-    return false;
-  }
-  return true;
-}
 
 // Writes via a temporary file and rename, so IMAGE is either the old or the new file.
 bool write_file(const std::string& path, const std::vector<std::uint8_t>& data, std::string* error) {
@@ -202,7 +168,7 @@ Loaded load_image(const std::string& path) {
   Loaded l;
   l.is_image = true;
   std::string error;
-  if (!read_file(path, &l.bytes, &error)) {
+  if (!cutbox::read_image_file(path, &l.bytes, &error)) {
     l.problems.push_back(error);
     return l;
   }
@@ -232,9 +198,9 @@ Loaded load_source(const std::string& path) {
 Loaded load_any(const std::string& path) {
   std::vector<std::uint8_t> head;
   std::string error;
-  if (!read_file(path, &head, &error)) {
+  if (!cutbox::read_file_bytes(path, 4, &head, &error)) {  // the magic is enough to tell
     Loaded l;
-    l.problems.push_back(error);
+    l.problems.push_back(path + ": " + error);
     return l;
   }
   return has_magic(head) ? load_image(path) : load_source(path);

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "cutbox/params_generated.h"
+#include "file_bytes.h"
 
 namespace cutbox::param_tool {
 
@@ -15,10 +16,9 @@ inline constexpr const char* kEmulatorNote =
     "emulator image: the safety envelope does not apply; the box boots it only when the daemon runs with "
     "--emulator (virtual CAN only)";
 
-std::string hex8(std::uint32_t v);
-std::string hex4(std::uint32_t v);
+using cutbox::hex4;  // drivers/file_bytes.h
+using cutbox::hex8;
 
-bool read_file(const std::string& path, std::vector<std::uint8_t>* out, std::string* error);
 /// Writes via a temporary file and rename, so IMAGE is either the old or the new file.
 bool write_file(const std::string& path, const std::vector<std::uint8_t>& data, std::string* error);
 
