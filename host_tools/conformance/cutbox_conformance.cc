@@ -123,11 +123,7 @@ int parse_args(int argc, char** argv, conf::Options* o) {
   app->add_option("--if", o->ifname, "the CAN FD interface the node is on, alone with this tool (required)")
       ->type_name("IF");
   app->add_option("--seconds", t.seconds, "length of the answer phase (default 3; 0.1..3600)")->type_name("N");
-  app->add_option("--params", o->params.params_path, "the parameters (a TOML source) the node is set up for")
-      ->type_name("FILE");
-  app->add_option("--image", o->params.image_path, "the same from a compiled image (cutbox-param compile)")
-      ->type_name("FILE");
-  app->add_option("--store", o->params.store_path, "the same from the A/B store the box boots from")->type_name("FILE");
+  tools::add_params_options(*app, &o->params, "the node's");  // the parameters it is set up for
   app->add_option("--watchdog-ms", t.watchdog_ms,
                   "the node watchdog to hold it to (default: the contract's for the parameters:\n"
                   "20 ms at 1 kHz, max(100 ms, 2.5 x box timeout) beyond; 1..60000)")
@@ -179,9 +175,6 @@ int parse_args(int argc, char** argv, conf::Options* o) {
   }
   if (o->ifname.empty()) {
     return cli::usage_error(*app, "--if is required");
-  }
-  if (const char* conflict = tools::params_choice_conflict(o->params)) {
-    return cli::usage_error(*app, conflict);
   }
   return -1;
 }

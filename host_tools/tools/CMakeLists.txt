@@ -12,14 +12,20 @@ target_link_libraries(cutbox_bus_load PUBLIC cutbox_firmware PRIVATE cutbox_warn
 
 # What the bus tools share: the parameter source they run on, the protocol's
 # value names, the simulators' scene, the node watchdog rule (tool_support.h).
+# --params / --image / --store, loaded and validated one way for every tool.
+add_library(cutbox_params_choice STATIC params_choice.cc)
+target_include_directories(cutbox_params_choice PUBLIC ${CUTBOX_HOST_TOOLS_DIR})
+target_link_libraries(cutbox_params_choice PUBLIC cutbox_params_host cutbox_drivers cutbox_firmware
+                      PRIVATE cutbox_cli cutbox_warnings)
+
 add_library(cutbox_bus_tools STATIC tool_support.cc)
 target_include_directories(cutbox_bus_tools PUBLIC ${CUTBOX_HOST_TOOLS_DIR})
-target_link_libraries(cutbox_bus_tools PUBLIC cutbox_sim cutbox_params_host cutbox_drivers cutbox_rtos_shim
+target_link_libraries(cutbox_bus_tools PUBLIC cutbox_sim cutbox_params_choice cutbox_params_host cutbox_drivers cutbox_rtos_shim
                       PRIVATE cutbox_cli cutbox_warnings)
 
 # The laws on CSV, the closed-loop demo, the image and key tools, the protocol tools.
 cutbox_tool(cutbox-law cutbox_law.cc law_csv.cc)
-target_link_libraries(cutbox-law PRIVATE cutbox_firmware cutbox_params_host)
+target_link_libraries(cutbox-law PRIVATE cutbox_firmware cutbox_params_choice)
 cutbox_tool(cutbox-demo cutbox_demo.cc)
 target_link_libraries(cutbox-demo PRIVATE cutbox_sim cutbox_params_host cutbox_drivers)
 cutbox_tool(cutbox-param cutbox_param.cc param_files.cc param_commands.cc)
@@ -31,7 +37,7 @@ target_link_libraries(cutbox-dbc PRIVATE cutbox_firmware)
 cutbox_tool(cutbox-frames cutbox_frames.cc frames_typed.cc)
 target_link_libraries(cutbox-frames PRIVATE cutbox_firmware)
 cutbox_tool(cutbox-busload cutbox_busload.cc)
-target_link_libraries(cutbox-busload PRIVATE cutbox_bus_load cutbox_params_host)
+target_link_libraries(cutbox-busload PRIVATE cutbox_bus_load cutbox_params_choice)
 
 # The images the build produces from config/ under <build>/config: default.cbp
 # from params.toml, the emulator profile and the expert example (docs/param_image.md).

@@ -11,15 +11,15 @@
 #include "command_line.h"
 #include "cutbox/box.h"
 #include "cutbox/params_generated.h"
-#include "params/param_source.h"
 #include "tools/bus_load.h"
+#include "tools/params_choice.h"
 
 namespace cutbox {
 namespace {
 
 constexpr const char* kSynopsis =
-    "cutbox-busload [--params FILE] [--arb-bps N] [--data-bps N] [--period-us N]\n"
-    "               [--shared] [--trace] [--operator-hz X]";
+    "cutbox-busload [--params FILE | --image FILE | --store FILE] [--arb-bps N] [--data-bps N]\n"
+    "               [--period-us N] [--shared] [--trace] [--operator-hz X]";
 
 constexpr const char* kDescription =
     "Worst-case load of each CAN FD control bus from the box's frame set:\n"
@@ -90,15 +90,14 @@ void print_report(const busload::LoadConfig& cfg, const busload::LoadReport& r) 
 
 int run(int argc, char** argv) {
   busload::LoadConfig cfg;
-  std::string params_path;
+  tools::ParamsChoice params;
   std::uint32_t arb = 0;
   std::uint32_t data = 0;
   std::uint32_t period = 0;
   auto app = cli::make_app("cutbox-busload", kSynopsis, kDescription, kFooter);
-  app->add_option("--params", params_path,
-                  "parameter source (TOML, as cutbox-law): bus.arb_bitrate_bps,\n"
-                  "bus.data_bitrate_bps, loop.period_us, trace.decimation. Flags override it.")
-      ->type_name("FILE");
+  // bus.arb_bitrate_bps, bus.data_bitrate_bps, loop.period_us and
+  // trace.decimation come from them; the flags below override them.
+  tools::add_params_options(*app, &params, "the box's");
   const auto positive = CLI::Range(std::uint32_t{1}, std::uint32_t{0xFFFFFFFFU});
   CLI::Option* arb_opt =
       app->add_option("--arb-bps", arb, "arbitration bit rate (default 1000000)")->type_name("N")->check(positive);
@@ -124,17 +123,13 @@ int run(int argc, char** argv) {
   const bool have_arb = arb_opt->count() > 0;
   const bool have_data = data_opt->count() > 0;
   const bool have_period = period_opt->count() > 0;
-  Params p = default_params();
-  if (!params_path.empty()) {
-    const SourceResult src = load_param_source(params_path);
-    if (!src.ok()) {
-      for (const SourceError& e : src.errors) {
-        std::fprintf(stderr, "%s\n", e.message.c_str());
-      }
-      return 1;
-    }
-    p = src.params;
+  tools::LoadedParams loaded;
+  std::string error;
+  if (!tools::load_params(params, &loaded, &error)) {
+    std::fprintf(stderr, "%s\n", error.c_str());
+    return 1;
   }
+  const Params& p = loaded.params;
   cfg.arb_bps = have_arb ? arb : p.bus.arb_bitrate_bps;
   cfg.data_bps = have_data ? data : p.bus.data_bitrate_bps;
   cfg.period_us = have_period ? period : p.loop.period_us;

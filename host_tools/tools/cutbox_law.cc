@@ -17,7 +17,7 @@
 #include "cutbox/law.h"
 #include "cutbox/params_generated.h"
 #include "law_csv.h"
-#include "params/param_source.h"
+#include "tools/params_choice.h"
 
 namespace cutbox {
 namespace {
@@ -26,7 +26,8 @@ using law_csv::kInputColumns;
 using law_csv::kInputCount;
 using law_csv::kProg;
 
-constexpr const char* kSynopsis = "cutbox-law --mode T|U|C [--params FILE] < input.csv > output.csv";
+constexpr const char* kSynopsis =
+    "cutbox-law --mode T|U|C [--params FILE | --image FILE | --store FILE] < input.csv > output.csv";
 
 constexpr const char* kDescription =
     "Evaluates one control law of the cutting box (CONTROL_SPEC section 3) alone:\n"
@@ -68,7 +69,7 @@ constexpr const char* kFooter =
 
 struct Options {
   Mode mode = Mode::kNone;
-  std::string params_path;
+  tools::ParamsChoice params;
 };
 
 // Parses argv into opt. Returns -1 to proceed, else the exit code.
@@ -82,13 +83,9 @@ int parse_args(int argc, char** argv, Options& opt) {
             return v == "T" || v == "U" || v == "C" ? std::string() : "invalid --mode '" + v + "' (expected T, U or C)";
           },
           ""));
-  app->add_option("--params", opt.params_path,
-                  "TOML parameter source: a sparse values file ([gains] K_x = 800)\n"
-                  "or the schema config/params.toml itself. Default: the built-in\n"
-                  "defaults. Every error of the file is printed; exit 1.")
-      ->type_name("FILE")
-      ->check(CLI::Validator(
-          [](const std::string& v) { return v.empty() ? std::string("option --params needs a file name") : ""; }, ""));
+  // A sparse values file ([gains] K_x = 800) or the schema config/params.toml
+  // itself; every error of the file is printed, exit 1. Default: the schema's.
+  tools::add_params_options(*app, &opt.params, "the box's");
   const int code = cli::parse(*app, argc, argv);
   if (code >= 0) {
     return code;
@@ -116,19 +113,24 @@ LawInput make_input(const std::array<double, kInputCount>& v) {
 }
 
 int run(const Options& opt) {
-  Params params = default_params();
-  if (!opt.params_path.empty()) {
-    const SourceResult src = load_param_source(opt.params_path);
-    if (!src.ok()) {
-      for (const SourceError& e : src.errors) {
-        std::fprintf(stderr, "%s: %s\n", kProg, e.message.c_str());
-      }
-      std::fprintf(stderr, "%s: %zu error(s) in parameter file %s\n", kProg, src.errors.size(),
-                   opt.params_path.c_str());
-      return 1;
+  tools::LoadedParams loaded;
+  std::string error;
+  if (!tools::load_params(opt.params, &loaded, &error)) {
+    std::size_t lines = 0;
+    std::size_t from = 0;
+    while (from <= error.size()) {
+      const std::size_t to = std::min(error.find('\n', from), error.size());
+      std::fprintf(stderr, "%s: %s\n", kProg, error.substr(from, to - from).c_str());
+      ++lines;
+      from = to + 1;
     }
-    params = src.params;
+    std::fprintf(stderr, "%s: %zu error(s) in the parameters (%s)\n", kProg, lines,
+                 !opt.params.params_path.empty()  ? opt.params.params_path.c_str()
+                 : !opt.params.image_path.empty() ? opt.params.image_path.c_str()
+                                                  : opt.params.store_path.c_str());
+    return 1;
   }
+  const Params& params = loaded.params;
 
   law_csv::LineReader reader(stdin);
   law_csv::OutputBuffer out(stdout);

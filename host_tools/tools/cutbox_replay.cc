@@ -1,7 +1,7 @@
 // cutbox-replay: feeds a recorded candump -L log into Box::step() and writes
 // the box's frames:
 //
-//   cutbox-replay IN.log [--params FILE | --image FILE] [--keys FILE] [--compare] > OUT.log
+//   cutbox-replay IN.log [--params FILE | --image FILE | --store FILE] [--keys FILE] [--compare] > OUT.log
 //
 // Cycles. The box's own frames in the log (MASTER_CMD, SLAVE_CMD, BOX_STATUS,
 // BOX_TRACE, KEY_SESSION) mark the cycle boundaries: a run of consecutive box
@@ -11,7 +11,7 @@
 // and consoles' KEY_HELLO, OPERATOR_CMD, anything else) in log order, each
 // with its interface (vcanN / canN -> bus N) and timestamp. The recorded box frames themselves are
 // not fed back (the box never receives its own frames). The box runs on the
-// same parameters as the recording (--params / --image; default the schema
+// same parameters as the recording (--params / --image / --store; default the schema
 // defaults); BOX_TRACE on interface 2 selects the trace's own interface. The
 // box's Session (CONTROL_SPEC 7: requests are accepted only for it) is the
 // recording's: read from the log's first BOX_STATUS page 1 (SessionLo/Hi)
@@ -56,7 +56,7 @@ namespace cutbox {
 namespace {
 
 constexpr const char* kSynopsis =
-    "cutbox-replay IN.log [--params FILE | --image FILE] [--keys FILE] [--compare] > OUT.log";
+    "cutbox-replay IN.log [--params FILE | --image FILE | --store FILE] [--keys FILE] [--compare] > OUT.log";
 constexpr const char* kDescription =
     "Feeds the device and operator frames of a candump -L log into Box::step(), one cycle per\n"
     "group of the box's own frames in the log, and prints the box's frames (candump -L).";
@@ -99,9 +99,7 @@ int run(int argc, char** argv) {
   std::string keys_path;
   bool compare = false;
   app->add_option("IN.log", in_path, "the recorded candump -L log")->required();
-  CLI::Option* params =
-      app->add_option("--params", choice.params_path, "the box's parameter source (as the recording ran)");
-  app->add_option("--image", choice.image_path, "a compiled parameter image")->excludes(params);
+  tools::add_params_options(*app, &choice, "the box's");  // as the recording ran
   CLI::Option* keys_opt = app->add_option(
       "--keys", keys_path, "the link key store the recording ran on (cutbox-keys; default the public TEST keys)");
   app->add_flag("--compare", compare, "compare with the recorded box frames; exit 1 when a cycle differs");

@@ -1,7 +1,7 @@
 // cutbox-trial: one trial of the simulated experiment.
 //
 //   cutbox-trial --mode T|U|C --shape L|B|S|FILE.csv --subject K --out DIR
-//                [--seed S] [--models FILE] [--set KEY=VALUE]... [--params FILE]
+//                [--seed S] [--models FILE] [--set KEY=VALUE]... [--params FILE | --image FILE | --store FILE]
 //                [--timeout-s X] [--no-metrics] [--no-csv] [--discard-log] [--quiet] [--keys FILE]
 //   cutbox-trial --list-models [--models FILE] [--set KEY=VALUE]...
 //
@@ -65,7 +65,7 @@ using Json = nlohmann::ordered_json;
 
 constexpr const char* kSynopsis =
     "cutbox-trial --mode T|U|C --shape L|B|S|FILE.csv --subject K --out DIR\n"
-    "             [--seed S] [--models FILE] [--set KEY=VALUE]... [--params FILE]\n"
+    "             [--seed S] [--models FILE] [--set KEY=VALUE]... [--params FILE | --image FILE | --store FILE]\n"
     "             [--timeout-s X] [--no-metrics] [--no-csv] [--discard-log] [--quiet] [--keys FILE]\n"
     "cutbox-trial --list-models [--models FILE] [--set KEY=VALUE]...";
 constexpr const char* kFooter = "exit: 0 completed, 3 timeout, 4 fault, 1 bad input or analysis failure, 2 usage";
@@ -80,7 +80,7 @@ struct Args {
   std::string shape;
   std::string out_dir;
   std::string models_path;
-  std::string params_path;
+  tools::ParamsChoice params;
   std::string keys_path;
   std::vector<std::string> sets;
   std::uint64_t subject = 0;
@@ -111,7 +111,7 @@ int parse_args(CLI::App& app, int argc, char** argv, Args* a) {
   app.add_option("--set", a->sets, "override one model constant (keys as --list-models prints them)")
       ->allow_extra_args(false)
       ->type_name("KEY=VALUE");
-  app.add_option("--params", a->params_path, "the box's parameter source (default: the schema defaults)");
+  tools::add_params_options(app, &a->params, "the box's");  // default: the schema defaults
   app.add_option("--timeout-s", timeout, "simulated time limit from the engage request (default 120)");
   app.add_flag("--no-metrics", a->no_metrics, "do not run the analysis (no metrics.json)");
   app.add_flag("--no-csv", a->no_csv, "do not write trial.csv (a quarter of the trial's CPU; cutbox-study's default)");
@@ -213,11 +213,9 @@ int run(int argc, char** argv) {
     return 0;
   }
 
-  tools::ParamsChoice choice;
-  choice.params_path = a.params_path;
   tools::LoadedParams lp;
   std::string perr;
-  if (!tools::load_params(choice, &lp, &perr)) return input_error(perr);
+  if (!tools::load_params(a.params, &lp, &perr)) return input_error(perr);
   tools::LoadedKeys keys;
   if (!tools::load_keys(a.keys_path, &keys, &perr)) return input_error(perr);
 

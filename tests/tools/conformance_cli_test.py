@@ -66,7 +66,8 @@ class UsageErrors(unittest.TestCase):
         self.assert_usage(base + ["stray"], "stray")
         self.assert_usage(base + ["--json"], "--json")
         self.assert_usage(base + ["--keys", ""], "--keys wants a file")
-        self.assert_usage(base + ["--params", "a.toml", "--image", "b.cbp"], "exclude each other")
+        self.assert_usage(base + ["--params", "a.toml", "--image", "b.cbp"], "--params excludes --image")
+        self.assert_usage(base + ["--store", ""], "--store: needs a file name")  # never the defaults in its place
         for flag, value, want in (("--seconds", "0", "0.1..3600"), ("--seconds", "abc", "0.1..3600"),
                                   ("--watchdog-ms", "0", "1..60000"), ("--probe-N", "30", "0.1..20 N"),
                                   ("--priority", "99", "0..98"), ("--node-force-limit", "0.01", "0.1..1000 N"),

@@ -127,7 +127,7 @@ class Usage(unittest.TestCase):
         self.assert_usage(["generate", "--out"], "--out")
         self.assert_usage(["generate", "--out="], "--out")
         self.assert_usage(["generate", "--out", ""], "--out: needs a value")
-        self.assert_usage(["generate", "--out", "x", "--out", "y"], "--out")
+        self.assert_usage(["generate", "--out", "x", "--out", ""], "--out: needs a value")  # the last one counts
         self.assert_usage(["generate", "--out", "x", "--links", "master,boss"], "unknown link 'boss'")
         self.assert_usage(["generate", "--out=x", "--links=master,boss"], "unknown link 'boss'")
         self.assert_usage(["generate", "--out", "x", "--links", "master,master"], "master given twice")

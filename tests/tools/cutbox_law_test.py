@@ -353,6 +353,29 @@ class ParamsTest(LawCase):
         self.assertEqual(rc2, 0, err)
         self.assertEqual(out, ref)
 
+    def test_an_image_or_a_store_gives_what_its_source_gives(self):
+        # tools/params_choice.h: the same three ways as every tool; the built image of a source
+        # changes K_lm as the source does (expected values: test_k_lm_changes_the_wall)
+        source = self.write("[unicycle]\nK_lm = 250\n")
+        tmp = tempfile.TemporaryDirectory(prefix="cutbox_law_test.")
+        self.addCleanup(tmp.cleanup)
+        image, store = f"{tmp.name}/k_lm.cbp", f"{tmp.name}/k_lm.store"
+        param = str(BIN_DIR / "cutbox-param")
+        for cmd in ([param, "compile", source, "-o", image], [param, "flash", image, "--store", store]):
+            p = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+            self.assertEqual(p.returncode, 0, p.stderr)
+        _, ref, _ = run_law(["--mode", "U", "--params", source], to_csv(U_ROWS[:2]))
+        for args in (["--image", image], ["--store=" + store]):
+            rc, out, err = run_law(["--mode", "U", *args], to_csv(U_ROWS[:2]))
+            self.assertEqual(rc, 0, err)
+            self.assertEqual(out, ref, args)
+        rc, out, err = run_law(["--mode", "U", "--image", source], to_csv(U_ROWS[:2]))  # a source is not an image
+        self.assertEqual((rc, out), (1, ""))
+        self.assertIn(f"{source}: not a usable parameter image", err)
+        rc, _, err = run_law(["--mode", "U", "--params", source, "--image", image], "")
+        self.assertEqual(rc, 2)
+        self.assertIn("--params excludes --image", err)
+
     def test_bad_params_file_lists_every_error(self):
         path = self.write("[gains]\nK_x = -3\nK_q = 1.0\n[loop]\nperiod_us = 1.5\n")
         rc, out, err = run_law(["--mode", "T", "--params", path], to_csv(T_ROWS))
@@ -440,8 +463,10 @@ class UsageTest(unittest.TestCase):
     def test_help_lists_the_options_and_the_exit_status(self):
         rc, out, _ = run_law(["-h"], "")
         self.assertEqual(rc, 0)
-        self.assertTrue(out.startswith("usage: cutbox-law --mode T|U|C [--params FILE]"), out)
-        for needle in ("--mode M", "--params FILE", "--version", "Exit status: 0 success"):
+        self.assertTrue(out.startswith("usage: cutbox-law --mode T|U|C [--params FILE | --image FILE | --store FILE]"),
+                        out)
+        for needle in ("--mode M", "--params FILE", "--image FILE", "--store FILE", "--version",
+                       "Exit status: 0 success"):
             self.assertIn(needle, out)
 
     def test_version(self):

@@ -506,11 +506,19 @@ class Usage(ToolCase):
                      ["compile", SCHEMA_PATH, "-o", "x", "extra"], ["show"], ["show", "a", "b"],
                      ["diff", "a"], ["verify"], ["flash", "x.cbp"], ["read", "-o", "x"],
                      ["read", "--store", "s"], ["verify", "--bogus", "x"], ["show", "x", "-o", "y"],
-                     ["flash", "x", "--store", "a", "--store", "b"]):
+                     ["flash", "x", "--store="]):
             with self.subTest(args=args):
                 rc, out, err = run(*args)
                 self.assertEqual(rc, 2, (out, err))
                 self.assertIn("usage: cutbox-param", err)
+
+    def test_an_option_given_twice_takes_the_last_value(self):
+        # rtos_shim/command_line.h: the last one counts (a script may override an earlier default)
+        a, b = str(self.tmp / "a.store"), str(self.tmp / "b.store")
+        rc, out, err = run("flash", str(self.tmp / "missing.cbp"), "--store", a, "--store", b)
+        self.assertEqual(rc, 1, (out, err))
+        self.assertIn(f"{b} unchanged", err)
+        self.assertNotIn(a, err)
 
     def test_help(self):
         for args in (["--help"], ["-h"], ["help"]):
