@@ -17,6 +17,8 @@
 //                 cutbox-study computes the metrics from without parsing trial.log;
 //   shape.csv     the target polyline (x_m,y_m);
 //   analysis.txt  what the analysis printed;
+//   trial.json    always: {"outcome", "fault", "trial": the object below}, the run's
+//                 record without the analysis (what cutbox-study reads under --no-metrics);
 //   metrics.json  unless --no-metrics: the analysis's metrics
 //                 (host_tools/analysis/cutbox-analyze trial.log --shape shape.csv)
 //                 plus "outcome", "fault", and a "trial" object with the metadata
@@ -262,6 +264,19 @@ int run(int argc, char** argv) {
   const char* fault_name = tools::value_name("FaultCode", static_cast<int>(res.fault));
 
   int rc = res.outcome == study::Outcome::kCompleted ? 0 : (res.outcome == study::Outcome::kTimeout ? 3 : 4);
+  {
+    Json record;
+    record["outcome"] = study::outcome_name(res.outcome);
+    record["fault"] = res.outcome == study::Outcome::kFault ? fault_name : "NONE";
+    record["trial"] =
+        trial_object(a, shape_label, spec, res, wall_s, cpu_s,
+                     a.no_metrics ? "not run (--no-metrics)" : "in metrics.json", models_path, lp.note, keys.note);
+    const std::string record_path = a.out_dir + "/trial.json";
+    std::ofstream rf(record_path);
+    rf << record.dump(1) << "\n";
+    rf.close();
+    if (!rf) return input_error(record_path + ": cannot write");
+  }
   std::string analysis_note;
   double time_s_metric = std::nan("");
   if (!a.no_metrics) {

@@ -6,7 +6,10 @@ the shape, the subject, the seed and two model constants, so the tests know
 the ranking the study must find. It writes what cutbox-trial writes:
 trial.log (candump -L, SLAVE_STATE frames packed here with struct and a
 table CRC from the DBC layout, not with the code under test), trial.csv,
-shape.csv (x_m,y_m) and metrics.json (unless --no-metrics); truth.json
+shape.csv (x_m,y_m), slave_state.bin (the log's frames, binary; not with
+--set fake.nobin=1; cut inside its last record with fake.cutbin=K/M/S;
+trial.log not with fake.nolog=1),
+trial.json (always) and metrics.json (unless --no-metrics); truth.json
 (always) holds the metrics it meant, for the tests.
 
 Error (mm) = offset of the cut beside the target:
@@ -202,17 +205,27 @@ def main(argv):
         lines.append((k, cx[i], cy[i], -0.002, yaw[i], fx, fy, fz, True))
         k += 1
     out_log = []
+    bin_records = []
     t_first = None
     for (i, x, y, z, a_, fx, fy, fz_, c) in lines:
         t_us = t0 + int(round(i * dt * 1e6))
         fr = slave_frame(i, x, y, z, a_, fx, fy, fz_)
         out_log.append("(%d.%06d) vcan1 111##1%s" % (t_us // 1_000_000, t_us % 1_000_000, fr.hex().upper()))
+        # slave_state.bin's record (host_tools/tools/trial_files.h): t_us, bus, length, fd, brs, 4 pad, 64 data
+        bin_records.append(struct.pack("<QBBBB4x64s", t_us, 1, len(fr), 1, 1, fr))
         rows.append("%.6f,%.7f,%.7f,%.7f,%.7f,%.4f,%d" % (i * dt, x, y, z, a_, lat if c else 0.0, c))
         if c and t_first is None:
             t_first = i * dt
     timed_out = flags.get("fake.timeout") == me
-    with open(os.path.join(a.out, "trial.log"), "w") as f:
-        f.write("\n".join(out_log) + "\n")
+    if flags.get("fake.nolog") != "1":
+        with open(os.path.join(a.out, "trial.log"), "w") as f:
+            f.write("\n".join(out_log) + "\n")
+    if flags.get("fake.nobin") != "1":  # as cutbox-trial: the log's SLAVE_STATE frames, binary
+        blob = b"CUTBOXSS" + struct.pack("<II", 1, 80) + b"".join(bin_records)
+        if flags.get("fake.cutbin") == me:  # a trial killed while writing it
+            blob = blob[: len(blob) - 37]
+        with open(os.path.join(a.out, "slave_state.bin"), "wb") as f:
+            f.write(blob)
     if not a.no_csv:  # as cutbox-trial --no-csv
         with open(os.path.join(a.out, "trial.csv"), "w") as f:
             f.write("t,ps_x,ps_y,ps_z,ps_a,fe_lat,in_contact\n" + "\n".join(rows) + "\n")
@@ -220,12 +233,15 @@ def main(argv):
         f.write("x_m,y_m\n" + "".join(f"{x:.9g},{y:.9g}\n" for x, y in poly))
     failed = flags.get("fake.fail") == me
     outcome = "fault" if failed else "timeout" if timed_out else "completed"
+    # sim_time_s as cutbox-trial's: one cycle beyond the last sample
     m = {"time_s": (len(lines) - 1) * dt - t_first, "error_mm": err, "max_lat_N": lat, "mean_lat_N": lat,
-             "roughness_mm": 0.0, "outcome": outcome, "sim_time_s": (len(lines) - 1) * dt,
-             "params_hash": "0x0BADF00D", "schema_hash": "0x64234884", "subject": a.subject, "mode": a.mode,
+         "roughness_mm": 0.0, "outcome": outcome, "sim_time_s": len(lines) * dt,
+         "params_hash": "0x0BADF00D", "schema_hash": "0x64234884", "subject": a.subject, "mode": a.mode,
          "shape": label}
     with open(os.path.join(a.out, "truth.json"), "w") as f:  # for the tests, always
         json.dump(m, f)
+    with open(os.path.join(a.out, "trial.json"), "w") as f:  # as cutbox-trial: the run's record, always
+        json.dump({"outcome": outcome, "fault": "NONE", "trial": {"sim_time_s": m["sim_time_s"]}}, f)
     if not a.no_metrics:
         with open(os.path.join(a.out, "metrics.json"), "w") as f:
             json.dump(m, f)

@@ -247,6 +247,62 @@ class Progress(unittest.TestCase):
         self.assertEqual(v.count("\n"), 1)
 
 
+class FramesFromTheTrialsBinaryFile(unittest.TestCase):
+    """Each trial's metrics come from its slave_state.bin (the log's SLAVE_STATE
+    frames, binary), not from re-parsing trial.log; the same results as the log
+    gives; a .bin cut short falls back to the log; the simulated time is the
+    trial's own (trial.json), not the span of the samples."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="cutbox-study-bin-")
+        mod = S.load_script(S.STUDY, "cutbox_study_bin")
+
+        def study(name, *sets):
+            out = os.path.join(cls.tmp, name)
+            args = ["--subjects", "1", "--out", out, "--trial-bin", S.FAKE_TRIAL, "--seed", "5", "--quiet"]
+            for x in sets:
+                args += ["--set", x]
+            code, _, err = S.run_main(mod, args)
+            assert code == 0, err
+            return out
+
+        cls.both = study("both")  # slave_state.bin and trial.log, as cutbox-trial writes them
+        cls.log_only = study("log", "fake.nobin=1")
+        cls.bin_only = study("bin", "fake.nolog=1")
+        cls.cut = study("cut", "fake.cutbin=1/T/L")
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp)
+
+    def results(self, out):
+        with open(os.path.join(out, "results.csv")) as f:
+            return f.read()
+
+    def test_the_binary_file_alone_gives_the_logs_results_bit_for_bit(self):
+        ref = self.results(self.log_only)
+        self.assertEqual(len(ref.splitlines()), 10)
+        self.assertEqual(self.results(self.bin_only), ref)
+        self.assertEqual(self.results(self.both), ref)
+
+    def test_a_binary_file_cut_short_falls_back_to_the_log(self):
+        self.assertEqual(self.results(self.cut), self.results(self.both))
+        rows = {(r["mode"], r["shape"]): r for r in read_csv(os.path.join(self.cut, "trials.csv"))}
+        self.assertEqual(rows[("T", "L")]["analysis"], "ok")
+        self.assertEqual({r["analysis"] for r in rows.values()}, {"ok"})
+
+    def test_simulated_time_is_the_trials_own(self):
+        rows = read_csv(os.path.join(self.both, "trials.csv"))
+        self.assertEqual(len(rows), 9)
+        for r in rows:
+            with open(os.path.join(r["dir"], "truth.json")) as f:
+                truth = json.load(f)
+            self.assertFalse(os.path.exists(os.path.join(r["dir"], "metrics.json")))  # --no-metrics
+            # trials.csv rounds to 0.1 us; the span of the samples would be one sample (~0.1 s) less
+            self.assertAlmostEqual(float(r["sim_s"]), truth["sim_time_s"], delta=1e-6, msg=r["dir"])
+
+
 class StudyRuns(unittest.TestCase):
     """End to end through the CLI on the stand-in binary."""
 

@@ -275,7 +275,10 @@ def foreign_sender(box: Box):
     k = cansend_master_cmd(int(v["Cycle"]))
     if not R.check(k is not None, "e: the injected MASTER_CMD and the box's next one seen on vcan0"):
         return
-    seen = box.collect(30, until=lambda f: f["Page"] == 0 and int(f["BlockedBy"]) == EV("REFUSED_FOREIGN_SENDER"))
+    # Up to 30 cycles after the one that read the frame (k), however many older
+    # status frames are still queued for this socket (a loaded host reads late).
+    seen = box.collect(1 << 30, until=lambda f: cyc(f["Cycle"], k) >= 30 or (
+        f["Page"] == 0 and int(f["BlockedBy"]) == EV("REFUSED_FOREIGN_SENDER")))
     first = seen[-1] if seen and seen[-1]["Page"] == 0 else None
     if not R.check(first is not None and int(first["BlockedBy"]) == EV("REFUSED_FOREIGN_SENDER")
                    and int(first["ForeignSender"]) == 1 and int(first["ForeignId"]) == ID_MASTER_CMD

@@ -407,9 +407,9 @@ def _meta_dicts(meta) -> list:
 
 
 def _sim_seconds(meta: dict | None, trial_csv: str) -> float:
-    """Simulated duration: metrics.json's sim_time_s when it states one, else
-    the span of t in trial.csv (NaN without one: analyze_trial then takes the
-    span of the SLAVE_STATE samples, one cycle less)."""
+    """Simulated duration: sim_time_s of metrics.json or trial.json when it
+    states one, else the span of t in trial.csv (NaN without one: analyze_trial
+    then takes the span of the SLAVE_STATE samples, one cycle less)."""
     for d in _meta_dicts(meta):
         v = d.get("sim_time_s")
         if isinstance(v, (int, float)) and math.isfinite(v):
@@ -465,7 +465,9 @@ def analyze_trial(run: TrialRun, plots: bool, prune: bool) -> dict:
 
     spec = run.spec
     d = spec.out_dir
-    meta = _read_json(os.path.join(d, "metrics.json"))
+    # metrics.json when the binary ran its analysis, else trial.json (the run's
+    # record: outcome, fault, simulated time; cutbox-trial writes it always)
+    meta = _read_json(os.path.join(d, "metrics.json")) or _read_json(os.path.join(d, "trial.json"))
     outcome, message = _outcome(run, meta)
     row = {
         "study": spec.study, "subject": spec.subject, "subject_index": spec.subject_index, "position": spec.position,
