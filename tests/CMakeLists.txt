@@ -91,9 +91,11 @@ set_tests_properties(cutbox_param_py PROPERTIES LABELS tools
                      ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR};CUTBOX_IMAGE_DIR=${CMAKE_BINARY_DIR}/config")
 
 # Authenticated frames (docs/authentication.md): the link key store tool.
+# From the build tree: a command the tool accepts by mistake writes its keys
+# there, never into the sources.
 add_test(NAME cutbox_keys_py
-         COMMAND ${CUTBOX_PYTHON} -m unittest -v cutbox_keys_test
-         WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+         COMMAND ${CUTBOX_PYTHON} -m unittest discover -v -s ${CMAKE_CURRENT_SOURCE_DIR}/tools -p cutbox_keys_test.py
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 set_tests_properties(cutbox_keys_py PROPERTIES LABELS tools
                      ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 
