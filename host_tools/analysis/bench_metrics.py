@@ -104,7 +104,8 @@ def main():
     t1 = time.perf_counter()
     c1 = time.process_time()
     print(f"closest-point search (error_mm): {t1 - t0:.2f} s wall, {c1 - c0:.2f} s CPU; "
-          f"{idx.n_pieces} pieces, max k used {idx.last_query_max_k}; mean distance {d.mean() * 1e3:.4f} mm")
+          f"{idx.n_pieces} pieces, max k used {idx.last_query_max_k if NATIVE_LIBRARY is None else 'n/a (compiled)'}; "
+          f"mean distance {d.mean() * 1e3:.4f} mm")
 
     t = np.arange(n) * 1e-3
     contact = np.ones(n, dtype=bool)

@@ -142,8 +142,20 @@ class SearchAgreesWithBruteForce(unittest.TestCase):
 class CompiledSearchGivesTheSameBits(unittest.TestCase):
     """libcutbox_closest.so against the numpy search: equal distances, bit for bit."""
 
-    def test_loaded_from_the_build(self):
+    def test_loaded_from_the_build_named(self):
         self.assertTrue(metrics.NATIVE_LIBRARY.endswith("libcutbox_closest.so"), metrics.NATIVE_LIBRARY)
+        if os.environ.get("CUTBOX_LIB_DIR"):  # that build's, never another one's
+            self.assertEqual(os.path.dirname(metrics.NATIVE_LIBRARY), os.path.normpath(os.environ["CUTBOX_LIB_DIR"]))
+
+    def test_points_a_rounding_error_off_the_polyline(self):
+        rng = np.random.default_rng(5)
+        for name, poly in SearchAgreesWithBruteForce().cases().items():
+            index = PolylineIndex(poly)
+            for scale in (1e-17, 1e-15, 1e-12):
+                q = poly + rng.normal(scale=scale, size=poly.shape)
+                d_np, _, _, _ = index.query(q, native=False)
+                d_c, _, _, _ = index.query(q, native=True)
+                np.testing.assert_array_equal(d_c, d_np, err_msg=f"{name} {scale}")
 
     def test_distances_equal_numpy_bit_for_bit_in_any_query_order(self):
         rng = np.random.default_rng(11)

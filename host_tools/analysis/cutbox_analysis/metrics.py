@@ -27,8 +27,9 @@ candidates a k-d tree of polyline vertices returns, with a stopping rule that
 proves no other segment can be closer (see PolylineIndex). Where the build
 has made it, the same search runs compiled (libcutbox_closest.so, from
 host_tools/analysis/native/closest_pieces.cc, loaded with ctypes): same
-pieces, same expressions, same bits, about ten times faster (NATIVE_LIBRARY
-names the file loaded, None when the numpy search is used).
+pieces, same expressions, same bits, two to three times faster on a one-hour
+log, and it leaves the second core to a parallel study (NATIVE_LIBRARY names
+the file loaded, None when the numpy search is used).
 """
 
 from __future__ import annotations
@@ -56,16 +57,30 @@ __all__ = [
 _NATIVE_ABI = 1
 
 
+_HERE = os.path.dirname(os.path.realpath(__file__))
+_NATIVE_SOURCE = os.path.join(_HERE, "..", "native", "closest_pieces.cc")
+
+
 def _native_dirs():
-    """Where libcutbox_closest.so is looked for, in order."""
-    here = os.path.dirname(os.path.realpath(__file__))
-    dirs = []
+    """Where libcutbox_closest.so is looked for: $CUTBOX_LIB_DIR, else the lib/
+    beside $CUTBOX_BIN_DIR (the build whose tools run), else, with neither set,
+    this checkout's build/release/lib. Never another build's in place of the
+    one named."""
     if os.environ.get("CUTBOX_LIB_DIR"):
-        dirs.append(os.environ["CUTBOX_LIB_DIR"])
+        return [os.environ["CUTBOX_LIB_DIR"]]
     if os.environ.get("CUTBOX_BIN_DIR"):
-        dirs.append(os.path.join(os.environ["CUTBOX_BIN_DIR"], "..", "lib"))
-    dirs.append(os.path.join(here, "..", "..", "..", "build", "release", "lib"))
-    return dirs
+        return [os.path.join(os.environ["CUTBOX_BIN_DIR"], "..", "lib")]
+    return [os.path.join(_HERE, "..", "..", "..", "build", "release", "lib")]
+
+
+def _source_sha256():
+    import hashlib
+
+    try:
+        with open(_NATIVE_SOURCE, "rb") as f:
+            return hashlib.sha256(f.read()).hexdigest()
+    except OSError:
+        return None
 
 
 def _load_native():
@@ -85,8 +100,15 @@ def _load_native():
             if lib.cutbox_closest_abi() != _NATIVE_ABI:
                 tried.append(f"{path}: interface {lib.cutbox_closest_abi()}, expected {_NATIVE_ABI}")
                 continue
-        except OSError as e:
+            lib.cutbox_closest_source_sha256.restype = ctypes.c_char_p
+            built_from = lib.cutbox_closest_source_sha256().decode()
+        except (OSError, AttributeError) as e:
             tried.append(f"{path}: {e}")
+            continue
+        want = _source_sha256()
+        if want is not None and built_from != want:  # built from another closest_pieces.cc: stale
+            tried.append(f"{path}: built from another closest_pieces.cc (rebuild: cmake --build BUILD --target "
+                         "cutbox_closest)")
             continue
         dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
         ip = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")

@@ -14,10 +14,14 @@
 // bounding box of its pieces' end points. A query starts from the piece the
 // previous query ended on (a cut path moves little between samples, so this
 // bound is nearly tight), then visits the nodes nearest first and skips a
-// node whose box is farther than the best distance found so far. The skip
-// keeps a relative margin of 1e-9, like the numpy stopping rule, so a piece
-// whose computed distance ties the best up to rounding is still examined: the
-// result is the minimum of the computed distances over every piece.
+// node whose box is farther than the best distance found so far. The skip is
+// exact for the computed values: a piece's computed closest point
+// fl(ax + fl(t ux)) lies between ax and fl(ax + ux), the corners its box is
+// built from, and rounding is monotone, so a box's computed distance is never
+// above the computed distance of a piece inside it. The result is therefore
+// the minimum of the computed distances over every piece (ties: the lowest
+// index). The relative margin of 1e-9 on the skip only adds work; it is kept
+// as a guard should the box ever be built otherwise.
 
 #include <algorithm>
 #include <cmath>
@@ -53,7 +57,7 @@ class Tree {
  public:
   Tree(const Pieces& p, std::size_t n) : p_(p), order_(n) {
     for (std::size_t i = 0; i < n; ++i) order_[i] = static_cast<std::uint32_t>(i);
-    nodes_.reserve(2 * (n / kLeaf + 1));
+    nodes_.reserve(n);  // a leaf holds >= 2 pieces unless it is the only node: at most n nodes
     build(0, n);
   }
 
@@ -160,6 +164,10 @@ extern "C" {
 
 /// Version of this interface (metrics.py refuses a library of another one).
 CUTBOX_EXPORT int cutbox_closest_abi() { return 1; }
+
+/// SHA-256 (hex) of the source this library was built from (CMakeLists.txt):
+/// metrics.py compares it with the file beside it.
+CUTBOX_EXPORT const char* cutbox_closest_source_sha256() { return CUTBOX_CLOSEST_SOURCE_SHA256; }
 
 /// For each of the n_q points (qx[i], qy[i]), all finite: the smallest
 /// squared distance over the n_pieces pieces (d2[i]), the piece (piece[i])
