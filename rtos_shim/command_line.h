@@ -4,9 +4,10 @@
 //   --version       "<tool> <git commit> (parameter schema 0x........ v<N>)" on stdout, exit 0
 //   usage errors    "<tool>: <what is wrong>" and the usage on stderr, exit 2
 //   --opt=value and --opt value both work; an unknown option is a usage error;
-//   an option given twice takes the last value (one that collects several
-//   values, a std::vector, keeps them all); a command line selects at most
-//   one subcommand.
+//   an option given twice takes the last value (every value given must still
+//   be valid: "--mode X --mode T" is a usage error; an option that collects
+//   several values, a std::vector, keeps them all); a command line selects at
+//   most one subcommand.
 // Host side and start-up only: allocates, prints; never inside the loop.
 #pragma once
 

@@ -33,7 +33,11 @@ constexpr const char* kDescription =
     "\n"
     "Frames: CAN FD base format with bit-rate switch; the arbitration phase (SOF..BRS, CRC\n"
     "delimiter..IFS) at the arbitration rate, the data phase (ESI, DLC, data, stuff count,\n"
-    "CRC-17/21 with its fixed stuff bits) at the data rate, worst-case dynamic stuffing.";
+    "CRC-17/21 with its fixed stuff bits) at the data rate, worst-case dynamic stuffing.\n"
+    "\n"
+    "Parameters (--params, --image or --store; default the schema's): bus.arb_bitrate_bps,\n"
+    "bus.data_bitrate_bps, loop.period_us and trace.decimation; --arb-bps, --data-bps and\n"
+    "--period-us override them.";
 
 constexpr const char* kFooter = "Exit 0 within budget, 1 over budget or a bad parameter file, 2 usage error.";
 
@@ -95,16 +99,17 @@ int run(int argc, char** argv) {
   std::uint32_t data = 0;
   std::uint32_t period = 0;
   auto app = cli::make_app("cutbox-busload", kSynopsis, kDescription, kFooter);
-  // bus.arb_bitrate_bps, bus.data_bitrate_bps, loop.period_us and
-  // trace.decimation come from them; the flags below override them.
   tools::add_params_options(*app, &params, "the box's");
   const auto positive = CLI::Range(std::uint32_t{1}, std::uint32_t{0xFFFFFFFFU});
   CLI::Option* arb_opt =
-      app->add_option("--arb-bps", arb, "arbitration bit rate (default 1000000)")->type_name("N")->check(positive);
-  CLI::Option* data_opt =
-      app->add_option("--data-bps", data, "data phase bit rate (default 5000000)")->type_name("N")->check(positive);
+      app->add_option("--arb-bps", arb, "arbitration bit rate (default: the parameters' bus.arb_bitrate_bps)")
+          ->type_name("N")
+          ->check(positive);
+  CLI::Option* data_opt = app->add_option("--data-bps", data, "data phase bit rate (default: bus.data_bitrate_bps)")
+                              ->type_name("N")
+                              ->check(positive);
   CLI::Option* period_opt =
-      app->add_option("--period-us", period, "box cycle (default 1000)")->type_name("N")->check(positive);
+      app->add_option("--period-us", period, "box cycle (default: loop.period_us)")->type_name("N")->check(positive);
   app->add_flag("--shared", cfg.shared, "master and slave on one bus (budget 60 %; separate: 30 % each)");
   app->add_flag("--trace", cfg.trace, "add BOX_TRACE every trace.decimation cycles on its own interface");
   app->add_option("--operator-hz", cfg.operator_hz, "worst-case OPERATOR_CMD rate (default 10)")

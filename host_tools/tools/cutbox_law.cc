@@ -31,7 +31,11 @@ constexpr const char* kSynopsis =
 
 constexpr const char* kDescription =
     "Evaluates one control law of the cutting box (CONTROL_SPEC section 3) alone:\n"
-    "no supervisor, no engage ramp, no saturation or rate limits, no fault checks.";
+    "no supervisor, no engage ramp, no saturation or rate limits, no fault checks.\n"
+    "\n"
+    "Parameters: --params FILE, a TOML source (a sparse values file such as\n"
+    "\"[gains] K_x = 800\", or the schema config/params.toml itself), --image FILE or\n"
+    "--store FILE; default the schema's. Every error of the file is printed; exit 1.";
 
 constexpr const char* kFooter =
     "Input (stdin): CSV with a header line naming exactly these 21 columns, in any order:\n"
@@ -83,8 +87,6 @@ int parse_args(int argc, char** argv, Options& opt) {
             return v == "T" || v == "U" || v == "C" ? std::string() : "invalid --mode '" + v + "' (expected T, U or C)";
           },
           ""));
-  // A sparse values file ([gains] K_x = 800) or the schema config/params.toml
-  // itself; every error of the file is printed, exit 1. Default: the schema's.
   tools::add_params_options(*app, &opt.params, "the box's");
   const int code = cli::parse(*app, argc, argv);
   if (code >= 0) {

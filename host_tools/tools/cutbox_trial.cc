@@ -279,6 +279,8 @@ int run(int argc, char** argv) {
   }
   std::string analysis_note;
   double time_s_metric = std::nan("");
+  // An older metrics.json in a reused DIR would be read as this run's.
+  if (a.no_metrics) std::remove(metrics_path.c_str());
   if (!a.no_metrics) {
     Json j = tools::run_analysis(a.out_dir, files.log_path(), shape_path, &analysis_note);
     if (j.contains("time_s") && j["time_s"].is_number()) time_s_metric = j["time_s"].get<double>();

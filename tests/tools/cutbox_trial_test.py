@@ -190,6 +190,10 @@ class ShortTrial(unittest.TestCase):
         cls.results = []
         for name, seed in (("a", "5"), ("b", "5"), ("c", "6")):
             d = os.path.join(cls.tmp.name, name)
+            if name == "a":  # a reused DIR: a metrics.json of an earlier run must not survive --no-metrics
+                os.makedirs(d)
+                with open(os.path.join(d, "metrics.json"), "w") as f:
+                    f.write('{"outcome": "completed", "error_mm": 9}\n')
             r = run(TRIAL, "--mode", "U", "--shape", "S", "--subject", "2", "--seed", seed, "--out", d,
                     "--timeout-s", "4" if name != "c" else "0.2", "--no-metrics", "--quiet")
             cls.dirs.append(d)
@@ -206,7 +210,11 @@ class ShortTrial(unittest.TestCase):
         d = self.dirs[0]
         for f in ("trial.log", "trial.csv", "shape.csv"):
             self.assertTrue(os.path.getsize(os.path.join(d, f)) > 0, f)
-        self.assertFalse(os.path.exists(os.path.join(d, "metrics.json")))  # --no-metrics
+        self.assertFalse(os.path.exists(os.path.join(d, "metrics.json")))  # --no-metrics, the old one removed
+        with open(os.path.join(d, "trial.json")) as f:  # the run's record, always
+            record = json.load(f)
+        self.assertEqual((record["outcome"], record["trial"]["outcome"]), ("timeout", "timeout"))
+        self.assertAlmostEqual(record["trial"]["sim_time_s"], float(record["trial"]["cycles"]) * 1e-3, delta=2e-3)
         with open(os.path.join(d, "slave_state.bin"), "rb") as f:  # the log's SLAVE_STATE frames, binary
             head = f.read(16)
             n = (os.path.getsize(f.name) - 16) // 80

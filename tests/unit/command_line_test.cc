@@ -97,8 +97,10 @@ TEST(CommandLine, AnOptionGivenTwiceTakesTheLastValueInTheToolAndItsSubcommands)
   EXPECT_EQ(b.parse({"run", "--level", "debug", "f", "--level=warn"}).code, -1);
   EXPECT_EQ(b.level, "warn");
   EXPECT_EQ(b.file, "f");
-  Tool c;  // a repeated value that is out of range is still refused
+  Tool c;  // every value given is checked, the first as the last
   EXPECT_EQ(c.parse({"--rate", "10", "--rate", "0"}).code, 2);
+  Tool d;
+  EXPECT_EQ(d.parse({"--mode", "X", "--mode", "T"}).code, 2);
 }
 
 TEST(CommandLine, ARepeatableOptionKeepsEveryValueAndAStrayPositionalIsStillAnError) {
