@@ -46,6 +46,7 @@ if(CUTBOX_FUZZ)
   # all of cutbox_drivers and cutbox_sim: the fuzz build needs nothing of SocketCAN.
   set(cutbox_fuzz_libs_param_image cutbox_firmware)
   set(cutbox_fuzz_srcs_param_image ${PROJECT_SOURCE_DIR}/drivers/param_store.cc
+                                   ${PROJECT_SOURCE_DIR}/drivers/file_bytes.cc ${PROJECT_SOURCE_DIR}/drivers/os_error.cc
                                    ${PROJECT_SOURCE_DIR}/host_tools/sim/mem_block_device.cc)
   # The box: the key store and Nettle's CMAC only.
   set(cutbox_fuzz_libs_box cutbox_firmware PkgConfig::NETTLE)
