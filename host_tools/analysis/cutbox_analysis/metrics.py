@@ -61,16 +61,16 @@ _HERE = os.path.dirname(os.path.realpath(__file__))
 _NATIVE_SOURCE = os.path.join(_HERE, "..", "native", "closest_pieces.cc")
 
 
-def _native_dirs():
+def _native_dir():
     """Where libcutbox_closest.so is looked for: $CUTBOX_LIB_DIR, else the lib/
     beside $CUTBOX_BIN_DIR (the build whose tools run), else, with neither set,
     this checkout's build/release/lib. Never another build's in place of the
     one named."""
     if os.environ.get("CUTBOX_LIB_DIR"):
-        return [os.environ["CUTBOX_LIB_DIR"]]
+        return os.environ["CUTBOX_LIB_DIR"]
     if os.environ.get("CUTBOX_BIN_DIR"):
-        return [os.path.join(os.environ["CUTBOX_BIN_DIR"], "..", "lib")]
-    return [os.path.join(_HERE, "..", "..", "..", "build", "release", "lib")]
+        return os.path.join(os.environ["CUTBOX_BIN_DIR"], "..", "lib")
+    return os.path.join(_HERE, "..", "..", "..", "build", "release", "lib")
 
 
 def _source_sha256():
@@ -89,27 +89,25 @@ def _load_native():
     mode = os.environ.get("CUTBOX_NATIVE", "")
     if mode == "0":
         return None, None
-    tried = []
-    for d in _native_dirs():
-        path = os.path.normpath(os.path.join(d, "libcutbox_closest.so"))
-        if not os.path.isfile(path):
-            tried.append(f"{path}: not found")
-            continue
+    path = os.path.normpath(os.path.join(_native_dir(), "libcutbox_closest.so"))
+    why = None
+    lib = None
+    if not os.path.isfile(path):
+        why = "not found"
+    else:
         try:
             lib = ctypes.CDLL(path)
-            if lib.cutbox_closest_abi() != _NATIVE_ABI:
-                tried.append(f"{path}: interface {lib.cutbox_closest_abi()}, expected {_NATIVE_ABI}")
-                continue
             lib.cutbox_closest_source_sha256.restype = ctypes.c_char_p
-            built_from = lib.cutbox_closest_source_sha256().decode()
+            abi, built_from = lib.cutbox_closest_abi(), lib.cutbox_closest_source_sha256().decode()
         except (OSError, AttributeError) as e:
-            tried.append(f"{path}: {e}")
-            continue
-        want = _source_sha256()
-        if want is not None and built_from != want:  # built from another closest_pieces.cc: stale
-            tried.append(f"{path}: built from another closest_pieces.cc (rebuild: cmake --build BUILD --target "
-                         "cutbox_closest)")
-            continue
+            why = str(e)
+        else:
+            want = _source_sha256()
+            if abi != _NATIVE_ABI:
+                why = f"interface {abi}, expected {_NATIVE_ABI}"
+            elif want is not None and built_from != want:  # stale
+                why = "built from another closest_pieces.cc (rebuild: cmake --build BUILD --target cutbox_closest)"
+    if why is None:
         dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
         ip = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")
         i64 = ctypes.c_int64
@@ -117,8 +115,8 @@ def _load_native():
         lib.cutbox_closest_query.restype = ctypes.c_int
         return lib, path
     if mode == "1":
-        raise RuntimeError("CUTBOX_NATIVE=1 but the compiled closest-point search is not loadable: " + "; ".join(tried)
-                           + " (build it: cmake --build build/release --target cutbox_closest, or set CUTBOX_LIB_DIR)")
+        raise RuntimeError(f"CUTBOX_NATIVE=1 but the compiled closest-point search is not loadable: {path}: {why} "
+                           "(build it: cmake --build build/release --target cutbox_closest, or set CUTBOX_LIB_DIR)")
     return None, None
 
 
@@ -248,6 +246,10 @@ class PolylineIndex:
                                           n, qx, qy, d2, piece, tb)
         if rc != 0:
             raise MemoryError(f"compiled closest-point search failed ({self.n_pieces} pieces, {n} points)")
+        self._store(rows, piece, tb, d2, dist, closest, seg_out, t_out)
+
+    def _store(self, rows, piece, tb, d2, dist, closest, seg_out, t_out):
+        """Writes the answers of query rows `rows`: piece, parameter tb along it, squared distance."""
         dist[rows] = np.sqrt(d2)
         closest[rows, 0] = self._ax[piece] + tb * self._ux[piece]
         closest[rows, 1] = self._ay[piece] + tb * self._uy[piece]
@@ -316,11 +318,7 @@ class PolylineIndex:
                 piece = cand[r, best][done]
                 tb = t[r, best][done]
                 out = rows[pending[done]]
-                dist[out] = np.sqrt(d2_best[done])
-                closest[out, 0] = ax[piece] + tb * ux[piece]
-                closest[out, 1] = ay[piece] + tb * uy[piece]
-                seg_out[out] = self._seg[piece]
-                t_out[out] = self._t0[piece] + tb * (self._t1[piece] - self._t0[piece])
+                self._store(out, piece, tb, d2_best[done], dist, closest, seg_out, t_out)
                 max_k_used = max(max_k_used, k)
                 pending = pending[~done]
                 k = min(2 * k, n_vert)
