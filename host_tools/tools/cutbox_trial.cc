@@ -264,33 +264,34 @@ int run(int argc, char** argv) {
   const char* fault_name = tools::value_name("FaultCode", static_cast<int>(res.fault));
 
   int rc = res.outcome == study::Outcome::kCompleted ? 0 : (res.outcome == study::Outcome::kTimeout ? 3 : 4);
-  {
-    Json record;
-    record["outcome"] = study::outcome_name(res.outcome);
-    record["fault"] = res.outcome == study::Outcome::kFault ? fault_name : "NONE";
-    record["trial"] =
-        trial_object(a, shape_label, spec, res, wall_s, cpu_s,
-                     a.no_metrics ? "not run (--no-metrics)" : "in metrics.json", models_path, lp.note, keys.note);
-    const std::string record_path = a.out_dir + "/trial.json";
-    std::ofstream rf(record_path);
-    rf << record.dump(1) << "\n";
-    rf.close();
-    if (!rf) return input_error(record_path + ": cannot write");
+  // The run's record: in trial.json always, and with the metrics in metrics.json.
+  const auto record_of = [&](const std::string& analysis) {
+    Json r;
+    r["outcome"] = study::outcome_name(res.outcome);
+    r["fault"] = res.outcome == study::Outcome::kFault ? fault_name : "NONE";
+    r["trial"] = trial_object(a, shape_label, spec, res, wall_s, cpu_s, analysis, models_path, lp.note, keys.note);
+    return r;
+  };
+  const auto write_json = [](const std::string& path, const Json& j) {
+    std::ofstream f(path);
+    f << j.dump(1) << "\n";
+    f.close();
+    return static_cast<bool>(f);
+  };
+  const std::string record_path = a.out_dir + "/trial.json";
+  if (!write_json(record_path, record_of(a.no_metrics ? "not run (--no-metrics)" : "in metrics.json"))) {
+    return input_error(record_path + ": cannot write");
   }
   std::string analysis_note;
   double time_s_metric = std::nan("");
-  // An older metrics.json in a reused DIR would be read as this run's.
-  if (a.no_metrics) std::remove(metrics_path.c_str());
-  if (!a.no_metrics) {
+  if (a.no_metrics) {
+    std::remove(metrics_path.c_str());  // an older metrics.json in a reused DIR would be read as this run's
+  } else {
     Json j = tools::run_analysis(a.out_dir, files.log_path(), shape_path, &analysis_note);
     if (j.contains("time_s") && j["time_s"].is_number()) time_s_metric = j["time_s"].get<double>();
-    j["outcome"] = study::outcome_name(res.outcome);
-    j["fault"] = res.outcome == study::Outcome::kFault ? fault_name : "NONE";
-    j["trial"] = trial_object(a, shape_label, spec, res, wall_s, cpu_s, analysis_note, models_path, lp.note, keys.note);
-    std::ofstream mf(metrics_path);
-    mf << j.dump(1) << "\n";
-    mf.close();
-    if (!mf) return input_error(metrics_path + ": cannot write");
+    const Json record = record_of(analysis_note);
+    for (const auto& [key, value] : record.items()) j[key] = value;
+    if (!write_json(metrics_path, j)) return input_error(metrics_path + ": cannot write");
     if (a.discard_log) std::remove(files.log_path().c_str());
     if (!analysis_note.empty()) {
       std::fprintf(stderr, "cutbox-trial: %s\n", analysis_note.c_str());

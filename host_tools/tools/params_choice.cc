@@ -35,6 +35,12 @@ bool check_valid(const std::string& what, const Params& p, std::string* error) {
   return false;
 }
 
+const char* params_choice_conflict(const ParamsChoice& choice) noexcept {
+  const int given = static_cast<int>(!choice.params_path.empty()) + static_cast<int>(!choice.image_path.empty()) +
+                    static_cast<int>(!choice.store_path.empty());
+  return given > 1 ? "--params, --image and --store exclude each other" : nullptr;
+}
+
 }  // namespace
 
 void add_params_options(CLI::App& app, ParamsChoice* choice, const std::string& what) {
@@ -55,12 +61,6 @@ void add_params_options(CLI::App& app, ParamsChoice* choice, const std::string& 
   p->excludes(i)->excludes(s);
   i->excludes(p)->excludes(s);
   s->excludes(p)->excludes(i);
-}
-
-const char* params_choice_conflict(const ParamsChoice& choice) noexcept {
-  const int given = static_cast<int>(!choice.params_path.empty()) + static_cast<int>(!choice.image_path.empty()) +
-                    static_cast<int>(!choice.store_path.empty());
-  return given > 1 ? "--params, --image and --store exclude each other" : nullptr;
 }
 
 bool load_params(const ParamsChoice& choice, LoadedParams* out, std::string* error) {

@@ -29,18 +29,15 @@ struct ParamsChoice {
 /// they are in the help ("the box's", "the node's"; empty: none).
 void add_params_options(CLI::App& app, ParamsChoice* choice, const std::string& what = "");
 
-/// nullptr when at most one of --params, --image, --store is given, else the
-/// message naming the conflict (a usage error: tools exit 2 on it).
-const char* params_choice_conflict(const ParamsChoice& choice) noexcept;
-
 struct LoadedParams {
   Params params = default_params();
   std::string note;  ///< one line: "schema defaults", "source FILE", "image FILE (sequence N)", ...
 };
 
 /// Loads and validates the parameters. False with *error (one or more lines,
-/// each naming the file and what is wrong) when they cannot be used: a tool
-/// never runs on defaults in place of a broken file.
+/// each naming the file and what is wrong) when they cannot be used, or when
+/// more than one of the three is set (a caller not using add_params_options):
+/// a tool never runs on defaults in place of a broken file.
 bool load_params(const ParamsChoice& choice, LoadedParams* out, std::string* error);
 
 }  // namespace cutbox::tools
