@@ -213,8 +213,19 @@ def kill_and_replay(a, frames: list):
     tap = Tap("vcan0", [ID["MASTER_STATE"], ID["MASTER_CMD"]])
     time.sleep(0.3)
     os.kill(a.master_pid, signal.SIGKILL)
-    time.sleep(0.03)  # what the master had queued reaches the bus; the box keeps running
+    # The master's last frame is on the bus before the kill returns (vcan
+    # delivers on send), but the tap may read late on a loaded host: its last
+    # MASTER_STATE is the master's last only once the tap holds the box's
+    # commands of a few cycles after it (bus order).
     seen = tap.snapshot()
+    end = time.monotonic() + 5.0
+    while time.monotonic() < end:
+        seen = tap.snapshot()
+        last_state = max((i for i, (_t, cid, _d) in enumerate(seen) if cid == ID["MASTER_STATE"]), default=None)
+        if last_state is not None and sum(1 for (_t, cid, _d) in seen[last_state + 1:]
+                                          if cid == ID["MASTER_CMD"]) >= 3:
+            break
+        time.sleep(0.005)
     states = [(i, d) for i, (_t, cid, d) in enumerate(seen) if cid == ID["MASTER_STATE"]]
     if not states:
         tap.close()
@@ -434,9 +445,15 @@ def chain(box: Box):
     R.check(doc is not None and doc["event"] == "REFUSED_CHAIN_OPEN" and doc["state"] == "IDLE",
             f"g: engage with the chain open: {doc['event'] if doc else err} (want REFUSED_CHAIN_OPEN)")
     os.kill(a.slave_pid, signal.SIGUSR1)
-    seen = box.collect(100, until=lambda f: f["Page"] == 0 and int(f["ChainClosed"]) == 1)
+    # 100 cycles from the box's cycle now, whatever older status frames are still
+    # queued for this socket (a loaded host reads late).
+    now = box.now()
+    c0 = int(now["Cycle"]) if now is not None else 0
+    seen = box.collect(1 << 30, until=lambda f: cyc(f["Cycle"], c0) >= 100 or (
+        f["Page"] == 0 and int(f["ChainClosed"]) == 1)) if now is not None else []
     R.check(bool(seen) and seen[-1]["Page"] == 0 and int(seen[-1]["ChainClosed"]) == 1,
-            "g: SIGUSR1 closes the slave's chain: ChainClosed = 1 on BOX_STATUS")
+            f"g: SIGUSR1 closes the slave's chain: ChainClosed = 1 on BOX_STATUS (cycles {c0}.."
+            f"{int(seen[-1]['Cycle']) if seen else '?'} read)")
     rc, doc, err = box.console("engage", "--mode", "T", "--wait-state", "ACTIVE", "--timeout", "60")
     R.check(rc == 0, f"g: with the chain closed again the box engages ({doc['state'] if doc else err})")
     box.console("disengage", "--wait-state", "IDLE", "--timeout", "30")

@@ -104,7 +104,7 @@ bus_log "measure: wall time $(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { prin
 if [[ $failed != 0 ]]; then
   keep=1
   bus_log "FAIL; run directory kept: $BUS_DIR"
-  tail -n 5 "$BUS_DIR/box.out" >&2
+  grep -H -E '^cutbox: (stopped|box|final|port)' "$BUS_DIR/box.out" >&2  # missed deadlines, last state and fault
   exit 1
 fi
 bus_log "all passed"

@@ -555,6 +555,22 @@ def after_restart(box: Box):
     R.check(session != saved["session"] and session != 0,
             f"c: the restarted box has a new Session ({session:#018x}, was {saved['session']:#018x})")
     R.check(int(p1["SeqValid"]) & 1 == 0, "c: no Seq consumed from console 0 in the new boot")
+    st = box.now()
+    if st is not None and int(st["State"]) == ST["FAULT"]:
+        # Only a host stall may stand between the restart and this phase: the box
+        # judged it as CONTROL_SPEC 7 "Bus" says (LOOP_OVERRUN); it is reset and
+        # the phase goes on. Any other fault is a finding.
+        what = f"{fault_name(st['FaultCode'])} sub-code {int(st['FaultSub'])} in cycle {int(st['FaultCycle'])}"
+        if not R.check(int(st["FaultCode"]) == FAULT("LOOP_OVERRUN"),
+                       f"c: the restarted box is IDLE before the replay (FAULT {what})"):
+            return
+        R.measure(f"c: the restarted box was FAULT {what} (a host stall): reset before the replay")
+        if not R.check(reset_until_idle(box), "c: reset to IDLE after the host stall"):
+            return
+        p1 = box.page(1, after=2)  # the reset consumed a Seq of this boot
+        if not R.check(p1 is not None, "c: BOX_STATUS page 1 after the reset"):
+            return
+    seq_before = (int(p1["SeqValid"]) & 1, int(p1["Seq0"]))
     c0 = int(box.now()["Cycle"])
     for f in saved["frames"]:
         box.send("vcan0", ID_OP, bytes.fromhex(f))
@@ -563,15 +579,21 @@ def after_restart(box: Box):
     ok = last is not None and int(last["Event"]) == EV("REFUSED_SESSION")
     R.check(ok and int(last["State"]) == ST["IDLE"],
             f"c: the engage recorded before the restart, replayed: event {ev_name(last['Event']) if last else '?'} "
-            f"(want REFUSED_SESSION), state {v2.STATES.get(int(last['State']), '?') if last else '?'}")
+            f"(want REFUSED_SESSION), state {v2.STATES.get(int(last['State']), '?') if last else '?'}"
+            + (f" {fault_name(last['FaultCode'])} sub-code {int(last['FaultSub'])}"
+               if last is not None and int(last["State"]) == ST["FAULT"] else ""))
     if ok:
         R.measure(f"c: REFUSED_SESSION {cyc(last['Cycle'], c0)} cycles after the replay was sent")
     seen = box.collect(60)
     states = sorted({v2.STATES.get(int(f["State"]), "?") for f in page0s(seen)})
-    R.check(states == ["IDLE"], f"c: the box stays IDLE after the replay (states {states} over 60 cycles)")
+    faults = sorted({f"{fault_name(f['FaultCode'])}/{int(f['FaultSub'])}" for f in page0s(seen)
+                     if int(f["State"]) == ST["FAULT"]})
+    R.check(states == ["IDLE"], f"c: the box stays IDLE after the replay (states {states} over 60 cycles"
+            + (f"; faults {faults})" if faults else ")"))
     p1 = box.page(1, after=2)
-    R.check(p1 is not None and int(p1["SeqValid"]) & 1 == 0, "c: the replayed request was not consumed "
-            f"(SeqValid {int(p1['SeqValid']) if p1 else '?'})")
+    seq_after = (int(p1["SeqValid"]) & 1, int(p1["Seq0"])) if p1 is not None else None
+    R.check(seq_after == seq_before, "c: the replayed request was not consumed "
+            f"(console 0's SeqValid, Seq0 {seq_after} after, {seq_before} before)")
 
 
 def main() -> int:

@@ -65,7 +65,8 @@ bus_log "measure: wall time $(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { prin
 if [[ $failed != 0 ]]; then
   keep=1
   bus_log "FAIL; run directory kept: $BUS_DIR"
-  tail -n 3 "$BUS_DIR/box1.out" "$BUS_DIR/box.out" >&2
+  # Each daemon's end of run: missed deadlines, its last state and fault, the ports.
+  grep -H -E '^cutbox: (stopped|box|final|port)' "$BUS_DIR/box1.out" "$BUS_DIR/box.out" >&2
   exit 1
 fi
 bus_log "all passed"
