@@ -101,6 +101,15 @@ void Core::enter(State to) noexcept {
   }
 }
 
+bool Core::set_scales(const Scales& scales) noexcept {
+  if ((state_ != State::kBoot && state_ != State::kIdle) ||
+      check_scales(scales.sigma, scales.phi) != ScaleViolation::kNone) {
+    return false;
+  }
+  scales_ = scales;
+  return true;
+}
+
 void Core::latch(FaultCode code, std::uint16_t sub_code) noexcept {
   if (state_ == State::kFault) {
     return;  // the first cause is kept until reset
@@ -639,7 +648,7 @@ void Core::run_engage_active(double dt_s, Outputs& out) noexcept {
     // registration offset and reset the law from the current poses; the ramp
     // starts in this cycle.
     const LawInput li = law_input();
-    law_.reset(mode_, li, registration_offset(li.p_m, li.p_s));
+    law_.reset(mode_, li, registration_offset(li.p_m, li.p_s), scales_);
     phase_ = EngagePhase::kRamp;
     ramp_s_ = 0.0;
   } else if (phase_ == EngagePhase::kAlign || phase_ == EngagePhase::kAck) {
@@ -701,9 +710,10 @@ void Core::run_engage_active(double dt_s, Outputs& out) noexcept {
     return;
   }
 
-  // Limits, in the order of CONTROL_SPEC 4.
+  // Limits, in the order of CONTROL_SPEC 4; the master's raw output is judged
+  // before the force scale phi (CONTROL_SPEC 8), its saturation after it.
   int which = 0;
-  if (exceeds(lo.tau_m, m_lim, lim.fault_factor, &which)) {
+  if (exceeds(lo.tau_m_unscaled, m_lim, lim.fault_factor, &which)) {
     latch(FaultCode::kOutputLimit, which == 1 ? sub::kOutMasterForce : sub::kOutMasterTorque);
     return;
   }

@@ -310,4 +310,17 @@ std::uint16_t envelope_subcode(const EnvelopeViolation& v) noexcept {
   return static_cast<std::uint16_t>(kEnvelopeSubcodeBase | (v.field & 0x0FFFu));
 }
 
+ScaleViolation check_scales(double sigma, double phi) noexcept {
+  if (!(sigma >= kEnvSigmaMin && sigma <= kEnvSigmaMax)) {
+    return ScaleViolation::kSigma;
+  }
+  if (!(phi >= kEnvPhiMin && phi <= kEnvPhiMax)) {
+    return ScaleViolation::kPhi;
+  }
+  if (!(sigma * phi <= kEnvSigmaPhiMax)) {
+    return ScaleViolation::kProduct;
+  }
+  return ScaleViolation::kNone;
+}
+
 }  // namespace cutbox

@@ -31,9 +31,11 @@ Vec4 registration_offset(const Vec4& p_m, const Vec4& p_s) noexcept {
   return pose_error(p_s, p_m);  // p_s - p_m, yaw wrapped
 }
 
-void Law::reset(Mode mode, const LawInput& in, const Vec4& offset) noexcept {
+void Law::reset(Mode mode, const LawInput& in, const Vec4& offset, const Scales& scales) noexcept {
   mode_ = mode;
+  scales_ = scales;
   offset_ = offset;
+  t_m0_ = in.p_m.head<3>();
   t_lm_ = in.p_m.head<3>();
   t_ls_ = in.p_s.head<3>();
   prev_t_m_ = in.p_m.head<3>();
@@ -57,18 +59,32 @@ LawOutput Law::step(const LawInput& in, const Params& p) noexcept {
   return LawOutput{};
 }
 
-// (3), (4): p_sd = p~_m, tau_s = K e + D (pdot_sd - pdot_s), tau_m = tau_e - B pdot_m.
+Vec3 Law::scaled_master_translation(const Vec3& t_m) const noexcept {
+  // At sigma = 1 the scaled term is zero and this is t_m + o_t of section 2; the
+  // term is skipped so that not even the sign of a zero sum differs.
+  Vec3 t = t_m + offset_.head<3>();
+  if (scales_.sigma != 1.0) {
+    t += (scales_.sigma - 1.0) * (t_m - t_m0_);
+  }
+  return t;
+}
+
+// (3), (4) with CONTROL_SPEC 8's scales: p_sd = p~_m (translation scaled by
+// sigma about t_m0), pdot_sd = [sigma tdot_m, adot_m], tau_s = K e + D (pdot_sd -
+// pdot_s), tau_m = phi tau_e - B pdot_m.
 LawOutput Law::step_t(const LawInput& in, const Params& p) const noexcept {
   const Vec4 k = diag4(p.gains.K_x, p.gains.K_y, p.gains.K_z, p.gains.K_a);
   const Vec4 d = diag4(p.gains.D_x, p.gains.D_y, p.gains.D_z, p.gains.D_a);
   const Vec4 b = diag4(p.gains.B_x, p.gains.B_y, p.gains.B_z, p.gains.B_a);
   LawOutput out;
-  out.p_sd = in.p_m + offset_;
-  out.pdot_sd = in.v_m;
+  out.p_sd = make_vec4(scaled_master_translation(in.p_m.head<3>()), in.p_m(3) + offset_(3));
+  out.pdot_sd = make_vec4(scales_.sigma * in.v_m.head<3>(), in.v_m(3));
   out.tau_s = k.cwiseProduct(pose_error(out.p_sd, in.p_s)) + d.cwiseProduct(out.pdot_sd - in.v_s);
   out.tau_c = Vec4::Zero();
-  out.tau_nc = in.tau_e - b.cwiseProduct(in.v_m);  // S_x = I
+  const Vec4 damping = b.cwiseProduct(in.v_m);
+  out.tau_nc = scales_.phi * in.tau_e - damping;  // S_x = I
   out.tau_m = out.tau_c + out.tau_nc;
+  out.tau_m_unscaled = out.tau_c + (in.tau_e - damping);
   return out;
 }
 
@@ -99,10 +115,13 @@ LawOutput Law::step_uc(const LawInput& in, const Params& p, bool car_like) noexc
   const double d_lm = (t_m - t_lm_).dot(n_lm);
   const Vec3 tau_lm = -p.unicycle.K_lm * d_lm * n_lm - p.unicycle.B_lm * tdot_m.dot(n_lm) * n_lm;  // (5)
 
-  d_tot_ += fwd_m - dt_s.dot(u_s);  // (7) travel debt
+  // Every master motion that enters a slave quantity is scaled by sigma
+  // (CONTROL_SPEC 8); the master plane above uses the master's own.
+  const double sigma = scales_.sigma;
+  d_tot_ += sigma * fwd_m - dt_s.dot(u_s);  // (7) travel debt
 
   Vec3 t_sd = Vec3(t_s(0), t_s(1), 0.0) + d_tot_ * u_s;  // (6)
-  t_sd(2) = t_m(2) + offset_(2);
+  t_sd(2) = scaled_master_translation(t_m)(2);
 
   double a_sd = 0.0;
   double adot_sd = 0.0;
@@ -111,9 +130,9 @@ LawOutput Law::step_uc(const LawInput& in, const Params& p, bool car_like) noexc
     // rotation that forward travel produced, so no rotation without travel.
     const double da = a_m - a_md_;  // both continuous: no wrap
     const double kappa = std::min(std::pow(std::abs(da), p.carlike.curv_n) / p.carlike.curv_k, 1.0 / p.carlike.R_min_m);
-    const double v_f = tdot_m.dot(x_m);
+    const double v_f = sigma * tdot_m.dot(x_m);
     adot_sd = sgn(da) * std::abs(v_f) * kappa;  // (11)
-    const double step_a = sgn(da) * std::abs(fwd_m) * kappa;
+    const double step_a = sgn(da) * sigma * std::abs(fwd_m) * kappa;
     a_md_ += step_a;  // (12)
     a_sd_ += step_a;
     a_sd = a_sd_;
@@ -124,7 +143,7 @@ LawOutput Law::step_uc(const LawInput& in, const Params& p, bool car_like) noexc
 
   LawOutput out;
   out.p_sd = make_vec4(t_sd, a_sd);
-  out.pdot_sd = make_vec4(tdot_m.dot(x_m) * u_s + tdot_m(2) * z_b(), adot_sd);
+  out.pdot_sd = make_vec4(sigma * tdot_m.dot(x_m) * u_s + sigma * tdot_m(2) * z_b(), adot_sd);
 
   // The slave plane point follows the slave's own forward travel.
   t_ls_ += dt_s.dot(u_s) * u_s;
@@ -140,18 +159,23 @@ LawOutput Law::step_uc(const LawInput& in, const Params& p, bool car_like) noexc
     out.tau_c(3) = p.carlike.K_zm * (a_md_ - a_m) - p.carlike.B_zm * in.v_m(3);
   }
 
-  // map(tau_e): the slave wrench re-expressed on the master's tool axes.
+  // map(tau_e): the slave wrench re-expressed on the master's tool axes, fed
+  // back phi times (CONTROL_SPEC 8), before S_x.
   const Vec3 f_e = in.tau_e.head<3>();
   const Vec3 f_map = f_e.dot(u_s) * x_m + f_e.dot(n_ls) * n_lm + f_e(2) * z_b();
-  Vec4 nc = make_vec4(f_map, in.tau_e(3)) - b.cwiseProduct(in.v_m);
+  const Vec4 mapped = make_vec4(f_map, in.tau_e(3));
+  const Vec4 damping = b.cwiseProduct(in.v_m);
   // S_x: remove the component along n_lm (and, in C, the yaw torque).
-  const Vec3 nc_t = nc.head<3>() - nc.head<3>().dot(n_lm) * n_lm;
-  nc.head<3>() = nc_t;
-  if (car_like) {
-    nc(3) = 0.0;
-  }
-  out.tau_nc = nc;
+  const auto s_x = [&](Vec4 nc) {
+    nc.head<3>() -= nc.head<3>().dot(n_lm) * n_lm;
+    if (car_like) {
+      nc(3) = 0.0;
+    }
+    return nc;
+  };
+  out.tau_nc = s_x(scales_.phi * mapped - damping);
   out.tau_m = out.tau_c + out.tau_nc;  // (4)
+  out.tau_m_unscaled = scales_.phi == 1.0 ? out.tau_m : out.tau_c + s_x(mapped - damping);
   out.d_tot = d_tot_;
   out.pivot = car_like ? a_md_ : 0.0;
   return out;

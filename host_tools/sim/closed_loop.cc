@@ -14,6 +14,7 @@ ClosedLoop::ClosedLoop(const SimConfig& cfg)
           cfg.use_polyline ? plant::TimedPath::from_polyline(cfg.polyline) : plant::TimedPath::from_line(cfg.ref)) {
   master_.reset(cfg.master_start);
   slave_.reset(cfg.slave_start);
+  (void)core_.set_scales(cfg.scales);  // refused outside the envelope: the core keeps 1 and 1 (a test checks scales())
 }
 
 void ClosedLoop::request(RequestKind kind, Mode mode) noexcept {

@@ -21,6 +21,7 @@ namespace cutbox::sim {
 struct SimConfig {
   Params params = default_params();
   std::uint16_t load_error = 0;  ///< the loader's verdict, as Core(params, load_error) takes it (docs/param_image.md)
+  Scales scales;                 ///< motion and force scales (CONTROL_SPEC 8), set on the core before its first cycle
   plant::MasterParams master;
   plant::SlaveParams slave;
   plant::ClayParams clay;

@@ -14,6 +14,7 @@
 
 #include "command_line.h"
 #include "cutbox/core_io.h"
+#include "cutbox/envelope.h"
 #include "cutbox/law.h"
 #include "cutbox/params_generated.h"
 #include "law_csv.h"
@@ -27,7 +28,8 @@ using law_csv::kInputCount;
 using law_csv::kProg;
 
 constexpr const char* kSynopsis =
-    "cutbox-law --mode T|U|C [--params FILE | --image FILE | --store FILE] < input.csv > output.csv";
+    "cutbox-law --mode T|U|C [--sigma S] [--phi F] [--params FILE | --image FILE | --store FILE] < input.csv > "
+    "output.csv";
 
 constexpr const char* kDescription =
     "Evaluates one control law of the cutting box (CONTROL_SPEC section 3) alone:\n"
@@ -35,7 +37,12 @@ constexpr const char* kDescription =
     "\n"
     "Parameters: --params FILE, a TOML source (a sparse values file such as\n"
     "\"[gains] K_x = 800\", or the schema config/params.toml itself), --image FILE or\n"
-    "--store FILE; default the schema's. Every error of the file is printed; exit 1.";
+    "--store FILE; default the schema's. Every error of the file is printed; exit 1.\n"
+    "\n"
+    "Scales (CONTROL_SPEC 8): --sigma, slave travel per master travel (translation\n"
+    "only, yaw 1:1), and --phi, master feedback per environment force; default 1\n"
+    "(the 1:1 mapping, bit for bit). Inside the envelope: sigma in [0.1, 2], phi in\n"
+    "[0.1, 5], sigma x phi <= 2; outside it is a usage error (exit 2).";
 
 constexpr const char* kFooter =
     "Input (stdin): CSV with a header line naming exactly these 21 columns, in any order:\n"
@@ -73,8 +80,30 @@ constexpr const char* kFooter =
 
 struct Options {
   Mode mode = Mode::kNone;
+  Scales scales;
   tools::ParamsChoice params;
 };
+
+// The usage error for scales outside the envelope, naming the bound; "" inside.
+std::string scales_problem(const Scales& s) {
+  char buf[160];
+  switch (check_scales(s.sigma, s.phi)) {
+    case ScaleViolation::kNone:
+      return {};
+    case ScaleViolation::kSigma:
+      std::snprintf(buf, sizeof buf, "--sigma %g is outside the envelope [%g, %g]", s.sigma, kEnvSigmaMin,
+                    kEnvSigmaMax);
+      break;
+    case ScaleViolation::kPhi:
+      std::snprintf(buf, sizeof buf, "--phi %g is outside the envelope [%g, %g]", s.phi, kEnvPhiMin, kEnvPhiMax);
+      break;
+    case ScaleViolation::kProduct:
+      std::snprintf(buf, sizeof buf, "--sigma %g x --phi %g = %g is above the envelope's sigma x phi <= %g", s.sigma,
+                    s.phi, s.sigma * s.phi, kEnvSigmaPhiMax);
+      break;
+  }
+  return buf;
+}
 
 // Parses argv into opt. Returns -1 to proceed, else the exit code.
 int parse_args(int argc, char** argv, Options& opt) {
@@ -87,6 +116,10 @@ int parse_args(int argc, char** argv, Options& opt) {
             return v == "T" || v == "U" || v == "C" ? std::string() : "invalid --mode '" + v + "' (expected T, U or C)";
           },
           ""));
+  app->add_option("--sigma", opt.scales.sigma, "motion scale: slave travel per master travel (default 1)")
+      ->type_name("S");
+  app->add_option("--phi", opt.scales.phi, "force scale: master feedback per environment force (default 1)")
+      ->type_name("F");
   tools::add_params_options(*app, &opt.params, "the box's");
   const int code = cli::parse(*app, argc, argv);
   if (code >= 0) {
@@ -94,6 +127,10 @@ int parse_args(int argc, char** argv, Options& opt) {
   }
   if (mode.empty()) {
     return cli::usage_error(*app, "missing --mode");
+  }
+  const std::string problem = scales_problem(opt.scales);
+  if (!problem.empty()) {
+    return cli::usage_error(*app, problem);
   }
   opt.mode = mode == "T" ? Mode::kT : mode == "U" ? Mode::kU : Mode::kC;
   return -1;
@@ -193,8 +230,8 @@ int run(const Options& opt) {
     }
     const LawInput in = make_input(values);
     if (rows == 0) {
-      out.text(law_csv::kOutputHeader);                              // only once the first row is good
-      law.reset(opt.mode, in, registration_offset(in.p_m, in.p_s));  // engage instant
+      out.text(law_csv::kOutputHeader);                                          // only once the first row is good
+      law.reset(opt.mode, in, registration_offset(in.p_m, in.p_s), opt.scales);  // engage instant
     }
     const LawOutput o = law.step(in, params);
     ++rows;

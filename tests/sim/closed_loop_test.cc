@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "sim/closed_loop.h"
@@ -39,9 +40,15 @@ struct MoveStats {
   bool stayed_active = true;
 };
 
-MoveStats run_move(Mode mode) {
+/// The 10 cm move of the master at motion scale sigma (CONTROL_SPEC 8): the slave
+/// is judged in slave space, against sigma x the master's travel since the move
+/// began (t~_m is affine in t_m with slope sigma).
+MoveStats run_move(Mode mode, double sigma = 1.0) {
   const double t_start = 1.0;
-  ClosedLoop loop(free_air_move(t_start));
+  SimConfig cfg = free_air_move(t_start);
+  cfg.scales.sigma = sigma;
+  ClosedLoop loop(cfg);
+  EXPECT_EQ(loop.core().scales().sigma, sigma);
   loop.step();
   loop.request(RequestKind::kEngage, mode);
   EXPECT_TRUE(loop.run_until([](const Sample& s) { return s.out.status.state == State::kActive; }, 2000));
@@ -51,7 +58,8 @@ MoveStats run_move(Mode mode) {
   }
   // Registration offset from the law's own p_sd at rest (T: p_sd = p_m + o).
   const Sample& s0 = loop.last();
-  const Vec4 o = s0.out.trace.p_sd - s0.p_m;
+  const Vec3 sd0 = s0.out.trace.p_sd.head<3>();
+  const Vec3 m0 = s0.p_m.head<3>();
   const Vec3 start_s = s0.p_s.head<3>();
   MoveStats st;
   double sum_pos = 0.0;
@@ -59,7 +67,7 @@ MoveStats run_move(Mode mode) {
   while (loop.time_s() < t_start + 0.10 / 0.05 + 0.2) {
     const Sample& s = loop.step();
     st.stayed_active = st.stayed_active && s.out.status.state == State::kActive;
-    const Vec3 e = s.p_m.head<3>() + o.head<3>() - s.p_s.head<3>();
+    const Vec3 e = sd0 + sigma * (s.p_m.head<3>() - m0) - s.p_s.head<3>();
     const Vec3 u_s = u_dir(s.p_s(3));
     sum_pos += e.squaredNorm();
     sum_fwd += e.dot(u_s) * e.dot(u_s);
@@ -92,6 +100,20 @@ TEST(ClosedLoop, CTracksForwardWithinTwoMillimetres) {
   EXPECT_TRUE(st.stayed_active);
   EXPECT_NEAR(st.travelled_m, 0.10, 0.005);
   EXPECT_LT(st.rms_fwd_m, 0.002);
+}
+
+TEST(ClosedLoop, QuarterMotionScaleMovesTheSlaveAQuarterOfTheMaster) {
+  // sigma 0.25: the master's 10 cm become 2.5 cm at the blade, tracked in slave
+  // space as closely as the 1:1 move (the slave's speed is a quarter).
+  for (const Mode mode : {Mode::kT, Mode::kU, Mode::kC}) {
+    SCOPED_TRACE(static_cast<int>(mode));
+    const MoveStats st = run_move(mode, 0.25);
+    EXPECT_TRUE(st.stayed_active);
+    EXPECT_NEAR(st.travelled_m, 0.025, 0.002) << "a quarter of the master's 10 cm";
+    EXPECT_LT(mode == Mode::kT ? st.rms_pos_m : st.rms_fwd_m, 0.001);
+    RecordProperty(std::string("rms_mm_sigma_0_25_mode_") + std::to_string(static_cast<int>(mode)),
+                   std::to_string((mode == Mode::kT ? st.rms_pos_m : st.rms_fwd_m) * 1e3));
+  }
 }
 
 TEST(ClosedLoop, EngagingWhileMovingCausesNoJump) {

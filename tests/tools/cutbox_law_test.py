@@ -463,9 +463,9 @@ class UsageTest(unittest.TestCase):
     def test_help_lists_the_options_and_the_exit_status(self):
         rc, out, _ = run_law(["-h"], "")
         self.assertEqual(rc, 0)
-        self.assertTrue(out.startswith("usage: cutbox-law --mode T|U|C [--params FILE | --image FILE | --store FILE]"),
-                        out)
-        for needle in ("--mode M", "--params FILE", "--image FILE", "--store FILE", "--version",
+        self.assertTrue(out.startswith("usage: cutbox-law --mode T|U|C [--sigma S] [--phi F] [--params FILE | "
+                                       "--image FILE | --store FILE]"), out)
+        for needle in ("--mode M", "--sigma S", "--phi F", "--params FILE", "--image FILE", "--store FILE", "--version",
                        "Exit status: 0 success"):
             self.assertIn(needle, out)
 
@@ -491,6 +491,43 @@ class UsageTest(unittest.TestCase):
 
     def test_positional_argument(self):
         self.expect_usage(["--mode", "T", "input.csv"])
+
+
+class ScaleTest(LawCase):
+    """--sigma and --phi (CONTROL_SPEC 8), on T_ROWS' first two rows.
+
+    Row 1: the master 1 cm forward at 0.1 m/s, the slave still, tau_e = (1, -2, 3, 0.1).
+    sigma 0.5: t~_m moves 0.5 cm: e = (0.005, 0, 0, 0), pdot_sd = (0.05, 0, 0, 0),
+      tau_s = (500*0.005 + 44*0.05, 0, 0, 0) = (4.7, 0, 0, 0)
+    phi 2: tau_m = 2 tau_e - B pdot_m = (2 - 0.4, -4, 6, 0.2) = (1.6, -4, 6, 0.2)"""
+
+    def test_half_motion_double_force(self):
+        out = self.run_ok("T", T_ROWS[:2], ["--sigma", "0.5", "--phi=2"])
+        self.assert_row(out[0], (0, 0, 0, 0), (0, 0, 0, 0), "row 0 (engage)")
+        self.assert_row(out[1], (1.6, -4, 6, 0.2), (4.7, 0, 0, 0), "row 1")
+
+    def test_ones_are_the_unscaled_law_exactly(self):
+        for mode, rows in (("T", T_ROWS), ("U", U_ROWS), ("C", C_ROWS)):
+            _, ref, _ = run_law(["--mode", mode], to_csv(rows))
+            rc, out, err = run_law(["--mode", mode, "--sigma", "1", "--phi", "1"], to_csv(rows))
+            self.assertEqual((rc, out), (0, ref), f"{mode}: {err}")
+
+    def test_outside_the_envelope_is_a_usage_error(self):
+        for args, needle in ((["--sigma", "3"], "--sigma 3 is outside the envelope [0.1, 2]"),
+                             (["--sigma", "0.05"], "--sigma 0.05 is outside the envelope [0.1, 2]"),
+                             (["--phi", "6"], "--phi 6 is outside the envelope [0.1, 5]"),
+                             (["--sigma", "2", "--phi", "2"], "sigma x phi <= 2"),
+                             (["--sigma", "nan"], "--sigma nan is outside the envelope")):
+            rc, out, err = run_law(["--mode", "T", *args], to_csv(T_ROWS))
+            self.assertEqual(rc, 2, f"{args}: {err}")
+            self.assertIn(needle, err)
+            self.assertIn("usage: cutbox-law", err)
+            self.assertEqual(out, "")
+
+    def test_not_a_number(self):
+        rc, _, err = run_law(["--mode", "T", "--phi", "abc"], to_csv(T_ROWS))
+        self.assertEqual(rc, 2, err)
+        self.assertIn("--phi", err)
 
 
 class LargeInputTest(unittest.TestCase):

@@ -77,6 +77,9 @@ class Rig {
     return run_until_state(State::kActive);
   }
 
+  /// Core::set_scales (CONTROL_SPEC 8): the scales the next engage captures.
+  bool set_scales(const Scales& scales) { return core_.set_scales(scales); }
+
   std::uint32_t period_us() const { return params_.loop.period_us; }
   const Core& core() const { return core_; }
 

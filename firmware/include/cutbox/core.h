@@ -60,6 +60,12 @@ class Core {
   Outputs step(std::uint64_t now_us, const Inputs& in) noexcept;
 
   const Params& params() const noexcept { return params_; }
+  /// Sets the motion and force scales the next engage captures (CONTROL_SPEC 8).
+  /// Refused (false, nothing changed) outside BOOT and IDLE, or outside the
+  /// envelope (check_scales). Until the image's profiles carry them (the
+  /// profile selection will call this), the box runs at 1 and 1.
+  bool set_scales(const Scales& scales) noexcept;
+  const Scales& scales() const noexcept { return scales_; }
   State state() const noexcept { return state_; }
   /// The number the next step() will give its cycle (what its commands carry).
   std::uint32_t next_cycle() const noexcept { return cycle_ + 1U; }
@@ -169,6 +175,7 @@ class Core {
   NodeTrack master_;
   NodeTrack slave_;
   Law law_;
+  Scales scales_;  // captured by the law at engage
   double align_elapsed_s_ = 0.0;
   double align_ok_s_ = 0.0;
   double ramp_s_ = 0.0;

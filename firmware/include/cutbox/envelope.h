@@ -93,6 +93,12 @@ inline constexpr double kEnvPhiMax = 5.0;
 /// test at the corner against the stiffest contact must confirm it). sp_max, when
 /// it becomes a parameter, is bounded by this value.
 inline constexpr double kEnvSigmaPhiMax = 2.0;
+
+/// The bound a motion/force scale pair breaks (CONTROL_SPEC 8), first in this
+/// order: sigma's range, phi's range, their product. A NaN breaks its range.
+enum class ScaleViolation : std::uint8_t { kNone = 0, kSigma = 1, kPhi = 2, kProduct = 3 };
+ScaleViolation check_scales(double sigma, double phi) noexcept;
+
 /// auth_bad_max (MAC failures tolerated per e2e window before *_AUTH): at most 2.
 /// A frame whose CRC passed and whose MAC failed is not line noise (a bit error
 /// that passes the CRC is a residual-error event, far below one per window); more

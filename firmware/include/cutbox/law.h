@@ -21,10 +21,24 @@ struct LawInput {
   Vec4 tau_e = Vec4::Zero();  ///< environment wrench on the blade
 };
 
+/// Motion and force scales (CONTROL_SPEC 8). sigma: slave travel per master
+/// travel, translation only (yaw stays 1:1); phi: master feedback per
+/// environment force. Fixed from engage to disengage: they change only in IDLE,
+/// with the profile. The defaults are the 1:1 mapping of sections 2 and 3,
+/// bit for bit. The envelope (cutbox/envelope.h) bounds them.
+struct Scales {
+  double sigma = 1.0;
+  double phi = 1.0;
+};
+
 struct LawOutput {
-  Vec4 tau_m = Vec4::Zero();    ///< master command, tau_c + tau_nc (4)
-  Vec4 tau_c = Vec4::Zero();    ///< constraint part (master state only)
-  Vec4 tau_nc = Vec4::Zero();   ///< non-constrained feedback part
+  Vec4 tau_m = Vec4::Zero();   ///< master command, tau_c + tau_nc (4)
+  Vec4 tau_c = Vec4::Zero();   ///< constraint part (master state only)
+  Vec4 tau_nc = Vec4::Zero();  ///< non-constrained feedback part, phi map(tau_e) fed back
+  /// tau_c + tau_nc with the environment wrench fed back unscaled (phi = 1): the
+  /// raw output OUTPUT_LIMIT judges on the master (CONTROL_SPEC 8), so that a
+  /// force scale is a feel, never a fault. Equal to tau_m at phi = 1.
+  Vec4 tau_m_unscaled = Vec4::Zero();
   Vec4 tau_s = Vec4::Zero();    ///< slave command
   Vec4 p_sd = Vec4::Zero();     ///< desired slave pose
   Vec4 pdot_sd = Vec4::Zero();  ///< desired slave velocity
@@ -38,8 +52,10 @@ Vec4 registration_offset(const Vec4& p_m, const Vec4& p_s) noexcept;
 class Law {
  public:
   /// Resets the law's internal state for `mode` at the engage instant from the
-  /// current poses, with registration offset `offset` (CONTROL_SPEC 2).
-  void reset(Mode mode, const LawInput& in, const Vec4& offset) noexcept;
+  /// current poses, with registration offset `offset` (CONTROL_SPEC 2) and the
+  /// scales of the active profile (CONTROL_SPEC 8: the master's translation at
+  /// this instant is t_m0, from which sigma scales its travel).
+  void reset(Mode mode, const LawInput& in, const Vec4& offset, const Scales& scales = Scales{}) noexcept;
 
   /// One cycle. Uses the displacement since the previous call (zero on the first
   /// call after reset). Returns zeros in Mode::kNone.
@@ -49,13 +65,18 @@ class Law {
   double d_tot() const noexcept { return d_tot_; }
   double pivot() const noexcept { return a_md_; }
   double a_sd() const noexcept { return a_sd_; }
+  const Scales& scales() const noexcept { return scales_; }
 
  private:
   LawOutput step_t(const LawInput& in, const Params& p) const noexcept;
   LawOutput step_uc(const LawInput& in, const Params& p, bool car_like) noexcept;
+  /// t~_m = t_m + o_t + (sigma - 1)(t_m - t_m0) (CONTROL_SPEC 8).
+  Vec3 scaled_master_translation(const Vec3& t_m) const noexcept;
 
   Mode mode_ = Mode::kNone;
+  Scales scales_;
   Vec4 offset_ = Vec4::Zero();
+  Vec3 t_m0_ = Vec3::Zero();  // the master's translation at engage (sigma's origin)
   Vec3 t_lm_ = Vec3::Zero();  // master plane point
   Vec3 t_ls_ = Vec3::Zero();  // slave plane point
   Vec3 prev_t_m_ = Vec3::Zero();
