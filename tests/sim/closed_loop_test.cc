@@ -3,6 +3,8 @@
 // no jump at engage while the master moves and the operator pushes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -113,6 +115,90 @@ TEST(ClosedLoop, QuarterMotionScaleMovesTheSlaveAQuarterOfTheMaster) {
     EXPECT_LT(mode == Mode::kT ? st.rms_pos_m : st.rms_fwd_m, 0.001);
     RecordProperty(std::string("rms_mm_sigma_0_25_mode_") + std::to_string(static_cast<int>(mode)),
                    std::to_string((mode == Mode::kT ? st.rms_pos_m : st.rms_fwd_m) * 1e3));
+  }
+}
+
+/// RMS over the force axes of what is left of `f` once each axis's straight-line
+/// trend is removed: the blade's slow creep in the plastic clay is a trend; an
+/// oscillation, at whatever frequency the window holds, is not.
+double detrended_force_rms(const std::vector<Vec4>& f) {
+  const double n = static_cast<double>(f.size());
+  double acc = 0.0;
+  for (int ax = 0; ax < 3; ++ax) {
+    double sx = 0.0, sy = 0.0, sxx = 0.0, sxy = 0.0;
+    for (std::size_t i = 0; i < f.size(); ++i) {
+      const double x = static_cast<double>(i);
+      sx += x;
+      sy += f[i](ax);
+      sxx += x * x;
+      sxy += x * f[i](ax);
+    }
+    const double slope = (n * sxy - sx * sy) / (n * sxx - sx * sx);
+    const double icpt = (sy - slope * sx) / n;
+    for (std::size_t i = 0; i < f.size(); ++i) {
+      const double r = f[i](ax) - icpt - slope * static_cast<double>(i);
+      acc += r * r;
+    }
+  }
+  return std::sqrt(acc / n);
+}
+
+TEST(ClosedLoop, TheEnvelopesCornerInTheClayShowsNoSustainedOscillation) {
+  // CONTROL_SPEC 8: sigma phi <= sp_max (2). At the corners (sigma 0.4, phi 5),
+  // (1, 2), (2, 1) and at 1:1, in every mode: a cut that plunges to about 10 mm
+  // in slave space (the stiffest contact this plant has: the clay's 300 N/m
+  // normal and its viscous lateral ploughing) and bends by 30 degrees, then a
+  // hold. In the last second of the hold the master's feedback may only creep
+  // (the blade still flows forward in the plastic clay at a mm/s): what is left
+  // once its trend is removed stays below 10 mN, where a limit cycle would show
+  // tenths of a newton (the 10 N saturation is what would bound it). Measured:
+  // 1.5-4.2 mN at every corner and at 1:1; a 0.2 N hand tremor at 9 Hz shows as
+  // 160-190 mN (checked once by hand: the metric sees an oscillation).
+  const double corners[][2] = {{1.0, 1.0}, {0.4, 5.0}, {1.0, 2.0}, {2.0, 1.0}};
+  for (const Mode mode : {Mode::kT, Mode::kU, Mode::kC}) {
+    for (const auto& c : corners) {
+      const double sigma = c[0];
+      const double phi = c[1];
+      SCOPED_TRACE(std::to_string(static_cast<int>(mode)) + " sigma " + std::to_string(sigma) + " phi " +
+                   std::to_string(phi));
+      SimConfig cfg;
+      cfg.scales = Scales{sigma, phi};
+      cfg.slave_start = Vec4(-0.06, 0.0, -0.004, 0.0);
+      cfg.master_start = Vec4(-0.05, 0.01, 0.08, 0.0);
+      cfg.use_polyline = true;
+      const Vec3 m0 = cfg.master_start.head<3>();
+      const Vec3 bend = Vec3(0.03, 0.0, -0.03);  // slave space: 3 cm forward, 3 cm of commanded plunge
+      cfg.polyline.push_back(m0);
+      cfg.polyline.push_back(m0 + bend / sigma);
+      cfg.polyline.push_back(m0 + (bend + 0.03 * Vec3(std::cos(0.52), std::sin(0.52), 0.0)) / sigma);
+      cfg.polyline.speed_mps = 0.02 / sigma;  // 2 cm/s at the blade
+      cfg.polyline.t_start_s = 1.0;
+      ClosedLoop loop(cfg);
+      ASSERT_EQ(loop.core().scales().phi, phi);
+      loop.step();
+      loop.request(RequestKind::kEngage, mode);
+      ASSERT_TRUE(loop.run_until([](const Sample& s) { return s.out.status.state == State::kActive; }, 3000));
+      const double t_hold = 4.5;  // the 6 cm path at 2 cm/s from t = 1 s, and its ramp
+      std::vector<Vec4> last_second;
+      double depth_max = 0.0;
+      double f_max = 0.0;
+      while (loop.time_s() < t_hold + 2.5) {
+        const Sample& s = loop.step();
+        ASSERT_EQ(s.out.status.state, State::kActive) << "fault " << static_cast<int>(s.out.status.fault);
+        depth_max = std::max(depth_max, -s.p_s(2));
+        f_max = std::max(f_max, s.out.master.wrench.head<3>().norm());
+        if (loop.time_s() > t_hold + 1.5) {
+          last_second.push_back(s.out.master.wrench);
+        }
+      }
+      EXPECT_GT(depth_max, 0.006) << "the blade must really be deep in the clay";
+      EXPECT_GT(f_max, 2.0) << "and the master must really feel it";
+      const double residual = detrended_force_rms(last_second);
+      EXPECT_LT(residual, 0.01);
+      RecordProperty("hold_residual_mN_mode_" + std::to_string(static_cast<int>(mode)) + "_sigma_" +
+                         std::to_string(sigma) + "_phi_" + std::to_string(phi),
+                     std::to_string(residual * 1e3));
+    }
   }
 }
 
