@@ -18,6 +18,8 @@ cutbox_gtest(law_property_test unit unit/law_property_test.cc)
 target_link_libraries(law_property_test PRIVATE cutbox_firmware)
 cutbox_gtest(law_scale_test unit unit/law_scale_test.cc)
 target_link_libraries(law_scale_test PRIVATE cutbox_firmware)
+cutbox_gtest(law_clutch_test unit unit/law_clutch_test.cc)
+target_link_libraries(law_clutch_test PRIVATE cutbox_firmware)
 
 cutbox_gtest(limits_test unit unit/limits_test.cc)
 target_link_libraries(limits_test PRIVATE cutbox_firmware)

@@ -43,9 +43,56 @@ void Law::reset(Mode mode, const LawInput& in, const Vec4& offset, const Scales&
   d_tot_ = 0.0;
   a_md_ = in.p_m(3);
   a_sd_ = in.p_s(3);
+  clutched_ = false;
+  held_p_m_ = in.p_m;
 }
 
-LawOutput Law::step(const LawInput& in, const Params& p) noexcept {
+void Law::clutch_press(const LawInput& in) noexcept {
+  if (clutched_ || mode_ == Mode::kNone) {
+    return;
+  }
+  clutched_ = true;
+  held_p_m_ = in.p_m;
+  const Vec3 t_m = in.p_m.head<3>();
+  // t~_m(held) := t_s: with sigma's origin at the held translation the scaled
+  // term vanishes while clutched, and o_t carries the slave's translation.
+  t_m0_ = t_m;
+  offset_.head<3>() = in.p_s.head<3>() - t_m;
+  d_tot_ = 0.0;  // U, C: the slave holds where it is (T does not use it)
+  // Whether the core presses before or after this cycle's step(), the travel up
+  // to now is taken: the slave plane point follows the slave's last forward
+  // step, and neither displacement is counted again into d_tot.
+  const Vec3 t_s = in.p_s.head<3>();
+  const Vec3 u_s = u_dir(in.p_s(3));
+  t_ls_ += (t_s - prev_t_s_).dot(u_s) * u_s;
+  prev_t_s_ = t_s;
+  prev_t_m_ = t_m;
+}
+
+void Law::clutch_release(const LawInput& in) noexcept {
+  if (!clutched_) {
+    return;
+  }
+  clutched_ = false;
+  const Vec3 t_m = in.p_m.head<3>();
+  const Vec3 held_tilde = scaled_master_translation(held_p_m_.head<3>());  // = t_s at the press
+  const double held_a_tilde = held_p_m_(3) + offset_(3);
+  t_m0_ = t_m;
+  offset_.head<3>() = held_tilde - t_m;
+  offset_(3) = held_a_tilde - in.p_m(3);  // both continuous: no wrap
+  t_lm_ = t_m;                            // U: the master plane restarts under the hand
+  a_md_ += in.p_m(3) - held_p_m_(3);      // C: da continues
+  prev_t_m_ = t_m;                        // the hand's travel during the clutch is no displacement
+}
+
+LawOutput Law::step(const LawInput& in_given, const Params& p) noexcept {
+  LawInput held;
+  if (clutched_) {
+    held = in_given;
+    held.p_m = held_p_m_;
+    held.v_m = Vec4::Zero();
+  }
+  const LawInput& in = clutched_ ? held : in_given;
   switch (mode_) {
     case Mode::kNone:
       return LawOutput{};

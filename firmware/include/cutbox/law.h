@@ -61,6 +61,28 @@ class Law {
   /// call after reset). Returns zeros in Mode::kNone.
   LawOutput step(const LawInput& in, const Params& p) noexcept;
 
+  /// Clutch pressed (CONTROL_SPEC 8, "Clutch"): from now on the law is stepped
+  /// with the master held at its pose in `in` and its velocity zero, whatever
+  /// step() is given for the master; the desired translation is set to the
+  /// slave's own (T: t~_m := t_s; U, C: d_tot := 0 and t~_mz := t_sz), so the
+  /// slave holds where it is, keeps its lateral hold and its yaw, and does not
+  /// advance the cut. A press while clutched changes nothing.
+  void clutch_press(const LawInput& in) noexcept;
+  /// Clutch released: re-registration, so that the master input continues from
+  /// its held value: t_m0 = t_m, o_t = t~_m(held) - t_m, o_a = a~_m(held) - a_m;
+  /// U's master plane point restarts at t_m, C's pivot shifts by the master's yaw
+  /// change since the press (da continues); d_tot, t_ls and a_sd continue. The
+  /// displacement of the next step() is measured from this `in`. Whether the
+  /// release is allowed (CLUTCH_WAIT) is the supervisor's judgement, not the
+  /// law's. A release while not clutched changes nothing.
+  void clutch_release(const LawInput& in) noexcept;
+  bool clutched() const noexcept { return clutched_; }
+  /// The master pose held since the press (meaningful while clutched()).
+  const Vec4& held_master_pose() const noexcept { return held_p_m_; }
+  /// The yaw offset o_a the law maps the master with now (engage: wrap(a_s -
+  /// a_m); after each release a~_m(held) - a_m).
+  double yaw_offset() const noexcept { return offset_(3); }
+
   Mode mode() const noexcept { return mode_; }
   double d_tot() const noexcept { return d_tot_; }
   double pivot() const noexcept { return a_md_; }
@@ -84,6 +106,8 @@ class Law {
   double d_tot_ = 0.0;  // (7) travel debt
   double a_md_ = 0.0;   // (12) master pivot
   double a_sd_ = 0.0;   // integrated slave yaw (C)
+  bool clutched_ = false;
+  Vec4 held_p_m_ = Vec4::Zero();  // the master pose at the clutch press
 };
 
 }  // namespace cutbox
