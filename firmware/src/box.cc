@@ -496,7 +496,9 @@ const Box::TxBatch& Box::step(const CycleInput& cycle) noexcept {
   in.bus = cycle.bus;
   in.loop_overruns = loop_.overruns_total;
   const bool running = core_.running();
-  const bool stalled = core_.stalled_at(now_us);
+  // What queued before the first cycle (a daemon's start: sockets open, keys,
+  // real-time setup) is a backlog like a stall's, not a babbling node.
+  const bool stalled = cycles_ == 0 || core_.stalled_at(now_us);
   std::array<std::size_t, kBusIndexCount> per_bus{};
   for (std::size_t i = 0; i < rx_count; ++i) {
     const CanFrame& f = rx[i];

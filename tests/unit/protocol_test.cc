@@ -1088,6 +1088,43 @@ TEST(BoxV2, StallBacklogIsDroppedNotBad) {
   EXPECT_EQ(d.status().fault, FaultCode::kLoopOverrun);
 }
 
+TEST(BoxV2, FramesQueuedBeforeTheFirstCycleAreABacklogNotBabbling) {
+  // A daemon that starts slowly (the CI machine's user-mode-linux guest under
+  // load: stop 25's rehearsal) finds each node's free-running states of the
+  // time between opening its sockets and its first cycle queued. That is a
+  // backlog, as after a stall: beyond the per-cycle capacity dropped unjudged,
+  // never a babbling node (before the fix: FAULT(MASTER_E2E, 5) in cycle 2).
+  BoxRig r;
+  std::vector<CanFrame> queued;
+  for (int i = 0; i < 30; ++i) {
+    CanFrame m;
+    CanFrame s;
+    proto::encode_state(Msg::kMasterState, r.nodes.master, r.nodes.master_counter++, &m);
+    proto::encode_state(Msg::kSlaveState, r.nodes.slave, r.nodes.slave_counter++, &s);
+    m.iface = kBusMaster;
+    s.iface = kBusSlave;
+    queued.push_back(m);
+    queued.push_back(s);
+  }
+  r.step(queued);
+  for (int i = 0; i < 50; ++i) {
+    r.step_good();
+  }
+  EXPECT_EQ(r.status().state, State::kIdle)
+      << "fault " << static_cast<int>(r.status().fault) << " sub-code " << r.status().fault_sub;
+  EXPECT_EQ(r.status().e2e_bad_total, 0U);
+  EXPECT_EQ(r.box.counters().rx_dropped, 2U * (30U - kMaxFramesPerCycle));
+  // From the second cycle on, a node sending more than a cycle can judge is
+  // babbling again.
+  std::vector<CanFrame> burst;
+  for (int i = 0; i < 30; ++i) {
+    burst.push_back(r.nodes.master_frame());
+  }
+  r.step_good(burst);
+  r.step_good();
+  EXPECT_EQ(r.status().fault, FaultCode::kMasterE2e);
+}
+
 TEST(BoxV2, StatusPageOneCarriesTheSessionAndTheConsolesSeq) {
   BoxRig r;
   r.step_good();
