@@ -234,12 +234,15 @@ void classify_replayed_and_bad(Evaluation* e) {
 // read it half a period or more after the answer, or when the answer itself
 // was read a period or more after the command was sent (the node was late: by
 // its clock the box had been silent when it caught up, and it may free-run
-// right after answering). Otherwise it is an extra answer: a node answering
-// twice sends both frames together, promptly. Read times, not receive times:
-// SocketCanPort converts the kernel's CLOCK_REALTIME stamp with two clock
-// reads, and a stall of the (emulated) machine between them makes a stamp
-// early by up to a period (clamped to the previous drain), on both sides of
-// the bus. A frame echoing a Cycle never sent is legal only as a free-running
+// right after answering), or when the two frames' receive stamps are half a
+// period or more apart (this tool, not the node, was late: it read both in one
+// burst; seen in a CI rehearsal, 0.3 ms apart by read time). Otherwise it is an
+// extra answer: a node answering twice sends both frames together, promptly.
+// Read times first: SocketCanPort converts the kernel's CLOCK_REALTIME stamp
+// with two clock reads, and a stall of the (emulated) machine between them
+// makes a stamp early by up to a period (clamped to the previous drain), on
+// both sides of the bus; a double answer passes the stamp rule only if the
+// answer's own stamp was made early by such a stall. A frame echoing a Cycle never sent is legal only as a free-running
 // frame before the first answer (it echoes what the node answered before, 0
 // after boot).
 void classify_answers(Evaluation* e) {
@@ -248,6 +251,7 @@ void classify_answers(Evaluation* e) {
   Answers& a = e->ans;
   a.answered.assign(sent.size(), 0);
   a.answer_read_us.assign(sent.size(), 0);
+  a.answer_t_us.assign(sent.size(), 0);
   // The Cycles sent (they jump once, at the rewake phase): Cycle -> index into sent.
   for (std::size_t i = 0; i < sent.size(); ++i) {
     a.index_of[sent[i].cycle] = i;
@@ -278,6 +282,7 @@ void classify_answers(Evaluation* e) {
     if (a.answered[idx] == 0) {
       r.kind = Rx::Kind::kAnswer;
       a.answer_read_us[idx] = r.read_us;
+      a.answer_t_us[idx] = r.t_us;
       any_answer = true;
       ++a.answered[idx];
       ++a.answers;
@@ -285,7 +290,7 @@ void classify_answers(Evaluation* e) {
         ++a.late;
       }
     } else if (r.read_us >= a.answer_read_us[idx] + period_us / 2U ||
-               a.answer_read_us[idx] >= sent[idx].t_us + period_us) {
+               a.answer_read_us[idx] >= sent[idx].t_us + period_us || r.t_us >= a.answer_t_us[idx] + period_us / 2U) {
       r.kind = Rx::Kind::kFreeRun;
       ++a.free_running;
     } else {

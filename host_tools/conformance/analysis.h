@@ -43,6 +43,7 @@ struct Answers {
   std::unordered_map<std::uint32_t, std::size_t> index_of;  // Cycle sent -> index into sent
   std::vector<std::uint32_t> answered;                      // per command: frames taken as its answer
   std::vector<std::uint64_t> answer_read_us;                // per command: when its answer was read
+  std::vector<std::uint64_t> answer_t_us;                   // per command: its answer's receive stamp
   std::uint64_t unknown_echo = 0;
   std::uint64_t late = 0;
   std::uint64_t answers = 0;

@@ -197,14 +197,18 @@ def reused_seq(box: Box) -> dict:
     # Only the engage's frames: on a loaded machine the guest's network stack can
     # hand this socket, bound after the last step returned, a late copy of that
     # step's DISENGAGE (seen in a CI run: 4 frames).
+    # The same frame delivered twice to this socket (seen in a CI rehearsal: 5
+    # ENGAGE frames for the console's 3) is one frame: the copies differ in
+    # their E2E counter, so the distinct ones are the console's.
     engage = REQ("ENGAGE")
-    decoded = [(f, CODEC.decode("OPERATOR_CMD", f)) for f in captured]
+    decoded = [(f, CODEC.decode("OPERATOR_CMD", f)) for f in dict.fromkeys(captured)]
+    n_copies = len(captured)
     captured = [f for f, d in decoded if int(d["Request"]) == engage]
     seqs = [int(d["Seq"]) for _, d in decoded if int(d["Request"]) == engage]
     others = [(int(d["Request"]), int(d["Seq"])) for _, d in decoded if int(d["Request"]) != engage]
     R.check(len(captured) == 3 and all(s == seq for s in seqs),
-            f"d: the console's engage captured on vcan0: {len(captured)} OPERATOR_CMD ENGAGE frames with Seq {seq} "
-            f"(other requests (Request, Seq): {others})")
+            f"d: the console's engage captured on vcan0: {len(captured)} distinct OPERATOR_CMD ENGAGE frames with Seq "
+            f"{seq} ({n_copies} frames read; other requests (Request, Seq): {others})")
     # DISENGAGE reusing the engage's Seq (already consumed): honoured, the Seq does not move.
     c0 = int(box.now()["Cycle"])
     for k in range(3):
@@ -443,8 +447,10 @@ class MasterForger(threading.Thread):
             c = int(CODEC.decode("MASTER_CMD", d)["Cycle"])
             f = CODEC.set_signals("MASTER_STATE", self.last, {"E2E_Counter": (self.last[2] + 1) & 0xFF,
                                                               "EchoCycle": c})
-            v2.send(self.bus, ID_MASTER_STATE, CODEC.seal("MASTER_STATE", f, self.key, c))
+            # Counted before it is sent: read from another thread, `sent` may then
+            # be one ahead of the bus, never behind what the box has counted.
             self.sent += 1
+            v2.send(self.bus, ID_MASTER_STATE, CODEC.seal("MASTER_STATE", f, self.key, c))
             if self.first_cycle is None:
                 self.first_cycle = c
 
@@ -469,7 +475,19 @@ def forged_states(box: Box):
     try:
         forger.arm()
         time.sleep(0.2)
-        seen = page0s(box.collect(150))
+        # 150 cycles, longer while the forger (a Python thread in a loaded guest)
+        # has not yet raced 120 of the box's commands; at most 600.
+        seen, first = [], None
+        while True:
+            v = box.watch.read(timeout=10.0)
+            if v is None:
+                break
+            first = int(v["Cycle"]) if first is None else first
+            if v["Page"] == 0:
+                seen.append(v)
+            n = cyc(v["Cycle"], first)
+            if n >= 600 or (n >= 150 and forger.sent >= 120):
+                break
         n_sent = forger.sent
         absent = [f for f in seen if int(f["AbsentNodes"]) & 1]
         fresh = sum(int(f["MasterEchoFresh"]) for f in seen) / max(1, len(seen))
