@@ -293,18 +293,24 @@ def foreign_sender(box: Box):
         return
     c_block, missed0 = int(first["Cycle"]), int(first["MissedDeadlines"])
     R.check(0 <= cyc(c_block, k) <= 1, f"e: blocked from cycle {c_block}, the frame read in cycle {k}")
-    eng = subprocess.Popen([f"{a.bin_dir}/cutbox-console", "--if", "vcan0", "--state-file", box.state_file, "engage",
-                            "--mode", "T", "--json", "--timeout", "20"], stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True)
+    # The engage comes from this process, sealed under the console key with the
+    # console's next Seq, the moment the block is seen: a cutbox-console started
+    # now took longer than the 1 s hold to reach the bus in a loaded guest (a CI
+    # rehearsal: ENGAGE_ACCEPTED after the block had ended).
+    p1 = box.watch.page1
+    if not R.check(p1 is not None, "e: a BOX_STATUS page 1 seen (the Session and the console's Seq)"):
+        return
+    session = v2.session_of(p1)
+    seq = (int(p1["Seq0"]) + 1) & 0xFFFF if int(p1["SeqValid"]) & 1 else 1000
+    for j in range(3):
+        box.send("vcan0", ID_OP, CODEC.request("ENGAGE", session, "T", console=0, seq=seq, counter=0xB0 + j))
     rest = box.collect(hold + 100, until=lambda f: f["Page"] == 0 and int(f["BlockedBy"]) != EV("REFUSED_FOREIGN_SENDER"))
-    out, err = eng.communicate(timeout=60)
-    try:
-        doc = json.loads(out.strip().splitlines()[-1])
-    except (ValueError, IndexError):
-        doc = None
-    R.check(doc is not None and doc["event"] == "REFUSED_FOREIGN_SENDER" and doc["state"] == "IDLE",
-            f"e: engage within block_hold_ms of the foreign frame: {doc['event'] if doc else err} (want "
-            f"REFUSED_FOREIGN_SENDER), state {doc['state'] if doc else '?'}")
+    answers = (EV("REFUSED_FOREIGN_SENDER"), EV("ENGAGE_ACCEPTED"))
+    reply = next((f for f in page0s(rest) if int(f["Event"]) in answers), None)
+    R.check(reply is not None and int(reply["Event"]) == EV("REFUSED_FOREIGN_SENDER") and int(reply["State"]) == ST["IDLE"],
+            f"e: engage within block_hold_ms of the foreign frame: {ev_name(reply['Event']) if reply else 'no answer'} "
+            f"(want REFUSED_FOREIGN_SENDER), state {v2.STATES.get(int(reply['State']), '?') if reply else '?'}"
+            + (f", {cyc(reply['Cycle'], c_block)} cycles into the block" if reply else ""))
     end = rest[-1] if rest and rest[-1]["Page"] == 0 else None
     if R.check(end is not None and int(end["BlockedBy"]) != EV("REFUSED_FOREIGN_SENDER"),
                "e: the block ends"):
