@@ -217,8 +217,10 @@ def kill_and_replay(a, frames: list):
     # delivers on send), but the tap may read late on a loaded host: its last
     # MASTER_STATE is the master's last only once the tap holds the box's
     # commands of a few cycles after it (bus order).
+    # At most 0.2 s: the replay must start well inside the master's timeout
+    # (a CI rehearsal waited 5 s here and the box was long ABSENT before it).
     seen = tap.snapshot()
-    end = time.monotonic() + 5.0
+    end = time.monotonic() + 0.2
     while time.monotonic() < end:
         seen = tap.snapshot()
         last_state = max((i for i, (_t, cid, _d) in enumerate(seen) if cid == ID["MASTER_STATE"]), default=None)
