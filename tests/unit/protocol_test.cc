@@ -1096,6 +1096,7 @@ TEST(BoxV2, FramesQueuedBeforeTheFirstCycleAreABacklogNotBabbling) {
   // never a babbling node (before the fix: FAULT(MASTER_E2E, 5) in cycle 2).
   BoxRig r;
   std::vector<CanFrame> queued;
+  queued.reserve(60);
   for (int i = 0; i < 30; ++i) {
     CanFrame m;
     CanFrame s;
@@ -1117,6 +1118,7 @@ TEST(BoxV2, FramesQueuedBeforeTheFirstCycleAreABacklogNotBabbling) {
   // From the second cycle on, a node sending more than a cycle can judge is
   // babbling again.
   std::vector<CanFrame> burst;
+  burst.reserve(30);
   for (int i = 0; i < 30; ++i) {
     burst.push_back(r.nodes.master_frame());
   }
