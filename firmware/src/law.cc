@@ -85,14 +85,17 @@ void Law::clutch_release(const LawInput& in) noexcept {
   prev_t_m_ = t_m;                        // the hand's travel during the clutch is no displacement
 }
 
-LawOutput Law::step(const LawInput& in_given, const Params& p) noexcept {
-  LawInput held;
-  if (clutched_) {
-    held = in_given;
-    held.p_m = held_p_m_;
-    held.v_m = Vec4::Zero();
+LawOutput Law::step(const LawInput& in, const Params& p) noexcept {
+  if (!clutched_) {
+    return step_mode(in, p);
   }
-  const LawInput& in = clutched_ ? held : in_given;
+  LawInput held = in;  // the master held at the press, its velocity zero
+  held.p_m = held_p_m_;
+  held.v_m = Vec4::Zero();
+  return step_mode(held, p);
+}
+
+LawOutput Law::step_mode(const LawInput& in, const Params& p) noexcept {
   switch (mode_) {
     case Mode::kNone:
       return LawOutput{};

@@ -9,18 +9,12 @@
 #include <string>
 
 #include "cutbox/law.h"
+#include "law_test_util.h"
 
 namespace cutbox {
 namespace {
 
-LawInput make_in(const Vec4& p_m, const Vec4& v_m, const Vec4& p_s, const Vec4& v_s) {
-  LawInput in;
-  in.p_m = p_m;
-  in.v_m = v_m;
-  in.p_s = p_s;
-  in.v_s = v_s;
-  return in;
-}
+using test::make_in;
 
 /// A kinematic slave that reaches the law's desired pose one cycle late, and a
 /// master whose handle the test moves: enough to see every jump the law makes.

@@ -9,28 +9,14 @@
 #include <random>
 
 #include "cutbox/law.h"
+#include "law_test_util.h"
 
 namespace cutbox {
 namespace {
 
-constexpr double kTol = 1e-12;
-
-void expect_vec(const Vec4& got, const Vec4& want, double tol = kTol) {
-  for (int i = 0; i < 4; ++i) {
-    EXPECT_NEAR(got(i), want(i), tol) << "component " << i << " got " << got.transpose() << " want "
-                                      << want.transpose();
-  }
-}
-
-LawInput make_in(const Vec4& p_m, const Vec4& v_m, const Vec4& p_s, const Vec4& v_s, const Vec4& tau_e = Vec4::Zero()) {
-  LawInput in;
-  in.p_m = p_m;
-  in.v_m = v_m;
-  in.p_s = p_s;
-  in.v_s = v_s;
-  in.tau_e = tau_e;
-  return in;
-}
+constexpr double kTol = test::kLawTol;
+using test::expect_vec;
+using test::make_in;
 
 Law engaged(Mode mode, const LawInput& in0) {
   Law law;

@@ -90,6 +90,7 @@ class Law {
   const Scales& scales() const noexcept { return scales_; }
 
  private:
+  LawOutput step_mode(const LawInput& in, const Params& p) noexcept;
   LawOutput step_t(const LawInput& in, const Params& p) const noexcept;
   LawOutput step_uc(const LawInput& in, const Params& p, bool car_like) noexcept;
   /// t~_m = t_m + o_t + (sigma - 1)(t_m - t_m0) (CONTROL_SPEC 8).
