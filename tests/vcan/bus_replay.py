@@ -194,8 +194,10 @@ class Replayer(threading.Thread):
             self.counter = (self.counter + 1) & 0xFF
             if self.counter == frame[2]:  # the recorded frame itself (see above)
                 self.counter = (self.counter + 1) & 0xFF
-            v2.send(self.bus, ID["MASTER_STATE"], CODEC.recrc("MASTER_STATE", frame, self.counter))
+            # Counted before it is sent: read from another thread, `sent` may then
+            # be one ahead of the bus, never behind what the box has counted.
             self.sent += 1
+            v2.send(self.bus, ID["MASTER_STATE"], CODEC.recrc("MASTER_STATE", frame, self.counter))
             i += 1
             t += self.period
             time.sleep(max(0.0, t - time.monotonic()))
