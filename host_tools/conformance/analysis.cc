@@ -242,9 +242,9 @@ void classify_replayed_and_bad(Evaluation* e) {
 // with two clock reads, and a stall of the (emulated) machine between them
 // makes a stamp early by up to a period (clamped to the previous drain), on
 // both sides of the bus; a double answer passes the stamp rule only if the
-// answer's own stamp was made early by such a stall. A frame echoing a Cycle never sent is legal only as a free-running
-// frame before the first answer (it echoes what the node answered before, 0
-// after boot).
+// answer's own stamp was made early by such a stall. A frame echoing a Cycle
+// never sent is legal only as a free-running frame before the first answer (it
+// echoes what the node answered before, 0 after boot).
 void classify_answers(Evaluation* e) {
   const std::vector<Sent>& sent = e->rec.sent;
   const std::uint64_t period_us = e->plan.period_us;
