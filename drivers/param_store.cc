@@ -344,9 +344,14 @@ FlashResult flash_store(BlockDevice& dev, const std::uint8_t* image, std::size_t
   std::copy(slot.begin(), slot.begin() + 4, magic.begin());
   std::fill(slot.begin(), slot.begin() + 4, kStoreErasedByte);  // not eligible until phase 2
 
+  // Phase 0 takes the target slot out of the running before its body changes:
+  // a cut in phase 1 must never leave an older image of that slot readable
+  // again (a slot whose newer image had rotted could otherwise be "repaired" by
+  // the new image's identical bytes landing over the rotten ones).
   const std::uint64_t off = store_slot_offset(target);
-  if (!dev.write(off, slot.data(), slot.size()) || !dev.sync() || !dev.write(off, magic.data(), magic.size()) ||
-      !dev.sync()) {
+  const std::array<std::uint8_t, 4> erased{kStoreErasedByte, kStoreErasedByte, kStoreErasedByte, kStoreErasedByte};
+  if (!dev.write(off, erased.data(), erased.size()) || !dev.sync() || !dev.write(off, slot.data(), slot.size()) ||
+      !dev.sync() || !dev.write(off, magic.data(), magic.size()) || !dev.sync()) {
     r.message = "flash of slot " + std::string(store_slot_name(target)) + " failed: " + dev.error();
     return r;
   }

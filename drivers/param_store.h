@@ -13,9 +13,11 @@
 // the active slot is the valid one with the highest sequence number; the target
 // is the other one (slot A when none is valid). The image is re-stamped with
 // sequence = highest valid + 1 (1 when none; refused when the highest is
-// 0xFFFFFFFF: no wrap, see docs) and written in two phases:
-//   1. the whole target slot: the image with its 4 magic bytes left erased
-//      (0xFF), then 0xFF padding; sync;
+// 0xFFFFFFFF: no wrap, see docs) and written in three phases:
+//   0. the target slot's 4 magic bytes erased (0xFF); sync (no older image of
+//      that slot can become valid again, whatever of phase 1 persists);
+//   1. the whole target slot: the image with its 4 magic bytes left erased,
+//      then 0xFF padding; sync;
 //   2. the 4 magic bytes; sync.
 // Only after phase 2 can the image be valid (the magic is checked first, the CRC
 // covers the magic too), so the new image becomes eligible only once all its

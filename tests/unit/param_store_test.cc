@@ -93,7 +93,48 @@ TEST(ParamStore, FlashNeverTouchesTheActiveSlot) {
   MemBlockDevice dev(store);
   ASSERT_TRUE(flash_store(dev, image_with(3).data(), image_with(3).size()).ok);
   EXPECT_EQ(slot_bytes(dev.current(), 1), active_before);
-  EXPECT_EQ(dev.syncs(), 2) << "phase 1 and phase 2 each end with a sync";
+  EXPECT_EQ(dev.syncs(), 3) << "phases 0, 1 and 2 each end with a sync";
+}
+
+TEST(ParamStore, ACutNeverResurrectsARottenNewerImageOfTheTargetSlot) {
+  // Slot B held the newest image (sequence 2) until one bit of its second
+  // sector rotted; slot A's sequence 1 boots. The next flash targets B and
+  // writes, over the rotten byte, the byte the new image has there, which is
+  // the old one's (only the header and K_x differ). A cut that keeps exactly
+  // that sector must not make sequence 2 valid again: phase 0 invalidated B's
+  // magic before any of its body changed.
+  Bytes store = blank_store();
+  ASSERT_TRUE(flash(&store, image_with(1)).ok);
+  ASSERT_TRUE(flash(&store, image_with(2)).ok);
+  const std::size_t rotten = kStoreSlotSize + kStoreSectorSize + 10;  // slot B, sector 1, a field after K_x
+  ASSERT_LT(rotten - kStoreSlotSize, image_with(3).size());
+  store[rotten] = static_cast<std::uint8_t>(store[rotten] ^ 0x10U);
+  ASSERT_EQ(view_of(store).active, 0);
+  ASSERT_EQ(view_of(store).sequence, 1u);
+  const std::size_t sector = rotten / kStoreSectorSize;
+  bool tried = false;
+  for (int at_sync = 0; at_sync < 3; ++at_sync) {
+    MemBlockDevice dev(store);
+    dev.cut_at_sync(at_sync);
+    (void)flash_store(dev, image_with(3).data(), image_with(3).size());
+    const std::vector<std::size_t> pending = dev.pending_sectors();
+    std::vector<bool> keep(pending.size(), false);
+    bool has = false;
+    for (std::size_t k = 0; k < pending.size(); ++k) {
+      if (pending[k] == sector) {
+        keep[k] = true;
+        has = true;
+      }
+    }
+    if (!has) {
+      continue;
+    }
+    tried = true;
+    const StoreView v = view_of(dev.after_cut(keep));
+    EXPECT_EQ(v.active, 0) << "cut at sync " << at_sync << ": " << v.message;
+    EXPECT_EQ(v.sequence, 1u) << "cut at sync " << at_sync << ": the rotten image came back";
+  }
+  EXPECT_TRUE(tried) << "no sync had the rotten sector pending";
 }
 
 TEST(ParamStore, FallsBackWhenTheNewestSlotIsCorrupt) {
@@ -344,8 +385,8 @@ void check_recovers(const Scenario& s, const Bytes& after, const std::string& wh
 TEST(ParamStorePowerCut, TruncationAtEveryByteOffsetOfTheWrite) {
   std::size_t cases = 0;
   for (const Scenario& s : scenarios()) {
-    // 4096 bytes of phase 1 and the 4 magic bytes of phase 2.
-    EXPECT_EQ(s.write_bytes, kStoreSlotSize + 4) << s.name;
+    // The 4 erased magic bytes of phase 0, 4096 bytes of phase 1, the 4 magic bytes of phase 2.
+    EXPECT_EQ(s.write_bytes, 4 + kStoreSlotSize + 4) << s.name;
     std::size_t n_old = 0;
     std::size_t n_new = 0;
     for (std::size_t k = 0; k <= s.write_bytes; ++k) {
@@ -371,18 +412,18 @@ TEST(ParamStorePowerCut, TruncationAtEveryByteOffsetOfTheWrite) {
   }
   RecordProperty("truncation_cases", static_cast<int>(cases));
   std::printf("power cut, truncation: %zu cases (every byte offset of the %zu-byte write, %zu store states)\n", cases,
-              kStoreSlotSize + 4, scenarios().size());
+              4 + kStoreSlotSize + 4, scenarios().size());
 }
 
 TEST(ParamStorePowerCut, EverySubsetOfUnsyncedSectorsPersisting) {
   std::size_t cases = 0;
   for (const Scenario& s : scenarios()) {
-    for (int at_sync = 0; at_sync < 2; ++at_sync) {
+    for (int at_sync = 0; at_sync < 3; ++at_sync) {
       MemBlockDevice dev(s.store);
       dev.cut_at_sync(at_sync);
       EXPECT_FALSE(flash_store(dev, s.image.data(), s.image.size()).ok);
       const std::size_t pending = dev.pending_sectors().size();
-      EXPECT_EQ(pending, at_sync == 0 ? kStoreSlotSize / kStoreSectorSize : 1u) << s.name;
+      EXPECT_EQ(pending, at_sync == 1 ? kStoreSlotSize / kStoreSectorSize : 1u) << s.name;
       for (std::uint32_t mask = 0; mask < (1u << pending); ++mask) {
         std::vector<bool> keep(pending);
         for (std::size_t k = 0; k < pending; ++k) {
@@ -392,15 +433,15 @@ TEST(ParamStorePowerCut, EverySubsetOfUnsyncedSectorsPersisting) {
             "cut at sync " + std::to_string(at_sync) + ", sectors kept mask " + std::to_string(mask);
         const Bytes after = dev.after_cut(keep);
         const Outcome o = check_boot(s, after, what);
-        // Phase 1 alone never makes the image eligible; phase 2's sector does.
-        EXPECT_EQ(o == Outcome::kNew, at_sync == 1 && mask == 1u) << s.name << ", " << what;
+        // Phases 0 and 1 never make the image eligible; phase 2's sector does.
+        EXPECT_EQ(o == Outcome::kNew, at_sync == 2 && mask == 1u) << s.name << ", " << what;
         check_recovers(s, after, what);
         ++cases;
       }
     }
   }
   RecordProperty("sector_subset_cases", static_cast<int>(cases));
-  std::printf("power cut, sector subsets: %zu cases (all 2^8 + 2^1 subsets, per store state)\n", cases);
+  std::printf("power cut, sector subsets: %zu cases (all 2^1 + 2^8 + 2^1 subsets, per store state)\n", cases);
 }
 
 // A store state drawn at random: a few flashes, maybe garbage in a slot.
@@ -453,7 +494,7 @@ TEST(ParamStorePowerCut, SeededSampleOfCutsSubsetsAndTornSectors) {
       dev.cut_after_bytes(k);
       what += "cut after " + std::to_string(k) + " bytes";
     } else {
-      const int at_sync = static_cast<int>(rng() % 2);
+      const int at_sync = static_cast<int>(rng() % 3);  // phase 0, 1 or 2
       dev.cut_at_sync(at_sync);
       what += "cut at sync " + std::to_string(at_sync);
     }
