@@ -98,6 +98,8 @@ void Core::enter(State to) noexcept {
     mode_ = Mode::kNone;
     phase_ = EngagePhase::kNone;
     ramp_s_ = 0.0;
+    clutch_ramp_s_ = 1.0;
+    clutch_wait_s_ = 0.0;
   }
 }
 
@@ -513,6 +515,8 @@ Event Core::engage_guards(Mode mode, const Inputs& in) const noexcept {
   if (cause_present(FaultCode::kMasterNodeFault, in, &s)) return Event::kRefusedMasterNodeFault;
   if (cause_present(FaultCode::kSlaveNodeFault, in, &s)) return Event::kRefusedSlaveNodeFault;
   if (!master_.state.deadman) return Event::kRefusedDeadman;
+  // CONTROL_SPEC 8: the raw bit too, so that a press not yet debounced refuses.
+  if (clutch_pressed_ || (master_.state.buttons & kButtonClutch) != 0) return Event::kRefusedClutchHeld;
   if (!slave_.state.chain_closed) return Event::kRefusedChainOpen;
   if (cause_present(FaultCode::kMasterDisabled, in, &s)) return Event::kRefusedMasterEnabled;
   if (cause_present(FaultCode::kSlaveDisabled, in, &s)) return Event::kRefusedSlaveEnabled;
@@ -649,6 +653,7 @@ void Core::run_engage_active(double dt_s, Outputs& out) noexcept {
     // starts in this cycle.
     const LawInput li = law_input();
     law_.reset(mode_, li, registration_offset(li.p_m, li.p_s), scales_);
+    yaw_offset0_ = law_.yaw_offset();
     phase_ = EngagePhase::kRamp;
     ramp_s_ = 0.0;
   } else if (phase_ == EngagePhase::kAlign || phase_ == EngagePhase::kAck) {
@@ -687,6 +692,8 @@ void Core::run_engage_active(double dt_s, Outputs& out) noexcept {
   } else if (phase_ == EngagePhase::kRamp) {
     // (3) release HOLD and ramp s from 0 to 1 over ramp_ms.
     ramp_s_ = std::min(1.0, ramp_s_ + dt_s * 1000.0 / static_cast<double>(params_.engage.ramp_ms));
+  } else if (state_ == State::kActive && !step_clutch(dt_s)) {
+    return;  // (4) the clutch ended the engagement (ALIGN_TIMEOUT)
   }
 
   const LawOutput lo = law_.step(law_input(), params_);
@@ -712,8 +719,15 @@ void Core::run_engage_active(double dt_s, Outputs& out) noexcept {
 
   // Limits, in the order of CONTROL_SPEC 4; the master's raw output is judged
   // before the force scale phi (CONTROL_SPEC 8), its saturation after it.
+  // While clutched the master gets the clutch wrench instead of the law's; after
+  // the release the law's returns over clutch.ramp_ms (c: its share), each
+  // judged raw and saturated on its own, their blend sent.
+  const bool clutched = phase_ == EngagePhase::kClutch || phase_ == EngagePhase::kClutchWait;
+  const double c = clutched ? 0.0 : clutch_ramp_s_;
+  const Vec4 clutch_raw = c < 1.0 ? clutch_master_wrench() : Vec4::Zero();
   int which = 0;
-  if (exceeds(lo.tau_m_unscaled, m_lim, lim.fault_factor, &which)) {
+  if ((c > 0.0 && exceeds(lo.tau_m_unscaled, m_lim, lim.fault_factor, &which)) ||
+      (c < 1.0 && exceeds(clutch_raw, m_lim, lim.fault_factor, &which))) {
     latch(FaultCode::kOutputLimit, which == 1 ? sub::kOutMasterForce : sub::kOutMasterTorque);
     return;
   }
@@ -721,10 +735,13 @@ void Core::run_engage_active(double dt_s, Outputs& out) noexcept {
     latch(FaultCode::kOutputLimit, which == 1 ? sub::kOutSlaveForce : sub::kOutSlaveTorque);
     return;
   }
-  const Vec4 m_sat = saturate_master(lo.tau_c, lo.tau_nc, m_lim, &limit_flags_);
+  Vec4 m_sat = c > 0.0 ? saturate_master(lo.tau_c, lo.tau_nc, m_lim, &limit_flags_) : Vec4::Zero();
+  if (c < 1.0) {
+    m_sat = c * m_sat + (1.0 - c) * saturate_master(Vec4::Zero(), clutch_raw, m_lim, &limit_flags_);
+  }
   const Vec4 s_sat = saturate_slave(lo.tau_s, s_lim, &limit_flags_);
   const double s = (phase_ == EngagePhase::kRamp) ? ramp_s_ : 1.0;
-  if (s < 1.0) {
+  if (s < 1.0 || (!clutched && c < 1.0)) {
     limit_flags_ |= kLimitRamp;
   }
   // The ramp scales the saturated command, and the rate limit bounds the change
@@ -747,7 +764,93 @@ void Core::run_engage_active(double dt_s, Outputs& out) noexcept {
   if (phase_ == EngagePhase::kRamp && ramp_s_ >= 1.0) {
     enter(State::kActive);
     phase_ = EngagePhase::kNone;
+    clutch_ramp_s_ = 1.0;
   }
+}
+
+void Core::debounce_clutch(std::uint64_t now_us) noexcept {
+  // CONTROL_SPEC 8: the bit of the last valid master state must hold its new
+  // value for clutch.debounce_ms before the box takes it (0: at once).
+  const bool raw = (master_.state.buttons & kButtonClutch) != 0;
+  if (raw == clutch_pressed_) {
+    clutch_changing_ = false;
+    return;
+  }
+  if (!clutch_changing_) {
+    clutch_changing_ = true;
+    clutch_since_us_ = now_us;
+  }
+  if (now_us - clutch_since_us_ >= static_cast<std::uint64_t>(params_.clutch.debounce_ms) * 1000U) {
+    clutch_pressed_ = raw;
+    clutch_changing_ = false;
+  }
+}
+
+Vec4 Core::clutch_master_wrench() const noexcept {
+  // CONTROL_SPEC 8: -B pdot_m plus the alignment yaw spring toward the yaw a
+  // release waits for; no tau_c, no tau_nc.
+  const Params::Gains& g = params_.gains;
+  const Params::Engage& e = params_.engage;
+  const Vec4& v = master_.state.vel;
+  Vec4 w(-g.B_x * v(0), -g.B_y * v(1), -g.B_z * v(2), -g.B_a * v(3));
+  w(3) += -e.K_align * wrap(master_.state.pose(3) - clutch_yaw_target_) - e.B_align * v(3);
+  return w;
+}
+
+bool Core::step_clutch(double dt_s) noexcept {
+  // CONTROL_SPEC 8 "Clutch", in ACTIVE: press -> CLUTCH (the law holds the
+  // master); button released -> CLUTCH_WAIT until the master is still and its
+  // yaw, mapped with the engage-time offset, is back on the held one; then the
+  // law re-registers and the master's feedback returns over clutch.ramp_ms.
+  const Params::Engage& e = params_.engage;
+  switch (phase_) {
+    case EngagePhase::kClutch:
+      if (!clutch_pressed_) {
+        phase_ = EngagePhase::kClutchWait;
+        clutch_wait_s_ = 0.0;
+      }
+      return true;
+    case EngagePhase::kClutchWait: {
+      if (clutch_pressed_) {
+        phase_ = EngagePhase::kClutch;
+        return true;
+      }
+      clutch_wait_s_ += dt_s;
+      const Vec4& v = master_.state.vel;
+      const bool still = v.head<3>().norm() < e.v_engage_mps && std::abs(v(3)) < e.w_engage_radps;
+      const bool aligned = std::abs(wrap(master_.state.pose(3) - clutch_yaw_target_)) < e.align_tol_rad;
+      if (still && aligned) {
+        law_.clutch_release(law_input());
+        phase_ = EngagePhase::kNone;
+        clutch_ramp_s_ = 0.0;
+        return true;
+      }
+      if (clutch_wait_s_ * 1000.0 > static_cast<double>(e.align_timeout_ms)) {
+        to_idle(Event::kAlignTimeout);
+        return false;
+      }
+      return true;
+    }
+    case EngagePhase::kNone:
+    case EngagePhase::kAlign:  // ENGAGE's phases never reach here
+    case EngagePhase::kRamp:
+    case EngagePhase::kAck:
+      break;
+  }
+  if (clutch_pressed_) {
+    const LawInput li = law_input();
+    law_.clutch_press(li);
+    // a~_m(held) - o_a0: the handle's yaw at the press, less the drift earlier
+    // releases left within align_tol (none at the first clutch).
+    clutch_yaw_target_ = li.p_m(3) + law_.yaw_offset() - yaw_offset0_;
+    phase_ = EngagePhase::kClutch;
+    clutch_wait_s_ = 0.0;
+    return true;
+  }
+  if (clutch_ramp_s_ < 1.0) {
+    clutch_ramp_s_ = std::min(1.0, clutch_ramp_s_ + dt_s * 1000.0 / static_cast<double>(params_.clutch.ramp_ms));
+  }
+  return true;
 }
 
 void Core::finish_outputs(double dt_s, Outputs& out) noexcept {
@@ -856,6 +959,7 @@ Outputs Core::step(std::uint64_t now_us, const Inputs& in) noexcept {
   update_alive(slave_, now_us, params_.watchdog.slave_timeout_ms);
   master_.fresh = fresh_state(master_);
   slave_.fresh = fresh_state(slave_);
+  debounce_clutch(now_us);
   judge_enable(master_, in.master, true, now_us);
   judge_enable(slave_, in.slave, false, now_us);
   if (in.foreign_frames > 0) {

@@ -325,7 +325,7 @@ Integrity decode_status(const CanFrame& f, StatusView* out) noexcept {
   out->fault = to_enum(v[k::kFaultCode], FaultCode::kSlaveAuth);
   out->cycle = static_cast<std::uint32_t>(v[k::kCycle]);
   if (out->page == 0) {
-    out->event = to_enum(v[k::kEvent], Event::kRefusedAuth);
+    out->event = to_enum(v[k::kEvent], kEventLast);
     out->fault_sub = static_cast<std::uint16_t>(v[k::kFaultSub]);
     out->absent_mask = static_cast<std::uint8_t>(v[k::kAbsent]);
     out->limit_flags = static_cast<std::uint16_t>(v[k::kLimitFlags]);
@@ -353,7 +353,7 @@ Integrity decode_status(const CanFrame& f, StatusView* out) noexcept {
     out->rx_dropped = static_cast<std::uint16_t>(v[k::kRxDropped]);
     out->foreign_id = static_cast<std::uint16_t>(v[k::kForeignId]);
     out->rx_wrong_bus = static_cast<std::uint16_t>(v[k::kRxWrongBus]);
-    out->blocked_by = to_enum(v[k::kBlockedBy], Event::kRefusedAuth);
+    out->blocked_by = to_enum(v[k::kBlockedBy], kEventLast);
   } else if (out->page == 1) {
     out->console_seq[0] = static_cast<std::uint16_t>(v[k::kSeq0]);
     out->console_seq[1] = static_cast<std::uint16_t>(v[k::kSeq1]);

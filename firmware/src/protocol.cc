@@ -1,5 +1,7 @@
 #include "cutbox/protocol.h"
 
+#include "cutbox/core_io.h"
+
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -114,12 +116,14 @@ constexpr ValueName kEventValues[] = {
     {30, "REFUSED_FOREIGN_SENDER"},
     {31, "REFUSED_UNSUPPORTED"},
     {32, "REFUSED_AUTH"},
+    {33, "REFUSED_CLUTCH_HELD"},
 };
 
 template <std::size_t N>
 constexpr std::uint8_t values_of(const ValueName (&)[N]) {
   return static_cast<std::uint8_t>(N);
 }
+static_assert(values_of(kEventValues) == static_cast<std::uint8_t>(kEventLast) + 1U, "an Event without a name");
 
 constexpr ValueTable kValueTables[] = {
     {"State", kStateValues, values_of(kStateValues)},     {"Mode", kModeValues, values_of(kModeValues)},

@@ -70,7 +70,7 @@ void status_frame(Writer& w, std::uint8_t page, std::mt19937_64& rng) {
   v.fault = any_enum(rng, FaultCode::kSlaveAuth);
   v.cycle = static_cast<std::uint32_t>(rng());
   // Every field is set whatever the page: the other page's must not travel.
-  v.event = any_enum(rng, Event::kRefusedAuth);
+  v.event = any_enum(rng, kEventLast);
   v.fault_sub = static_cast<std::uint16_t>(rng());
   v.absent_mask = static_cast<std::uint8_t>(below(rng, 4));
   v.limit_flags = static_cast<std::uint16_t>(rng());
@@ -95,7 +95,7 @@ void status_frame(Writer& w, std::uint8_t page, std::mt19937_64& rng) {
   v.rx_dropped = static_cast<std::uint16_t>(rng());
   v.foreign_id = static_cast<std::uint16_t>(below(rng, 0x800));
   v.rx_wrong_bus = static_cast<std::uint16_t>(rng());
-  v.blocked_by = any_enum(rng, Event::kRefusedAuth);
+  v.blocked_by = any_enum(rng, kEventLast);
   for (std::uint16_t& s : v.console_seq) {
     s = static_cast<std::uint16_t>(rng());
   }

@@ -218,8 +218,8 @@ void check_typed(const CanFrame& f) {
                    static_cast<unsigned>(st.mode) <= static_cast<unsigned>(Mode::kC) &&
                    static_cast<unsigned>(st.phase) <= static_cast<unsigned>(EngagePhase::kClutchWait) &&
                    static_cast<unsigned>(st.fault) <= static_cast<unsigned>(FaultCode::kSlaveAuth) &&
-                   static_cast<unsigned>(st.event) <= static_cast<unsigned>(Event::kRefusedAuth) &&
-                   static_cast<unsigned>(st.blocked_by) <= static_cast<unsigned>(Event::kRefusedAuth) && st.page <= 15U,
+                   static_cast<unsigned>(st.event) <= static_cast<unsigned>(kEventLast) &&
+                   static_cast<unsigned>(st.blocked_by) <= static_cast<unsigned>(kEventLast) && st.page <= 15U,
                "status enums");
     CanFrame g;
     proto::encode_status(st, f.data[2], &g);

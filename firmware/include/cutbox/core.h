@@ -67,6 +67,12 @@ class Core {
   bool set_scales(const Scales& scales) noexcept;
   const Scales& scales() const noexcept { return scales_; }
   State state() const noexcept { return state_; }
+  /// The master's clutch button as the box has debounced it (CONTROL_SPEC 8).
+  bool clutch_pressed() const noexcept { return clutch_pressed_; }
+  /// The yaw offset o_a the law maps the master with now, and the one captured
+  /// at engage (o_a0), against which every clutch release is judged.
+  double yaw_offset() const noexcept { return law_.yaw_offset(); }
+  double engage_yaw_offset() const noexcept { return yaw_offset0_; }
   /// The number the next step() will give its cycle (what its commands carry).
   std::uint32_t next_cycle() const noexcept { return cycle_ + 1U; }
   std::uint64_t session() const noexcept { return session_; }
@@ -140,6 +146,9 @@ class Core {
   void handle_request(const Inputs& in) noexcept;
   LawInput law_input() const noexcept;
   void run_engage_active(double dt_s, Outputs& out) noexcept;
+  void debounce_clutch(std::uint64_t now_us) noexcept;
+  bool step_clutch(double dt_s) noexcept;
+  Vec4 clutch_master_wrench() const noexcept;
   void finish_outputs(double dt_s, Outputs& out) noexcept;
 
   Params params_;
@@ -180,6 +189,14 @@ class Core {
   double align_ok_s_ = 0.0;
   double ramp_s_ = 0.0;
   double ext_over_s_ = 0.0;
+  // Clutch (CONTROL_SPEC 8).
+  bool clutch_pressed_ = false;        // debounced
+  bool clutch_changing_ = false;       // the raw bit differs from the debounced one ...
+  std::uint64_t clutch_since_us_ = 0;  // ... since this time
+  double yaw_offset0_ = 0.0;           // o_a0, captured at engage
+  double clutch_yaw_target_ = 0.0;     // the yaw a release waits for: a~_m(held) - o_a0
+  double clutch_wait_s_ = 0.0;         // time in CLUTCH_WAIT
+  double clutch_ramp_s_ = 1.0;         // the master's feedback after a release, 0 -> 1 over clutch.ramp_ms
   Vec4 prev_master_cmd_ = Vec4::Zero();
   Vec4 prev_slave_cmd_ = Vec4::Zero();
   std::uint16_t limit_flags_ = 0;

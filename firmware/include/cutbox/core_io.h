@@ -86,7 +86,11 @@ enum class Event : std::uint8_t {
   kRefusedForeignSender = 30,  // engage within block_hold_ms of a foreign sender's frame
   kRefusedUnsupported = 31,    // a request kind this firmware does not implement yet
   kRefusedAuth = 32,           // a request with a wrong MAC
+  // CONTROL_SPEC 8
+  kRefusedClutchHeld = 33,  // engage while the master's clutch button is held
 };
+/// The highest Event value this firmware sends (decoders clamp to it).
+inline constexpr Event kEventLast = Event::kRefusedClutchHeld;
 
 /// Node indices for arrays and bit masks.
 enum class Node : std::uint8_t { kMaster = 0, kSlave = 1 };
@@ -126,6 +130,11 @@ constexpr std::int32_t serial_diff(std::uint32_t a, std::uint32_t b) noexcept {
   return d <= 0x7FFFFFFFU ? static_cast<std::int32_t>(d) : -static_cast<std::int32_t>(~d) - 1;
 }
 
+/// Bits of the master's Buttons field (docs/device_contract.md). Bit 0 is the
+/// clutch (CONTROL_SPEC 8): held, the master moves without moving the slave.
+/// The other bits are reported only.
+inline constexpr std::uint8_t kButtonClutch = 1U << 0;
+
 /// Decoded state of one device node (MASTER_STATE / SLAVE_STATE). SI units, F_b.
 /// Yaw as the device reports it, in (-pi, pi]: the core unwraps it.
 struct DeviceState {
@@ -133,7 +142,7 @@ struct DeviceState {
   Vec4 vel = Vec4::Zero();           ///< [m/s, m/s, m/s, rad/s], from the device, never differentiated
   Vec4 wrench = Vec4::Zero();        ///< slave: tau_e, wrench of the environment ON the blade [N, N, N, Nm]
   bool deadman = false;              ///< master: enabling button pressed
-  std::uint8_t buttons = 0;          ///< master: other buttons, bit field (reported only)
+  std::uint8_t buttons = 0;          ///< master: other buttons, bit field (kButtonClutch)
   bool node_fault = false;           ///< the node reports a fault of its own
   std::uint8_t node_fault_code = 0;  ///< the node's own code (carried as the fault sub-code)
   bool chain_closed = true;          ///< slave: the enabling chain (e-stop, enabling device) is closed
