@@ -54,10 +54,19 @@ void Law::clutch_press(const LawInput& in) noexcept {
   clutched_ = true;
   held_p_m_ = in.p_m;
   const Vec3 t_m = in.p_m.head<3>();
-  // t~_m(held) := t_s: with sigma's origin at the held translation the scaled
-  // term vanishes while clutched, and o_t carries the slave's translation.
+  // t~_m(held) := t_s in the plane, t~_mz kept: with sigma's origin at the held
+  // translation the scaled term vanishes while clutched, and o_t carries it.
+  // The height is kept, not set to t_sz as CONTROL_SPEC 8 writes, because a
+  // vertical contact force is elastic: with the desired height at the slave's
+  // own, the clay's normal force lifted the blade 5.3 mm out of an 8 mm cut
+  // during each clutch (K_z against k_normal) and the cut after it stayed that
+  // much shallower. Kept, the slave holds its depth and the desired pose does
+  // not step in z; in the plane the cutting force is viscous, so dropping the
+  // lead there stops the cut without moving the blade (docs/core.md).
+  const double z_held = scaled_master_translation(t_m)(2);
   t_m0_ = t_m;
   offset_.head<3>() = in.p_s.head<3>() - t_m;
+  offset_(2) = z_held - t_m(2);
   d_tot_ = 0.0;  // U, C: the slave holds where it is (T does not use it)
   // Whether the core presses before or after this cycle's step(), the travel up
   // to now is taken: the slave plane point follows the slave's last forward

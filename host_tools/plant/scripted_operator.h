@@ -20,6 +20,7 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <random>
 
@@ -144,6 +145,11 @@ class OperatorModel {
   /// Wrench of the hand on the handle at t_s, given the handle pose and velocity.
   virtual Vec4 step_hand_wrench(double t_s, const Vec4& pm, const Vec4& vm) noexcept = 0;
   virtual bool deadman(double t_s) const noexcept = 0;
+  /// The master's other buttons at t_s (kButtonClutch: CONTROL_SPEC 8); none by default.
+  virtual std::uint8_t buttons(double t_s) const noexcept {
+    (void)t_s;
+    return 0;
+  }
 
  protected:
   OperatorModel() = default;

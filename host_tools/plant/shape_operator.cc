@@ -1,5 +1,7 @@
 #include "plant/shape_operator.h"
 
+#include "cutbox/core_io.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -29,12 +31,14 @@ const char* shape_name(Shape s) noexcept {
       return "bend";
     case Shape::kSlant:
       return "slant";
+    case Shape::kIndex:
+      return "index";
   }
   return nullptr;
 }
 
 bool parse_shape(const char* name, Shape* out) noexcept {
-  for (const Shape s : {Shape::kHold, Shape::kLine, Shape::kBend, Shape::kSlant}) {
+  for (const Shape s : {Shape::kHold, Shape::kLine, Shape::kBend, Shape::kSlant, Shape::kIndex}) {
     if (name != nullptr && std::strcmp(name, shape_name(s)) == 0) {
       *out = s;
       return true;
@@ -48,10 +52,23 @@ ShapeOperator::ShapeOperator(const OperatorParams& op, const ShapeParams& shape,
   build();
 }
 
-void ShapeOperator::add(const Vec4& offset, double push_z_N, double duration_s) noexcept {
+void ShapeOperator::add(const Vec4& offset, double push_z_N, double duration_s, bool clutch) noexcept {
   if (count_ < kMaxWaypoints) {
-    wp_[count_++] = Waypoint{offset, push_z_N, std::max(duration_s, 1e-3)};
+    wp_[count_++] = Waypoint{offset, push_z_N, std::max(duration_s, 1e-3), clutch};
   }
+}
+
+void ShapeOperator::add_clutch(const Vec4& at, const Vec4& carry, double push_z_N) noexcept {
+  // Press and let the push go (the box feeds nothing back while clutched, so a
+  // hand still pressing would drive the handle down); carry the handle; hold
+  // it still with the button down, so the box sees it at rest; release, and
+  // wait with the push restored while the box re-registers and its feedback
+  // returns (clutch.ramp_ms, 200 ms by default).
+  const double carry_s = carry.head<3>().norm() / std::max(1e-3, shape_.carry_speed_mps);
+  add(at, 0.0, 0.2, true);
+  add(at + carry, 0.0, carry_s, true);
+  add(at + carry, 0.0, 0.1, true);
+  add(at + carry, push_z_N, 0.3, false);
 }
 
 void ShapeOperator::build() noexcept {
@@ -94,6 +111,24 @@ void ShapeOperator::build() noexcept {
       add(at(x1, y1, 0.0, s.turn_rad), 0.0, t_leg);     // back along the second leg
       add(at(x1, y1, 0.0, 0.0), 0.0, s.turn_s);         // turn back
       add(Vec4::Zero(), 0.0, t_leg);                    // back along the first leg
+      break;
+    }
+    case Shape::kIndex: {
+      // Offsets are the handle's; the slave's travel is in the comments.
+      const Vec4 leg(s.length_m * std::cos(a0), s.length_m * std::sin(a0), 0.0, 0.0);
+      const Vec4 down = at(0.0, 0.0, dz, 0.0);
+      add(down, push, t_z);                // plunge
+      add(down + leg, push, t_leg);        // cut, slave at 1 leg
+      add_clutch(down + leg, -leg, push);  // index
+      add(down + leg, push, t_leg);        // cut, 2 legs
+      add_clutch(down + leg, -leg, push);  // index
+      add(down + leg, push, t_leg);        // cut, 3 legs
+      add(leg, 0.0, t_z);                  // lift
+      add(Vec4::Zero(), 0.0, t_leg);       // back, slave at 2 legs
+      add_clutch(Vec4::Zero(), leg, 0.0);  // index forward
+      add(Vec4::Zero(), 0.0, t_leg);       // back, 1 leg
+      add_clutch(Vec4::Zero(), leg, 0.0);  // index forward
+      add(Vec4::Zero(), 0.0, t_leg);       // back above the start
       break;
     }
   }
@@ -181,6 +216,21 @@ Vec4 ShapeOperator::push(double t_s) const noexcept {
 Vec4 ShapeOperator::step_hand_wrench(double t_s, const Vec4& pm, const Vec4& vm) noexcept {
   return op_.K_hand.cwiseProduct(reference_pose(t_s) - pm) + op_.D_hand.cwiseProduct(reference_vel(t_s) - vm) +
          push(t_s);
+}
+
+std::uint8_t ShapeOperator::buttons(double t_s) const noexcept {
+  double phase = 0.0;
+  double seg_s = 1.0;
+  const std::size_t i = segment_at(t_s, &phase, &seg_s);
+  return (i < count_ && wp_[i].clutch) ? kButtonClutch : std::uint8_t{0};
+}
+
+std::size_t ShapeOperator::clutches_per_shape() const noexcept {
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < count_; ++i) {
+    n += (wp_[i].clutch && (i == 0 || !wp_[i - 1].clutch)) ? 1U : 0U;
+  }
+  return n;
 }
 
 bool ShapeOperator::deadman(double t_s) const noexcept {

@@ -38,6 +38,9 @@ enum class Shape : unsigned char {
   kBend = 2,   ///< plunge, straight, turn 20 degrees left, straight, lift, back the same way
   kSlant = 3,  ///< as kLine, but the hand moves slant_rad off the blade's direction (yaw kept):
                ///< a sideways push the U and C constraints must hold against
+  kIndex = 4,  ///< a cut of 3 x length_m with the handle's reach one length_m: plunge, cut a leg,
+               ///< clutch (CONTROL_SPEC 8) and carry the handle back, twice, cut the third leg, lift,
+               ///< and come back the same way (3 legs back, 2 clutches), so it ends where it began
 };
 
 /// "hold", "line", "bend", "slant"; nullptr for anything else.
@@ -58,11 +61,12 @@ struct ShapeParams {
   double slave_height_m = 0.005;          ///< blade tip above the clay when the shape starts
   double k_normal_N_per_m = 300.0;        ///< the clay's normal stiffness (ClayParams)
   double K_z_N_per_m = 150.0;             ///< the law's slave z stiffness (gains.K_z)
+  double carry_speed_mps = 0.05;          ///< index: mean speed of the handle carried back while clutched
 };
 
 class ShapeOperator final : public OperatorModel {
  public:
-  static constexpr std::size_t kMaxWaypoints = 16;
+  static constexpr std::size_t kMaxWaypoints = 32;
 
   ShapeOperator(const OperatorParams& op, const ShapeParams& shape, const Vec4& rest_pose) noexcept;
 
@@ -82,6 +86,10 @@ class ShapeOperator final : public OperatorModel {
   Vec4 reference_pose(double t_s) const noexcept;
   Vec4 reference_vel(double t_s) const noexcept;
   Vec4 push(double t_s) const noexcept;
+  /// The clutch button (kButtonClutch) is held during the index shape's carries.
+  std::uint8_t buttons(double t_s) const noexcept override;
+  /// Clutch presses in one shape (index: 4, else 0).
+  std::size_t clutches_per_shape() const noexcept;
 
   Vec4 step_hand_wrench(double t_s, const Vec4& pm, const Vec4& vm) noexcept override;
   bool deadman(double t_s) const noexcept override;
@@ -91,9 +99,13 @@ class ShapeOperator final : public OperatorModel {
     Vec4 offset = Vec4::Zero();  ///< from the start pose (x, y, z, yaw)
     double push_z_N = 0.0;       ///< extra hand force along z_b (negative: pressing down)
     double duration_s = 0.0;     ///< time to reach it from the previous waypoint
+    bool clutch = false;         ///< the clutch button is held during this segment
   };
   void build() noexcept;
-  void add(const Vec4& offset, double push_z_N, double duration_s) noexcept;
+  void add(const Vec4& offset, double push_z_N, double duration_s, bool clutch = false) noexcept;
+  /// index: a clutch at `at` (held from push `push_z_N` to none, carried by
+  /// `carry`, released and the push restored).
+  void add_clutch(const Vec4& at, const Vec4& carry, double push_z_N) noexcept;
   /// Segment index and phase in [0, 1] at t_s; index == count_ after the end.
   std::size_t segment_at(double t_s, double* phase, double* seg_s) const noexcept;
 

@@ -595,6 +595,7 @@ DeviceState MasterNode::sample_state(double t_s) const noexcept {
   s.pose = device_.pose();
   s.vel = device_.vel();
   s.deadman = op_->deadman(t_s - op_t0_s_);
+  s.buttons = op_->buttons(t_s - op_t0_s_);
   return s;
 }
 

@@ -34,6 +34,16 @@ struct CutResult {
   double depth_mm = 0.0;
   double cut_mm = 0.0;
   double max_lateral_N = 0.0;
+  // Clutches (CONTROL_SPEC 8), from the box's Phase: how many, and the largest
+  // slave travel from the press to the release: its advance along the blade
+  // when the press found it in the clay, its whole displacement in free air.
+  int clutches = 0;
+  int clutches_in_clay = 0;
+  double clutch_advance_clay_mm = 0.0;
+  double clutch_travel_air_mm = 0.0;
+  double max_psd_step_mm = 0.0;    ///< the box's desired slave translation, largest change in one cycle but a press
+  double max_press_drop_mm = 0.0;  ///< its change in the cycle of a press
+  double press_drop_fwd_mm = 0.0;  ///< the sum of those changes along the blade (negative: the lead dropped)
 };
 
 /// The box's Session in these runs (any fixed value: the daemon draws one per boot).
@@ -104,11 +114,46 @@ class Scene {
     const int cut_cycles = static_cast<int>((shape_.duration_s() + 0.5) / period_s);
     bool have_prev = false;
     Vec4 prev = Vec4::Zero();
+    bool clutched = false;
+    bool press_in_clay = false;
+    Vec4 press_pose = Vec4::Zero();
+    Vec4 prev_psd = box_.outputs().trace.p_sd;
     for (int i = 0; i < cut_cycles && r.active && status().state == State::kActive; ++i) {
       cycle();
       ++r.active_cycles;
       const Vec4 ps = slave_.robot().pose();
       const Vec4 fe = slave_.environment_wrench();
+      const Vec4 psd = box_.outputs().trace.p_sd;
+      const double psd_step_mm = (psd.head<3>() - prev_psd.head<3>()).norm() * 1e3;
+      const Vec4 prev_psd_before_press = prev_psd;
+      prev_psd = psd;
+      const EngagePhase ph = status().phase;
+      if (!clutched && ph == EngagePhase::kClutch) {
+        // The press sets the desired translation to the slave's own: it drops
+        // the lead the law had over the slave (its tracking lag in the clay) by
+        // design, so that the slave stops cutting. Every other cycle, the
+        // release's included, must be continuous.
+        r.max_press_drop_mm = std::max(r.max_press_drop_mm, psd_step_mm);
+        r.press_drop_fwd_mm += (psd.head<3>() - prev_psd_before_press.head<3>()).dot(u_dir(ps(3))) * 1e3;
+        clutched = true;
+        ++r.clutches;
+        press_pose = ps;
+        press_in_clay = fe(2) > 0.0;
+        r.clutches_in_clay += press_in_clay ? 1 : 0;
+      } else {
+        r.max_psd_step_mm = std::max(r.max_psd_step_mm, psd_step_mm);
+      }
+      if (clutched && ph == EngagePhase::kNone) {
+        clutched = false;
+      }
+      if (clutched) {
+        const Vec3 d = ps.head<3>() - press_pose.head<3>();
+        if (press_in_clay) {
+          r.clutch_advance_clay_mm = std::max(r.clutch_advance_clay_mm, std::abs(d.dot(u_dir(press_pose(3)))) * 1e3);
+        } else {
+          r.clutch_travel_air_mm = std::max(r.clutch_travel_air_mm, d.norm() * 1e3);
+        }
+      }
       r.max_lateral_N = std::max(r.max_lateral_N, std::abs(fe.head<3>().dot(l_dir(ps(3)))));
       if (fe(2) > 0.0) {
         r.depth_mm = std::max(r.depth_mm, -ps(2) * 1e3);
@@ -201,6 +246,53 @@ INSTANTIATE_TEST_SUITE_P(Shapes, ShapeCut,
                                            Case{"default_slant", false, plant::Shape::kSlant},
                                            Case{"emulator_hold", true, plant::Shape::kHold}),
                          [](const ::testing::TestParamInfo<Case>& i) { return std::string(i.param.name); });
+
+TEST(ShapeCutIndexed, EachModeIndexesTwiceInTheClayAndTheSlaveHoldsThroughEachClutch) {
+  // The index shape (CONTROL_SPEC 8's clutch): three legs cut with the handle's
+  // reach one leg, two clutches in the clay on the way out, two in the air on
+  // the way back. Each mode on fresh devices: a press drops the lead the law had
+  // over the slave (by design: the slave must not go on cutting unattended), so
+  // the slave does not come back exactly to its start, and the next mode would
+  // start elsewhere on the slab.
+  const Params p = default_params();
+  const double leg_mm = Scene::shape_params(p, plant::Shape::kIndex).length_m * 1e3;
+  for (const Mode m : {Mode::kT, Mode::kU, Mode::kC}) {
+    SCOPED_TRACE("mode " + std::to_string(static_cast<int>(m)));
+    Scene s(p, plant::Shape::kIndex);
+    s.cycle();
+    for (int i = 0; i < 50; ++i) {
+      s.cycle();
+    }
+    ASSERT_EQ(s.status().state, State::kIdle);
+    const Vec4 slave_start = s.slave().robot().pose();
+    const CutResult r = s.cut(m);
+    EXPECT_TRUE(r.active);
+    EXPECT_EQ(r.fault, FaultCode::kNone) << "fault " << static_cast<int>(r.fault) << " sub-code "
+                                         << s.status().fault_sub;
+    EXPECT_EQ(r.end_state, State::kIdle);
+    EXPECT_EQ(r.clutches, 4);
+    EXPECT_EQ(r.clutches_in_clay, 2);
+    EXPECT_GT(r.depth_mm, 5.0);
+    EXPECT_LT(r.depth_mm, 12.0);
+    EXPECT_GT(r.cut_mm, 1.8 * leg_mm) << "more than the handle's reach: the indexing moved the cut on";
+    EXPECT_LT(r.clutch_advance_clay_mm, 0.5);
+    EXPECT_LT(r.clutch_travel_air_mm, 0.5);
+    EXPECT_LT(r.max_psd_step_mm, 0.1) << "the desired pose stepped outside a press";
+    // Where the slave ends is not asserted: besides the leads the presses drop,
+    // the hand presses the clutch while the fed-back cutting force still holds
+    // the handle about 13 mm behind its reference (4 N on K_hand 300 N/m), so
+    // each leg in the clay moves the slave less than a leg.
+    const Vec4 ps = s.slave().robot().pose();
+    std::printf(
+        "[ index mode %d ] cut %.0f mm (legs of %.0f mm), depth %.1f mm; clutches %d (%d in the clay): slave advance "
+        "during a clutch in the clay max %.4f mm, travel in free air max %.4f mm; desired translation max step "
+        "%.4f mm/cycle outside a press, at a press max %.2f mm (the lead dropped, %.1f mm along the blade in all); "
+        "slave ends %.1f mm from its start\n",
+        static_cast<int>(m), r.cut_mm, leg_mm, r.depth_mm, r.clutches, r.clutches_in_clay, r.clutch_advance_clay_mm,
+        r.clutch_travel_air_mm, r.max_psd_step_mm, r.max_press_drop_mm, r.press_drop_fwd_mm,
+        (ps.head<2>() - slave_start.head<2>()).norm() * 1e3);
+  }
+}
 
 TEST(ShapeOperator, StartsFromThePoseItIsGivenAtRestAndEndsThere) {
   plant::ShapeParams sp;

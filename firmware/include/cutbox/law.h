@@ -63,10 +63,12 @@ class Law {
 
   /// Clutch pressed (CONTROL_SPEC 8, "Clutch"): from now on the law is stepped
   /// with the master held at its pose in `in` and its velocity zero, whatever
-  /// step() is given for the master; the desired translation is set to the
-  /// slave's own (T: t~_m := t_s; U, C: d_tot := 0 and t~_mz := t_sz), so the
-  /// slave holds where it is, keeps its lateral hold and its yaw, and does not
-  /// advance the cut. A press while clutched changes nothing.
+  /// step() is given for the master; the desired translation in the plane is
+  /// set to the slave's own (T: t~_m := t_s in x, y; U, C: d_tot := 0) and the
+  /// desired height is kept (CONTROL_SPEC 8 sets it to t_sz: docs/core.md says
+  /// why not), so the slave holds where it is, keeps its depth, its lateral
+  /// hold and its yaw, and does not advance the cut. A press while clutched
+  /// changes nothing.
   void clutch_press(const LawInput& in) noexcept;
   /// Clutch released: re-registration, so that the master input continues from
   /// its held value: t_m0 = t_m, o_t = t~_m(held) - t_m, o_a = a~_m(held) - a_m;
