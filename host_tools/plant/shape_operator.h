@@ -81,6 +81,12 @@ class ShapeOperator final : public OperatorModel {
   std::size_t starts() const noexcept { return starts_; }
 
   void set_deadman(bool pressed) noexcept { deadman_ = pressed; }
+  /// The shape the next start() cuts (the geometry of the others is kept).
+  void set_shape(Shape shape) noexcept {
+    shape_.shape = shape;
+    build();
+  }
+  Shape shape() const noexcept { return shape_.shape; }
 
   /// Reference pose / velocity and the push at t_s.
   Vec4 reference_pose(double t_s) const noexcept;

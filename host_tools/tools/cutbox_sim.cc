@@ -3,7 +3,7 @@
 // docs/device_contract.md specifies it.
 //
 //   cutbox-sim --role master|slave --if IF [--params FILE | --image FILE | --store FILE]
-//              [--watchdog-ms N] [--shape hold|line|bend|slant] [--depth-mm X] [--length-mm X]
+//              [--watchdog-ms N] [--shape S[,S...]] [--depth-mm X] [--length-mm X]
 //              [--bad LIST] [--no-clay] [--seconds N] [--priority N] [--stats-json FILE]
 //              [--chain-open-after-ms N] [--force-limit N] [--torque-limit NM]
 //              [--force-rate-limit N_PER_S] [--torque-rate-limit NM_PER_S] [--keys PATH]
@@ -62,7 +62,7 @@ namespace {
 
 constexpr const char* kSynopsis =
     "cutbox-sim --role master|slave --if IF [--params FILE | --image FILE | --store FILE]\n"
-    "           [--watchdog-ms N] [--shape hold|line|bend|slant] [--depth-mm X] [--length-mm X]\n"
+    "           [--watchdog-ms N] [--shape S[,S...]] [--depth-mm X] [--length-mm X]\n"
     "           [--bad LIST] [--no-clay] [--seconds N] [--priority N] [--stats-json FILE]\n"
     "           [--chain-open-after-ms N] [--force-limit N] [--torque-limit NM]\n"
     "           [--force-rate-limit N_PER_S] [--torque-rate-limit NM_PER_S] [--keys PATH]";
@@ -87,8 +87,11 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
                  "node watchdog (default: 20 ms at a 1 ms period; for a longer period, an\n"
                  "emulator profile: max(100 ms, 2.5 x the box timeout))")
       ->type_name("N");
-  app.add_option("--shape", v["--shape"], "master: hold, line (plunge, cut, lift, back; default), bend or slant")
-      ->type_name("S");
+  app.add_option("--shape", v["--shape"],
+                 "master: hold, line (plunge, cut, lift, back; default), bend, slant or index (three legs\n"
+                 "with the handle's reach one leg: clutches twice in the clay and twice on the way\n"
+                 "back); a comma-separated list: one per engagement in turn, the last repeating")
+      ->type_name("S[,S...]");
   app.add_option("--depth-mm", v["--depth-mm"], "master: cut depth (default 8)")->type_name("X");
   app.add_option("--length-mm", v["--length-mm"], "master: cut length, each leg for bend (default 50)")->type_name("X");
   app.add_option("--bad", o->bad_text,
@@ -143,8 +146,19 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
     o->role = v["--role"] == "master" ? NodeRole::kMaster : NodeRole::kSlave;
     o->role_set = true;
   }
-  if (given("--shape") && !plant::parse_shape(v["--shape"].c_str(), &o->shape)) {
-    return bad("--shape wants hold, line, bend or slant", v["--shape"]);
+  if (given("--shape")) {
+    o->shapes.clear();
+    std::size_t at = 0;
+    const std::string& list = v["--shape"];
+    while (at <= list.size()) {
+      const std::size_t comma = std::min(list.find(',', at), list.size());
+      plant::Shape sh = plant::Shape::kLine;
+      if (!plant::parse_shape(list.substr(at, comma - at).c_str(), &sh)) {
+        return bad("--shape wants hold, line, bend, slant or index (or a comma-separated list of them)", list);
+      }
+      o->shapes.push_back(sh);
+      at = comma + 1;
+    }
   }
   struct Whole {
     const char* name;
@@ -235,7 +249,7 @@ int run(int argc, char** argv) {
   // ---- the node and its operator (the operator outlives the node)
   const Scene scene;
   plant::ShapeParams sp;
-  sp.shape = opt.shape;
+  sp.shape = opt.shapes.front();
   sp.depth_m = opt.depth_mm * 1e-3;
   sp.length_m = opt.length_mm * 1e-3;
   sp.slave_height_m = scene.slave_start(2);
@@ -284,7 +298,8 @@ int run(int argc, char** argv) {
   const std::uint64_t period_us = node->config().period_us;
   char what[96];
   if (master) {
-    std::snprintf(what, sizeof what, "shape %s (%.1f s per engage)", plant::shape_name(opt.shape), shape.duration_s());
+    std::snprintf(what, sizeof what, "shape %s (%.1f s per engage)%s", plant::shape_name(opt.shapes.front()),
+                  shape.duration_s(), opt.shapes.size() > 1 ? ", then the --shape list in turn" : "");
   } else {
     std::snprintf(what, sizeof what, "%s", opt.clay ? "clay slab" : "free air");
   }

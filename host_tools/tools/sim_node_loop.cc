@@ -240,10 +240,11 @@ LoopStats run_node(const Options& opt, sim::DeviceNode& node, sim::MasterNode* m
       // refused while it is pressed) and takes it again once the box is out of it.
       shape.set_deadman(st == nullptr || st->state != State::kFault);
       if (active && !was_active) {
+        shape.set_shape(opt.shapes[std::min(shape.starts(), opt.shapes.size() - 1)]);
         shape.start(master_node->time_s(), master_node->device().pose());
-        std::printf("cutbox-sim: master: box ACTIVE (mode %s) at box cycle %u: shape %s #%zu started\n",
-                    tools::value_name("Mode", static_cast<int>(st->mode)), st->cycle, plant::shape_name(opt.shape),
-                    shape.starts());
+        std::printf("cutbox-sim: master: box ACTIVE (mode %s) at box cycle %u: shape %s #%zu started (%.1f s)\n",
+                    tools::value_name("Mode", static_cast<int>(st->mode)), st->cycle, plant::shape_name(shape.shape()),
+                    shape.starts(), shape.duration_s());
         std::fflush(stdout);
       }
       was_active = active;

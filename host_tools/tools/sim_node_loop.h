@@ -39,6 +39,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -59,7 +60,8 @@ struct Options {
   std::string ifname;
   tools::ParamsChoice params;
   std::uint32_t watchdog_ms = 0;  // 0: sim::contract_watchdog_ms()
-  plant::Shape shape = plant::Shape::kLine;
+  /// The shape of each engagement in turn (the last one repeats); one at least.
+  std::vector<plant::Shape> shapes{plant::Shape::kLine};
   double depth_mm = 8.0;
   double length_mm = 50.0;
   sim::NodeMisbehaviour bad;

@@ -241,7 +241,46 @@ def segment_report(run: Run, st: dict, seg: dict) -> dict:
         rep["max_fz_N"] = float(np.nanmax(fz))
     else:
         rep["max_lateral_N"], rep["depth_mm"], rep["cut_mm"], rep["max_fz_N"] = None, None, None, None
+    rep["clutches"] = clutch_report(run, st, seg)
     return rep
+
+
+PHASE_CLUTCH, PHASE_NONE = 4, 0
+
+
+def clutch_report(run: Run, st: dict, seg: dict) -> list:
+    """The clutches of one engagement (CONTROL_SPEC 8): each from the first
+    BOX_STATUS with Phase CLUTCH to the first with Phase NONE after it (the
+    release), with the slave's travel over those cycles, from the SLAVE_STATE
+    frames answering them: along its blade when the press found it in the clay
+    (Fez > 0), its whole displacement in free air."""
+    i0, i1 = seg["i_active"], seg["i_end"]
+    phase = st["Phase"][i0:i1].astype(int)
+    cyc = st["Cycle"][i0:i1].astype(np.int64)
+    ec = run.values("SLAVE_STATE", "EchoCycle")
+    sx, sy, sz, yaw, fz = (run.values("SLAVE_STATE", s) for s in ("Px", "Py", "Pz", "Yaw", "Fez"))
+    out = []
+    k = 0
+    while k < len(phase):
+        if phase[k] != PHASE_CLUTCH:
+            k += 1
+            continue
+        j = k
+        while j < len(phase) and phase[j] != PHASE_NONE:
+            j += 1
+        c_press, c_release = int(cyc[k]), int(cyc[j]) if j < len(cyc) else int(cyc[-1])
+        m = (ec >= c_press) & (ec <= c_release)
+        entry = {"c_press": c_press, "c_release": c_release, "cycles": c_release - c_press}
+        if m.any():
+            first = np.flatnonzero(m)[0]
+            d = np.stack([sx[m] - sx[first], sy[m] - sy[first], sz[m] - sz[first]])
+            in_clay = bool(fz[first] > 0.0)
+            u = np.array([np.cos(yaw[first]), np.sin(yaw[first]), 0.0])
+            entry["in_clay"] = in_clay
+            entry["travel_mm"] = float((np.abs(u @ d) if in_clay else np.linalg.norm(d, axis=0)).max() * 1e3)
+        out.append(entry)
+        k = j
+    return out
 
 
 def rates(run: Run, period_us: int | None) -> dict:
@@ -324,6 +363,13 @@ def main(argv=None) -> int:
               f"{fmt(s['max_lateral_N']):>9} {fmt(s['depth_mm'], '.1f'):>6} {fmt(s['cut_mm'], '.0f'):>6}")
         print(f"{'':4} {'':>6} {'per cycle':>22} {fr['MASTER_CMD']['per_cycle']:>6.2f} {fr['SLAVE_CMD']['per_cycle']:>6.2f} "
               f"{fr['MASTER_STATE']['per_cycle']:>6.2f} {fr['SLAVE_STATE']['per_cycle']:>6.2f} {fr['BOX_STATUS']['per_cycle']:>5.2f}")
+    for s in segs:
+        cl = s.get("clutches") or []
+        if cl:
+            print(f"{s['mode']:4} clutches {len(cl)}: slave travel during each (mm; along the blade in the clay, "
+                  "any direction in free air): " + ", ".join(
+                      f"{c.get('travel_mm', float('nan')):.3f} {'clay' if c.get('in_clay') else 'air'}" for c in cl)
+                  + "; box cycles press to release: " + ", ".join(str(c["cycles"]) for c in cl))
     if not segs:
         print("(no engagement in the log)")
     rr = doc["rates"]

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job on the bus. Runs INSIDE the vcan harness:
 #
-#   host_tools/with-vcan -- host_tools/vcan/main-job.sh [--shape hold|line|bend|slant] [--out DIR]
+#   host_tools/with-vcan -- host_tools/vcan/main-job.sh [--shape hold|line|bend|slant|index] [--out DIR]
 #   host_tools/vcan/main-job.sh --help | --version      (no harness needed)
 #
 # 1. flashes the image for the route into a fresh A/B store (emulator.cbp under
@@ -13,20 +13,24 @@
 #    slave on vcan1 with the clay), on the same store;
 # 4. for T, U and C in turn: cutbox-console engage (waits for ACTIVE), lets the
 #    operator's cut run (the master starts its shape when the box reports
-#    ACTIVE), disengage (waits for IDLE);
+#    ACTIVE), disengage (waits for IDLE); then once more in U with the index
+#    shape: a cut three times the handle's reach, with two clutches in the clay
+#    and two on the way back (CONTROL_SPEC 8);
 # 5. stops everything with SIGTERM (the box first: its last commands are safe);
 # 6. prints per mode, from the log (host_tools/vcan/busrun.py): box cycles,
 #    frames per message, E2E errors, missed deadlines, input ages, max lateral
-#    force and the cut; then the simulators' and the box's own counters, and the
+#    force, the cut and the clutches (with the slave's travel during each);
+#    then the simulators' and the box's own counters, and the
 #    path of the log, which is kept.
-# BUILD: CUTBOX_BUILD_DIR (default build/release). Exit 0 when every mode went
-# ACTIVE and back to IDLE without a fault, else 1.
+# BUILD: CUTBOX_BUILD_DIR (default build/release). Exit 0 when every engagement
+# went ACTIVE and back to IDLE without a fault, and the index cut clutched 4
+# times, else 1.
 set -uo pipefail
 BUS_NAME=main-job
 . "$(dirname "$0")/buslib.sh"
 
 prog=main-job.sh
-usage_lines="usage: main-job.sh [--shape hold|line|bend|slant] [--out DIR]"
+usage_lines="usage: main-job.sh [--shape hold|line|bend|slant|index] [--out DIR]"
 # The command-line conventions of every cutbox tool (rtos_shim/command_line.h),
 # judged before anything needs the harness: --help: the usage and the comment
 # above on stdout, exit 0; --version: the commit and the parameter schema,
@@ -35,7 +39,8 @@ show_help() {
   echo "$usage_lines"
   echo
   echo "Options (--opt value or --opt=value):"
-  echo "  --shape S  the master's operator shape, cutbox-sim --shape: hold, line (default), bend or slant"
+  echo "  --shape S  the master's operator shape for T, U and C, cutbox-sim --shape: hold, line (default),"
+  echo "             bend, slant or index (the fourth engagement is always U with index)"
   echo "  --out DIR  parent of the run directory (default \$CUTBOX_BUILD_DIR/main-job, build/release/main-job)"
   echo "  -h, --help this help; --version: the version (git commit, parameter schema)"
   echo
@@ -60,8 +65,8 @@ while [[ $# -gt 0 ]]; do
   esac
 done
 case $shape in
-  hold | line | bend | slant) ;;
-  *) usage_error "--shape wants hold, line, bend or slant, got '$shape'" ;;
+  hold | line | bend | slant | index) ;;
+  *) usage_error "--shape wants hold, line, bend, slant or index, got '$shape'" ;;
 esac
 bus_init "${out:-${CUTBOX_BUILD_DIR:-$(cd "$(dirname "$0")/../.." && pwd)/build/release}/main-job}"
 trap bus_stop_all EXIT
@@ -75,13 +80,24 @@ bus_log "route $BUS_ROUTE: $profile ($(basename "$BUS_IMAGE")); run directory $B
 
 bus_start rec "$BUS_BIN/cutbox-record" --if vcan0,vcan1 -o "$log"
 bus_start_box --store "$store"
-BUS_MASTER_ARGS="--shape $shape" bus_start_sims --store "$store"
-cut_s=$(sed -n 's/.*shape [a-z]* (\([0-9.]*\) s per engage).*/\1/p' "$BUS_DIR/master.out")
-cut_s=${cut_s:-10}
-bus_log "box and both simulators up; each cut: shape $shape, $cut_s s after ACTIVE"
+BUS_MASTER_ARGS="--shape $shape,$shape,$shape,index" bus_start_sims --store "$store"
+bus_log "box and both simulators up; shapes: $shape for T, U and C, then index in U"
+
+# The seconds the master printed for its k-th shape (it starts it at ACTIVE).
+shape_seconds() {
+  local k=$1 d="" _
+  for _ in $(seq 100); do
+    d=$(sed -n "s/^cutbox-sim: master: .* shape [a-z]* #$k started (\([0-9.]*\) s)$/\1/p" "$BUS_DIR/master.out" | tail -1)
+    [[ -n $d ]] && break
+    sleep 0.1
+  done
+  echo "${d:-10}"
+}
 
 failed=0
-for mode in T U C; do
+k=0
+for mode in T U C U; do
+  k=$((k + 1))
   bus_log "mode $mode: engage"
   if ! bus_console --if vcan0 engage --mode "$mode" --wait-state ACTIVE --timeout 60; then
     failed=1
@@ -89,6 +105,8 @@ for mode in T U C; do
     bus_console --if vcan0 reset --timeout 10 || true
     continue
   fi
+  cut_s=$(shape_seconds "$k")
+  bus_log "mode $mode: shape #$k runs $cut_s s"
   sleep "$(awk -v s="$cut_s" 'BEGIN { print s + 0.5 }')"
   bus_log "mode $mode: disengage"
   if ! bus_console --if vcan0 disengage --wait-state IDLE --timeout 30; then
@@ -113,8 +131,12 @@ import json, sys
 r = json.load(open(sys.argv[1]))
 modes = [e["mode"] for e in r["engagements"] if e["cycles"] > 0 and e["end_state"] == "IDLE" and e["end_fault"] == 0]
 bad = [e for e in r["engagements"] if e["end_fault"] != 0 or e["cycles"] == 0]
-if modes != ["T", "U", "C"] or bad:
-    print(f"main-job: FAIL: engagements that completed cleanly: {modes} (want T, U, C)", file=sys.stderr)
+if modes != ["T", "U", "C", "U"] or bad:
+    print(f"main-job: FAIL: engagements that completed cleanly: {modes} (want T, U, C, U)", file=sys.stderr)
+    sys.exit(1)
+clutches = r["engagements"][-1]["clutches"]
+if len(clutches) != 4:
+    print(f"main-job: FAIL: the index cut clutched {len(clutches)} times (want 4)", file=sys.stderr)
     sys.exit(1)
 EOF
 echo "simulators and box (their own counters at exit):"
