@@ -28,6 +28,8 @@ cutbox_gtest(supervisor_test unit unit/supervisor_test.cc)
 target_link_libraries(supervisor_test PRIVATE cutbox_firmware)
 cutbox_gtest(supervisor_clutch_test unit unit/supervisor_clutch_test.cc)
 target_link_libraries(supervisor_clutch_test PRIVATE cutbox_firmware)
+cutbox_gtest(supervisor_tare_test unit unit/supervisor_tare_test.cc)
+target_link_libraries(supervisor_tare_test PRIVATE cutbox_firmware)
 
 cutbox_gtest(params_test unit unit/params_test.cc)
 target_link_libraries(params_test PRIVATE cutbox_firmware cutbox_params_host)

@@ -413,6 +413,7 @@ void Box::emit_status(const Status& st) noexcept {
   v.auth_bad_slave = sat16(counters_.auth_bad[1]);
   v.auth_bad_console = sat16(counters_.auth_bad[2]);
   v.not_keyed = sat16(sat_add(sat_add(counters_.not_keyed[0], counters_.not_keyed[1]), counters_.not_keyed[2]));
+  v.tare_bias = st.tare_bias;
 
   const Msg m = Msg::kBoxStatus;
   const auto send_on = [&](std::uint8_t iface) {
@@ -449,6 +450,7 @@ void Box::emit_trace(const Status& st) noexcept {
   v.ramp = st.ramp_s;
   v.master_cmd = out_.master.wrench;
   v.tare_sel = static_cast<std::uint8_t>(st.cycle & 3U);
+  v.tare_bias = st.tare_bias;
   const Msg m = Msg::kBoxTrace;
   proto::encode_trace(v, tx_counter_[idx(m)], f);
   sent(m, config_.trace_own_iface ? kBusTrace : kBusMaster, f);

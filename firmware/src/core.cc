@@ -367,8 +367,9 @@ bool Core::cause_present(FaultCode code, const Inputs& in, std::uint16_t* sub_co
       present = !bus_ok(in, &s);
       break;
     case FaultCode::kExtForce: {
-      // Instantaneous; the detection adds its duration (ext_fault_ms).
-      const double f_ext = slave_.state.wrench.head<3>().norm();
+      // Instantaneous; the detection adds its duration (ext_fault_ms). The larger
+      // of the raw and the tared norm: a tare never delays it (CONTROL_SPEC 8).
+      const double f_ext = ext_force_norm();
       present = f_ext >= f.F_ext_fault_N;
       s = static_cast<std::uint16_t>(std::min(f_ext * 10.0, 65535.0));
       break;
@@ -447,8 +448,7 @@ bool Core::check_motion_faults(double dt_s) noexcept {
       return true;
     }
   }
-  if (cause_present(FaultCode::kExtForce, none, &s) &&
-      slave_.state.wrench.head<3>().norm() > params_.faults.F_ext_fault_N) {
+  if (cause_present(FaultCode::kExtForce, none, &s) && ext_force_norm() > params_.faults.F_ext_fault_N) {
     ext_over_s_ += dt_s;
     if (ext_over_s_ * 1000.0 > static_cast<double>(params_.faults.ext_fault_ms)) {
       latch(FaultCode::kExtForce, s);
@@ -526,6 +526,7 @@ Event Core::engage_guards(Mode mode, const Inputs& in) const noexcept {
   if (cause_present(FaultCode::kBusError, in, &s)) return Event::kRefusedBusError;
   if (cause_present(FaultCode::kWorkspace, in, &s)) return Event::kRefusedWorkspace;
   if (cause_present(FaultCode::kExtForce, in, &s)) return Event::kRefusedExtForce;
+  if (params_.tare.required && (!bias_valid_ || tare_stale_)) return Event::kRefusedNoTare;
   if (master_.state.vel.head<3>().norm() > e.v_engage_mps || std::abs(master_.state.vel(3)) > e.w_engage_radps) {
     return Event::kRefusedMasterMoving;
   }
@@ -576,12 +577,25 @@ void Core::handle_one(const OperatorInput& op, const Inputs& in) noexcept {
     case RequestKind::kNone:
     case RequestKind::kDisengage:
       return;
-    case RequestKind::kTare:
     case RequestKind::kProfile:
       event_ = Event::kRefusedUnsupported;
       return;
+    case RequestKind::kTare:
+      if (state_ != State::kIdle) {
+        event_ = state_ == State::kFault ? Event::kRefusedFault : Event::kRefusedNotIdle;
+      } else if (tare_running_) {
+        // already averaging: the request changes nothing
+      } else {
+        const Event why = tare_condition();
+        if (why == Event::kNone) {
+          start_tare();
+        }
+        event_ = why == Event::kNone ? Event::kTareStarted : why;
+      }
+      return;
     case RequestKind::kEngage:
       if (state_ == State::kIdle) {
+        tare_running_ = false;  // an ENGAGE aborts a running tare (CONTROL_SPEC 8); the old bias stays
         const Event ev = engage_guards(op.mode, in);
         event_ = ev;
         if (ev == Event::kEngageAccepted) {
@@ -632,7 +646,7 @@ LawInput Core::law_input() const noexcept {
   li.v_m = master_.state.vel;
   li.p_s = slave_.state.pose;
   li.v_s = slave_.state.vel;
-  li.tau_e = slave_.state.wrench;
+  li.tau_e = tared_wrench();
   return li;
 }
 
@@ -765,6 +779,102 @@ void Core::run_engage_active(double dt_s, Outputs& out) noexcept {
     enter(State::kActive);
     phase_ = EngagePhase::kNone;
     clutch_ramp_s_ = 1.0;
+  }
+}
+
+Vec4 Core::tare_bias() const noexcept {
+  if (!bias_valid_) {
+    return Vec4::Zero();
+  }
+  const double a_s = slave_.state.pose(3);
+  const Vec3 xy = bias_tool_(0) * u_dir(a_s) + bias_tool_(1) * l_dir(a_s);
+  return Vec4(xy(0), xy(1), bias_tool_(2), bias_tool_(3));
+}
+
+Vec4 Core::tared_wrench() const noexcept {
+  if (!bias_valid_) {
+    return slave_.state.wrench;  // bit for bit the raw wrench without a tare
+  }
+  return slave_.state.wrench - tare_bias();
+}
+
+double Core::ext_force_norm() const noexcept {
+  return std::max(slave_.state.wrench.head<3>().norm(), tared_wrench().head<3>().norm());
+}
+
+Event Core::tare_condition() const noexcept {
+  // CONTROL_SPEC 8: in free air, still, and below the force bounds, judged on
+  // a state that answers a recent command. Contact first: in the clay the force
+  // is above the bound too, and "in contact" is the reason a person can act on.
+  const Params::Tare& t = params_.tare;
+  if (!fresh_state(slave_)) {
+    return slave_.alive ? Event::kRefusedSlaveNoEcho : Event::kRefusedSlaveAbsent;
+  }
+  const DeviceState& s = slave_.state;
+  if (s.pose(2) <= t.z_min_m) {
+    return Event::kRefusedTareContact;
+  }
+  if (s.vel.head<3>().norm() >= t.v_max_mps) {
+    return Event::kRefusedTareMoving;
+  }
+  if (s.wrench.head<3>().norm() >= t.max_N || std::abs(s.wrench(3)) >= t.max_Nm) {
+    return Event::kRefusedTareForce;
+  }
+  return Event::kNone;
+}
+
+void Core::start_tare() noexcept {
+  tare_running_ = true;
+  tare_elapsed_s_ = 0.0;
+  tare_sum_ = Vec4::Zero();
+  tare_n_ = 0;
+}
+
+void Core::step_tare(double dt_s) noexcept {
+  const Params::Tare& t = params_.tare;
+  if (tare_running_) {
+    // Every new sample of tare.ms must meet the conditions; the old bias (if
+    // any) stays until the new one is complete.
+    const Event why = state_ == State::kIdle ? tare_condition() : Event::kTareAborted;
+    if (why != Event::kNone) {
+      tare_running_ = false;
+      const bool named =
+          why == Event::kRefusedTareContact || why == Event::kRefusedTareMoving || why == Event::kRefusedTareForce;
+      event_ = named ? why : Event::kTareAborted;
+      return;
+    }
+    if (slave_.new_state) {
+      const Vec4& w = slave_.state.wrench;
+      const double a_s = slave_.state.pose(3);
+      const Vec3 f = w.head<3>();
+      tare_sum_ += Vec4(f.dot(u_dir(a_s)), f.dot(l_dir(a_s)), w(2), w(3));  // x-y in the tool frame
+      ++tare_n_;
+    }
+    tare_elapsed_s_ += dt_s;
+    if (tare_elapsed_s_ * 1000.0 + 1e-9 >= static_cast<double>(t.ms) && tare_n_ > 0) {
+      bias_tool_ = tare_sum_ / static_cast<double>(tare_n_);
+      bias_valid_ = true;
+      bias_us_ = now_us_;
+      tare_stale_ = false;
+      tare_running_ = false;
+      event_ = Event::kTareDone;
+    }
+    return;
+  }
+  if (!bias_valid_ || running()) {
+    return;  // expiry and staleness are judged out of an engagement only
+  }
+  if (now_us_ - bias_us_ > static_cast<std::uint64_t>(t.max_age_s) * 1000000U) {
+    bias_valid_ = false;
+    tare_stale_ = false;
+    event_ = Event::kTareExpired;
+    return;
+  }
+  const DeviceState& s = slave_.state;
+  if (state_ == State::kIdle && fresh_state(slave_) && s.pose(2) > t.z_min_m && s.vel.head<3>().norm() < t.v_max_mps &&
+      !tare_stale_ && tared_wrench().head<3>().norm() > t.drift_max_N) {
+    tare_stale_ = true;  // kept until the next tare
+    event_ = Event::kTareStale;
   }
 }
 
@@ -914,6 +1024,10 @@ void Core::finish_outputs(double dt_s, Outputs& out) noexcept {
   st.foreign = within_hold(have_foreign_, foreign_us_, now_us_);
   st.foreign_id = foreign_id_;
   st.blocked_by = blocked_by_;
+  st.tare_running = tare_running_;
+  st.tare_valid = bias_valid_;
+  st.tare_stale = tare_stale_;
+  st.tare_bias = tare_bias();
   out.trace = trace_;
 }
 
@@ -995,6 +1109,7 @@ Outputs Core::step(std::uint64_t now_us, const Inputs& in) noexcept {
     }
   }
   handle_request(in);
+  step_tare(dt_s);
   if (running()) {
     // The deadman and the enabling chain are judged before the Enabled bit: a
     // node that drops its force because the operator let go (or the robot's

@@ -117,6 +117,15 @@ constexpr ValueName kEventValues[] = {
     {31, "REFUSED_UNSUPPORTED"},
     {32, "REFUSED_AUTH"},
     {33, "REFUSED_CLUTCH_HELD"},
+    {34, "TARE_STARTED"},
+    {35, "TARE_DONE"},
+    {36, "REFUSED_TARE_MOVING"},
+    {37, "REFUSED_TARE_FORCE"},
+    {38, "REFUSED_TARE_CONTACT"},
+    {39, "TARE_ABORTED"},
+    {40, "TARE_STALE"},
+    {41, "TARE_EXPIRED"},
+    {42, "REFUSED_NO_TARE"},
 };
 
 template <std::size_t N>

@@ -45,4 +45,13 @@ void SlaveRobot::step(double dt_s, const Vec4& tau_cmd, bool enable, const Vec4&
   }
 }
 
+Vec4 sensed_wrench(const ForceSensorParams& sensor, const Vec4& wrench, double yaw, double t_s) noexcept {
+  if (sensor.ideal()) {
+    return wrench;
+  }
+  const Vec4 b = sensor.bias_tool + t_s * sensor.drift_tool_per_s;
+  const Vec3 xy = b(0) * u_dir(yaw) + b(1) * l_dir(yaw);
+  return wrench + Vec4(xy(0), xy(1), b(2), b(3));
+}
+
 }  // namespace cutbox::plant

@@ -81,4 +81,20 @@ class SlaveRobot {
   bool on_floor_ = false;
 };
 
+/// The slave's force sensing (a wrist sensor, or a force estimate from joint
+/// torques): it reports the true wrench plus a bias fixed in the tool frame (x
+/// along the blade u(a_s), y to its left l(a_s); z and the yaw torque as in
+/// F_b) that drifts linearly with time, as strain gauges and current-based
+/// estimates do with temperature. The defaults report the true wrench bit for
+/// bit. CONTROL_SPEC 8's tare is what removes such a bias.
+struct ForceSensorParams {
+  Vec4 bias_tool = Vec4::Zero();         ///< [N, N, N, Nm] at t = 0
+  Vec4 drift_tool_per_s = Vec4::Zero();  ///< [N/s, N/s, N/s, Nm/s]
+  bool ideal() const noexcept { return bias_tool.isZero(0.0) && drift_tool_per_s.isZero(0.0); }
+};
+
+/// What the sensor reports at time t_s (s) for the true wrench `wrench` with the
+/// tool at yaw `yaw`.
+Vec4 sensed_wrench(const ForceSensorParams& sensor, const Vec4& wrench, double yaw, double t_s) noexcept;
+
 }  // namespace cutbox::plant

@@ -55,7 +55,7 @@ const Sample& ClosedLoop::step() noexcept {
   in.slave.has_new_state = true;
   in.slave.arrival_us = now_us_;
   in.slave.state = report(slave_.pose(), slave_.vel());
-  in.slave.state.wrench = tau_e;
+  in.slave.state.wrench = plant::sensed_wrench(cfg_.sensor, tau_e, slave_.pose()(3), t_s);
   // Conforming nodes: they answer the previous cycle's command, reporting the
   // Enable it carried (CONTROL_SPEC 7).
   in.master.echo_cycle = core_.next_cycle() - 1U;

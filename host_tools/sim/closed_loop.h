@@ -32,7 +32,8 @@ struct SimConfig {
   plant::PolylineReference polyline;  ///< used when use_polyline
   Vec4 master_start = Vec4::Zero();
   Vec4 slave_start = Vec4::Zero();
-  double plant_dt_s = 1e-4;  ///< internal integration step (stable for the default plants)
+  double plant_dt_s = 1e-4;         ///< internal integration step (stable for the default plants)
+  plant::ForceSensorParams sensor;  ///< the slave's force sensing: bias and drift (ideal by default)
 };
 
 /// One sample of the loop, for metrics and tests.

@@ -630,11 +630,10 @@ void SlaveNode::integrate(double t_s, double h_s, const Vec4& wrench, bool apply
 }
 
 DeviceState SlaveNode::sample_state(double t_s) const noexcept {
-  (void)t_s;
   DeviceState s;
   s.pose = robot_.pose();
   s.vel = robot_.vel();
-  s.wrench = environment_wrench();  // ON the blade (CONTROL_SPEC 1)
+  s.wrench = plant::sensed_wrench(sensor_, environment_wrench(), s.pose(3), t_s);  // ON the blade (CONTROL_SPEC 1)
   return s;
 }
 

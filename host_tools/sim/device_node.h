@@ -482,6 +482,9 @@ class SlaveNode final : public DeviceNode {
   const plant::Clay& clay() const noexcept { return clay_; }
   /// The clay's wrench ON the blade now (zero when the clay is disabled).
   Vec4 environment_wrench() const noexcept;
+  /// The force sensing whose reading the state frames carry (bias and drift
+  /// over the node's time; ideal by default: the clay's wrench itself).
+  void set_force_sensor(const plant::ForceSensorParams& sensor) noexcept { sensor_ = sensor; }
 
  private:
   void integrate(double t_s, double h_s, const Vec4& wrench, bool apply) noexcept override;
@@ -490,6 +493,7 @@ class SlaveNode final : public DeviceNode {
   plant::SlaveRobot robot_;
   plant::Clay clay_;
   bool clay_enabled_;
+  plant::ForceSensorParams sensor_;
   // The clay's wrench is a function of the pose and the velocity alone: the
   // last one computed, for the same pose and velocity (bit for bit). Asked
   // for at every physics step and again, for the same state, by every state

@@ -254,5 +254,86 @@ TEST(ClosedLoop, EngagingWhileMovingCausesNoJump) {
   }
 }
 
+// ------------------------------------------------------------ tare (CONTROL_SPEC 8)
+
+/// Runs until the box reports `ev` (true) or max_cycles ran.
+bool run_until_event(ClosedLoop& loop, Event ev, std::uint32_t max_cycles) {
+  return loop.run_until([ev](const Sample& s) { return s.out.status.event == ev; }, max_cycles);
+}
+
+/// T in free air with the master at rest and a sensor biased by `bias` (tool
+/// frame, yaw 0): the mean master command over the last 0.5 s of 1.5 s ACTIVE,
+/// with or without a tare before the engage.
+Vec4 felt_at_rest(const Vec4& bias, bool tare_first) {
+  SimConfig cfg = free_air_move(1000.0);  // the operator holds the handle still
+  cfg.sensor.bias_tool = bias;
+  ClosedLoop loop(cfg);
+  loop.run_until([](const Sample& s) { return s.out.status.state == State::kIdle; }, 10);
+  loop.run_until([](const Sample&) { return false; }, 50);
+  if (tare_first) {
+    loop.request(RequestKind::kTare);
+    EXPECT_TRUE(run_until_event(loop, Event::kTareDone, 1000)) << static_cast<int>(loop.last().out.status.event);
+  }
+  loop.request(RequestKind::kEngage, Mode::kT);
+  EXPECT_TRUE(loop.run_until([](const Sample& s) { return s.out.status.state == State::kActive; }, 3000));
+  Vec4 sum = Vec4::Zero();
+  int n = 0;
+  for (int i = 0; i < 1500; ++i) {
+    const Sample& s = loop.step();
+    EXPECT_EQ(s.out.status.state, State::kActive);
+    if (i >= 1000) {
+      sum += s.out.master.wrench;
+      ++n;
+    }
+  }
+  return sum / n;
+}
+
+TEST(ClosedLoopTare, ABiasedSensorIsAPhantomForceAtTheHandleUntilATare) {
+  const Vec4 bias(1.5, -0.8, 0.6, 0.0);  // N: a joint-torque estimate's bias
+  const Vec4 untared = felt_at_rest(bias, false);
+  const Vec4 tared = felt_at_rest(bias, true);
+  // T feeds tau_e back as is: without a tare the operator feels the bias (the
+  // master's own damping on a handle at rest adds next to nothing).
+  EXPECT_NEAR((untared.head<3>() - bias.head<3>()).norm(), 0.0, 0.02) << untared.transpose();
+  EXPECT_LT(tared.head<3>().norm(), 0.02) << tared.transpose();
+  std::printf("[ tare ] sensor bias %.2f N: the master at rest feels %.3f N without a tare, %.4f N after one\n",
+              bias.head<3>().norm(), untared.head<3>().norm(), tared.head<3>().norm());
+}
+
+TEST(ClosedLoopTare, ADriftingSensorIsReportedStaleInFreeAir) {
+  SimConfig cfg = free_air_move(1000.0);
+  const Params& p = cfg.params;
+  cfg.sensor.bias_tool = Vec4(1.0, 0.0, 0.0, 0.0);
+  cfg.sensor.drift_tool_per_s = Vec4(0.0, 0.05, 0.0, 0.0);  // 0.05 N/s sideways
+  ClosedLoop loop(cfg);
+  loop.run_until([](const Sample&) { return false; }, 50);
+  loop.request(RequestKind::kTare);
+  ASSERT_TRUE(run_until_event(loop, Event::kTareDone, 1000));
+  const double t_done = loop.time_s();
+  ASSERT_TRUE(run_until_event(loop, Event::kTareStale, 60000));
+  const double t_stale = loop.time_s() - t_done;
+  // Stale once the drift exceeds drift_max_N: 0.5 N / 0.05 N/s = 10 s after the
+  // tare (less the half tare window the average already carried).
+  const double want = p.tare.drift_max_N / 0.05 - 0.5 * static_cast<double>(p.tare.ms) * 1e-3;
+  EXPECT_NEAR(t_stale, want, 0.05);
+  EXPECT_TRUE(loop.last().out.status.tare_stale);
+}
+
+TEST(ClosedLoopTare, ATareWithTheBladeInTheClayIsRefused) {
+  SimConfig cfg = free_air_move(1000.0);
+  cfg.clay_enabled = true;
+  cfg.slave_start = Vec4(-0.06, 0.0, -0.004, 0.0);  // 4 mm deep in the slab
+  ClosedLoop loop(cfg);
+  loop.run_until([](const Sample&) { return false; }, 50);
+  ASSERT_GT(loop.last().tau_e(2), 0.5) << "the clay pushes on the blade";
+  loop.request(RequestKind::kTare);
+  loop.step();
+  const Status& st = loop.step().out.status;
+  EXPECT_EQ(st.event, Event::kRefusedTareContact);
+  EXPECT_FALSE(st.tare_valid);
+  EXPECT_FALSE(st.tare_running);
+}
+
 }  // namespace
 }  // namespace cutbox

@@ -223,7 +223,8 @@ TEST(Params, IndexRoundTripsEveryKey) {
     EXPECT_EQ(param_index(kParamInfo[i].key), i) << kParamInfo[i].key;
     const std::string key = kParamInfo[i].key;
     EXPECT_EQ(param_index((key + "x").c_str()), kParamCount) << key;
-    EXPECT_EQ(param_index(key.substr(0, key.size() - 1).c_str()), kParamCount) << key;
+    // Shortened by one it is not this key (it may be another: tare.max_Nm, tare.max_N).
+    EXPECT_NE(param_index(key.substr(0, key.size() - 1).c_str()), i) << key;
   }
   EXPECT_EQ(param_index(""), kParamCount);
   EXPECT_EQ(param_index("no.such_key"), kParamCount);

@@ -735,7 +735,7 @@ TEST(SupervisorV2, RequestsAreSessionBoundAndTheirSeqMustAdvanceWithinTheWindow)
   EXPECT_EQ(o.status.state, State::kEngage) << "0xFFFF -> 0x0000 advances by one";
   // Requests this build does not implement are consumed and reported.
   o = send(RequestKind::kDisengage, 9, boot.session, 2);
-  o = send(RequestKind::kTare, 10, boot.session, 2);
+  o = send(RequestKind::kProfile, 10, boot.session, 2);
   EXPECT_EQ(o.status.event, Event::kRefusedUnsupported);
   EXPECT_EQ(o.status.console_seq[2], 10);
 }

@@ -73,6 +73,8 @@ class Core {
   /// at engage (o_a0), against which every clutch release is judged.
   double yaw_offset() const noexcept { return law_.yaw_offset(); }
   double engage_yaw_offset() const noexcept { return yaw_offset0_; }
+  /// The tare bias b_e in F_b now (zero without a valid tare), CONTROL_SPEC 8.
+  Vec4 tare_bias() const noexcept;
   /// The number the next step() will give its cycle (what its commands carry).
   std::uint32_t next_cycle() const noexcept { return cycle_ + 1U; }
   std::uint64_t session() const noexcept { return session_; }
@@ -149,6 +151,13 @@ class Core {
   void debounce_clutch(std::uint64_t now_us) noexcept;
   bool step_clutch(double dt_s) noexcept;
   Vec4 clutch_master_wrench() const noexcept;
+  // Tare (CONTROL_SPEC 8).
+  Event tare_condition() const noexcept;
+  void start_tare() noexcept;
+  void step_tare(double dt_s) noexcept;
+  /// tau_e - b_e, and the force norm EXT_FORCE judges: the larger of raw and tared.
+  Vec4 tared_wrench() const noexcept;
+  double ext_force_norm() const noexcept;
   void finish_outputs(double dt_s, Outputs& out) noexcept;
 
   Params params_;
@@ -197,6 +206,15 @@ class Core {
   double clutch_yaw_target_ = 0.0;     // the yaw a release waits for: a~_m(held) - o_a0
   double clutch_wait_s_ = 0.0;         // time in CLUTCH_WAIT
   double clutch_ramp_s_ = 1.0;         // the master's feedback after a release, 0 -> 1 over clutch.ramp_ms
+  // Tare (CONTROL_SPEC 8).
+  bool tare_running_ = false;
+  double tare_elapsed_s_ = 0.0;
+  Vec4 tare_sum_ = Vec4::Zero();  // sum of the samples, x-y in the tool frame
+  std::uint32_t tare_n_ = 0;
+  bool bias_valid_ = false;
+  Vec4 bias_tool_ = Vec4::Zero();  // b_e with its x-y part in the tool frame
+  std::uint64_t bias_us_ = 0;      // when it was taken
+  bool tare_stale_ = false;
   Vec4 prev_master_cmd_ = Vec4::Zero();
   Vec4 prev_slave_cmd_ = Vec4::Zero();
   std::uint16_t limit_flags_ = 0;

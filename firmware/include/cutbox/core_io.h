@@ -87,10 +87,19 @@ enum class Event : std::uint8_t {
   kRefusedUnsupported = 31,    // a request kind this firmware does not implement yet
   kRefusedAuth = 32,           // a request with a wrong MAC
   // CONTROL_SPEC 8
-  kRefusedClutchHeld = 33,  // engage while the master's clutch button is held
+  kRefusedClutchHeld = 33,   // engage while the master's clutch button is held
+  kTareStarted = 34,         // TARE accepted: averaging over tare.ms
+  kTareDone = 35,            // the bias is stored
+  kRefusedTareMoving = 36,   // TARE refused or aborted: the slave moves
+  kRefusedTareForce = 37,    // ... |f_e| or |m_e| above the tare bounds
+  kRefusedTareContact = 38,  // ... the tool is not in free air (below tare.z_min_m)
+  kTareAborted = 39,         // a running tare ended by an ENGAGE, the slave's state or leaving IDLE
+  kTareStale = 40,           // in free air, still: |f_e - b_e| above tare.drift_max_N
+  kTareExpired = 41,         // the bias is older than tare.max_age_s (judged in IDLE)
+  kRefusedNoTare = 42,       // engage: tare.required and no valid, fresh tare
 };
 /// The highest Event value this firmware sends (decoders clamp to it).
-inline constexpr Event kEventLast = Event::kRefusedClutchHeld;
+inline constexpr Event kEventLast = Event::kRefusedNoTare;
 
 /// Node indices for arrays and bit masks.
 enum class Node : std::uint8_t { kMaster = 0, kSlave = 1 };
@@ -284,6 +293,11 @@ struct Status {
   bool foreign = false;             ///< a foreign sender within block_hold_ms
   std::uint16_t foreign_id = 0;     ///< its last ID
   Event blocked_by = Event::kNone;  ///< in IDLE: what would refuse an engage now
+  // CONTROL_SPEC 8: the tare of the environment wrench
+  bool tare_running = false;      ///< averaging (tare.ms)
+  bool tare_valid = false;        ///< a bias is held (not expired)
+  bool tare_stale = false;        ///< ... and it read more than tare.drift_max_N off in free air
+  Vec4 tare_bias = Vec4::Zero();  ///< b_e in F_b now (its x-y part turns with the tool)
 };
 
 /// Law internals for BOX_TRACE and tests (zero outside ENGAGE/ACTIVE).
