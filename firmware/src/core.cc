@@ -1027,7 +1027,7 @@ void Core::finish_outputs(double dt_s, Outputs& out) noexcept {
   st.tare_running = tare_running_;
   st.tare_valid = bias_valid_;
   st.tare_stale = tare_stale_;
-  st.tare_bias = tare_bias();
+  st.tare_bias = bias_valid_ ? bias_tool_ : Vec4::Zero();
   out.trace = trace_;
 }
 

@@ -143,9 +143,10 @@ bool send_request(const Options& opt, const Seen& seen, bool console_key, LinkEn
   const std::uint64_t t = clock.now_us();
   const Choice ch = next_seq(opt, file, seen, t);
   proto::OperatorView ov;
-  ov.request = opt.cmd == Command::kEngage
-                   ? RequestKind::kEngage
-                   : (opt.cmd == Command::kDisengage ? RequestKind::kDisengage : RequestKind::kReset);
+  ov.request = opt.cmd == Command::kEngage      ? RequestKind::kEngage
+               : opt.cmd == Command::kDisengage ? RequestKind::kDisengage
+               : opt.cmd == Command::kTare      ? RequestKind::kTare
+                                                : RequestKind::kReset;
   ov.mode = opt.mode;
   ov.console = opt.console;
   ov.seq = ch.seq;

@@ -48,7 +48,7 @@
 
 namespace cutbox::tools::console {
 
-enum class Command { kNone, kEngage, kDisengage, kReset, kStatus };
+enum class Command { kNone, kEngage, kDisengage, kReset, kStatus, kTare };
 
 /// The largest lead of the state file's Seq over the box's consumed Seq that
 /// is still this console's own recent history (requests of the last page 1

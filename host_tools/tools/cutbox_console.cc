@@ -2,7 +2,7 @@
 // CONTROL_SPEC 7 "Requests"). Sends one OPERATOR_CMD request and reports
 // BOX_STATUS:
 //
-//   cutbox-console --if IF [--console N] engage --mode T|U|C | disengage | reset | status
+//   cutbox-console --if IF [--console N] engage --mode T|U|C | disengage | reset | tare | status
 //                  [--wait-state STATE --timeout S] [--json] [--state-file FILE]
 //                  [--session HEX] [--seq N] [--keys FILE]
 //
@@ -18,7 +18,9 @@
 // sent: "consumed"); names from the DBC value tables (tools/console_status.h).
 // `status` sends nothing and prints the next page 0 merged with the next
 // page 1. --wait-state STATE keeps reading until the box reports STATE (exit 0)
-// or --timeout S passes (exit 1).
+// or --timeout S passes (exit 1). `tare` (CONTROL_SPEC 8) then waits for the
+// tare's end: exit 0 on TARE_DONE (the bias printed from the next page 1), 1 on
+// a refusal or an abort, with its event.
 //
 // Authentication (DESIGN.md "Security profile"): --keys FILE is the link key
 // store (cutbox-keys), by default the public TEST keys (said once on stderr);
@@ -44,13 +46,15 @@ namespace cutbox::tools::console {
 namespace {
 
 constexpr const char* kSynopsis =
-    "cutbox-console --if IF [--console N] engage --mode T|U|C | disengage | reset | status\n"
+    "cutbox-console --if IF [--console N] engage --mode T|U|C | disengage | reset | tare | status\n"
     "               [--wait-state STATE --timeout S] [--json] [--state-file FILE]\n"
     "               [--session HEX] [--seq N] [--keys FILE]";
 constexpr const char* kCommands =
     "  engage/reset: wait for BOX_STATUS page 1 (the box's Session and this console's last\n"
     "                consumed Seq), send OPERATOR_CMD (a new Seq, 3 times), print BOX_STATUS\n"
     "  disengage:    send OPERATOR_CMD at once (honoured whatever its Session), print BOX_STATUS\n"
+    "  tare:         as reset, then wait for the tare's end (TARE_DONE: exit 0; a refusal: exit 1);\n"
+    "                the box takes it in IDLE, slave still and in free air (CONTROL_SPEC 8)\n"
     "  status:       print the next BOX_STATUS (page 0 and page 1)";
 constexpr const char* kFooter =
     "Exit status: 0 done; 1 no BOX_STATUS (or no page 1 before a request) within --timeout (box not\n"
@@ -66,7 +70,7 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
   std::string console;
   std::string session;
   std::string seq;
-  app.add_option("COMMAND", commands, "engage, disengage, reset or status")
+  app.add_option("COMMAND", commands, "engage, disengage, reset, tare or status")
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
       ->type_name("");
   app.add_option("--if", o->ifname, "the CAN FD interface of the box's BOX_STATUS")->type_name("IF");
@@ -99,6 +103,7 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
     const Command c = a == "engage"      ? Command::kEngage
                       : a == "disengage" ? Command::kDisengage
                       : a == "reset"     ? Command::kReset
+                      : a == "tare"      ? Command::kTare
                       : a == "status"    ? Command::kStatus
                                          : Command::kNone;
     if (c == Command::kNone) {
@@ -157,7 +162,7 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
     return cli::usage_error(app, "--if: an interface name has no white space, got '" + o->ifname + "'");
   }
   if (o->cmd == Command::kNone) {
-    return cli::usage_error(app, "a command is required: engage, disengage, reset or status");
+    return cli::usage_error(app, "a command is required: engage, disengage, reset, tare or status");
   }
   if (o->cmd == Command::kEngage && o->mode == Mode::kNone) {
     return cli::usage_error(app, "engage needs --mode T|U|C");
@@ -286,6 +291,25 @@ int run(int argc, char** argv) {
     remember_session(opt, seen.v.session);  // for the next DISENGAGE
   }
   bool reached = true;
+  bool tare_ok = opt.cmd != Command::kTare;
+  if (opt.cmd == Command::kTare && seen.consumed(opt.console, sent_seq) > 0) {
+    // TARE_STARTED, then TARE_DONE after tare.ms, or the reason it stopped; and
+    // the next page 1 (the bias).
+    const auto ended = [](Event e) { return e != Event::kTareStarted; };
+    const std::uint64_t tare_deadline = clock.now_us() + timeout_us;
+    bool done_page0 = ended(seen.v.event);
+    seen.page1_after_request = false;
+    tare_ok = read_status(port, clock, tare_deadline, auth, &seen,
+                          [&seen, &done_page0, &ended](std::uint8_t page, std::uint64_t) {
+                            if (page == 0 && ended(seen.v.event)) {
+                              done_page0 = true;
+                            } else if (page == 1 && done_page0) {
+                              seen.page1_after_request = true;
+                            }
+                            return done_page0 && seen.page1_after_request;
+                          }) &&
+              seen.v.event == Event::kTareDone;
+  }
   if (opt.wait && seen.v.state != opt.wait_state) {
     const std::uint64_t wait_deadline = clock.now_us() + timeout_us;
     const std::uint64_t failed_before = auth.failed();
@@ -308,6 +332,11 @@ int run(int argc, char** argv) {
         value_name("State", static_cast<int>(opt.wait_state)), opt.timeout_s,
         value_name("State", static_cast<int>(seen.v.state)), value_name("Event", static_cast<int>(seen.v.event)),
         value_name("FaultCode", static_cast<int>(seen.v.fault)));
+    return 1;
+  }
+  if (!tare_ok) {
+    std::fprintf(stderr, "cutbox-console: the tare did not complete: event %s\n",
+                 value_name("Event", static_cast<int>(seen.v.event)));
     return 1;
   }
   return 0;

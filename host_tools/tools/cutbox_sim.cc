@@ -7,6 +7,7 @@
 //              [--bad LIST] [--no-clay] [--seconds N] [--priority N] [--stats-json FILE]
 //              [--chain-open-after-ms N] [--force-limit N] [--torque-limit NM]
 //              [--force-rate-limit N_PER_S] [--torque-rate-limit NM_PER_S] [--keys PATH]
+//              [--force-bias FX,FY,FZ,MZ] [--force-drift FX,FY,FZ,MZ]
 //
 // The node logic is sim::DeviceNode (host_tools/sim/device_node.h): pure, fed
 // with CLOCK_MONOTONIC microseconds and the frames of SocketCanPort, physics at
@@ -65,7 +66,8 @@ constexpr const char* kSynopsis =
     "           [--watchdog-ms N] [--shape S[,S...]] [--depth-mm X] [--length-mm X]\n"
     "           [--bad LIST] [--no-clay] [--seconds N] [--priority N] [--stats-json FILE]\n"
     "           [--chain-open-after-ms N] [--force-limit N] [--torque-limit NM]\n"
-    "           [--force-rate-limit N_PER_S] [--torque-rate-limit NM_PER_S] [--keys PATH]";
+    "           [--force-rate-limit N_PER_S] [--torque-rate-limit NM_PER_S] [--keys PATH]\n"
+    "           [--force-bias FX,FY,FZ,MZ] [--force-drift FX,FY,FZ,MZ]";
 constexpr const char* kFooter =
     "SIGUSR1: slave: toggle the enabling chain (open: safe, ChainClosed = 0).\n"
     "Exit status: 0 stopped by SIGTERM/SIGINT or --seconds (the counters printed); 1 the interface\n"
@@ -125,6 +127,13 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
   app.add_option("--torque-rate-limit", v["--torque-rate-limit"],
                  "bound on the torque change per second (default: master 100,\nslave 200; 0.1..100000 Nm/s)")
       ->type_name("NM_PER_S");
+  app.add_option("--force-bias", v["--force-bias"],
+                 "slave: the force sensing's bias in the tool frame (x along the blade, y to its\n"
+                 "left; N, N, N, Nm; each within +-50), as a joint-torque estimate carries one")
+      ->type_name("FX,FY,FZ,MZ");
+  app.add_option("--force-drift", v["--force-drift"],
+                 "slave: its drift per second (tool frame; N/s, N/s, N/s, Nm/s; each within +-1)")
+      ->type_name("FX,FY,FZ,MZ");
   CLI::Option* keys = app.add_option("--keys", o->keys_path,
                                      "the link key store (cutbox-keys; owner-only unless it is exactly the TEST\n"
                                      "store): the node uses its role's link key (default: the public TEST keys,\n"
@@ -198,6 +207,30 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
     if (given(r.name) && !parse_double(v[r.name].c_str(), r.lo, r.hi, r.out)) {
       return bad(std::string(r.name) + " wants " + r.want, v[r.name]);
     }
+  }
+  // Four comma-separated numbers, each within +-bound.
+  const auto vec4 = [&v](const char* name, double bound, Vec4* out) {
+    const std::string& text = v[name];
+    std::size_t at = 0;
+    for (int i = 0; i < 4; ++i) {
+      const std::size_t end = i < 3 ? text.find(',', at) : text.size();
+      double x = 0.0;
+      if (end == std::string::npos || !parse_double(text.substr(at, end - at).c_str(), -bound, bound, &x)) {
+        return false;
+      }
+      (*out)(i) = x;
+      at = end + 1;
+    }
+    return true;
+  };
+  if (given("--force-bias") && !vec4("--force-bias", 50.0, &o->sensor.bias_tool)) {
+    return bad("--force-bias wants four comma-separated numbers, each within +-50 (N, N, N, Nm)", v["--force-bias"]);
+  }
+  if (given("--force-drift") && !vec4("--force-drift", 1.0, &o->sensor.drift_tool_per_s)) {
+    return bad("--force-drift wants four comma-separated numbers, each within +-1 (per second)", v["--force-drift"]);
+  }
+  if ((given("--force-bias") || given("--force-drift")) && o->role != NodeRole::kSlave) {
+    return cli::usage_error(app, "--force-bias and --force-drift are the slave's");
   }
   std::string err;
   if (given("--bad") && !parse_misbehaviour(o->bad_text, &o->bad, &err)) {

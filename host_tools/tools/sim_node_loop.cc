@@ -70,7 +70,9 @@ std::unique_ptr<sim::DeviceNode> make_node(const Options& opt, const sim::NodeCo
     *master_node = m.get();
     node = std::move(m);
   } else {
-    node = std::make_unique<sim::SlaveNode>(cfg, scene.slave, scene.clay, opt.clay, scene.slave_start);
+    auto s = std::make_unique<sim::SlaveNode>(cfg, scene.slave, scene.clay, opt.clay, scene.slave_start);
+    s->set_force_sensor(opt.sensor);
+    node = std::move(s);
   }
   return node;
 }

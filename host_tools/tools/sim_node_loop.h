@@ -64,6 +64,8 @@ struct Options {
   std::vector<plant::Shape> shapes{plant::Shape::kLine};
   double depth_mm = 8.0;
   double length_mm = 50.0;
+  /// slave: the force sensing's bias and drift (tool frame; CONTROL_SPEC 8's tare removes them).
+  plant::ForceSensorParams sensor;
   sim::NodeMisbehaviour bad;
   std::string bad_text;
   bool clay = true;

@@ -173,6 +173,22 @@ def engagements(st: dict) -> list:
     return out
 
 
+def tared_force(run: Run, ec, yaw, fx, fy, fz):
+    """The slave's reported force less the box's tare bias (CONTROL_SPEC 8), as
+    the box's laws see it: the bias of the latest BOX_STATUS page 1 at or before
+    each state's EchoCycle, held in the tool frame and turned by the state's
+    yaw. Without a tare (or a page 1) the reported force as is."""
+    p1 = run.status(page=1)
+    if p1 is None or "TareFx" not in p1 or len(p1["Cycle"]) == 0:
+        return fx, fy, fz
+    k = np.searchsorted(p1["Cycle"].astype(np.int64), np.asarray(ec, dtype=np.int64), side="right") - 1
+    have = k >= 0
+    k = np.clip(k, 0, None)
+    bx, by, bz = (np.where(have, np.nan_to_num(p1[s][k]), 0.0) for s in ("TareFx", "TareFy", "TareFz"))
+    c, s = np.cos(yaw), np.sin(yaw)
+    return fx - (c * bx - s * by), fy - (s * bx + c * by), fz - bz
+
+
 def stats(a) -> dict:
     a = np.asarray(a, dtype=float)
     a = a[np.isfinite(a)]
@@ -231,6 +247,7 @@ def segment_report(run: Run, st: dict, seg: dict) -> dict:
     m = (ec >= c0) & (ec < c1)
     if m.any():
         yaw, fx, fy, fz = (run.values("SLAVE_STATE", s)[m] for s in ("Yaw", "Fex", "Fey", "Fez"))
+        fx, fy, fz = tared_force(run, ec[m], yaw, fx, fy, fz)
         x, y, z = (run.values("SLAVE_STATE", s)[m] for s in ("Px", "Py", "Pz"))
         lat = np.abs(-np.sin(yaw) * fx + np.cos(yaw) * fy)
         rep["max_lateral_N"] = float(np.nanmax(lat))
@@ -258,7 +275,8 @@ def clutch_report(run: Run, st: dict, seg: dict) -> list:
     phase = st["Phase"][i0:i1].astype(int)
     cyc = st["Cycle"][i0:i1].astype(np.int64)
     ec = run.values("SLAVE_STATE", "EchoCycle")
-    sx, sy, sz, yaw, fz = (run.values("SLAVE_STATE", s) for s in ("Px", "Py", "Pz", "Yaw", "Fez"))
+    sx, sy, sz, yaw, fx, fy, fz = (run.values("SLAVE_STATE", s) for s in ("Px", "Py", "Pz", "Yaw", "Fex", "Fey", "Fez"))
+    _, _, fz = tared_force(run, ec, yaw, fx, fy, fz)
     out = []
     k = 0
     while k < len(phase):

@@ -11,7 +11,10 @@
 #    daemon; the emulator image boots only so) and, once it reports on the bus, both
 #    device simulators (cutbox-sim: master on vcan0 with a scripted operator,
 #    slave on vcan1 with the clay), on the same store;
-# 4. for T, U and C in turn: cutbox-console engage (waits for ACTIVE), lets the
+# 4. tares the slave's force sensing (cutbox-console tare: the slave simulator
+#    carries a bias of 0.8, -0.4, 0.3 N in the tool frame, as a joint-torque
+#    estimate would; without the tare the operator would feel it), then for T,
+#    U and C in turn: cutbox-console engage (waits for ACTIVE), lets the
 #    operator's cut run (the master starts its shape when the box reports
 #    ACTIVE), disengage (waits for IDLE); then once more in U with the index
 #    shape: a cut three times the handle's reach, with two clutches in the clay
@@ -80,7 +83,8 @@ bus_log "route $BUS_ROUTE: $profile ($(basename "$BUS_IMAGE")); run directory $B
 
 bus_start rec "$BUS_BIN/cutbox-record" --if vcan0,vcan1 -o "$log"
 bus_start_box --store "$store"
-BUS_MASTER_ARGS="--shape $shape,$shape,$shape,index" bus_start_sims --store "$store"
+BUS_MASTER_ARGS="--shape $shape,$shape,$shape,index" BUS_SLAVE_ARGS="--force-bias 0.8,-0.4,0.3,0" \
+  bus_start_sims --store "$store"
 bus_log "box and both simulators up; shapes: $shape for T, U and C, then index in U"
 
 # The seconds the master printed for its k-th shape (it starts it at ACTIVE).
@@ -95,6 +99,11 @@ shape_seconds() {
 }
 
 failed=0
+bus_log "tare (the slave's sensor carries a bias of 0.8, -0.4, 0.3 N)"
+if ! bus_console --if vcan0 tare --timeout 10; then
+  failed=1
+  bus_log "the tare failed: the cuts run with the bias fed back"
+fi
 k=0
 for mode in T U C U; do
   k=$((k + 1))

@@ -60,7 +60,12 @@ TEST(SupervisorTare, ATareInFreeAirStoresTheBiasAfterTareMs) {
   EXPECT_EQ(cycles, tare_cycles()) << "averages over tare.ms";
   EXPECT_EQ(r.last.status.event, Event::kTareDone);
   EXPECT_TRUE(r.last.status.tare_valid);
-  expect_vec(r.last.status.tare_bias, bias, 1e-12, "the bias");
+  // Reported in the tool frame: the F_b reading turned by -0.5 rad (the blade's yaw).
+  const double c = std::cos(0.5);
+  const double s = std::sin(0.5);
+  const Vec4 tool(c * bias(0) + s * bias(1), -s * bias(0) + c * bias(1), bias(2), bias(3));
+  expect_vec(r.last.status.tare_bias, tool, 1e-12, "the bias");
+  expect_vec(r.core().tare_bias(), bias, 1e-12, "the bias in F_b");
 }
 
 TEST(SupervisorTare, TheBiasIsHeldInTheToolFrameAndTurnsWithTheBlade) {
@@ -69,12 +74,22 @@ TEST(SupervisorTare, TheBiasIsHeldInTheToolFrameAndTurnsWithTheBlade) {
   const Vec4 bias(1.0, 0.5, -0.3, 0.05);
   idle_in_free_air(r, bias);  // blade yaw 0.5
   ASSERT_EQ(tare(r), Event::kTareDone);
-  r.slave.pose(3) = 1.2;  // the tool turned by 0.7 rad: the sensor's bias turns with it
-  r.step();
+  const Vec4 held = r.last.status.tare_bias;
+  // The tool turns by 0.7 rad and the sensor's bias with it (it is the sensor's).
   const double c = std::cos(0.7);
   const double s = std::sin(0.7);
-  const Vec4 want(c * bias(0) - s * bias(1), s * bias(0) + c * bias(1), bias(2), bias(3));
-  expect_vec(r.last.status.tare_bias, want, 1e-12, "the bias at yaw 1.2");
+  const Vec4 turned(c * bias(0) - s * bias(1), s * bias(0) + c * bias(1), bias(2), bias(3));
+  r.slave.pose(3) = 1.2;
+  r.slave.wrench = turned;
+  r.step();
+  expect_vec(r.core().tare_bias(), turned, 1e-12, "the bias in F_b at yaw 1.2");
+  expect_vec(r.last.status.tare_bias, held, 0.0, "the reported (tool-frame) bias");
+  // T with the master at rest feels nothing of it (a bias kept in F_b would be
+  // felt as turned - bias).
+  r.master.pose(3) = 1.2;
+  ASSERT_TRUE(r.go_active(Mode::kT));
+  r.run(200);
+  expect_vec(r.last.master.wrench, Vec4::Zero(), 1e-9, "the master at yaw 1.2");
 }
 
 TEST(SupervisorTare, EachConditionRefusesTheRequest) {
@@ -129,7 +144,7 @@ TEST(SupervisorTare, AConditionFailingDuringTareMsAbortsItAndKeepsTheOldBias) {
   EXPECT_TRUE(r.last.status.tare_valid);
   r.slave.vel(0) = 0.0;
   r.step();
-  expect_vec(r.last.status.tare_bias, first, 1e-12, "the first bias");
+  expect_vec(r.core().tare_bias(), first, 1e-12, "the first bias");
 }
 
 TEST(SupervisorTare, AnEngageAbortsARunningTare) {
@@ -219,6 +234,7 @@ TEST(SupervisorTare, TheBiasExpiresInIdleOnly) {
     EXPECT_FALSE(r.last.status.tare_valid);
     EXPECT_EQ(r.last.status.event, Event::kTareExpired);
     expect_vec(r.last.status.tare_bias, Vec4::Zero(), 0.0, "no bias");
+    expect_vec(r.core().tare_bias(), Vec4::Zero(), 0.0, "no bias in F_b");
   }
   {
     Rig r(p);

@@ -297,7 +297,7 @@ struct Status {
   bool tare_running = false;      ///< averaging (tare.ms)
   bool tare_valid = false;        ///< a bias is held (not expired)
   bool tare_stale = false;        ///< ... and it read more than tare.drift_max_N off in free air
-  Vec4 tare_bias = Vec4::Zero();  ///< b_e in F_b now (its x-y part turns with the tool)
+  Vec4 tare_bias = Vec4::Zero();  ///< b_e as held: x along the blade, y to its left (tool frame); z, m_z
 };
 
 /// Law internals for BOX_TRACE and tests (zero outside ENGAGE/ACTIVE).
