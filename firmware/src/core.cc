@@ -799,7 +799,8 @@ Vec4 Core::tared_wrench() const noexcept {
 }
 
 double Core::ext_force_norm() const noexcept {
-  return std::max(slave_.state.wrench.head<3>().norm(), tared_wrench().head<3>().norm());
+  const double raw = slave_.state.wrench.head<3>().norm();
+  return bias_valid_ ? std::max(raw, tared_wrench().head<3>().norm()) : raw;
 }
 
 Event Core::tare_condition() const noexcept {

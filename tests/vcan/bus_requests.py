@@ -37,8 +37,10 @@ auth (the attacks on the daemon; the same boot):
       frames stay fresh (MasterEchoFresh, no ABSENT, E2eBadTotal +0) while
       AuthBadMaster counts the forgeries, and an engage is REFUSED_AUTH; once
       it stops the block ends and the box engages; started again while ACTIVE:
-      FAULT(MASTER_AUTH) a few cycles after the first forged frame's command
-      (the second failure read; the forger's latency aside); then RESET to IDLE.
+      FAULT(MASTER_AUTH) a few cycles after the command answered by the
+      forgery that crossed auth_bad_max (its FaultSub-th), when the forger sent
+      it within half a period (else the latency is reported as not measured);
+      then RESET to IDLE.
 restart (a new boot, a new Session):
   c2. the captured engage frames replayed: refused (REFUSED_SESSION, not
      consumed), the box stays IDLE.
@@ -422,21 +424,28 @@ def forged_disengage(box: Box):
 class MasterForger(threading.Thread):
     """On every MASTER_CMD the box sends, a forged MASTER_STATE answering it (the
     real master's last state, its counter + 1, EchoCycle = the command's Cycle,
-    valid CRC, sealed under a wrong key), racing the real master's answer."""
+    valid CRC, sealed under a wrong key), racing the real master's answer.
+    answered lists, since arm(), the Cycle each forgery answered and whether it
+    was sent less than half a period after the kernel received that command (a
+    forger that fell behind on a loaded host sends late; its delay is no latency
+    of the box's)."""
 
-    def __init__(self):
+    def __init__(self, period_s: float):
         super().__init__(daemon=True)
+        self.period_s = period_s
         self.bus = v2.open_bus("vcan0", [ID_MASTER_CMD, ID_MASTER_STATE])
         self.key = v2.node_key("master", 0, 0, WRONG["master"])
         self.active = threading.Event()
         self.stop = threading.Event()
         self.last = None
         self.sent = 0
-        self.first_cycle = None  # the Cycle answered by the first forged frame since active was set
+        self.first_cycle = None  # the Cycle answered by the first forged frame since arm()
+        self.answered = []  # (Cycle answered, sent within half a period of its command) since arm()
         self.start()
 
     def arm(self):
         self.first_cycle = None
+        self.answered = []
         self.active.set()
 
     def run(self):
@@ -457,6 +466,8 @@ class MasterForger(threading.Thread):
             # be one ahead of the bus, never behind what the box has counted.
             self.sent += 1
             v2.send(self.bus, ID_MASTER_STATE, CODEC.seal("MASTER_STATE", f, self.key, c))
+            kept_up = time.time() - m.timestamp < 0.5 * self.period_s  # SO_TIMESTAMP: the kernel's receive time
+            self.answered.append((c, kept_up))
             if self.first_cycle is None:
                 self.first_cycle = c
 
@@ -477,7 +488,7 @@ def forged_states(box: Box):
     if not R.check(p1 is not None and p0 is not None and int(p0["State"]) == ST["IDLE"], "h3: IDLE, pages 0, 1"):
         return
     bad0, e2e0 = int(p1["AuthBadMaster"]), int(p0["E2eBadTotal"])
-    forger = MasterForger()
+    forger = MasterForger(a.period_us * 1e-6)
     try:
         forger.arm()
         time.sleep(0.2)
@@ -544,17 +555,26 @@ def forged_states(box: Box):
                 f"h3: forged MASTER_STATE while ACTIVE: {v2.STATES.get(int(last['State']), '?') if last else '?'} "
                 f"{fault_name(last['FaultCode']) if last else ''} sub-code {int(last['FaultSub']) if last else '?'} "
                 "(want FAULT MASTER_AUTH, sub-code = the failures in the window, > auth_bad_max)")
-        if ok and R.check(forger.first_cycle is not None, "h3: the first forged frame's command seen"):
-            lat = cyc(last["FaultCycle"], forger.first_cycle)
+        # The box latches MASTER_AUTH in the cycle that reads the k-th failure
+        # (k = FaultSub, the failures in the window): the latency is counted from
+        # the command the k-th forgery answered, when the forger sent it in time.
+        k = int(last["FaultSub"]) if ok else 0
+        kth = forger.answered[k - 1] if ok and 1 <= k <= len(forger.answered) else None
+        if ok and (kth is None or not kth[1]):
+            R.measure(f"h3: latency not measured: forgery {k} of {len(forger.answered)} "
+                      f"{'was not seen' if kth is None else 'was sent more than half a period after its command'} "
+                      "(the forger fell behind on this host)")
+        elif ok:
+            lat = cyc(last["FaultCycle"], kth[0])
             # From the first page-0 frame collected: every 10th status frame is page 1,
             # which has no MissedDeadlines (the first one collected may be it).
             missed = int(last["MissedDeadlines"]) - int(page0s(seen)[0]["MissedDeadlines"])
             R.check(1 <= lat <= 10 + missed,
-                    f"h3: FaultCycle {int(last['FaultCycle'])}, the first forged frame answered cycle "
-                    f"{forger.first_cycle}: {lat} cycles (+{missed} missed deadlines; the second failure read is the "
-                    "fault; the forger's own latency included; the real master kept talking: not a timeout)")
-            R.measure(f"h3: ACTIVE: FAULT(MASTER_AUTH, {int(last['FaultSub'])}) {lat} cycles after the first "
-                      "forged frame's command")
+                    f"h3: FaultCycle {int(last['FaultCycle'])}, forgery {k} (the failure that crossed "
+                    f"auth_bad_max) answered cycle {kth[0]}: {lat} cycles (+{missed} missed deadlines; the first "
+                    f"answered {forger.first_cycle}; the real master kept talking: not a timeout)")
+            R.measure(f"h3: ACTIVE: FAULT(MASTER_AUTH, {k}) {lat} cycles after forgery {k}'s command, "
+                      f"{cyc(last['FaultCycle'], forger.first_cycle)} after the first's")
     finally:
         forger.close()
     R.check(reset_until_idle(box), "h3: RESET to IDLE once the forgeries stopped")
