@@ -93,7 +93,8 @@ int parse_args(int argc, char** argv, Options& opt) {
 std::vector<Row> table() {
   std::vector<Row> all;
   using Family = std::vector<Row> (*)();
-  const Family families[] = {timing_rows, frame_rows, node_rows, auth_rows, param_rows, limit_rows, request_rows};
+  const Family families[] = {timing_rows, frame_rows, node_rows,    auth_rows,
+                             param_rows,  limit_rows, request_rows, teleop_rows};
   for (const Family family : families) {
     std::vector<Row> rows = family();
     std::move(rows.begin(), rows.end(), std::back_inserter(all));

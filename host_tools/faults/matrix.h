@@ -233,6 +233,7 @@ enum class Section : std::uint8_t {
   kStoreEnvelope,    ///< params: an unsafe or emulator image in the store
   kAuth,             ///< auth: forged frames and requests, a rebooted node
   kCore,             ///< limits: NaN / Inf at Core::step()
+  kTeleop,           ///< teleop: the clutch with a node silent, the tare (CONTROL_SPEC 8)
 };
 
 struct Row {

@@ -16,5 +16,6 @@ std::vector<Row> auth_rows();     ///< keyless replay, forged frames and request
 std::vector<Row> param_rows();    ///< the parameter image and its store
 std::vector<Row> limit_rows();    ///< values in the frames, motion and force, saturation, NaN / Inf (core)
 std::vector<Row> request_rows();  ///< the deadman, requests' bus, Session and Seq
+std::vector<Row> teleop_rows();   ///< the clutch with a node silent, the tare refused in contact or aborted
 
 }  // namespace cutbox::faults
