@@ -294,6 +294,40 @@ TEST(ShapeCutIndexed, EachModeIndexesTwiceInTheClayAndTheSlaveHoldsThroughEachCl
   }
 }
 
+TEST(ShapeCutTare, TheBiasReachesTheBusOnStatusPageOneInTheToolFrame) {
+  // CONTROL_SPEC 8: the bias is reported on the second BOX_STATUS page. The
+  // slave's sensing carries a bias (tool frame, the blade at yaw 0); after a
+  // TARE over the frames the master node reads it back from page 1.
+  const Vec4 bias(0.8, -0.4, 0.3, 0.0);
+  Scene s(default_params(), plant::Shape::kHold);
+  plant::ForceSensorParams sensor;
+  sensor.bias_tool = bias;
+  s.slave().set_force_sensor(sensor);
+  for (int i = 0; i < 50; ++i) {
+    s.cycle();
+  }
+  s.request(RequestKind::kTare);
+  bool done = false;
+  for (int i = 0; i < 1000 && !done; ++i) {
+    s.cycle();
+    done = s.status().event == Event::kTareDone;
+  }
+  ASSERT_TRUE(done) << "event " << static_cast<int>(s.status().event);
+  // Page 1 is every 10th status frame (the node's view is the last frame's).
+  const proto::StatusView* v = nullptr;
+  for (int i = 0; i < 300; ++i) {
+    s.cycle();
+    v = s.master().last_status();
+    if (v != nullptr && v->page == 1) {
+      break;
+    }
+  }
+  ASSERT_TRUE(v != nullptr && v->page == 1) << "no BOX_STATUS page 1 within 300 cycles";
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_NEAR(v->tare_bias(k), bias(k), 2e-3) << "component " << k;  // 1 mN quantization
+  }
+}
+
 TEST(ShapeOperator, StartsFromThePoseItIsGivenAtRestAndEndsThere) {
   plant::ShapeParams sp;
   sp.shape = plant::Shape::kBend;
