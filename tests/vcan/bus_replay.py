@@ -101,9 +101,19 @@ class Tap(threading.Thread):
             return list(self.frames)
 
     def close(self):
+        """Stops the thread, then takes what the socket still queues (a loaded
+        host's thread reads late; the kernel kept the frames): every frame
+        sent before the call."""
         self.stop.set()
         self.join(timeout=2)
+        while True:
+            m = self.bus.recv(timeout=0)
+            if m is None:
+                break
+            with self.lock:
+                self.frames.append((time.time(), m.arbitration_id, bytes(m.data)))
         self.bus.shutdown()
+        return self.snapshot()
 
 
 class Box:
@@ -418,18 +428,34 @@ def floods(box: Box):
 
 # ----------------------------------------------------------------- g
 
+def first_open_chain(frames: list):
+    """(index of the slave's first state with ChainClosed = 0, the Cycle of the
+    box's next SLAVE_CMD) in bus order; None where the tap does not hold them."""
+    for i, (_t, cid, d) in enumerate(frames):
+        if cid == ID["SLAVE_STATE"] and int(CODEC.decode("SLAVE_STATE", d)["ChainClosed"]) == 0:
+            nxt = [CODEC.decode("SLAVE_CMD", d2) for (_t2, c2, d2) in frames[i + 1:] if c2 == ID["SLAVE_CMD"]]
+            return i, (int(nxt[0]["Cycle"]) if nxt else None)
+    return None, None
+
+
 def chain(box: Box):
     a = box.a
+    # The tap listens before the engage: the chain opens --chain-open-after-ms
+    # after the slave sees ACTIVE, which a loaded host's console may report
+    # later than that (CI, stop 26: the tap opened after the chain had).
+    tap = Tap("vcan1", [ID["SLAVE_STATE"], ID["SLAVE_CMD"]])
     rc, doc, err = box.console("engage", "--mode", "T", "--wait-state", "ACTIVE", "--timeout", "60")
     if not R.check(rc == 0, f"g: engage T: ACTIVE ({doc['state'] if doc else err})"):
+        tap.close()
         return
-    tap = Tap("vcan1", [ID["SLAVE_STATE"], ID["SLAVE_CMD"]])
     box.watch.drain()
     seen = box.collect(2000 * 1000 // a.period_us + 250,
                        until=lambda f: f["Page"] == 0 and int(f["State"]) != ST["ACTIVE"])
-    time.sleep(0.1)
-    frames = tap.snapshot()
-    tap.close()
+    # Bus order is the record; the tap's thread may be behind the status watch.
+    end = time.monotonic() + 5.0
+    while time.monotonic() < end and first_open_chain(tap.snapshot())[1] is None:
+        time.sleep(0.05)
+    frames = tap.close()
     last = seen[-1] if seen and seen[-1]["Page"] == 0 else None
     ok = last is not None and int(last["State"]) == ST["IDLE"]
     R.check(ok and int(last["Event"]) == EV("ENABLING_CHAIN_OPEN") and int(last["FaultCode"]) == 0,
@@ -437,12 +463,7 @@ def chain(box: Box):
             f", event {ev_name(last['Event']) if last else '?'}, fault {fault_name(last['FaultCode']) if last else '?'} "
             "(want IDLE, ENABLING_CHAIN_OPEN, NONE: not a fault)")
     # The cycle that read the first state with the chain open: the first SLAVE_CMD after it.
-    k = None
-    for i, (_t, cid, d) in enumerate(frames):
-        if cid == ID["SLAVE_STATE"] and int(CODEC.decode("SLAVE_STATE", d)["ChainClosed"]) == 0:
-            nxt = [CODEC.decode("SLAVE_CMD", d2) for (_t2, c2, d2) in frames[i + 1:] if c2 == ID["SLAVE_CMD"]]
-            k = int(nxt[0]["Cycle"]) if nxt else None
-            break
+    _i, k = first_open_chain(frames)
     if ok and R.check(k is not None, "g: the slave's first state with ChainClosed = 0 and the box's next command"):
         idle_at = int(last["Cycle"])
         # The status of cycle idle_at is the first page-0 frame reporting IDLE; a page-1 frame may sit between.
