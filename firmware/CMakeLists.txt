@@ -29,6 +29,7 @@ add_library(cutbox_firmware STATIC
   src/law.cc
   src/limits.cc
   src/param_image.cc  # the parameter image (docs/param_image.md)
+  src/profiles.cc  # constraint profiles (CONTROL_SPEC 8)
   src/protocol.cc
   src/box.cc
   src/node_codec.cc

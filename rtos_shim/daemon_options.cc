@@ -38,7 +38,7 @@ std::unique_ptr<CLI::App> make_daemon_app(Options* o, Raw* raw) {
       ->type_name("IF");
   app->add_option("--image", o->image_path,
                   "boot from a parameter image (cutbox-param compile SRC -o FILE; the build\n"
-                  "makes <build>/config/default.cbp, emulator.cbp, expert.cbp)")
+                  "makes <build>/config/default.cbp, emulator.cbp, soft_walls.cbp)")
       ->type_name("FILE");
   app->add_option("--store", o->store_path,
                   "boot from the A/B parameter store (read once at start)\n"

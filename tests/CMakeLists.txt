@@ -30,6 +30,8 @@ cutbox_gtest(supervisor_clutch_test unit unit/supervisor_clutch_test.cc)
 target_link_libraries(supervisor_clutch_test PRIVATE cutbox_firmware)
 cutbox_gtest(supervisor_tare_test unit unit/supervisor_tare_test.cc)
 target_link_libraries(supervisor_tare_test PRIVATE cutbox_firmware)
+cutbox_gtest(profiles_test unit unit/profiles_test.cc)
+target_link_libraries(profiles_test PRIVATE cutbox_firmware cutbox_params_host)
 
 cutbox_gtest(params_test unit unit/params_test.cc)
 target_link_libraries(params_test PRIVATE cutbox_firmware cutbox_params_host)

@@ -414,6 +414,7 @@ void Box::emit_status(const Status& st) noexcept {
   v.auth_bad_console = sat16(counters_.auth_bad[2]);
   v.not_keyed = sat16(sat_add(sat_add(counters_.not_keyed[0], counters_.not_keyed[1]), counters_.not_keyed[2]));
   v.tare_bias = st.tare_bias;
+  v.profile = st.profile;
 
   const Msg m = Msg::kBoxStatus;
   const auto send_on = [&](std::uint8_t iface) {

@@ -8,6 +8,7 @@
 #include "cutbox/envelope.h"
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/limits.h"
+#include "cutbox/profiles.h"
 #include "cutbox/supervisor_table.h"
 
 namespace cutbox {
@@ -53,10 +54,14 @@ std::uint16_t boot_param_error(const Params& params, std::uint16_t load_error, b
   // --emulator (and is not held to the envelope); a cell image keeps its envelope
   // whatever the daemon runs with.
   if (params.image.target == kImageTargetEmulator) {
-    return emulator ? 0 : sub::kParamTarget;
+    return emulator ? profile_error(params, false) : sub::kParamTarget;
   }
   EnvelopeViolation violation{};
-  return check_envelope(params, &violation) ? 0 : envelope_subcode(violation);
+  if (!check_envelope(params, &violation)) {
+    return envelope_subcode(violation);
+  }
+  // Every profile the image holds is judged as the image itself (CONTROL_SPEC 8).
+  return profile_error(params, true);
 }
 
 Core::Core(const Params& params, std::uint16_t load_error, const CoreBoot& boot) noexcept
@@ -67,6 +72,8 @@ Core::Core(const Params& params, std::uint16_t load_error, const CoreBoot& boot)
     // Keep the reason; run the (idle, zero-output) loop on known-good timing.
     params_ = default_params();
   }
+  image_ = params_;
+  scales_ = Scales{params_.scaling.sigma, params_.scaling.phi};
   overruns_.configure(params_.loop.overrun_window);
   master_.e2e.configure(params_.e2e.window);
   slave_.e2e.configure(params_.e2e.window);
@@ -578,7 +585,18 @@ void Core::handle_one(const OperatorInput& op, const Inputs& in) noexcept {
     case RequestKind::kDisengage:
       return;
     case RequestKind::kProfile:
-      event_ = Event::kRefusedUnsupported;
+      // CONTROL_SPEC 8: only in IDLE; the laws and the scales of the next engage
+      // take the profile's values (a running tare is not affected).
+      if (state_ != State::kIdle) {
+        event_ = state_ == State::kFault ? Event::kRefusedFault : Event::kRefusedNotIdle;
+      } else if (op.arg >= profile_count(image_)) {
+        event_ = Event::kRefusedNoProfile;
+      } else {
+        params_ = apply_profile(image_, op.arg);
+        scales_ = Scales{params_.scaling.sigma, params_.scaling.phi};
+        profile_ = op.arg;
+        event_ = Event::kProfileSelected;
+      }
       return;
     case RequestKind::kTare:
       if (state_ != State::kIdle) {
@@ -1027,6 +1045,7 @@ void Core::finish_outputs(double dt_s, Outputs& out) noexcept {
   st.blocked_by = blocked_by_;
   st.tare_running = tare_running_;
   st.tare_valid = bias_valid_;
+  st.profile = profile_;
   st.tare_stale = tare_stale_;
   st.tare_bias = bias_valid_ ? bias_tool_ : Vec4::Zero();
   out.trace = trace_;

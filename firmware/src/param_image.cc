@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include "cutbox/fault_subcodes.h"
+#include "cutbox/profiles.h"
 
 namespace cutbox {
 namespace {
@@ -103,7 +104,7 @@ std::size_t param_image_payload_size() noexcept {
   for (const ParamInfo& info : kParamInfo) {
     n += param_wire_size(info.type);
   }
-  return n;
+  return n + kParamImageProfileBytes;
 }
 
 std::size_t param_image_size() noexcept { return kParamImageHeaderSize + param_image_payload_size(); }
@@ -181,6 +182,15 @@ std::size_t encode_param_image(const Params& p, std::uint32_t sequence, std::uin
     }
     w += param_wire_size(kParamInfo[i].type);
   }
+  for (const ParamProfile& s : p.profile) {
+    for (const char c : s.name) {
+      *w++ = static_cast<std::uint8_t>(c);
+    }
+    for (const double v : s.value) {
+      put_u64(w, double_bits(v));
+      w += 8;
+    }
+  }
   put_u32(out + kParamImageOffCrc, image_crc(out, kParamImageHeaderSize, payload));
   return total;
 }
@@ -235,6 +245,16 @@ std::uint16_t decode_param_image(const std::uint8_t* data, std::size_t len, Para
     }
     r += param_wire_size(kParamInfo[i].type);
   }
+  // The profile slots: any bytes (profile_error() judges names and values).
+  for (ParamProfile& s : p.profile) {
+    for (char& c : s.name) {
+      c = static_cast<char>(*r++);
+    }
+    for (double& v : s.value) {
+      v = bits_double(get_u64(r));
+      r += 8;
+    }
+  }
   if (out != nullptr) {
     *out = p;
   }
@@ -265,6 +285,39 @@ std::size_t append(ParamSubcodeText* out, std::size_t len, const char* text) noe
   }
   out->text[len] = '\0';
   return len;
+}
+
+// "profile N: ..." for a kParamProfile sub-code (cutbox/profiles.h); false for
+// a reason this build does not define.
+bool describe_profile_subcode(std::uint16_t code, ParamSubcodeText* t) noexcept {
+  const unsigned slot = (code >> 8U) & 3U;
+  const unsigned reason = code & 0xFFU;
+  const char digit[2] = {static_cast<char>('0' + slot), '\0'};
+  std::size_t n = append(t, append(t, 0, "profile "), digit);
+  if (reason < kProfileReasonRule && reason < kProfileFieldCount) {
+    append(t, append(t, append(t, n, ": "), kParamInfo[kProfileFields[reason]].key), " out of range");
+  } else if (reason >= kProfileReasonRule && reason < kProfileReasonName &&
+             reason - kProfileReasonRule < kParamRuleCount) {
+    n = append(t, append(t, n, ": rule "), kParamRules[reason - kProfileReasonRule].id);
+    append(t, n, " violated with the profile applied");
+  } else if (reason == kProfileReasonName) {
+    append(t, n, ": name not [a-z][a-z0-9_-]* or taken by an earlier profile");
+  } else if (reason == kProfileReasonLayout) {
+    append(t, n, ": an empty slot with values, or a profile after an empty slot");
+  } else if (reason > kProfileReasonScales && reason <= kProfileReasonScales + 3U) {
+    static constexpr const char* kWhich[] = {"sigma", "phi", "sigma x phi"};
+    n = append(t, append(t, n, ": "), kWhich[reason - kProfileReasonScales - 1U]);
+    append(t, n, " outside the envelope (CONTROL_SPEC 8)");
+  } else if (reason >= kProfileReasonEnvelope) {
+    const unsigned j = reason - kProfileReasonEnvelope;
+    n = append(t, n, ": outside the safety envelope (cell image)");
+    if (j < kProfileFieldCount) {
+      append(t, append(t, n, " at "), kParamInfo[kProfileFields[j]].key);
+    }
+  } else {
+    return false;
+  }
+  return true;
 }
 
 }  // namespace
@@ -318,6 +371,8 @@ ParamSubcodeText describe_param_subcode(std::uint16_t code) noexcept {
     append(&t, append(&t, append(&t, 0, "rule "), kParamRules[index].id), " violated");
   } else if (family == sub::kParamEnvelope && index < kParamCount) {
     append(&t, append(&t, 0, kParamInfo[index].key), " outside the safety envelope (cell image)");
+  } else if (family == kParamProfile && describe_profile_subcode(code, &t)) {
+    // written
   } else {
     static constexpr char kHex[] = "0123456789ABCDEF";
     char hex[7] = {

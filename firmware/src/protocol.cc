@@ -126,6 +126,8 @@ constexpr ValueName kEventValues[] = {
     {40, "TARE_STALE"},
     {41, "TARE_EXPIRED"},
     {42, "REFUSED_NO_TARE"},
+    {43, "PROFILE_SELECTED"},
+    {44, "REFUSED_NO_PROFILE"},
 };
 
 template <std::size_t N>

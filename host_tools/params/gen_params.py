@@ -107,11 +107,19 @@ class Rule:
     doc: str
 
 
+# Constraint profiles (CONTROL_SPEC 8): profile 0 is the image's own fields, and
+# PROFILE_SLOTS - 1 more slots each carry a 16-byte ASCII name and a value for
+# every field of the schema's top-level `profile_fields`.
+PROFILE_SLOTS = 4
+PROFILE_NAME_SIZE = 16
+
+
 @dataclass(frozen=True)
 class Schema:
     version: int
     fields: list[Field]
     rules: list[Rule]
+    profile_fields: tuple[int, ...] = ()  # field indices, in the order the schema lists them
 
 
 # ---------------------------------------------------------------- CRC-32
@@ -135,6 +143,9 @@ def canonical_text(schema: Schema) -> str:
         lhs = schema.fields[r.lhs].full_key
         rhs = schema.fields[r.rhs].full_key
         lines.append(f"rule:{r.id}:{lhs}:{r.lhs_scale!r}:{r.op}:{rhs}:{r.rhs_scale!r}\n")
+    if schema.profile_fields:
+        keys = ",".join(schema.fields[i].full_key for i in schema.profile_fields)
+        lines.append(f"profiles:{PROFILE_SLOTS}:{PROFILE_NAME_SIZE}:{keys}\n")
     return "".join(lines)
 
 
@@ -347,10 +358,13 @@ def check_schema(doc: dict[str, Any]) -> Schema:
     declared: set[str] = set()
     seen_types: dict[str, str] = {}
     for section, body in doc.items():
-        if section in ("schema_version", "rule"):
+        if section in ("schema_version", "rule", "profile_fields", "profiles"):
             continue
         if not isinstance(body, dict):
-            problems.append(f"{section}: unknown top-level key (only schema_version, [section.key] tables and [[rule]])")
+            problems.append(
+                f"{section}: unknown top-level key (only schema_version, profile_fields, profiles, "
+                "[section.key] tables and [[rule]])"
+            )
             continue
         if not SECTION_RE.match(section) or "__" in section or section in CPP_KEYWORDS:
             problems.append(
@@ -413,10 +427,37 @@ def check_schema(doc: dict[str, Any]) -> Schema:
                     f"rule {r.id}: the defaults violate it: {lf.full_key} ({_fmt_num(lf.default)}) "
                     f"* {r.lhs_scale!r} {r.op} {rf.full_key} ({_fmt_num(rf.default)}) * {r.rhs_scale!r}"
                 )
+    profile_fields: list[int] = []
+    raw_pf = doc.get("profile_fields", [])
+    if not isinstance(raw_pf, list) or not all(isinstance(k, str) for k in raw_pf):
+        problems.append('profile_fields: must be an array of "section.key" strings')
+        raw_pf = []
+    for k in raw_pf:
+        if k in broken:
+            continue
+        i = index_of.get(k)
+        if i is None:
+            problems.append(f"profile_fields: {k}: no such field")
+        elif fields[i].type != "f64":
+            problems.append(f"profile_fields: {k}: a profile field must be f64 (it is {fields[i].type})")
+        elif i in profile_fields:
+            problems.append(f"profile_fields: {k}: listed twice")
+        else:
+            profile_fields.append(i)
+    if len(raw_pf) > 0x7F:
+        problems.append(f"profile_fields: {len(raw_pf)} fields, at most 127 fit the sub-code")
+    raw_profiles = doc.get("profiles", [])
+    if not isinstance(raw_profiles, list) or not all(isinstance(k, str) for k in raw_profiles):
+        problems.append("profiles: must be an array of file names (the default image's profile sources)")
+    elif len(raw_profiles) > PROFILE_SLOTS - 1:
+        problems.append(f"profiles: {len(raw_profiles)} sources, at most {PROFILE_SLOTS - 1} fit the image")
+    elif raw_profiles and not raw_pf:
+        problems.append("profiles: given without profile_fields")
+
     if problems:
         raise SchemaError(problems)
     assert isinstance(version, int)
-    return Schema(version, fields, rules)
+    return Schema(version, fields, rules, tuple(profile_fields))
 
 
 # ---------------------------------------------------------------- code generation
@@ -492,6 +533,7 @@ def generate_header(schema: Schema, origin: str) -> str:
     w.append("//     (min, max as Python's repr of a float; a field with value names appends")
     w.append("//     \":names=a,b\" before the newline)")
     w.append("//   then for each rule, in order:   \"rule:id:lhs:lhs_scale:op:rhs:rhs_scale\\n\"")
+    w.append("//   then, when the schema names profile_fields: \"profiles:slots:name_size:k1,k2,...\\n\"")
     w.append("// where lhs/rhs are \"section.key\", op is as written (<, <=, >, >=) and the scales")
     w.append("// are printed as Python's repr of a float (\"1.0\", \"1000.0\"). It changes whenever")
     w.append("// the image layout (order, types, units), a range, a value name or a rule changes,")
@@ -504,6 +546,19 @@ def generate_header(schema: Schema, origin: str) -> str:
     w.append("")
     w.append("namespace cutbox {")
     w.append("")
+    w.append("/// Constraint profiles (CONTROL_SPEC 8): profile 0 is the image's own fields;")
+    w.append("/// slots 1..kProfileSlots-1 each carry a name and a value for every field of")
+    w.append("/// kProfileFields (the schema's profile_fields), in that order.")
+    w.append(f"inline constexpr std::size_t kProfileSlots = {PROFILE_SLOTS};")
+    w.append(f"inline constexpr std::size_t kProfileNameSize = {PROFILE_NAME_SIZE};")
+    w.append(f"inline constexpr std::size_t kProfileFieldCount = {len(schema.profile_fields)};")
+    w.append("")
+    w.append("struct ParamProfile {")
+    w.append("  /// ASCII, NUL-padded; all zero: the slot is empty.")
+    w.append("  std::array<char, kProfileNameSize> name;")
+    w.append("  std::array<double, kProfileFieldCount> value;")
+    w.append("};")
+    w.append("")
     w.append("struct Params {")
     for si, (section, fields) in enumerate(_sections(schema)):
         if si:
@@ -513,6 +568,9 @@ def generate_header(schema: Schema, origin: str) -> str:
             w.append(f"    /// {comment_text(f.doc)}")
             w.append(f"    {CPP_TYPES[f.type]} {f.key};  ///< {comment_text(_range_comment(f))}")
         w.append(f"  }} {section};")
+    w.append("")
+    w.append("  /// Profiles 1..kProfileSlots-1 (profile_name(), apply_profile(): cutbox/profiles.h).")
+    w.append("  std::array<ParamProfile, kProfileSlots - 1> profile;")
     w.append("};")
     w.append("")
     w.append("/// schema_version of the schema this code was generated from.")
@@ -543,6 +601,9 @@ def generate_header(schema: Schema, origin: str) -> str:
     w.append("")
     w.append("/// Field table, in schema (= struct = image) order.")
     w.append("extern const std::array<ParamInfo, kParamCount> kParamInfo;")
+    w.append("")
+    w.append("/// The fields a profile sets: indices into kParamInfo, in the profile's value order.")
+    w.append("extern const std::array<std::uint16_t, kProfileFieldCount> kProfileFields;")
     w.append("")
     w.append("enum class ParamOp : std::uint8_t { kLt, kLe, kGt, kGe };")
     w.append("")
@@ -656,6 +717,11 @@ def generate_source(schema: Schema, origin: str, include: str) -> str:
         w.append("}};")
     else:
         w.append("const std::array<ParamRule, kParamRuleCount> kParamRules{};")
+    w.append("")
+    w.append("const std::array<std::uint16_t, kProfileFieldCount> kProfileFields{{")
+    for i in schema.profile_fields:
+        w.append(f"    {i},  // {schema.fields[i].full_key}")
+    w.append("}};")
     w.append("")
     w.append("Params default_params() noexcept {")
     w.append("  Params p{};")

@@ -24,6 +24,8 @@
 #include <toml++/toml.h>
 #pragma GCC diagnostic pop
 
+#include "cutbox/envelope.h"
+#include "cutbox/profiles.h"
 #include "param_text.h"
 
 namespace cutbox {
@@ -191,16 +193,67 @@ std::vector<std::string> keys_of_section(const std::string& section) {
   return out;
 }
 
-// Collects the errors of one source; see param_source.h for the contract.
+bool is_profile_field(std::size_t idx) {
+  return std::find(kProfileFields.begin(), kProfileFields.end(), idx) != kProfileFields.end();
+}
+
+std::string profile_field_list() {
+  std::string out;
+  for (const std::uint16_t i : kProfileFields) {
+    out += out.empty() ? "" : ", ";
+    out += kParamInfo[i].key;
+  }
+  return out;
+}
+
+std::string dir_of(const std::string& path) {
+  const std::size_t slash = path.rfind('/');
+  return slash == std::string::npos ? std::string() : path.substr(0, slash + 1);
+}
+
+// False with *what ("open" or "read") and *err (errno) when the file cannot be read.
+bool read_file(const std::string& path, std::string* text, const char** what, int* err) {
+  errno = 0;
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (f == nullptr) {
+    *what = "open";
+    *err = errno;
+    return false;
+  }
+  char buf[65536];
+  std::size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) {
+    text->append(buf, n);
+  }
+  const bool read_error = std::ferror(f) != 0;
+  *err = errno;
+  std::fclose(f);
+  if (read_error) {
+    *what = "read";
+    return false;
+  }
+  return true;
+}
+
+// Collects the errors of one source; see param_source.h for the contract. A
+// profile source (profile_ true) starts from its image's values and takes only
+// `name` and profile fields.
 class Loader {
  public:
   explicit Loader(std::string name) : name_(std::move(name)) {}
+  Loader(std::string name, const Params& base) : name_(std::move(name)), profile_(true) { result_.params = base; }
 
   SourceResult run(const std::string& text) {
     std::optional<toml::table> root = parse(text);
     if (root.has_value()) {
       walk_root(*root);
       check_fields();
+      if (profile_ && !have_name_ && !saw_syntax_error()) {
+        add_entry("name", Where{}, "a profile source needs name = \"...\" at the top");
+      }
+      if (!profile_) {
+        load_profiles();
+      }
     }
     std::stable_sort(entry_errors_.begin(), entry_errors_.end(), [](const SourceError& a, const SourceError& b) {
       // Unknown lines (0) after the known ones.
@@ -210,8 +263,12 @@ class Loader {
     result_.errors = std::move(entry_errors_);
     result_.errors.insert(result_.errors.end(), std::make_move_iterator(rule_errors_.begin()),
                           std::make_move_iterator(rule_errors_.end()));
+    result_.errors.insert(result_.errors.end(), std::make_move_iterator(profile_errors_.begin()),
+                          std::make_move_iterator(profile_errors_.end()));
     return std::move(result_);
   }
+
+  const std::string& profile_name() const { return name_value_; }
 
  private:
   std::string prefix(Where w) const { return w.line > 0 ? name_ + ":" + std::to_string(w.line) + ": " : name_ + ": "; }
@@ -259,12 +316,118 @@ class Loader {
     add_entry("", w, text);
   }
 
+  bool saw_syntax_error() const {
+    return std::any_of(entry_errors_.begin(), entry_errors_.end(),
+                       [](const SourceError& e) { return e.message.find("TOML syntax error") != std::string::npos; });
+  }
+
+  // A profile source's name: [a-z][a-z0-9_-]*, at most kProfileNameSize bytes.
+  void take_name(const toml::node& v) {
+    const Where w = where_of(v);
+    const auto* s = v.as_string();
+    const std::string text = s != nullptr ? s->get() : std::string();
+    bool ok = s != nullptr && !text.empty() && text.size() <= kProfileNameSize && text[0] >= 'a' && text[0] <= 'z';
+    for (const char c : text) {
+      ok = ok && ((c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '-');
+    }
+    if (!ok) {
+      add_entry("name", w,
+                "name = " + value_text(v) + " is not a profile name ([a-z][a-z0-9_-]*, 1 to " +
+                    std::to_string(kProfileNameSize) + " characters)");
+    } else if (text == kProfile0Name) {
+      add_entry("name", w, "name = \"default\" is profile 0's (the image's own values): pick another");
+    }
+    have_name_ = true;
+    name_value_ = text;
+  }
+
+  // `profiles = ["a.toml", ...]`: the profile sources of this image, relative to
+  // this file, into slots 1.. in order (after the fields: each starts from them).
+  void take_profiles_list(const toml::node& v) {
+    const auto* a = v.as_array();
+    const bool strings =
+        a != nullptr && std::all_of(a->begin(), a->end(), [](const toml::node& n) { return n.is_string(); });
+    if (!strings) {
+      add_entry("profiles", where_of(v), "profiles = " + value_text(v) + " must be an array of file names");
+      return;
+    }
+    if (a->size() > kProfileSlots - 1) {
+      add_entry("profiles", where_of(v),
+                "profiles: " + std::to_string(a->size()) + " sources, the image holds at most " +
+                    std::to_string(kProfileSlots - 1) + " besides profile 0");
+      return;
+    }
+    for (const toml::node& n : *a) {
+      profile_paths_.push_back(n.as_string()->get());
+    }
+    profiles_where_ = where_of(v);
+  }
+
+  void load_profiles() {
+    std::vector<std::string> names;
+    for (std::size_t i = 0; i < profile_paths_.size(); ++i) {
+      const std::string& rel = profile_paths_[i];
+      const std::string path = !rel.empty() && rel[0] == '/' ? rel : dir_of(name_) + rel;
+      std::string text;
+      const char* what = "";
+      int err = 0;
+      if (!read_file(path, &text, &what, &err)) {
+        add(profile_errors_, "profiles", profiles_where_,
+            "cannot " + std::string(what) + " profile source " + path + " (" + std::strerror(err) + ")");
+        continue;
+      }
+      Loader sub(path, result_.params);
+      SourceResult r = sub.run(text);
+      const std::string& name = sub.profile_name();
+      if (r.ok() && std::find(names.begin(), names.end(), name) != names.end()) {
+        add(profile_errors_, "name", Where{}, path + ": name = \"" + name + "\" is the name of an earlier profile");
+        continue;
+      }
+      names.push_back(name);
+      if (!r.ok()) {
+        profile_errors_.insert(profile_errors_.end(), r.errors.begin(), r.errors.end());
+        continue;
+      }
+      const ScaleViolation sv = check_scales(r.params.scaling.sigma, r.params.scaling.phi);
+      if (sv != ScaleViolation::kNone) {
+        add(profile_errors_, "scaling.sigma", Where{},
+            path + ": scaling.sigma x scaling.phi = " + format_number(r.params.scaling.sigma) + " x " +
+                format_number(r.params.scaling.phi) + " = " +
+                format_number(r.params.scaling.sigma * r.params.scaling.phi) + " is above sp_max " +
+                format_number(kEnvSigmaPhiMax) + " (CONTROL_SPEC 8)");
+        continue;
+      }
+      set_profile(result_.params, i + 1, name.c_str(), r.params);
+    }
+  }
+
   void walk_root(const toml::table& root) {
     const std::vector<std::string> sections = all_sections();
     for (auto&& [k, v] : root) {
       const std::string key(k.str());
       const Where w = where_of(v);
       const bool known = std::find(sections.begin(), sections.end(), key) != sections.end();
+      if (profile_ && key == "name" && !known) {
+        take_name(v);
+        continue;
+      }
+      if (!profile_ && key == "profiles" && !known) {
+        take_profiles_list(v);
+        continue;
+      }
+      if (!profile_ && key == "profile_fields" && !known) {
+        // The schema's list (compiled in): it must be this build's.
+        const auto* a = v.as_array();
+        bool same = a != nullptr && a->size() == kProfileFieldCount;
+        for (std::size_t i = 0; same && i < kProfileFieldCount; ++i) {
+          const auto* s = (*a)[i].as_string();
+          same = s != nullptr && s->get() == kParamInfo[kProfileFields[i]].key;
+        }
+        if (!same) {
+          add_entry(key, w, "profile_fields differs from the compiled schema: rebuild, or fix the schema");
+        }
+        continue;
+      }
       if (key == "schema_version" && !known) {
         const auto* i = v.as_integer();
         if (i == nullptr || i->get() != static_cast<std::int64_t>(kParamSchemaVersion)) {
@@ -301,6 +464,14 @@ class Loader {
       const std::size_t idx = param_index(full.c_str());
       if (idx >= kParamCount) {
         add_entry(full, where_of(v), "unknown key '" + full + "'" + suggestion(k.str(), keys_of_section(section)));
+        continue;
+      }
+      if (profile_ && !is_profile_field(idx)) {
+        add_entry(full, where_of(v), full + " is not a profile field (a profile sets " + profile_field_list() + ")");
+        continue;
+      }
+      if (profile_ && v.is_table()) {
+        add_entry(full, where_of(v), full + ": a profile source sets values ('" + std::string(k.str()) + " = ...')");
         continue;
       }
       if (const auto* entry = v.as_table()) {
@@ -482,9 +653,15 @@ class Loader {
   }
 
   std::string name_;
+  bool profile_ = false;
+  bool have_name_ = false;
+  std::string name_value_;
+  std::vector<std::string> profile_paths_;
+  Where profiles_where_;
   SourceResult result_;
   std::vector<SourceError> entry_errors_;
   std::vector<SourceError> rule_errors_;
+  std::vector<SourceError> profile_errors_;
   std::array<Where, kParamCount> where_{};  // source position of each field set, line 0 if not set
   std::array<bool, kParamCount> bad_{};     // field has an error of its own
 };
@@ -501,22 +678,11 @@ SourceResult load_param_source(const std::string& path) {
     r.errors.push_back(std::move(e));
     return r;
   };
-  errno = 0;
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (f == nullptr) {
-    return fail("cannot open parameter file", errno);
-  }
   std::string text;
-  char buf[65536];
-  std::size_t n = 0;
-  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) {
-    text.append(buf, n);
-  }
-  const bool read_error = std::ferror(f) != 0;
-  const int err = errno;
-  std::fclose(f);
-  if (read_error) {
-    return fail("cannot read parameter file", err);
+  const char* what = "";
+  int err = 0;
+  if (!read_file(path, &text, &what, &err)) {
+    return fail("cannot " + std::string(what) + " parameter file", err);
   }
   return parse_param_source(text, path);
 }

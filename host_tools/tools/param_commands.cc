@@ -16,6 +16,7 @@
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/param_image.h"
 #include "cutbox/params_generated.h"
+#include "cutbox/profiles.h"
 #include "param_store.h"
 #include "params/param_source.h"
 #include "params/param_text.h"
@@ -25,6 +26,36 @@ namespace cutbox::param_tool {
 using cutbox::kParamCount;
 using cutbox::kParamInfo;
 using cutbox::Params;
+
+namespace {
+
+std::string profile_label(const Params& p, std::size_t i) {
+  return "profile " + std::to_string(i) + " '" + cutbox::profile_name(p, i).c_str() + "'";
+}
+
+// The image's constraint profiles (CONTROL_SPEC 8): profile 0 is the values
+// above; each other one lists its values, marking those that differ from 0.
+void print_profiles(const Params& p) {
+  const std::size_t n = cutbox::profile_count(p);
+  std::printf("profiles  %zu (selected in IDLE: cutbox-console profile NAME|INDEX)\n", n);
+  std::printf("  0 %-16s the values above\n", cutbox::kProfile0Name);
+  const cutbox::ParamProfile base = cutbox::profile_values(p, 0);
+  for (std::size_t i = 1; i < n; ++i) {
+    const cutbox::ParamProfile s = cutbox::profile_values(p, i);
+    std::printf("  %zu %s\n", i, cutbox::profile_name(p, i).c_str());
+    for (std::size_t j = 0; j < cutbox::kProfileFieldCount; ++j) {
+      const cutbox::ParamInfo& info = kParamInfo[cutbox::kProfileFields[j]];
+      const std::string line = std::string(info.key) + " = " + cutbox::format_number(s.value[j]) + unit_of(info);
+      if (s.value[j] != base.value[j]) {
+        std::printf("    * %-40s (profile 0: %s)\n", line.c_str(), cutbox::format_number(base.value[j]).c_str());
+      } else {
+        std::printf("      %s\n", line.c_str());
+      }
+    }
+  }
+}
+
+}  // namespace
 
 int cmd_compile(const std::string& src, const std::string& out_path) {
   const Loaded l = load_source(src);
@@ -101,11 +132,12 @@ int cmd_show(const std::string& path) {
       std::printf("  %s\n", line.c_str());
     }
   }
+  print_profiles(l.params);
   const std::vector<std::string> invalid = validation_problems(path, l.params);
   if (!invalid.empty()) {
     print_lines(invalid);
     std::fprintf(stderr, "%s: invalid: the box would stay in FAULT(PARAM_INVALID), sub-code %s\n", path.c_str(),
-                 hex4(cutbox::param_error_subcode(cutbox::validate(l.params))).c_str());
+                 hex4(validation_code(l.params)).c_str());
     return 1;
   }
   if (is_emulator_image(l.params)) {
@@ -145,6 +177,25 @@ int cmd_diff(const std::string& a_path, const std::string& b_path) {
       ++differ;
     }
   }
+  // The profile slots (1..): a name, then each value (bit for bit, as the fields).
+  for (std::size_t i = 1; i < cutbox::kProfileSlots; ++i) {
+    const cutbox::ParamProfile& pa = a.params.profile[i - 1];
+    const cutbox::ParamProfile& pb = b.params.profile[i - 1];
+    if (pa.name != pb.name) {
+      std::printf("profile %zu: name '%s' -> '%s'\n", i, cutbox::profile_name(a.params, i).c_str(),
+                  cutbox::profile_name(b.params, i).c_str());
+      ++differ;
+    }
+    for (std::size_t j = 0; j < cutbox::kProfileFieldCount; ++j) {
+      if (std::memcmp(&pa.value[j], &pb.value[j], sizeof(double)) != 0) {
+        const cutbox::ParamInfo& info = kParamInfo[cutbox::kProfileFields[j]];
+        std::printf("%s: %s: %s -> %s%s\n", profile_label(b.params, i).c_str(), info.key,
+                    cutbox::format_number(pa.value[j]).c_str(), cutbox::format_number(pb.value[j]).c_str(),
+                    unit_of(info).c_str());
+        ++differ;
+      }
+    }
+  }
   return differ == 0 ? 0 : 1;
 }
 
@@ -156,11 +207,23 @@ std::vector<std::string> envelope_problems(const std::string& path, const Params
   if (is_emulator_image(p)) {
     return out;
   }
+  append_envelope_problems(path + ": ", p, &out);
+  // Every profile is held to the envelope as the image is (CONTROL_SPEC 8).
+  for (std::size_t i = 1; i < cutbox::profile_count(p); ++i) {
+    append_envelope_problems(
+        path + ": profile " + std::to_string(i) + " '" + cutbox::profile_name(p, i).c_str() + "': ",
+        cutbox::apply_profile(p, i), &out);
+  }
+  return out;
+}
+
+void append_envelope_problems(const std::string& prefix, const Params& p, std::vector<std::string>* lines) {
+  std::vector<std::string>& out = *lines;
   std::vector<cutbox::EnvelopeViolation> v(cutbox::kEnvelopeCount + cutbox::kEnvelopeRuleCount);
   v.resize(std::min(v.size(), cutbox::envelope_violations(p, v.data(), v.size())));
   for (const cutbox::EnvelopeViolation& e : v) {
     if (e.field >= kParamCount) {
-      out.push_back(path + ": the safety envelope names a parameter this schema does not have (rule '" +
+      out.push_back(prefix + "the safety envelope names a parameter this schema does not have (rule '" +
                     std::string(e.rule) + "'): " + e.derivation);
       continue;
     }
@@ -172,8 +235,7 @@ std::vector<std::string> envelope_problems(const std::string& path, const Params
       std::snprintf(buf, sizeof buf, "%.4g", e.bound);
       bound = buf;
     }
-    std::string line = path;
-    line += ": ";
+    std::string line = prefix;
     line += info.key;
     line += " = " + cutbox::format_number(e.value);
     line += unit_of(info);
@@ -196,15 +258,14 @@ std::vector<std::string> envelope_problems(const std::string& path, const Params
     line += e.derivation;
     out.push_back(std::move(line));
   }
-  return out;
 }
 
 std::uint16_t envelope_code(const Params& p) {
   cutbox::EnvelopeViolation v{};
-  if (is_emulator_image(p) || cutbox::check_envelope(p, &v)) {
+  if (is_emulator_image(p)) {
     return 0;
   }
-  return cutbox::envelope_subcode(v);
+  return cutbox::check_envelope(p, &v) ? cutbox::profile_error(p, true) : cutbox::envelope_subcode(v);
 }
 
 namespace {
@@ -222,7 +283,7 @@ bool verify_image(const std::string& path, Loaded* out) {
   const std::vector<std::string> invalid = validation_problems(path, out->params);
   if (!invalid.empty()) {
     print_lines(invalid);
-    const std::uint16_t code = cutbox::param_error_subcode(cutbox::validate(out->params));
+    const std::uint16_t code = validation_code(out->params);
     std::fprintf(stderr, "%s: invalid: the box would stay in FAULT(PARAM_INVALID), sub-code %s (%s)\n", path.c_str(),
                  hex4(code).c_str(), cutbox::describe_param_subcode(code).c_str());
     return false;

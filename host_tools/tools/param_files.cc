@@ -16,6 +16,7 @@
 #include "cutbox/fault_subcodes.h"
 #include "cutbox/param_image.h"
 #include "cutbox/params_generated.h"
+#include "cutbox/profiles.h"
 #include "file_bytes.h"
 #include "param_store.h"
 #include "params/param_source.h"
@@ -219,7 +220,21 @@ std::vector<std::string> validation_problems(const std::string& path, const Para
   for (std::size_t i = 0; i < errors.count; ++i) {
     out.push_back(path + ": " + cutbox::describe(errors.items[i], p));
   }
+  if (errors.count == 0) {
+    // The profiles, as the box judges them at boot (the envelope apart).
+    const std::uint16_t code = cutbox::profile_error(p, false);
+    if (code != 0) {
+      const std::size_t slot = (code >> 8U) & 3U;
+      out.push_back(path + ": profile " + std::to_string(slot) + " '" + cutbox::profile_name(p, slot).c_str() +
+                    "': " + std::string(cutbox::describe_param_subcode(code).c_str()).substr(11));
+    }
+  }
   return out;
+}
+
+std::uint16_t validation_code(const Params& p) {
+  const std::uint16_t code = cutbox::param_error_subcode(cutbox::validate(p));
+  return code != 0 ? code : cutbox::profile_error(p, false);
 }
 
 }  // namespace cutbox::param_tool

@@ -33,6 +33,8 @@ bool is_emulator_image(const Params& p);
 /// safety envelope's <bound> (cell images): <derivation>" lines; none for an
 /// emulator image.
 std::vector<std::string> envelope_problems(const std::string& path, const Params& p);
+/// The envelope violations of p, each line starting with prefix.
+void append_envelope_problems(const std::string& prefix, const Params& p, std::vector<std::string>* lines);
 std::uint16_t envelope_code(const Params& p);
 
 /// The encoded image of p (sequence 0), to compare fields by their wire bytes:
@@ -63,6 +65,8 @@ Loaded load_any(const std::string& path);
 void print_lines(const std::vector<std::string>& lines);
 /// The validate() errors of p as "<path>: <describe()>" lines.
 std::vector<std::string> validation_problems(const std::string& path, const Params& p);
+/// The PARAM_INVALID sub-code of validate() and then of the profiles (the envelope apart); 0: valid.
+std::uint16_t validation_code(const Params& p);
 
 // The commands; each returns the exit code.
 int cmd_compile(const std::string& src, const std::string& out_path);

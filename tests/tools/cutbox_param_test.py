@@ -40,7 +40,7 @@ def load_schema():
         doc = tomllib.load(fh)
     fields = []
     for section, body in doc.items():
-        if section in ("schema_version", "rule"):
+        if section in ("schema_version", "rule", "profile_fields", "profiles"):
             continue
         for key, entry in body.items():
             fields.append(dict(key=f"{section}.{key}", section=section, name=key, **entry))
@@ -49,7 +49,12 @@ def load_schema():
 
 SCHEMA_VERSION, FIELDS, RULES = load_schema()
 WIDTH = {"f64": 8, "u32": 4, "bool": 1}
-PAYLOAD = sum(WIDTH[f["type"]] for f in FIELDS)
+with open(SCHEMA_PATH, "rb") as _fh:
+    PROFILE_FIELDS = tomllib.load(_fh).get("profile_fields", [])
+# Constraint profiles after the fields: slots 1..3, a 16-byte name and an f64 per profile field.
+PROFILE_BYTES = 3 * (16 + 8 * len(PROFILE_FIELDS))
+FIELDS_BYTES = sum(WIDTH[f["type"]] for f in FIELDS)
+PAYLOAD = FIELDS_BYTES + PROFILE_BYTES
 
 
 def run(*args, timeout=120):
@@ -179,9 +184,12 @@ class CompileShowRoundTrip(ToolCase):
         # The source and its image have the same values; against the defaults all differ.
         rc, out, err = run("diff", src, image)
         self.assertEqual((rc, out), (0, ""), err)
-        rc, out, err = run("diff", SCHEMA_PATH, image)
+        rc, out, err = run("diff", self.write("defaults.toml", ""), image)
         self.assertEqual(rc, 1, err)
         self.assertEqual(len(out.splitlines()), len(FIELDS))
+        # params.toml names two profiles as well: each name and value differs from an empty slot.
+        rc, out, err = run("diff", SCHEMA_PATH, image)
+        self.assertEqual(len(out.splitlines()), len(FIELDS) + 2 * (1 + len(PROFILE_FIELDS)), out)
 
     def test_payload_follows_the_documented_layout(self):
         values = {f["key"]: changed_value(f) for f in FIELDS}
@@ -200,17 +208,22 @@ class CompileShowRoundTrip(ToolCase):
             else:
                 self.assertEqual(data[off], 1 if want else 0, f["key"])
             off += WIDTH[f["type"]]
+        # A source without `profiles`: the three slots empty (all zero).
+        self.assertEqual(data[off:], bytes(PROFILE_BYTES))
+        off += PROFILE_BYTES
         self.assertEqual(off, len(data))
 
     def test_image_built_from_the_doc_verifies(self):
         # An image made here from docs/param_image.md alone is one the tool accepts.
-        default = self.compile_ok(SCHEMA_PATH).read_bytes()
+        # The defaults without profiles (params.toml itself names two).
+        default = self.compile_ok(self.write("defaults.toml", "")).read_bytes()
         shash = header_of(default)[3]
         payload = b""
         for f in FIELDS:
             d = f["default"]
             payload += {"f64": lambda v: struct.pack("<d", float(v)), "u32": lambda v: struct.pack("<I", v),
                         "bool": lambda v: bytes([1 if v else 0])}[f["type"]](d)
+        payload += bytes(PROFILE_BYTES)
         data = with_crc(HEADER.pack(MAGIC, 1, 28, shash, SCHEMA_VERSION, len(payload), 0, 0) + payload)
         self.assertEqual(data, default)
         path = self.tmp / "doc.cbp"
@@ -411,7 +424,7 @@ class FlashRead(ToolCase):
     def test_flash_read_cycle(self):
         store = self.tmp / "params.store"
         default = self.compile_ok(SCHEMA_PATH, "default.cbp")
-        expert = self.compile_ok(SOURCE_DIR / "config" / "profiles" / "expert.toml", "expert.cbp")
+        expert = self.compile_ok(SOURCE_DIR / "config" / "examples" / "soft_walls.toml", "soft_walls.cbp")
         rc, out, err = run("flash", default, "--store", store)
         self.assertEqual(rc, 0, err)
         self.assertIn("slot A, sequence 1", out)
@@ -482,7 +495,7 @@ class FlashRead(ToolCase):
 
 class Diff(ToolCase):
     def test_sources_and_images(self):
-        expert_src = SOURCE_DIR / "config" / "profiles" / "expert.toml"
+        expert_src = SOURCE_DIR / "config" / "examples" / "soft_walls.toml"
         expert = self.compile_ok(expert_src)
         rc, out, err = run("diff", SCHEMA_PATH, expert)
         self.assertEqual(rc, 1, err)
@@ -602,7 +615,7 @@ def set_target(data, target):
     a cell image outside the envelope that compile would not have written."""
     assert FIELDS[-1]["key"] == "image.target"
     data = bytearray(data)
-    struct.pack_into("<I", data, len(data) - 4, target)
+    struct.pack_into("<I", data, 28 + FIELDS_BYTES - 4, target)
     return with_crc(data)
 
 
@@ -684,7 +697,7 @@ class Envelope(ToolCase):
         self.assertIn("emulator image", out)
 
     def test_default_and_expert_are_cell_images_inside(self):
-        for src in (SCHEMA_PATH, SOURCE_DIR / "config" / "profiles" / "expert.toml"):
+        for src in (SCHEMA_PATH, SOURCE_DIR / "config" / "examples" / "soft_walls.toml"):
             with self.subTest(str(src)):
                 image = self.compile_ok(src)
                 rc, out, err = run("verify", image)
@@ -698,10 +711,57 @@ class Envelope(ToolCase):
         self.assertIn("target    emulator", out)
 
 
+class Profiles(ToolCase):
+    """Constraint profiles (CONTROL_SPEC 8): listed by show, compared by diff,
+    refused at compile and verify when one is outside the envelope."""
+
+    def test_show_lists_the_default_images_profiles(self):
+        rc, out, err = run("show", IMAGE_DIR / "default.cbp")
+        self.assertEqual(rc, 0, err)
+        self.assertIn("profiles  3 (selected in IDLE", out)
+        self.assertRegex(out, r"\n  1 novice\n    \* unicycle.K_lm = 800 N/m +\(profile 0: 500\)")
+        self.assertRegex(out, r"\n  2 expert\n")
+        self.assertRegex(out, r"\n      scaling.sigma = 1\n      scaling.phi = 1\ntarget")
+
+    def test_a_cell_profile_outside_the_envelope_is_refused_at_compile(self):
+        self.write("stiff.toml", 'name = "stiff"\n[unicycle]\nK_lm = 1200.0\nB_lm = 40.0\n')
+        err, src = self.compile_fails('profiles = ["stiff.toml"]\n')
+        self.assertIn(f"{src}: profile 1 'stiff': unicycle.K_lm = 1200 N/m is above the safety envelope's 1000 N/m",
+                      err)
+        self.assertIn("sub-code 0x41C0", err)
+        # The same profile in an emulator image compiles (its schema range allows 5000).
+        emu = self.write("emu.toml", 'profiles = ["stiff.toml"]\n[image]\ntarget = "emulator"\n')
+        self.compile_ok(emu)
+
+    def test_diff_names_a_profiles_changed_value(self):
+        self.write("a.toml", 'name = "soft"\n[unicycle]\nK_lm = 300.0\nB_lm = 12.4\n')
+        self.write("b.toml", 'name = "soft"\n[unicycle]\nK_lm = 350.0\nB_lm = 12.4\n')
+        ia = self.compile_ok(self.write("ma.toml", 'profiles = ["a.toml"]\n'), "a.cbp")
+        ib = self.compile_ok(self.write("mb.toml", 'profiles = ["b.toml"]\n'), "b.cbp")
+        rc, out, _ = run("diff", ia, ib)
+        self.assertEqual(rc, 1)
+        self.assertEqual(out, "profile 1 'soft': unicycle.K_lm: 300 -> 350 N/m\n")
+
+    def test_verify_refuses_an_image_with_a_broken_slot(self):
+        image = bytearray(self.compile_ok(SCHEMA_PATH).read_bytes())
+        # Slot 1's name starts right after the fields: upper-case its first letter, re-seal.
+        off = 28 + FIELDS_BYTES
+        self.assertEqual(bytes(image[off:off + 6]), b"novice")
+        image[off] = ord("N")
+        crc = zlib.crc32(bytes(image[:24]) + bytes(image[28:])) & 0xFFFFFFFF
+        image[24:28] = crc.to_bytes(4, "little")
+        bad = self.tmp / "bad.cbp"
+        bad.write_bytes(bytes(image))
+        rc, _, err = run("verify", bad)
+        self.assertEqual(rc, 1)
+        self.assertIn("profile 1 'Novice': name not [a-z][a-z0-9_-]*", err)
+        self.assertIn("sub-code 0x4180", err)
+
+
 class DemoBootsFromTheStore(ToolCase):
     def test_boots_flashed_image(self):
         store = self.tmp / "params.store"
-        self.assertEqual(run("flash", self.compile_ok(SOURCE_DIR / "config" / "profiles" / "expert.toml"),
+        self.assertEqual(run("flash", self.compile_ok(SOURCE_DIR / "config" / "examples" / "soft_walls.toml"),
                              "--store", store)[0], 0)
         p = subprocess.run([DEMO, "--quick", "--store", str(store)], capture_output=True, text=True, timeout=300)
         self.assertEqual(p.returncode, 0, p.stderr)

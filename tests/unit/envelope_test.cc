@@ -87,7 +87,7 @@ TEST(Envelope, DefaultsAreInsideWithMargin) {
 }
 
 TEST(Envelope, TheProfilesShippedForACellAreInside) {
-  const SourceResult expert = load_param_source(std::string(CUTBOX_SOURCE_DIR) + "/config/profiles/expert.toml");
+  const SourceResult expert = load_param_source(std::string(CUTBOX_SOURCE_DIR) + "/config/examples/soft_walls.toml");
   ASSERT_TRUE(expert.ok());
   EXPECT_EQ(expert.params.image.target, kImageTargetCell);
   EXPECT_TRUE(check_envelope(expert.params, nullptr));

@@ -190,7 +190,7 @@ TEST_F(BootTest, CrossFieldRuleViolated) {
 }
 
 TEST_F(BootTest, ValidImageBootsToIdleWithExactlyTheCompiledValues) {
-  const SourceResult src = load_param_source(std::string(CUTBOX_SOURCE_DIR) + "/config/profiles/expert.toml");
+  const SourceResult src = load_param_source(std::string(CUTBOX_SOURCE_DIR) + "/config/examples/soft_walls.toml");
   ASSERT_TRUE(src.ok()) << (src.errors.empty() ? "" : src.errors[0].message);
   const FlashResult r = flash_store_file(store_, encode(src.params, 0));
   ASSERT_TRUE(r.ok) << r.message;

@@ -87,6 +87,15 @@ Params all_distinct() {
   for (std::size_t i = 0; i < kParamCount; ++i) {
     EXPECT_TRUE(param_set(p, i, distinct_value(i))) << kParamInfo[i].key;
   }
+  // Every profile byte distinct too (any bytes round-trip: profile_error() judges them).
+  for (std::size_t s = 0; s < p.profile.size(); ++s) {
+    for (std::size_t k = 0; k < kProfileNameSize; ++k) {
+      p.profile[s].name[k] = static_cast<char>(0x41 + s * kProfileNameSize + k);
+    }
+    for (std::size_t j = 0; j < kProfileFieldCount; ++j) {
+      p.profile[s].value[j] = 1000.0 + static_cast<double>(s * kProfileFieldCount + j) + 0.125;
+    }
+  }
   return p;
 }
 
@@ -104,6 +113,7 @@ TEST(ParamImage, SizeIsHeaderPlusEveryFieldWidth) {
   for (const ParamInfo& info : kParamInfo) {
     payload += info.type == ParamType::kF64 ? 8 : (info.type == ParamType::kU32 ? 4 : 1);
   }
+  payload += (kProfileSlots - 1) * (kProfileNameSize + 8 * kProfileFieldCount);  // the profile slots
   EXPECT_EQ(param_image_payload_size(), payload);
   EXPECT_EQ(param_image_size(), 28 + payload);
   EXPECT_LE(param_image_size(), kParamImageMaxSize);
@@ -151,6 +161,17 @@ TEST(ParamImage, EveryFieldSitsAtItsOffsetInSchemaOrder) {
         break;
     }
   }
+  // Then slots 1..3: 16 name bytes, the values as f64 LE.
+  for (const ParamProfile& s : p.profile) {
+    for (std::size_t k = 0; k < kProfileNameSize; ++k) {
+      EXPECT_EQ(b[off + k], static_cast<std::uint8_t>(s.name[k]));
+    }
+    off += kProfileNameSize;
+    for (const double v : s.value) {
+      EXPECT_EQ(le64(b, off), bits(v));
+      off += 8;
+    }
+  }
   EXPECT_EQ(off, b.size());
 }
 
@@ -164,6 +185,12 @@ TEST(ParamImage, RoundTripOfEveryField) {
   for (std::size_t i = 0; i < kParamCount; ++i) {
     EXPECT_NE(param_get(p, i), kParamInfo[i].default_value) << kParamInfo[i].key << " must differ from its default";
     EXPECT_EQ(bits(param_get(q, i)), bits(param_get(p, i))) << kParamInfo[i].key;
+  }
+  for (std::size_t s = 0; s < p.profile.size(); ++s) {
+    EXPECT_EQ(q.profile[s].name, p.profile[s].name) << "slot " << s + 1;
+    for (std::size_t j = 0; j < kProfileFieldCount; ++j) {
+      EXPECT_EQ(bits(q.profile[s].value[j]), bits(p.profile[s].value[j])) << "slot " << s + 1 << " value " << j;
+    }
   }
 }
 

@@ -346,5 +346,108 @@ TEST(ParamSource, FileMessagesUseThePath) {
   EXPECT_EQ(r.params.gains.K_a, 1.5);
 }
 
+// ----------------------------------------------------------------- constraint profiles (CONTROL_SPEC 8)
+
+// A temporary directory with a main source naming `profiles`, and the profile files.
+class ProfileFiles {
+ public:
+  ProfileFiles() {
+    char tmpl[] = "/tmp/param_profiles_XXXXXX";
+    const char* d = mkdtemp(tmpl);
+    dir_ = d != nullptr ? d : "";
+  }
+  ~ProfileFiles() {
+    for (const std::string& f : files_) {
+      std::remove(f.c_str());
+    }
+    std::remove(dir_.c_str());
+  }
+  ProfileFiles(const ProfileFiles&) = delete;
+  ProfileFiles& operator=(const ProfileFiles&) = delete;
+  std::string write(const std::string& name, const std::string& text) {
+    const std::string path = dir_ + "/" + name;
+    std::FILE* f = std::fopen(path.c_str(), "w");
+    if (f != nullptr) {
+      std::fputs(text.c_str(), f);
+      std::fclose(f);
+    }
+    files_.push_back(path);
+    return path;
+  }
+
+ private:
+  std::string dir_;
+  std::vector<std::string> files_;
+};
+
+TEST(ParamSource, ProfilesLoadIntoTheSlotsInOrderFromTheImagesOwnValues) {
+  ProfileFiles t;
+  t.write("a.toml", "name = \"stiff\"\n[unicycle]\nK_lm = 800.0\nB_lm = 20.2\n");
+  t.write("b.toml", "name = \"fine\"\n[scaling]\nsigma = 0.5\n");
+  const std::string main = t.write("main.toml", "profiles = [\"a.toml\", \"b.toml\"]\n[unicycle]\nK_ls = 1200.0\n");
+  const SourceResult r = load_param_source(main);
+  ASSERT_TRUE(r.ok()) << all_messages(r);
+  EXPECT_EQ(std::string(r.params.profile[0].name.data()), "stiff");
+  EXPECT_EQ(std::string(r.params.profile[1].name.data()), "fine");
+  EXPECT_EQ(r.params.profile[2].name[0], '\0');
+  // Slot 1: its two values, the rest from this image (K_ls 1200, not the schema's 1000).
+  EXPECT_EQ(r.params.profile[0].value[0], 800.0);
+  EXPECT_EQ(r.params.profile[0].value[2], 1200.0);
+  EXPECT_EQ(r.params.profile[1].value[9], 0.5);  // scaling.sigma
+  EXPECT_EQ(r.params.unicycle.K_lm, 500.0) << "profile 0 keeps the image's own values";
+}
+
+TEST(ParamSource, AProfileSourceIsRefusedNamingItsFileFieldAndRange) {
+  ProfileFiles t;
+  t.write("bad.toml",
+          "name = \"Bad Name\"\n[unicycle]\nK_lm = 6000.0\n[gains]\nK_x = 1.0\n[carlike]\nK_zm = { default = 1.0 }\n");
+  const std::string main = t.write("main.toml", "profiles = [\"bad.toml\"]\n");
+  const SourceResult r = load_param_source(main);
+  const std::string m = all_messages(r);
+  EXPECT_TRUE(contains(m, "bad.toml:1: name = \"Bad Name\" is not a profile name")) << m;
+  EXPECT_TRUE(contains(m, "bad.toml:3: unicycle.K_lm = 6000 is out of range [0, 5000] N/m")) << m;
+  EXPECT_TRUE(contains(m, "bad.toml:5: gains.K_x is not a profile field (a profile sets unicycle.K_lm,")) << m;
+  EXPECT_TRUE(contains(m, "bad.toml:7: carlike.K_zm: a profile source sets values")) << m;
+  EXPECT_EQ(r.params.profile[0].name[0], '\0') << "nothing of a refused profile is kept";
+}
+
+TEST(ParamSource, ProfileNamesMustBeUniqueAndNotDefaultAndScalesInsideSpMax) {
+  ProfileFiles t;
+  t.write("a.toml", "name = \"same\"\n");
+  t.write("b.toml", "name = \"same\"\n");
+  t.write("c.toml", "name = \"default\"\n");
+  t.write("d.toml", "name = \"gainy\"\n[scaling]\nsigma = 2.0\nphi = 1.5\n");
+  const SourceResult r = load_param_source(t.write("main.toml", "profiles = [\"a.toml\", \"b.toml\", \"c.toml\"]\n"));
+  const std::string m = all_messages(r);
+  EXPECT_TRUE(contains(m, "b.toml: name = \"same\" is the name of an earlier profile")) << m;
+  EXPECT_TRUE(contains(m, "c.toml:1: name = \"default\" is profile 0's")) << m;
+  const SourceResult s = load_param_source(t.write("main2.toml", "profiles = [\"d.toml\"]\n"));
+  EXPECT_TRUE(contains(all_messages(s), "d.toml: scaling.sigma x scaling.phi = 2 x 1.5 = 3 is above sp_max 2"))
+      << all_messages(s);
+}
+
+TEST(ParamSource, MissingProfileSourceAndTooManyAreReported) {
+  ProfileFiles t;
+  const SourceResult r = load_param_source(t.write("main.toml", "profiles = [\"nope.toml\"]\n"));
+  EXPECT_TRUE(contains(all_messages(r), "main.toml:1: cannot open profile source")) << all_messages(r);
+  EXPECT_TRUE(contains(all_messages(r), "nope.toml (No such file or directory)")) << all_messages(r);
+  const SourceResult s = parse("profiles = [\"a\", \"b\", \"c\", \"d\"]\n");
+  EXPECT_TRUE(contains(all_messages(s), "profiles: 4 sources, the image holds at most 3")) << all_messages(s);
+  const SourceResult u = parse("profiles = 3\n");
+  EXPECT_TRUE(contains(all_messages(u), "must be an array of file names")) << all_messages(u);
+}
+
+TEST(ParamSource, TheShippedProfilesLoad) {
+  const std::string dir = source_dir();
+  ASSERT_FALSE(dir.empty());
+  const SourceResult r = load_param_source(dir + "/config/params.toml");
+  ASSERT_TRUE(r.ok()) << all_messages(r);
+  EXPECT_EQ(std::string(r.params.profile[0].name.data()), "novice");
+  EXPECT_EQ(std::string(r.params.profile[1].name.data()), "expert");
+  const SourceResult e = load_param_source(dir + "/config/profiles/emulator.toml");
+  ASSERT_TRUE(e.ok()) << all_messages(e);
+  EXPECT_EQ(std::string(e.params.profile[1].name.data()), "expert");
+}
+
 }  // namespace
 }  // namespace cutbox

@@ -733,10 +733,13 @@ TEST(SupervisorV2, RequestsAreSessionBoundAndTheirSeqMustAdvanceWithinTheWindow)
   EXPECT_EQ(o.status.console_seq[3], 0xFFFF);
   o = send(RequestKind::kEngage, 0x0000, boot.session, 3);
   EXPECT_EQ(o.status.state, State::kEngage) << "0xFFFF -> 0x0000 advances by one";
-  // Requests this build does not implement are consumed and reported.
+  // A PROFILE is session-bound and consumed like any other request.
   o = send(RequestKind::kDisengage, 9, boot.session, 2);
+  o = send(RequestKind::kProfile, 10, 0x2ULL, 2);
+  EXPECT_EQ(o.status.event, Event::kRefusedSession);
+  EXPECT_EQ(o.status.console_seq[2], 9);
   o = send(RequestKind::kProfile, 10, boot.session, 2);
-  EXPECT_EQ(o.status.event, Event::kRefusedUnsupported);
+  EXPECT_EQ(o.status.event, Event::kProfileSelected);
   EXPECT_EQ(o.status.console_seq[2], 10);
 }
 

@@ -144,7 +144,7 @@ class RealSchemaTest(GeneratorTestCase):
             cls.doc = tomllib.load(fh)
         cls.fields = []  # (full key, attrs) in file order
         for section, body in cls.doc.items():
-            if section in ("schema_version", "rule"):
+            if section in ("schema_version", "rule", "profile_fields", "profiles"):
                 continue
             for key, attrs in body.items():
                 cls.fields.append((f"{section}.{key}", attrs))
@@ -226,6 +226,9 @@ class RealSchemaTest(GeneratorTestCase):
                 f"rule:{r['id']}:{r['lhs']}:{float(r.get('lhs_scale', 1.0))!r}:{r['op']}:"
                 f"{r['rhs']}:{float(r.get('rhs_scale', 1.0))!r}\n"
             )
+        # The constraint profiles' layout (CONTROL_SPEC 8): 4 slots, 16-byte names, these fields.
+        if self.doc.get("profile_fields"):
+            text += f"profiles:4:16:{','.join(self.doc['profile_fields'])}\n"
         want = zlib.crc32(text.encode("utf-8")) & 0xFFFFFFFF
         self.assertIn(f"inline constexpr std::uint32_t kParamSchemaHash = 0x{want:08X}u;", header)
 
@@ -390,6 +393,17 @@ class BrokenSchemaTest(GeneratorTestCase):
         result = self.generate_text(dump_schema(base_schema()))
         self.assertEqual(result.returncode, 0, result.stderr)
         self.assertEqual(result.stderr, "")
+
+    def test_profile_fields_must_name_f64_fields_once(self):
+        text = dump_schema(base_schema())
+        head = text.split("\n", 1)
+        for fields, needle in (('["beta.gain", "nope.x"]', "profile_fields: nope.x: no such field"),
+                               ('["alpha.count"]', "a profile field must be f64 (it is u32)"),
+                               ('["beta.gain", "beta.gain"]', "profile_fields: beta.gain: listed twice"),
+                               ('"beta.gain"', 'profile_fields: must be an array of "section.key" strings')):
+            with self.subTest(fields=fields):
+                self.expect_failure(f"{head[0]}\nprofile_fields = {fields}\n{head[1]}", needle)
+        self.expect_failure(f'{head[0]}\nprofiles = ["a.toml"]\n{head[1]}', "profiles: given without profile_fields")
 
     def test_unknown_type(self):
         s = base_schema()

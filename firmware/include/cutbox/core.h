@@ -59,11 +59,16 @@ class Core {
   /// One control cycle at time now_us (monotonic, microseconds).
   Outputs step(std::uint64_t now_us, const Inputs& in) noexcept;
 
+  /// The parameters the laws run with: the image with the active profile applied.
   const Params& params() const noexcept { return params_; }
+  /// The image as booted (profile 0 in its own fields; default_params() when invalid).
+  const Params& image() const noexcept { return image_; }
+  /// The active constraint profile (CONTROL_SPEC 8; 0 until a PROFILE request).
+  std::uint8_t profile() const noexcept { return profile_; }
   /// Sets the motion and force scales the next engage captures (CONTROL_SPEC 8).
   /// Refused (false, nothing changed) outside BOOT and IDLE, or outside the
-  /// envelope (check_scales). Until the image's profiles carry them (the
-  /// profile selection will call this), the box runs at 1 and 1.
+  /// envelope (check_scales). The boot and a PROFILE request set them from the
+  /// profile's scaling.sigma and scaling.phi; tests may set others.
   bool set_scales(const Scales& scales) noexcept;
   const Scales& scales() const noexcept { return scales_; }
   State state() const noexcept { return state_; }
@@ -160,7 +165,9 @@ class Core {
   double ext_force_norm() const noexcept;
   void finish_outputs(double dt_s, Outputs& out) noexcept;
 
-  Params params_;
+  Params params_;  // the image with the active profile applied
+  Params image_;   // as booted
+  std::uint8_t profile_ = 0;
   std::uint16_t load_error_ = 0;
   bool params_valid_ = false;
   State state_ = State::kBoot;

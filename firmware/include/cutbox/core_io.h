@@ -97,9 +97,11 @@ enum class Event : std::uint8_t {
   kTareStale = 40,           // in free air, still: |f_e - b_e| above tare.drift_max_N
   kTareExpired = 41,         // the bias is older than tare.max_age_s (judged in IDLE)
   kRefusedNoTare = 42,       // engage: tare.required and no valid, fresh tare
+  kProfileSelected = 43,     // PROFILE accepted in IDLE: the laws run on it from now
+  kRefusedNoProfile = 44,    // PROFILE with an index the image does not hold
 };
 /// The highest Event value this firmware sends (decoders clamp to it).
-inline constexpr Event kEventLast = Event::kRefusedNoTare;
+inline constexpr Event kEventLast = Event::kRefusedNoProfile;
 
 /// Node indices for arrays and bit masks.
 enum class Node : std::uint8_t { kMaster = 0, kSlave = 1 };
@@ -298,6 +300,7 @@ struct Status {
   bool tare_valid = false;        ///< a bias is held (not expired)
   bool tare_stale = false;        ///< ... and it read more than tare.drift_max_N off in free air
   Vec4 tare_bias = Vec4::Zero();  ///< b_e as held: x along the blade, y to its left (tool frame); z, m_z
+  std::uint8_t profile = 0;       ///< the active constraint profile (CONTROL_SPEC 8)
 };
 
 /// Law internals for BOX_TRACE and tests (zero outside ENGAGE/ACTIVE).

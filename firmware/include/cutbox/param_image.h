@@ -18,7 +18,9 @@
 //                               (the crc32 field itself is not covered)
 //       28    n payload         every field of kParamInfo in schema order:
 //                               f64 IEEE-754 binary64 (8 bytes), u32 (4 bytes),
-//                               bool one byte 0 or 1 (any other byte is invalid)
+//                               bool one byte 0 or 1 (any other byte is invalid);
+//                               then profile slots 1..3 (kParamImageProfileBytes):
+//                               16 name bytes, kProfileFieldCount f64 each
 //
 // CRC-32/ISO-HDLC: width 32, poly 0x04C11DB7 (reflected 0xEDB88320), init
 // 0xFFFFFFFF, refin/refout true, xorout 0xFFFFFFFF; check value 0xCBF43926 for
@@ -57,9 +59,14 @@ constexpr std::size_t param_wire_size(ParamType t) noexcept {
 /// Payload bytes of this build's schema: the sum of param_wire_size() over kParamInfo.
 std::size_t param_image_payload_size() noexcept;
 
+/// The profile slots after the fields (CONTROL_SPEC 8): per slot 1..3 its
+/// 16 name bytes, then its values as f64 in kProfileFields order.
+inline constexpr std::size_t kParamImageProfileBytes =
+    (kProfileSlots - 1u) * (kProfileNameSize + 8u * kProfileFieldCount);
+
 /// An upper bound of param_image_size() known at compile time (every field as
 /// wide as an f64), for sizing buffers.
-inline constexpr std::size_t kParamImageMaxSize = kParamImageHeaderSize + 8u * kParamCount;
+inline constexpr std::size_t kParamImageMaxSize = kParamImageHeaderSize + 8u * kParamCount + kParamImageProfileBytes;
 
 /// Total image size of this build: header + payload.
 std::size_t param_image_size() noexcept;
