@@ -37,6 +37,7 @@ Mode box_mode(plant::StudyMode m) {
 }
 
 constexpr int kIdleLeadInCycles = 50;
+constexpr int kProfileAtCycle = 10;  // the PROFILE request, well inside the lead-in
 
 /// The box's Session of a trial (CONTROL_SPEC 7: the daemon draws it from the
 /// OS random source): fixed by the trial's seed, so a trial's log is the same
@@ -109,7 +110,13 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
   bench.before_step = [&] {
     ps = slave.robot().pose();
     op.observe(master.time_s(), ps);
+    if (spec.profile != 0 && cycle == static_cast<std::uint64_t>(kProfileAtCycle)) {
+      proto::OperatorView o = bench.next_request(RequestKind::kProfile);
+      o.arg = spec.profile;
+      bench.send_request(o, box.console_iface());
+    }
     if (!engage_sent && cycle >= static_cast<std::uint64_t>(kIdleLeadInCycles)) {
+      r.profile = box.outputs().status.profile;
       bench.send_request(bench.next_request(RequestKind::kEngage, box_mode(spec.mode)), box.console_iface());
       engage_sent = true;
       engage_at = bench.now_us;
@@ -164,6 +171,12 @@ TrialResult run_trial(const TrialSpec& spec, const FrameSink& frames, const RowS
       r.fault = st.fault;
       r.fault_sub = st.fault_sub;
       r.note = "box fault";
+      break;
+    }
+    if (engage_sent && r.profile != spec.profile) {
+      r.outcome = Outcome::kFault;
+      r.note = "the box did not select profile " + std::to_string(spec.profile) + " (it reports " +
+               std::to_string(r.profile) + ")";
       break;
     }
     if (started && st.state != State::kActive) {

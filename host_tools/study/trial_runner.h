@@ -46,6 +46,9 @@ struct TrialSpec {
   plant::SubjectParams subject;
   std::uint64_t phase_seed = 0;  ///< tremor/drift phases of this trial
   Params params = default_params();
+  /// The constraint profile (CONTROL_SPEC 8) the console selects in the idle
+  /// lead-in (0: none is sent, the box runs profile 0). Must be one params holds.
+  std::uint8_t profile = 0;
   ModelConfig models;
   double timeout_s = 120.0;
   double complete_margin_m = 0.0005;
@@ -84,6 +87,7 @@ struct TrialResult {
   std::uint64_t cycles = 0;
   std::uint64_t frames = 0;
   double max_abs_fe_lat_N = 0.0;
+  std::uint8_t profile = 0;  ///< the profile BOX_STATUS reported at the engage request
 };
 
 using FrameSink = std::function<void(const proto::CanFrame&)>;

@@ -146,8 +146,10 @@ bool send_request(const Options& opt, const Seen& seen, bool console_key, LinkEn
   ov.request = opt.cmd == Command::kEngage      ? RequestKind::kEngage
                : opt.cmd == Command::kDisengage ? RequestKind::kDisengage
                : opt.cmd == Command::kTare      ? RequestKind::kTare
+               : opt.cmd == Command::kProfile   ? RequestKind::kProfile
                                                 : RequestKind::kReset;
   ov.mode = opt.mode;
+  ov.arg = opt.cmd == Command::kProfile ? opt.profile : 0;
   ov.console = opt.console;
   ov.seq = ch.seq;
   ov.session = opt.force_session ? opt.session : (seen.page1 ? seen.v.session : file.session);

@@ -48,7 +48,7 @@
 
 namespace cutbox::tools::console {
 
-enum class Command { kNone, kEngage, kDisengage, kReset, kStatus, kTare };
+enum class Command { kNone, kEngage, kDisengage, kReset, kStatus, kTare, kProfile };
 
 /// The largest lead of the state file's Seq over the box's consumed Seq that
 /// is still this console's own recent history (requests of the last page 1
@@ -71,6 +71,10 @@ struct Options {
   bool force_seq = false;
   std::uint16_t seq = 0;
   std::string keys_path;
+  /// profile: the index sent (given, or found by name in --image).
+  std::uint8_t profile = 0;
+  std::string profile_name;  ///< as given ("" for an index)
+  std::string image_path;    ///< --image: the box's parameter image (profile names)
 };
 
 /// 1..16 hex digits, optionally after 0x.

@@ -25,12 +25,12 @@ std::string status_text(const Seen& seen, unsigned console, bool sent, std::uint
     std::snprintf(page1, sizeof page1,
                   "session 0x%016" PRIx64
                   " console %u Seq %s key-ids master %u slave %u console %u auth-failures master %u slave %u "
-                  "console %u not-keyed %u tare-bias %.3f %.3f %.3f N %.4f Nm",
+                  "console %u not-keyed %u tare-bias %.3f %.3f %.3f N %.4f Nm profile %u",
                   s.session, console, seq, static_cast<unsigned>(s.master_key_id),
                   static_cast<unsigned>(s.slave_key_id), static_cast<unsigned>(s.console_key_id),
                   static_cast<unsigned>(s.auth_bad_master), static_cast<unsigned>(s.auth_bad_slave),
                   static_cast<unsigned>(s.auth_bad_console), static_cast<unsigned>(s.not_keyed), s.tare_bias(0),
-                  s.tare_bias(1), s.tare_bias(2), s.tare_bias(3));
+                  s.tare_bias(1), s.tare_bias(2), s.tare_bias(3), static_cast<unsigned>(s.profile));
   } else {
     std::snprintf(page1, sizeof page1, "session unknown (no page 1) console %u Seq unknown", console);
   }
@@ -142,7 +142,7 @@ nlohmann::ordered_json status_json(const Seen& seen, unsigned console, bool sent
   j["page1"] = seen.page1;
   const char* const page1_keys[] = {"session",          "console_seq",    "console_seq_valid", "master_key_id",
                                     "slave_key_id",     "console_key_id", "auth_bad_master",   "auth_bad_slave",
-                                    "auth_bad_console", "not_keyed",      "tare_bias"};
+                                    "auth_bad_console", "not_keyed",      "tare_bias",         "profile"};
   if (!seen.page1) {
     for (const char* k : page1_keys) {
       j[k] = nullptr;
@@ -168,6 +168,7 @@ nlohmann::ordered_json status_json(const Seen& seen, unsigned console, bool sent
     j["auth_bad_console"] = static_cast<unsigned>(s.auth_bad_console);
     j["not_keyed"] = static_cast<unsigned>(s.not_keyed);
     j["tare_bias"] = {s.tare_bias(0), s.tare_bias(1), s.tare_bias(2), s.tare_bias(3)};
+    j["profile"] = static_cast<unsigned>(s.profile);
   }
   j["status_verified"] = seen.verified;
   j["status_mac_failed"] = seen.mac_failed;

@@ -2,7 +2,8 @@
 // CONTROL_SPEC 7 "Requests"). Sends one OPERATOR_CMD request and reports
 // BOX_STATUS:
 //
-//   cutbox-console --if IF [--console N] engage --mode T|U|C | disengage | reset | tare | status
+//   cutbox-console --if IF [--console N] engage --mode T|U|C | disengage | reset | tare
+//                  | profile NAME|INDEX [--image FILE] | status
 //                  [--wait-state STATE --timeout S] [--json] [--state-file FILE]
 //                  [--session HEX] [--seq N] [--keys FILE]
 //
@@ -20,7 +21,10 @@
 // page 1. --wait-state STATE keeps reading until the box reports STATE (exit 0)
 // or --timeout S passes (exit 1). `tare` (CONTROL_SPEC 8) then waits for the
 // tare's end: exit 0 on TARE_DONE (the bias printed from the next page 1), 1 on
-// a refusal or an abort, with its event.
+// a refusal or an abort, with its event. `profile` (CONTROL_SPEC 8) selects a
+// constraint profile in IDLE by index, or by name as the image given with
+// --image names it (the box reports the index only): exit 0 when the box
+// reports PROFILE_SELECTED and that index, 1 on a refusal.
 //
 // Authentication (DESIGN.md "Security profile"): --keys FILE is the link key
 // store (cutbox-keys), by default the public TEST keys (said once on stderr);
@@ -36,7 +40,10 @@
 #include "command_line.h"
 #include "cutbox/auth.h"
 #include "cutbox/box.h"
+#include "cutbox/param_image.h"
+#include "cutbox/profiles.h"
 #include "key_store.h"
+#include "param_store.h"
 #include "socketcan_port.h"
 #include "tools/console_requests.h"
 #include "tools/console_status.h"
@@ -46,7 +53,8 @@ namespace cutbox::tools::console {
 namespace {
 
 constexpr const char* kSynopsis =
-    "cutbox-console --if IF [--console N] engage --mode T|U|C | disengage | reset | tare | status\n"
+    "cutbox-console --if IF [--console N] engage --mode T|U|C | disengage | reset | tare\n"
+    "               | profile NAME|INDEX [--image FILE] | status\n"
     "               [--wait-state STATE --timeout S] [--json] [--state-file FILE]\n"
     "               [--session HEX] [--seq N] [--keys FILE]";
 constexpr const char* kCommands =
@@ -55,6 +63,8 @@ constexpr const char* kCommands =
     "  disengage:    send OPERATOR_CMD at once (honoured whatever its Session), print BOX_STATUS\n"
     "  tare:         as reset, then wait for the tare's end (TARE_DONE: exit 0; a refusal: exit 1);\n"
     "                the box takes it in IDLE, slave still and in free air (CONTROL_SPEC 8)\n"
+    "  profile:      as reset with a constraint profile's index (a NAME needs --image, the box's\n"
+    "                image: cutbox-param show lists its profiles); exit 0 on PROFILE_SELECTED\n"
     "  status:       print the next BOX_STATUS (page 0 and page 1)";
 constexpr const char* kFooter =
     "Exit status: 0 done; 1 no BOX_STATUS (or no page 1 before a request) within --timeout (box not\n"
@@ -70,7 +80,7 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
   std::string console;
   std::string session;
   std::string seq;
-  app.add_option("COMMAND", commands, "engage, disengage, reset, tare or status")
+  app.add_option("COMMAND", commands, "engage, disengage, reset, tare, profile NAME|INDEX or status")
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
       ->type_name("");
   app.add_option("--if", o->ifname, "the CAN FD interface of the box's BOX_STATUS")->type_name("IF");
@@ -95,12 +105,22 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
                                      "the link key store (cutbox-keys): requests are sealed and BOX_STATUS\n"
                                      "verified under its console key (default: the public TEST keys)")
                           ->type_name("FILE");
+  app.add_option("--image", o->image_path, "profile NAME: the box's parameter image, where the name is found")
+      ->type_name("FILE");
   const int rc = cli::parse(app, argc, argv);
   if (rc >= 0) {
     return rc;
   }
+  std::string profile_arg;
+  bool want_profile_arg = false;
   for (const std::string& a : commands) {
+    if (want_profile_arg) {
+      profile_arg = a;
+      want_profile_arg = false;
+      continue;
+    }
     const Command c = a == "engage"      ? Command::kEngage
+                      : a == "profile"   ? Command::kProfile
                       : a == "disengage" ? Command::kDisengage
                       : a == "reset"     ? Command::kReset
                       : a == "tare"      ? Command::kTare
@@ -113,6 +133,29 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
       return cli::usage_error(app, "one command only, got a second one: '" + a + "'");
     }
     o->cmd = c;
+    want_profile_arg = c == Command::kProfile;
+  }
+  if (o->cmd == Command::kProfile) {
+    if (want_profile_arg || profile_arg.empty()) {
+      return cli::usage_error(app, "profile needs a NAME or an INDEX 0.." + std::to_string(kProfileSlots - 1U));
+    }
+    std::uint64_t idx = 0;
+    if (profile_arg.find_first_not_of("0123456789") == std::string::npos) {
+      if (!parse_u64(profile_arg.c_str(), 0, kProfileSlots - 1U, &idx)) {
+        return cli::usage_error(
+            app, "profile: an INDEX is 0.." + std::to_string(kProfileSlots - 1U) + ", got '" + profile_arg + "'");
+      }
+      o->profile = static_cast<std::uint8_t>(idx);
+    } else {
+      o->profile_name = profile_arg;
+      if (o->image_path.empty()) {
+        return cli::usage_error(app, "profile " + profile_arg +
+                                         ": a name needs --image FILE (the box's image; the box reports the index "
+                                         "only), or give the INDEX");
+      }
+    }
+  } else if (!o->image_path.empty()) {
+    return cli::usage_error(app, "--image is for profile NAME only");
   }
   std::int64_t n = 0;
   std::uint64_t u = 0;
@@ -162,7 +205,7 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
     return cli::usage_error(app, "--if: an interface name has no white space, got '" + o->ifname + "'");
   }
   if (o->cmd == Command::kNone) {
-    return cli::usage_error(app, "a command is required: engage, disengage, reset, tare or status");
+    return cli::usage_error(app, "a command is required: engage, disengage, reset, tare, profile or status");
   }
   if (o->cmd == Command::kEngage && o->mode == Mode::kNone) {
     return cli::usage_error(app, "engage needs --mode T|U|C");
@@ -181,6 +224,36 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
   return -1;
 }
 
+/// profile NAME: its index in the image at --image (exit 1 when the image does
+/// not load or holds no such name, naming the profiles it does hold).
+bool resolve_profile(Options* o) {
+  std::vector<std::uint8_t> bytes;
+  std::string err;
+  Params p = default_params();
+  if (!read_image_file(o->image_path, &bytes, &err)) {
+    std::fprintf(stderr, "cutbox-console: --image: %s\n", err.c_str());
+    return false;
+  }
+  const std::uint16_t code = decode_param_image(bytes.data(), bytes.size(), &p, nullptr);
+  if (code != 0) {
+    std::fprintf(stderr, "cutbox-console: --image %s: %s\n", o->image_path.c_str(),
+                 describe_param_subcode(code).c_str());
+    return false;
+  }
+  const std::size_t i = find_profile(p, o->profile_name.c_str());
+  if (i >= kProfileSlots) {
+    std::string names;
+    for (std::size_t k = 0; k < profile_count(p); ++k) {
+      names += (k != 0 ? ", " : "") + std::to_string(k) + " " + profile_name(p, k).c_str();
+    }
+    std::fprintf(stderr, "cutbox-console: %s holds no profile '%s' (it holds %s)\n", o->image_path.c_str(),
+                 o->profile_name.c_str(), names.c_str());
+    return false;
+  }
+  o->profile = static_cast<std::uint8_t>(i);
+  return true;
+}
+
 int run(int argc, char** argv) {
   auto app = cli::make_app("cutbox-console", kSynopsis, kCommands, kFooter);
   Options opt;
@@ -188,8 +261,11 @@ int run(int argc, char** argv) {
   if (rc >= 0) {
     return rc;
   }
-  LoadedKeys keys;
   std::string err;
+  if (!opt.profile_name.empty() && !resolve_profile(&opt)) {
+    return 1;
+  }
+  LoadedKeys keys;
   if (!load_keys(opt.keys_path, &keys, &err)) {
     std::fprintf(stderr, "cutbox-console: %s\n", err.c_str());
     return 1;
@@ -338,6 +414,16 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "cutbox-console: the tare did not complete: event %s\n",
                  value_name("Event", static_cast<int>(seen.v.event)));
     return 1;
+  }
+  if (opt.cmd == Command::kProfile) {
+    const bool selected = seen.consumed(opt.console, sent_seq) > 0 && seen.v.event == Event::kProfileSelected &&
+                          seen.page1_after_request && seen.v.profile == opt.profile;
+    if (!selected) {
+      std::fprintf(stderr, "cutbox-console: profile %u not selected: event %s, the box's profile %u\n",
+                   static_cast<unsigned>(opt.profile), value_name("Event", static_cast<int>(seen.v.event)),
+                   static_cast<unsigned>(seen.v.profile));
+      return 1;
+    }
   }
   return 0;
 }

@@ -53,6 +53,7 @@
 #include <nlohmann/json.hpp>
 
 #include "command_line.h"
+#include "cutbox/profiles.h"
 #include "plant/study_operator.h"
 #include "plant/study_shapes.h"
 #include "study/model_config.h"
@@ -84,6 +85,7 @@ struct Args {
   std::string models_path;
   tools::ParamsChoice params;
   std::string keys_path;
+  std::string profile;  ///< --profile NAME|INDEX, "" for none
   std::vector<std::string> sets;
   std::uint64_t subject = 0;
   std::uint64_t seed = 1;
@@ -114,6 +116,10 @@ int parse_args(CLI::App& app, int argc, char** argv, Args* a) {
       ->allow_extra_args(false)
       ->type_name("KEY=VALUE");
   tools::add_params_options(app, &a->params, "the box's");  // default: the schema defaults
+  app.add_option("--profile", a->profile,
+                 "constraint profile the console selects before the engage, by name or index (CONTROL_SPEC 8;\n"
+                 "one the parameters hold: cutbox-param show lists them; the schema defaults hold only 0)")
+      ->type_name("NAME|INDEX");
   app.add_option("--timeout-s", timeout, "simulated time limit from the engage request (default 120)");
   app.add_flag("--no-metrics", a->no_metrics, "do not run the analysis (no metrics.json)");
   app.add_flag("--no-csv", a->no_csv, "do not write trial.csv (a quarter of the trial's CPU; cutbox-study's default)");
@@ -153,6 +159,8 @@ Json trial_object(const Args& a, const std::string& shape_label, const study::Tr
   const plant::SubjectParams& s = spec.subject;
   Json t;
   t["mode"] = a.mode;
+  t["profile"] = spec.profile;
+  t["profile_name"] = cutbox::profile_name(spec.params, spec.profile).c_str();
   t["shape"] = shape_label;
   t["subject"] = a.subject;
   t["seed"] = a.seed;
@@ -225,6 +233,27 @@ int run(int argc, char** argv) {
   spec.keys = keys.store;
   auth::wipe(&keys.store, sizeof keys.store);
   spec.params = lp.params;
+  if (!a.profile.empty()) {
+    std::size_t idx = cutbox::kProfileSlots;
+    std::uint64_t n = 0;
+    if (a.profile.find_first_not_of("0123456789") == std::string::npos) {
+      if (tools::parse_u64(a.profile.c_str(), 0, cutbox::kProfileSlots - 1U, &n) &&
+          n < cutbox::profile_count(spec.params)) {
+        idx = static_cast<std::size_t>(n);
+      }
+    } else {
+      idx = cutbox::find_profile(spec.params, a.profile.c_str());
+    }
+    if (idx >= cutbox::kProfileSlots) {
+      std::string names;
+      for (std::size_t k = 0; k < cutbox::profile_count(spec.params); ++k) {
+        names += (k != 0 ? ", " : "") + std::to_string(k) + " " + cutbox::profile_name(spec.params, k).c_str();
+      }
+      return input_error("--profile " + a.profile + ": the parameters (" + lp.note +
+                         ") hold no such profile (they hold " + names + ")");
+    }
+    spec.profile = static_cast<std::uint8_t>(idx);
+  }
   spec.models = models.config;
   spec.timeout_s = a.timeout_s;
   spec.mode = a.mode == "T" ? plant::StudyMode::kT : (a.mode == "U" ? plant::StudyMode::kU : plant::StudyMode::kC);

@@ -204,6 +204,14 @@ def segment_report(run: Run, st: dict, seg: dict) -> dict:
         rep["cycles"] = 0
         return rep
     rep["cycles"] = c1 - c0
+    # The constraint profile the box reported over the engagement (CONTROL_SPEC 8:
+    # on page 1; it changes only in IDLE, so one value).
+    p1 = run.status(1)
+    rep["profile"] = None
+    if p1 is not None and "Profile" in p1:
+        sel = (p1["Cycle"] >= seg["c_engage"]) & (p1["Cycle"] < c1)
+        vals = np.unique(p1["Profile"][sel].astype(int))
+        rep["profile"] = int(vals[0]) if len(vals) == 1 else (None if len(vals) == 0 else [int(v) for v in vals])
     frames = {}
     status_iface = run.status_iface()
     for name, sig in (("MASTER_CMD", "Cycle"), ("SLAVE_CMD", "Cycle"), ("MASTER_STATE", "EchoCycle"),
@@ -388,6 +396,9 @@ def main(argv=None) -> int:
                   "any direction in free air): " + ", ".join(
                       f"{c.get('travel_mm', float('nan')):.3f} {'clay' if c.get('in_clay') else 'air'}" for c in cl)
                   + "; box cycles press to release: " + ", ".join(str(c["cycles"]) for c in cl))
+    if segs:
+        print("constraint profile per engagement (BOX_STATUS page 1): "
+              + ", ".join(f"{s['mode']} {s.get('profile')}" for s in segs))
     if not segs:
         print("(no engagement in the log)")
     rr = doc["rates"]

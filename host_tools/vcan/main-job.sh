@@ -18,7 +18,8 @@
 #    operator's cut run (the master starts its shape when the box reports
 #    ACTIVE), disengage (waits for IDLE); then once more in U with the index
 #    shape: a cut three times the handle's reach, with two clutches in the clay
-#    and two on the way back (CONTROL_SPEC 8);
+#    and two on the way back (CONTROL_SPEC 8), on the expert constraint profile
+#    (cutbox-console profile expert: softer walls; CONTROL_SPEC 8);
 # 5. stops everything with SIGTERM (the box first: its last commands are safe);
 # 6. prints per mode, from the log (host_tools/vcan/busrun.py): box cycles,
 #    frames per message, E2E errors, missed deadlines, input ages, max lateral
@@ -26,8 +27,8 @@
 #    then the simulators' and the box's own counters, and the
 #    path of the log, which is kept.
 # BUILD: CUTBOX_BUILD_DIR (default build/release). Exit 0 when every engagement
-# went ACTIVE and back to IDLE without a fault, and the index cut clutched 4
-# times, else 1.
+# went ACTIVE and back to IDLE without a fault, the index cut clutched 4
+# times on profile 2 (expert), else 1.
 set -uo pipefail
 BUS_NAME=main-job
 . "$(dirname "$0")/buslib.sh"
@@ -107,6 +108,15 @@ fi
 k=0
 for mode in T U C U; do
   k=$((k + 1))
+  if [[ $k == 4 ]]; then
+    # The index cut on the expert constraint profile (CONTROL_SPEC 8), chosen
+    # by name as the box's image names it; the box reports the index.
+    bus_log "profile expert (by name, from $(basename "$BUS_IMAGE"))"
+    if ! bus_console --if vcan0 profile expert --image "$BUS_IMAGE" --timeout 10; then
+      failed=1
+      bus_log "selecting the expert profile failed: the index cut runs on profile 0"
+    fi
+  fi
   bus_log "mode $mode: engage"
   if ! bus_console --if vcan0 engage --mode "$mode" --wait-state ACTIVE --timeout 60; then
     failed=1
@@ -142,6 +152,10 @@ modes = [e["mode"] for e in r["engagements"] if e["cycles"] > 0 and e["end_state
 bad = [e for e in r["engagements"] if e["end_fault"] != 0 or e["cycles"] == 0]
 if modes != ["T", "U", "C", "U"] or bad:
     print(f"main-job: FAIL: engagements that completed cleanly: {modes} (want T, U, C, U)", file=sys.stderr)
+    sys.exit(1)
+profiles = [e.get("profile") for e in r["engagements"]]
+if profiles != [0, 0, 0, 2]:
+    print(f"main-job: FAIL: constraint profiles per engagement {profiles} (want 0, 0, 0 and expert, 2)", file=sys.stderr)
     sys.exit(1)
 clutches = r["engagements"][-1]["clutches"]
 if len(clutches) != 4:

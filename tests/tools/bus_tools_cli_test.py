@@ -87,6 +87,20 @@ class Console(unittest.TestCase):
             self.assertIn(flag, r.stdout)
         self.assertIn("page 1", r.stdout)  # requests wait for the box's Session and Seq
 
+    def test_profile_name_is_found_in_the_image_or_named_missing(self):
+        image = BIN_DIR.parent / "config" / "default.cbp"
+        r = run(CONSOLE, "--if", NO_IF, "profile", "nobody", "--image", str(image), "--timeout", "0.05")
+        self.assertEqual(r.returncode, 1, r.stderr)
+        self.assertIn("holds no profile 'nobody' (it holds 0 default, 1 novice, 2 expert)", r.stderr)
+        r = run(CONSOLE, "--if", NO_IF, "profile", "expert", "--image", "/nonexistent.cbp", "--timeout", "0.05")
+        self.assertEqual(r.returncode, 1, r.stderr)
+        self.assertIn("--image", r.stderr)
+        # A known name gets as far as the interface (which does not exist here).
+        r = run(CONSOLE, "--if", NO_IF, "profile", "expert", "--image", str(image), "--timeout", "0.05")
+        self.assertEqual(r.returncode, 1, r.stderr)
+        self.assertNotIn("holds no profile", r.stderr)
+        self.assertIn(NO_IF, r.stderr)
+
     def test_usage_errors_exit_2(self):
         self.assert_usage([], "--if is required")
         self.assert_usage(["--if", NO_IF], "a command is required")
@@ -96,6 +110,11 @@ class Console(unittest.TestCase):
         self.assert_usage(["--if", NO_IF, "status", "--bogus"], "not expected: --bogus")
         self.assert_usage(["--if", NO_IF, "status", "bogus"], "unknown argument 'bogus'")
         self.assert_usage(["--if", NO_IF, "status", "--console"], "--console: 1 required N missing")
+        # profile NAME|INDEX (CONTROL_SPEC 8): an index 0..3, a name only with the box's image.
+        self.assert_usage(["--if", NO_IF, "profile"], "profile needs a NAME or an INDEX 0..3")
+        self.assert_usage(["--if", NO_IF, "profile", "4"], "profile: an INDEX is 0..3, got '4'")
+        self.assert_usage(["--if", NO_IF, "profile", "novice"], "a name needs --image FILE")
+        self.assert_usage(["--if", NO_IF, "status", "--image", "x.cbp"], "--image is for profile NAME only")
         for bad in ("4", "-1", "x", "1.5", ""):
             with self.subTest(console=bad):
                 self.assert_usage(["--if", NO_IF, "--console", bad, "status"], "--console wants a console ID 0..3")

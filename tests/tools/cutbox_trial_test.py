@@ -85,6 +85,24 @@ class Usage(unittest.TestCase):
                     self.assertEqual(r.returncode, 2, r.stderr)
                     self.assertIn("usage:", r.stderr)
 
+    def test_profile_must_be_one_the_parameters_hold(self):
+        with tempfile.TemporaryDirectory() as d:
+            base = ["--mode", "U", "--shape", "L", "--subject", "1", "--out", d, "--no-metrics", "--timeout-s", "0.3"]
+            r = run(TRIAL, *base, "--profile", "novice")
+            self.assertEqual(r.returncode, 1, r.stderr)
+            self.assertIn("--profile novice: the parameters (schema defaults) hold no such profile (they hold 0 default)",
+                          r.stderr)
+            r = run(TRIAL, *base, "--params", str(REPO / "config" / "params.toml"), "--profile", "3")
+            self.assertEqual(r.returncode, 1, r.stderr)
+            self.assertIn("hold no such profile (they hold 0 default, 1 novice, 2 expert)", r.stderr)
+            # Selected before the engage: the box reports it, the record names it.
+            r = run(TRIAL, *base, "--params", str(REPO / "config" / "params.toml"), "--profile", "expert", "--quiet")
+            self.assertEqual(r.returncode, 3, r.stderr)  # the 0.3 s timeout, not a refusal
+            with open(os.path.join(d, "trial.json")) as f:
+                t = json.load(f)["trial"]
+            self.assertEqual((t["profile"], t["profile_name"]), (2, "expert"))
+            self.assertNotIn("did not select", t["note"])
+
     def test_unknown_set_key_exits_2_naming_it(self):
         r = run(TRIAL, "--list-models", "--set", "clay.no_such_key=1")
         self.assertEqual(r.returncode, 2)
