@@ -18,6 +18,13 @@
 //   chain     (slave) no frame reports Enabled = 1 with its enabling chain open
 //             (ChainClosed = 0): an open chain stops the robot (CONTROL_SPEC 7)
 //   boot      safe (Enabled = 0) before any command
+//   buttons   (slave) Buttons = 0 in every frame (only the master has buttons:
+//             bit 0 its clutch, CONTROL_SPEC 8); the master's frames with the
+//             clutch held are counted in `values`
+//   rest      (slave) the mean wrench of its frames before any command (the node
+//             at rest, Enabled = 0) below tare.max_N / tare.max_Nm: a bias the box
+//             can tare (CONTROL_SPEC 8; above it every TARE is REFUSED_TARE_FORCE);
+//             the bias a tare would take is printed
 // checks_answers.cc (answering and free-running)
 //   answers   every command answered by exactly one state frame echoing its Cycle
 //             (late answers are reported; a frame echoing an answered Cycle is
@@ -89,7 +96,7 @@
 
 namespace cutbox::conformance {
 
-void check_frames(Evaluation* e);          // node, alone, frames, counter, values, chain, boot
+void check_frames(Evaluation* e);          // node, alone, frames, counter, values, chain, boot, buttons, rest
 void check_answers(Evaluation* e);         // answers, rate
 void check_probes(Evaluation* e);          // move, hold, na, latch, limited, bound
 void check_watchdog(Evaluation* e);        // watchdog, envelope

@@ -1,4 +1,4 @@
-// The frames themselves: node, alone, frames, counter, values, chain, boot.
+// The frames themselves: node, alone, frames, counter, values, chain, boot, buttons, rest.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -59,6 +59,7 @@ void check_values(Evaluation* e) {
   std::uint64_t limited = 0;
   std::uint64_t chain_open = 0;
   std::uint64_t chain_open_enabled = 0;
+  std::uint64_t clutch_held = 0;
   // The velocity signals' ranges (frames v2: int24 on the slave, int32 on the
   // master); a value at a range's end is saturated: the node's real speed is unknown.
   const std::array<std::size_t, 4> vel_sig = {proto::sig::state::kVx, proto::sig::state::kVy, proto::sig::state::kVz,
@@ -75,6 +76,7 @@ void check_values(Evaluation* e) {
     ++decoded;
     const DeviceState& s = r.v.state;
     limited += r.v.limited ? 1U : 0U;
+    clutch_held += (master && (s.buttons & kButtonClutch) != 0) ? 1U : 0U;
     if (!master && !s.chain_closed) {
       ++chain_open;
       chain_open_enabled += r.v.enabled ? 1U : 0U;
@@ -109,12 +111,45 @@ void check_values(Evaluation* e) {
              " m, yaw in [" + fmt("%.4f", yaw_min) + ", " + fmt("%.4f", yaw_max) + "] rad, max |v| " +
              fmt("%.3f", max_v) + " m/s" + (master ? "" : ", max |f_e| " + fmt("%.2f", max_f) + " N") + "; " +
              std::to_string(limited) + " with Limited = 1" +
-             (master ? "" : ", " + std::to_string(chain_open) + " with the enabling chain open (ChainClosed = 0)"));
+             (master ? ", " + std::to_string(clutch_held) + " with the clutch held (Buttons bit 0)"
+                     : ", " + std::to_string(chain_open) + " with the enabling chain open (ChainClosed = 0)"));
   if (!master) {
     e->add("chain", chain_open_enabled == 0,
            std::to_string(chain_open_enabled) + " of " + std::to_string(chain_open) +
                " frames with the enabling chain open report Enabled = 1 (want 0)");
   }
+}
+
+// The slave's Buttons and its wrench at rest (CONTROL_SPEC 8: the tare).
+void check_rest(Evaluation* e) {
+  std::uint64_t with_buttons = 0;
+  std::uint64_t decoded = 0;
+  std::uint64_t at_rest = 0;
+  Vec4 sum = Vec4::Zero();
+  for (const Rx& r : e->rec.rx) {
+    if (!r.decoded) {
+      continue;
+    }
+    ++decoded;
+    with_buttons += r.v.state.buttons != 0 ? 1U : 0U;
+    if (r.phase == Phase::kListen && finite4(r.v.state.wrench)) {
+      sum += r.v.state.wrench;
+      ++at_rest;
+    }
+  }
+  e->add("buttons", with_buttons == 0,
+         std::to_string(with_buttons) + " of " + std::to_string(decoded) +
+             " frames with Buttons != 0 (want 0: "
+             "only the master has buttons)");
+  const Vec4 mean = at_rest > 0 ? Vec4(sum / static_cast<double>(at_rest)) : Vec4::Zero();
+  const double f = mean.head<3>().norm();
+  const double m = std::abs(mean(3));
+  e->add("rest", at_rest > 0 && f < e->plan.tare_max_N && m < e->plan.tare_max_Nm,
+         std::to_string(at_rest) + " frames at rest (before any command): mean wrench " + fmt("%.3f", mean(0)) + ", " +
+             fmt("%.3f", mean(1)) + ", " + fmt("%.3f", mean(2)) + " N, " + fmt("%.4f", mean(3)) + " Nm (|f| " +
+             fmt("%.3f", f) + " N, want < tare.max_N " + fmt("%.3g", e->plan.tare_max_N) +
+             "; |m_z| want < tare.max_Nm " + fmt("%.3g", e->plan.tare_max_Nm) +
+             "): the bias a tare in free air would take (CONTROL_SPEC 8)");
 }
 
 }  // namespace
@@ -143,6 +178,9 @@ void check_frames(Evaluation* e) {
   e->add("boot", boot_frames > 0 && boot_enabled == 0,
          std::to_string(boot_frames) + " frames before any command, " + std::to_string(boot_enabled) +
              " with Enabled = 1");
+  if (!e->role.master) {
+    check_rest(e);
+  }
 }
 
 }  // namespace cutbox::conformance

@@ -23,6 +23,8 @@ Plan make_plan(const Options& opt, const Role& role, const Params& params, std::
   p.period_us = params.loop.period_us;
   p.period_s = static_cast<double>(p.period_us) * 1e-6;
   p.wd_ms = wd_ms;
+  p.tare_max_N = params.tare.max_N;
+  p.tare_max_Nm = params.tare.max_Nm;
   const auto periods = [&p](double s) { return p.periods(s); };
   const double silent_s = std::max(3.0 * wd_ms * 1e-3, 1.0);
   // The node's declared limits (the reference node's by default).

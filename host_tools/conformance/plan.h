@@ -175,6 +175,8 @@ struct Plan {
   std::uint64_t replay_n = 0;  // commands replayed (replay, oldks)
   std::uint64_t total_periods = 0;
   std::uint64_t start_cycle64 = 0;  // the box's 64-bit cycle before the first command
+  double tare_max_N = 0.0;          // tare.max_N, tare.max_Nm: the resting wrench the box can tare
+  double tare_max_Nm = 0.0;
 
   std::uint64_t periods(double s) const;
 };

@@ -155,11 +155,13 @@ SIM_ARGS="--force-limit 20 --force-rate-limit 1000 --torque-rate-limit 100" \
   CONF_ARGS="--node-force-limit 20 --node-rate-limit 1000 --node-torque-rate-limit 100" \
   case_if ci slave "" - declared-limits
 CONF_ARGS="--node-force-limit 15" case_if all slave "" bound+ over-its-declared-limit
+# A force sensor whose bias at rest is beyond what the box can tare (CONTROL_SPEC 8).
+SIM_ARGS="--force-bias 4,0,0,0" case_if ci slave "" rest untareable-bias
 case_if ci master wrong_key mac,replay_cmd
 case_if ci slave replayed_command replay_cmd
 case_if ci master replayed_key_session old_session,replay_key_session
 case_if ci slave old_session old_session
-bus_log "cases: $ran of 21 ($all_cases; CUTBOX_CONFORMANCE_CASES=all runs all 21), $retried run twice (at most 1)"
+bus_log "cases: $ran of 22 ($all_cases; CUTBOX_CONFORMANCE_CASES=all runs all 22), $retried run twice (at most 1)"
 bus_log "measure: wall time $(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }') s (inside the harness)"
 if [[ $failed != 0 ]]; then
   keep=1
