@@ -5,9 +5,9 @@
 // Store layout (one file or partition of kStoreSize bytes, erased = 0xFF):
 //   slot A  bytes [0, 4096)      one image at the slot's start, 0xFF after it
 //   slot B  bytes [4096, 8192)
-// Each slot is 8 sectors of 512 bytes; an image (param_image_size(), 501 bytes
-// for the 68-field schema of this writing) must fit a slot: 4096 leaves room
-// for the schema to grow eightfold.
+// Each slot is 8 sectors of 512 bytes; an image (param_image_size(), 918 bytes
+// for the 88 fields and three profile slots of this writing) must fit a slot:
+// 4096 leaves room for the schema to grow fourfold.
 //
 // Flash (flash_store): the image must decode and validate(). Read both slots;
 // the active slot is the valid one with the highest sequence number; the target
