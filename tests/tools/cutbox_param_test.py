@@ -729,9 +729,19 @@ class Profiles(ToolCase):
         self.assertIn(f"{src}: profile 1 'stiff': unicycle.K_lm = 1200 N/m is above the safety envelope's 1000 N/m",
                       err)
         self.assertIn("sub-code 0x41C0", err)
-        # The same profile in an emulator image compiles (its schema range allows 5000).
-        emu = self.write("emu.toml", 'profiles = ["stiff.toml"]\n[image]\ntarget = "emulator"\n')
-        self.compile_ok(emu)
+        # The same profile in an emulator image compiles (its schema range allows 5000) ...
+        emu = self.compile_ok(self.write("emu.toml", 'profiles = ["stiff.toml"]\n[image]\ntarget = "emulator"\n'))
+        # ... and retargeted to a cell by hand, flash and verify refuse it.
+        cell = self.tmp / "cell.cbp"
+        cell.write_bytes(set_target(emu.read_bytes(), 0))
+        store = self.tmp / "params.store"
+        rc, _, err = run("flash", cell, "--store", store)
+        self.assertEqual(rc, 1, err)
+        self.assertIn("profile 1 'stiff': unicycle.K_lm = 1200 N/m is above the safety envelope's 1000 N/m", err)
+        self.assertFalse(store.exists(), "a refused flash creates no store")
+        rc, _, err = run("verify", cell)
+        self.assertEqual(rc, 1, err)
+        self.assertIn("sub-code 0x41C0 (profile 1: outside the safety envelope (cell image) at unicycle.K_lm)", err)
 
     def test_diff_names_a_profiles_changed_value(self):
         self.write("a.toml", 'name = "soft"\n[unicycle]\nK_lm = 300.0\nB_lm = 12.4\n')
