@@ -294,7 +294,7 @@ bool describe_profile_subcode(std::uint16_t code, ParamSubcodeText* t) noexcept 
   const unsigned reason = code & 0xFFU;
   const char digit[2] = {static_cast<char>('0' + slot), '\0'};
   std::size_t n = append(t, append(t, 0, "profile "), digit);
-  if (reason < kProfileReasonRule && reason < kProfileFieldCount) {
+  if (reason < kProfileFieldCount) {  // kProfileFieldCount < kProfileReasonRule (gen_params.py)
     append(t, append(t, append(t, n, ": "), kParamInfo[kProfileFields[reason]].key), " out of range");
   } else if (reason >= kProfileReasonRule && reason < kProfileReasonName &&
              reason - kProfileReasonRule < kParamRuleCount) {

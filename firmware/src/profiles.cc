@@ -7,6 +7,10 @@
 
 namespace cutbox {
 
+// A value's index j is a sub-code's reason (0x00 + j, 0xC0 + j; 0xFF: not a
+// profile field), so a profile has at most 63 values (gen_params.py checks it).
+static_assert(kProfileFieldCount < 0x3FU, "profile values must fit the PARAM_INVALID reason byte");
+
 namespace {
 
 bool slot_named(const ParamProfile& s) noexcept { return s.name[0] != '\0'; }

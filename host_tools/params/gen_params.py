@@ -444,8 +444,8 @@ def check_schema(doc: dict[str, Any]) -> Schema:
             problems.append(f"profile_fields: {k}: listed twice")
         else:
             profile_fields.append(i)
-    if len(raw_pf) > 0x7F:
-        problems.append(f"profile_fields: {len(raw_pf)} fields, at most 127 fit the sub-code")
+    if len(raw_pf) > 0x3F:
+        problems.append(f"profile_fields: {len(raw_pf)} fields, at most 63 fit the sub-code (cutbox/profiles.h)")
     raw_profiles = doc.get("profiles", [])
     if not isinstance(raw_profiles, list) or not all(isinstance(k, str) for k in raw_profiles):
         problems.append("profiles: must be an array of file names (the default image's profile sources)")

@@ -380,7 +380,11 @@ class Loader {
       SourceResult r = sub.run(text);
       const std::string& name = sub.profile_name();
       if (r.ok() && std::find(names.begin(), names.end(), name) != names.end()) {
-        add(profile_errors_, "name", Where{}, path + ": name = \"" + name + "\" is the name of an earlier profile");
+        std::string msg = path;
+        msg += ": name = \"";
+        msg += name;
+        msg += "\" is the name of an earlier profile";
+        add(profile_errors_, "name", Where{}, msg);
         continue;
       }
       names.push_back(name);

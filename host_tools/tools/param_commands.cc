@@ -187,7 +187,12 @@ int cmd_diff(const std::string& a_path, const std::string& b_path) {
       ++differ;
     }
     for (std::size_t j = 0; j < cutbox::kProfileFieldCount; ++j) {
-      if (std::memcmp(&pa.value[j], &pb.value[j], sizeof(double)) != 0) {
+      // Bit for bit, as the fields (a NaN equals itself, -0 differs from 0).
+      std::uint64_t ua = 0;
+      std::uint64_t ub = 0;
+      std::memcpy(&ua, &pa.value[j], sizeof ua);
+      std::memcpy(&ub, &pb.value[j], sizeof ub);
+      if (ua != ub) {
         const cutbox::ParamInfo& info = kParamInfo[cutbox::kProfileFields[j]];
         std::printf("%s: %s: %s -> %s%s\n", profile_label(b.params, i).c_str(), info.key,
                     cutbox::format_number(pa.value[j]).c_str(), cutbox::format_number(pb.value[j]).c_str(),

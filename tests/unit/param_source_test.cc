@@ -365,7 +365,7 @@ class ProfileFiles {
   ProfileFiles(const ProfileFiles&) = delete;
   ProfileFiles& operator=(const ProfileFiles&) = delete;
   std::string write(const std::string& name, const std::string& text) {
-    const std::string path = dir_ + "/" + name;
+    std::string path = dir_ + "/" + name;
     std::FILE* f = std::fopen(path.c_str(), "w");
     if (f != nullptr) {
       std::fputs(text.c_str(), f);
