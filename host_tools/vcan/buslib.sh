@@ -38,9 +38,13 @@ bus_param_of() {
 
 # bus_params_with FILE EXTRA_TOML: FILE = the route's profile source plus EXTRA_TOML
 # (tables the profile does not set, e.g. "[trace]\nenable = true"). Natively the
-# profile is the schema defaults, so FILE holds EXTRA_TOML alone.
+# profile is the schema defaults, so FILE holds EXTRA_TOML alone. The source's
+# constraint profiles (profiles = [...], relative to it) are named by their
+# absolute paths in the copy, which lives elsewhere.
 bus_params_with() {
-  { [[ $BUS_ROUTE == uml ]] && cat "$BUS_ROOT/config/profiles/emulator.toml"; printf '\n%b\n' "$2"; } > "$1"
+  local dir=$BUS_ROOT/config/profiles
+  { [[ $BUS_ROUTE == uml ]] && sed "/^profiles = /s|\"\([^\"/][^\"]*\)\"|\"$dir/\1\"|g" "$dir/emulator.toml"
+    printf '\n%b\n' "$2"; } > "$1"
 }
 
 bus_log() { echo "${BUS_NAME:-bus}: $*"; }

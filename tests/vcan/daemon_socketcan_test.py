@@ -40,6 +40,7 @@ first failed check.
 import json
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import sys
@@ -341,13 +342,22 @@ def usage_refused(args, needle, what):
           f"{p.stderr.strip().splitlines()[0] if p.stderr.strip() else ''!r}")
 
 
+def copy_of_source(path: pathlib.Path) -> str:
+    """The text of a parameter source for a copy elsewhere: its constraint
+    profiles (profiles = [...], relative to it) named by absolute paths."""
+    def absolute(m):
+        names = [n.strip().strip('"') for n in m.group(1).split(",") if n.strip()]
+        return "profiles = [" + ", ".join(f'"{path.parent / n}"' for n in names) + "]"
+    return re.sub(r"^profiles = \[(.*)\]$", absolute, path.read_text(), flags=re.M)
+
+
 def console_bus_run():
     """bus.console_bus = 2: the console on a third interface (--console-if)."""
     usage_refused(["--master-if", "vcan0", "--slave-if", "vcan1", "--console-if", "vcan9", *PROFILE],
                   "--console-if vcan9 is only for bus.console_bus = 2", "--console-if with bus.console_bus 0")
     with tempfile.TemporaryDirectory() as d:
         params = pathlib.Path(d) / "console2.toml"
-        base = (REPO / "config" / "profiles" / "emulator.toml").read_text() if PROFILE else ""
+        base = copy_of_source(REPO / "config" / "profiles" / "emulator.toml") if PROFILE else ""
         params.write_text(base + "\n[bus]\nconsole_bus = 2\n")
         image = pathlib.Path(d) / "console2.cbp"
         r = subprocess.run([str(BIN / "cutbox-param"), "compile", str(params), "-o", str(image)], capture_output=True,
