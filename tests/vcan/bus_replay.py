@@ -428,42 +428,62 @@ def floods(box: Box):
 
 # ----------------------------------------------------------------- g
 
-def first_open_chain(frames: list):
-    """(index of the slave's first state with ChainClosed = 0, the Cycle of the
-    box's next SLAVE_CMD) in bus order; None where the tap does not hold them."""
-    for i, (_t, cid, d) in enumerate(frames):
-        if cid == ID["SLAVE_STATE"] and int(CODEC.decode("SLAVE_STATE", d)["ChainClosed"]) == 0:
-            nxt = [CODEC.decode("SLAVE_CMD", d2) for (_t2, c2, d2) in frames[i + 1:] if c2 == ID["SLAVE_CMD"]]
-            return i, (int(nxt[0]["Cycle"]) if nxt else None)
-    return None, None
+class ChainScan:
+    """In bus order: the slave's first state with ChainClosed = 0, the Cycle of
+    the box's next SLAVE_CMD, and the box's next BOX_STATUS page 0 reporting
+    another state than ACTIVE (decoded); each None until the frames hold it.
+    feed() takes the tap's growing list and decodes each frame once (the test
+    runs inside the guest, beside the box)."""
+
+    def __init__(self):
+        self.pos = 0
+        self.open_at = None
+        self.k = None
+        self.left = None
+
+    def feed(self, frames: list):
+        for (_t, cid, d) in frames[self.pos:]:
+            self.pos += 1
+            if self.open_at is None:
+                if cid == ID["SLAVE_STATE"] and int(CODEC.decode("SLAVE_STATE", d)["ChainClosed"]) == 0:
+                    self.open_at = self.pos - 1
+            elif self.k is None and cid == ID["SLAVE_CMD"]:
+                self.k = int(CODEC.decode("SLAVE_CMD", d)["Cycle"])
+            elif self.left is None and cid == ID["BOX_STATUS"]:
+                st = CODEC.decode("BOX_STATUS", d)
+                if int(st["Page"]) == 0 and int(st["State"]) != ST["ACTIVE"]:
+                    self.left = st
+        return self
+
+    def done(self) -> bool:
+        return self.k is not None and self.left is not None
 
 
 def chain(box: Box):
     a = box.a
-    # The tap listens before the engage: the chain opens --chain-open-after-ms
-    # after the slave sees ACTIVE, which a loaded host's console may report
-    # later than that (CI, stop 26: the tap opened after the chain had).
-    tap = Tap("vcan1", [ID["SLAVE_STATE"], ID["SLAVE_CMD"]])
+    # Everything is judged in bus order on the slave bus, where BOX_STATUS goes
+    # out too: the tap listens from before the engage. The chain opens
+    # --chain-open-after-ms after the slave sees ACTIVE, which a loaded host's
+    # console may report later than that (CI, stop 26 and its rehearsal: a tap
+    # or a status watch started after the console returned missed it).
+    tap = Tap("vcan1", [ID["SLAVE_STATE"], ID["SLAVE_CMD"], ID["BOX_STATUS"]])
     rc, doc, err = box.console("engage", "--mode", "T", "--wait-state", "ACTIVE", "--timeout", "60")
     if not R.check(rc == 0, f"g: engage T: ACTIVE ({doc['state'] if doc else err})"):
         tap.close()
         return
-    box.watch.drain()
-    seen = box.collect(2000 * 1000 // a.period_us + 250,
-                       until=lambda f: f["Page"] == 0 and int(f["State"]) != ST["ACTIVE"])
-    # Bus order is the record; the tap's thread may be behind the status watch.
-    end = time.monotonic() + 5.0
-    while time.monotonic() < end and first_open_chain(tap.snapshot())[1] is None:
-        time.sleep(0.05)
+    scan = ChainScan()
+    end = time.monotonic() + 30.0
+    while time.monotonic() < end and not scan.feed(tap.snapshot()).done():
+        time.sleep(0.1)
     frames = tap.close()
-    last = seen[-1] if seen and seen[-1]["Page"] == 0 else None
+    scan.feed(frames)
+    k, last = scan.k, scan.left
     ok = last is not None and int(last["State"]) == ST["IDLE"]
     R.check(ok and int(last["Event"]) == EV("ENABLING_CHAIN_OPEN") and int(last["FaultCode"]) == 0,
             f"g: the slave's enabling chain opens while ACTIVE: {v2.STATES.get(int(last['State']), '?') if last else '?'}"
             f", event {ev_name(last['Event']) if last else '?'}, fault {fault_name(last['FaultCode']) if last else '?'} "
             "(want IDLE, ENABLING_CHAIN_OPEN, NONE: not a fault)")
     # The cycle that read the first state with the chain open: the first SLAVE_CMD after it.
-    _i, k = first_open_chain(frames)
     if ok and R.check(k is not None, "g: the slave's first state with ChainClosed = 0 and the box's next command"):
         idle_at = int(last["Cycle"])
         # The status of cycle idle_at is the first page-0 frame reporting IDLE; a page-1 frame may sit between.
