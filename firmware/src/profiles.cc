@@ -90,7 +90,10 @@ ProfileName profile_name(const Params& p, std::size_t index) noexcept {
     }
   }
   for (std::size_t i = 0; i < len && i < kProfileNameSize; ++i) {
-    out.text[i] = src[i];
+    // A rotten or crafted slot is shown, never its control bytes (a terminal
+    // would act on them): anything but printable ASCII reads as '?'.
+    const char c = src[i];
+    out.text[i] = (c >= 0x20 && c <= 0x7E) ? c : '?';
   }
   return out;
 }

@@ -71,6 +71,12 @@ TEST(Profiles, EachBrokenProfileIsRefusedAtBootWithItsSlotAndReason) {
     EXPECT_EQ(profile_error(p, false), profile_subcode(1, kProfileReasonName)) << "upper case";
   }
   {
+    Params p = with_slot1("ok");
+    p.profile[0].name[1] = '\x1b';  // an escape byte: refused, and never shown as itself
+    EXPECT_EQ(profile_error(p, false), profile_subcode(1, kProfileReasonName));
+    EXPECT_STREQ(profile_name(p, 1).c_str(), "o?");
+  }
+  {
     Params p = with_slot1("default");
     EXPECT_EQ(profile_error(p, false), profile_subcode(1, kProfileReasonName)) << "profile 0's name";
   }

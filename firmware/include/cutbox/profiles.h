@@ -26,7 +26,8 @@ struct ProfileName {
   char text[kProfileNameSize + 1];
   const char* c_str() const noexcept { return text; }
 };
-/// "default" for 0, the slot's name for 1..3 ("" for an empty or unknown slot).
+/// "default" for 0, the slot's name for 1..3 ("" for an empty or unknown slot);
+/// a byte that is not printable ASCII reads as '?' (profile_error() refuses it).
 ProfileName profile_name(const Params& p, std::size_t index) noexcept;
 
 /// The index of the profile called `name` (exact match), or kProfileSlots.
