@@ -380,7 +380,7 @@ class ProfileFiles {
   std::vector<std::string> files_;
 };
 
-TEST(ParamSource, ProfilesLoadIntoTheSlotsInOrderFromTheImagesOwnValues) {
+TEST(ParamSource, ProfileSourcesLoadIntoTheSlotsInOrderFromTheImagesOwnValues) {
   ProfileFiles t;
   t.write("a.toml", "name = \"stiff\"\n[unicycle]\nK_lm = 800.0\nB_lm = 20.2\n");
   t.write("b.toml", "name = \"fine\"\n[scaling]\nsigma = 0.5\n");
@@ -397,7 +397,7 @@ TEST(ParamSource, ProfilesLoadIntoTheSlotsInOrderFromTheImagesOwnValues) {
   EXPECT_EQ(r.params.unicycle.K_lm, 500.0) << "profile 0 keeps the image's own values";
 }
 
-TEST(ParamSource, AProfileSourceIsRefusedNamingItsFileFieldAndRange) {
+TEST(ParamSource, ProfileSourceIsRefusedNamingItsFileFieldAndRange) {
   ProfileFiles t;
   t.write("bad.toml",
           "name = \"Bad Name\"\n[unicycle]\nK_lm = 6000.0\n[gains]\nK_x = 1.0\n[carlike]\nK_zm = { default = 1.0 }\n");
@@ -426,7 +426,7 @@ TEST(ParamSource, ProfileNamesMustBeUniqueAndNotDefaultAndScalesInsideSpMax) {
       << all_messages(s);
 }
 
-TEST(ParamSource, MissingProfileSourceAndTooManyAreReported) {
+TEST(ParamSource, ProfileSourceMissingOrTooManyAreReported) {
   ProfileFiles t;
   const SourceResult r = load_param_source(t.write("main.toml", "profiles = [\"nope.toml\"]\n"));
   EXPECT_TRUE(contains(all_messages(r), "main.toml:1: cannot open profile source")) << all_messages(r);
@@ -437,7 +437,7 @@ TEST(ParamSource, MissingProfileSourceAndTooManyAreReported) {
   EXPECT_TRUE(contains(all_messages(u), "must be an array of file names")) << all_messages(u);
 }
 
-TEST(ParamSource, TheShippedProfilesLoad) {
+TEST(ParamSource, ProfileSourcesShippedLoad) {
   const std::string dir = source_dir();
   ASSERT_FALSE(dir.empty());
   const SourceResult r = load_param_source(dir + "/config/params.toml");
