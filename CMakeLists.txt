@@ -21,6 +21,11 @@ option(CUTBOX_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 option(CUTBOX_UBSAN_ONLY "Build with UBSan only (runs under user-mode-linux)" OFF)
 option(CUTBOX_BUILD_TESTS "Build the tests" ON)
 option(CUTBOX_BUILD_BENCH "Build the benchmarks" ON)
+# Warnings are errors in the project's own presets and CI (CMakePresets.json
+# turns this on), not in a user's or a packager's build: another compiler or
+# optimisation level may warn where this one does not, and that must not stop
+# a build of released sources.
+option(CUTBOX_WERROR "Treat compiler warnings in the project's own code as errors" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
@@ -32,13 +37,14 @@ pkg_check_modules(NETTLE REQUIRED IMPORTED_TARGET nettle)
 find_package(CLI11 2.1 REQUIRED CONFIG)
 find_package(nlohmann_json 3.9 REQUIRED CONFIG)
 
-# Warnings as errors for the project's own code only (an interface target each
-# project target links privately, so third-party headers are not judged).
+# Warnings for the project's own code only (an interface target each project
+# target links privately, so third-party headers are not judged); errors with
+# CUTBOX_WERROR.
 add_library(cutbox_warnings INTERFACE)
 target_compile_options(cutbox_warnings INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wsign-conversion
   -Wdouble-promotion -Wswitch -Wswitch-enum -Wnon-virtual-dtor -Wold-style-cast
-  -Wcast-align -Wnull-dereference -Werror)
+  -Wcast-align -Wnull-dereference $<$<BOOL:${CUTBOX_WERROR}>:-Werror>)
 
 if(CUTBOX_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
