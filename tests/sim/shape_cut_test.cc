@@ -15,6 +15,7 @@
 #include "cutbox/box.h"
 #include "cutbox/envelope.h"
 #include "cutbox/node_codec.h"
+#include "cutbox/profiles.h"
 #include "key_store.h"
 #include "params/param_source.h"
 #include "plant/shape_operator.h"
@@ -98,7 +99,11 @@ class Scene {
     was_active_ = active;
   }
 
-  void request(RequestKind kind, Mode mode = Mode::kNone) { bench_.queue_request(bench_.next_request(kind, mode)); }
+  void request(RequestKind kind, Mode mode = Mode::kNone, std::uint8_t arg = 0) {
+    proto::OperatorView o = bench_.next_request(kind, mode);
+    o.arg = arg;
+    bench_.queue_request(o);
+  }
 
   const Status& status() const { return box_.outputs().status; }
 
@@ -326,6 +331,39 @@ TEST(ShapeCutTare, TheBiasReachesTheBusOnStatusPageOneInTheToolFrame) {
   for (int k = 0; k < 4; ++k) {
     EXPECT_NEAR(v->tare_bias(k), bias(k), 2e-3) << "component " << k;  // 1 mN quantization
   }
+}
+
+TEST(ShapeCutProfile, TheSelectedProfileReachesTheBusOnStatusPageOne) {
+  // CONTROL_SPEC 8: BOX_STATUS reports the active profile (page 1). PROFILE 2
+  // over the frames (the console's request, sealed, on the console bus); the
+  // master node reads the index back.
+  Params p = default_params();
+  Params soft = p;
+  soft.unicycle.K_lm = 300.0;
+  soft.unicycle.B_lm = 12.4;
+  ASSERT_TRUE(set_profile(p, 1, "one", p));
+  ASSERT_TRUE(set_profile(p, 2, "soft", soft));
+  Scene s(p, plant::Shape::kHold);
+  for (int i = 0; i < 50; ++i) {
+    s.cycle();
+  }
+  s.request(RequestKind::kProfile, Mode::kNone, 2);
+  bool selected = false;
+  for (int i = 0; i < 20 && !selected; ++i) {
+    s.cycle();
+    selected = s.status().event == Event::kProfileSelected;
+  }
+  ASSERT_TRUE(selected) << "event " << static_cast<int>(s.status().event);
+  const proto::StatusView* v = nullptr;
+  for (int i = 0; i < 300; ++i) {
+    s.cycle();
+    v = s.master().last_status();
+    if (v != nullptr && v->page == 1) {
+      break;
+    }
+  }
+  ASSERT_TRUE(v != nullptr && v->page == 1) << "no BOX_STATUS page 1 within 300 cycles";
+  EXPECT_EQ(v->profile, 2);
 }
 
 TEST(ShapeOperator, StartsFromThePoseItIsGivenAtRestAndEndsThere) {
