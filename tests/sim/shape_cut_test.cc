@@ -107,6 +107,30 @@ class Scene {
 
   const Status& status() const { return box_.outputs().status; }
 
+  /// Cycles until the box reports event `e` (true) or `max` cycles ran (false).
+  bool run_until_event(Event e, int max) {
+    for (int i = 0; i < max; ++i) {
+      cycle();
+      if (status().event == e) {
+        return true;
+      }
+    }
+    return false;
+  }
+
+  /// The next BOX_STATUS page 1 the master node reads (every 10th status
+  /// frame; the node's view is the last frame's), or null within `max` cycles.
+  const proto::StatusView* next_page1(int max = 300) {
+    for (int i = 0; i < max; ++i) {
+      cycle();
+      const proto::StatusView* v = master().last_status();
+      if (v != nullptr && v->page == 1) {
+        return v;
+      }
+    }
+    return nullptr;
+  }
+
   /// Engages `mode`, lets the shape run to its end, disengages.
   CutResult cut(Mode mode) {
     CutResult r;
@@ -312,22 +336,9 @@ TEST(ShapeCutTare, TheBiasReachesTheBusOnStatusPageOneInTheToolFrame) {
     s.cycle();
   }
   s.request(RequestKind::kTare);
-  bool done = false;
-  for (int i = 0; i < 1000 && !done; ++i) {
-    s.cycle();
-    done = s.status().event == Event::kTareDone;
-  }
-  ASSERT_TRUE(done) << "event " << static_cast<int>(s.status().event);
-  // Page 1 is every 10th status frame (the node's view is the last frame's).
-  const proto::StatusView* v = nullptr;
-  for (int i = 0; i < 300; ++i) {
-    s.cycle();
-    v = s.master().last_status();
-    if (v != nullptr && v->page == 1) {
-      break;
-    }
-  }
-  ASSERT_TRUE(v != nullptr && v->page == 1) << "no BOX_STATUS page 1 within 300 cycles";
+  ASSERT_TRUE(s.run_until_event(Event::kTareDone, 1000)) << "event " << static_cast<int>(s.status().event);
+  const proto::StatusView* v = s.next_page1();
+  ASSERT_TRUE(v != nullptr) << "no BOX_STATUS page 1 within 300 cycles";
   for (int k = 0; k < 4; ++k) {
     EXPECT_NEAR(v->tare_bias(k), bias(k), 2e-3) << "component " << k;  // 1 mN quantization
   }
@@ -348,21 +359,9 @@ TEST(ShapeCutProfile, TheSelectedProfileReachesTheBusOnStatusPageOne) {
     s.cycle();
   }
   s.request(RequestKind::kProfile, Mode::kNone, 2);
-  bool selected = false;
-  for (int i = 0; i < 20 && !selected; ++i) {
-    s.cycle();
-    selected = s.status().event == Event::kProfileSelected;
-  }
-  ASSERT_TRUE(selected) << "event " << static_cast<int>(s.status().event);
-  const proto::StatusView* v = nullptr;
-  for (int i = 0; i < 300; ++i) {
-    s.cycle();
-    v = s.master().last_status();
-    if (v != nullptr && v->page == 1) {
-      break;
-    }
-  }
-  ASSERT_TRUE(v != nullptr && v->page == 1) << "no BOX_STATUS page 1 within 300 cycles";
+  ASSERT_TRUE(s.run_until_event(Event::kProfileSelected, 20)) << "event " << static_cast<int>(s.status().event);
+  const proto::StatusView* v = s.next_page1();
+  ASSERT_TRUE(v != nullptr) << "no BOX_STATUS page 1 within 300 cycles";
   EXPECT_EQ(v->profile, 2);
 }
 
