@@ -15,7 +15,9 @@ and page 1's AuthBadMaster):
     to be good, so the counter rules are what judge them: a first frame
     (resynchronisation: bad or not, depending on the counter the box saw
     last), then valid counter+1 (+0 bad), the same counter again (stale: +0
-    bad), a jump of 10 (+1 bad, resynchronised), valid again (+0); then
+    bad), a jump of 10 (+1 bad, resynchronised; tried again, up to four
+    times, when the box missed a deadline meanwhile and so forgave it), valid
+    again (+0); then
     (authentication) the next counter with another payload and a wrong MAC (CRC
     good): not a bad frame (+0), an authentication failure (AuthBadMaster +1),
     and it changes no receiver state: the good frame with that same counter
@@ -120,7 +122,11 @@ def settle():
 steps = []
 
 
-def step(what, want_bad, send, want_unknown=0, want_auth=0):
+def step(what, want_bad, send, want_unknown=0, want_auth=0, stall_forgives=False):
+    """One step; with stall_forgives, returns False (not recorded) when the box
+    missed a deadline meanwhile and counted nothing: a counter jump read in a
+    stalled cycle is the box's own fault, never the node's (CONTROL_SPEC 7), so
+    the caller tries again."""
     before = status()
     send()
     settle()
@@ -128,6 +134,11 @@ def step(what, want_bad, send, want_unknown=0, want_auth=0):
     d_bad = after["e2e_bad_total"] - before["e2e_bad_total"]
     d_unk = after["rx_unknown"] - before["rx_unknown"]
     d_auth = after["auth_bad_master"] - before["auth_bad_master"]
+    d_missed = after["missed_deadlines"] - before["missed_deadlines"]
+    if stall_forgives and d_bad == 0 and d_missed > 0:
+        print(f"bus_inject: again: {what}: the box missed {d_missed} deadline(s) meanwhile and forgave the jump",
+              flush=True)
+        return False
     ok = ((want_bad is None or d_bad == want_bad) and d_unk == want_unknown and d_auth == want_auth
           and after["fault"] == "NONE")
     steps.append({"what": what, "want_bad": "?" if want_bad is None else want_bad, "bad_before": before["e2e_bad_total"],
@@ -136,7 +147,9 @@ def step(what, want_bad, send, want_unknown=0, want_auth=0):
                   "auth_after": after["auth_bad_master"], "want_auth": want_auth, "state": after["state"],
                   "fault": after["fault"], "ok": ok})
     print(f"bus_inject: {'ok' if ok else 'FAIL'}: {what}: E2eBadTotal +{d_bad}, RxUnknown +{d_unk}, "
-          f"AuthBadMaster +{d_auth}, state {after['state']}, fault {after['fault']}", flush=True)
+          f"AuthBadMaster +{d_auth}, missed deadlines +{d_missed}, state {after['state']}, fault {after['fault']}",
+          flush=True)
+    return True
 
 
 def key_master_link() -> bool:
@@ -161,14 +174,20 @@ step("MASTER_STATE, first injected frame (counter resynchronisation)", None,
      lambda: cansend("vcan0", MASTER_STATE, master(k)))
 step("MASTER_STATE, valid (counter +1)", 0, lambda: cansend("vcan0", MASTER_STATE, master(k + 1)))
 step("MASTER_STATE, repeated counter (stale, not bad)", 0, lambda: cansend("vcan0", MASTER_STATE, master(k + 1)))
-step("MASTER_STATE, counter jumping by 10 (bad, resynchronised)", 1,
-     lambda: cansend("vcan0", MASTER_STATE, master(k + 11)))
-step("MASTER_STATE, valid after the jump", 0, lambda: cansend("vcan0", MASTER_STATE, master(k + 12)))
+# A loaded host can stall the box's loop just as the jump arrives: each try
+# jumps 10 further from the counter the last one resynchronised to.
+for attempt in range(4):
+    k += 10
+    jump = k + 1
+    if step("MASTER_STATE, counter jumping by 10 (bad, resynchronised)", 1,
+            lambda: cansend("vcan0", MASTER_STATE, master(jump)), stall_forgives=attempt < 3):
+        break
+step("MASTER_STATE, valid after the jump", 0, lambda: cansend("vcan0", MASTER_STATE, master(k + 2)))
 step("MASTER_STATE, the next counter with another payload and a wrong MAC (CRC good): not a bad frame, an "
-     "authentication failure", 0, lambda: cansend("vcan0", MASTER_STATE, master(k + 13, x=-700000, mac="wrong")),
+     "authentication failure", 0, lambda: cansend("vcan0", MASTER_STATE, master(k + 3, x=-700000, mac="wrong")),
      want_auth=1)
 step("MASTER_STATE, valid with that same counter: the forged frame changed no receiver state (else a twin: +1)", 0,
-     lambda: cansend("vcan0", MASTER_STATE, master(k + 13)))
+     lambda: cansend("vcan0", MASTER_STATE, master(k + 3)))
 step("SLAVE_STATE, wrong CRC", 1, lambda: cansend("vcan1", SLAVE_STATE, payload(SLAVE_STATE, 7, bad_crc=True)))
 step("SLAVE_STATE, wrong length (32 of 64 bytes)", 1,
      lambda: cansend("vcan1", SLAVE_STATE, payload(SLAVE_STATE, 7, length=32)))
