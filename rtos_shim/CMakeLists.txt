@@ -28,10 +28,11 @@ set(CUTBOX_GIT_COMMIT "" CACHE STRING "The commit --version names (empty: git de
 set(cutbox_version_cc ${CMAKE_CURRENT_BINARY_DIR}/version_generated.cc)
 add_custom_target(cutbox_version
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT=${cutbox_version_cc}
+          -DTEXT_OUT=${CMAKE_BINARY_DIR}/share/cutbox/commit
           -DCOMMIT=${CUTBOX_GIT_COMMIT} -P ${CMAKE_CURRENT_SOURCE_DIR}/version.cmake
-  BYPRODUCTS ${cutbox_version_cc}
+  BYPRODUCTS ${cutbox_version_cc} ${CMAKE_BINARY_DIR}/share/cutbox/commit
   VERBATIM)
-add_library(cutbox_cli STATIC command_line.cc ${cutbox_version_cc})
+add_library(cutbox_cli STATIC command_line.cc data_dir.cc ${cutbox_version_cc})
 add_dependencies(cutbox_cli cutbox_version)
 target_include_directories(cutbox_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cutbox_cli PUBLIC cutbox_firmware CLI11::CLI11 PRIVATE cutbox_warnings)

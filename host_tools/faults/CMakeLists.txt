@@ -15,4 +15,3 @@ cutbox_tool(cutbox-faults
   rows_teleop.cc
   rows_timing.cc)
 target_link_libraries(cutbox-faults PRIVATE cutbox_bus_tools cutbox_sim cutbox_rtos_shim cutbox_drivers cutbox_bus_load)
-target_compile_definitions(cutbox-faults PRIVATE CUTBOX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -8,9 +8,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#ifndef CUTBOX_SOURCE_DIR
-#define CUTBOX_SOURCE_DIR "."
-#endif
+#include "command_line.h"
 
 namespace cutbox::faults {
 namespace {
@@ -27,33 +25,10 @@ std::string md_escape(const std::string& s) {
   return o;
 }
 
-std::string run_text(const char* cmd) {
-  std::string out;
-  FILE* f = popen(cmd, "r");  // NOLINT(cert-env33-c): a fixed command for the report header
-  if (f == nullptr) {
-    return out;
-  }
-  char buf[256];
-  while (std::fgets(buf, sizeof buf, f) != nullptr) {
-    out += buf;
-  }
-  pclose(f);
-  while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) {
-    out.pop_back();
-  }
-  return out;
-}
-
-std::string commit_text() {
-  const std::string src = CUTBOX_SOURCE_DIR;
-  std::string rev = run_text(("git -C '" + src + "' rev-parse --short HEAD 2>/dev/null").c_str());
-  if (rev.empty()) {
-    return "not a git checkout";
-  }
-  const std::string dirty =
-      run_text(("git -C '" + src + "' status --porcelain --untracked-files=no 2>/dev/null | head -n 1").c_str());
-  return dirty.empty() ? rev : rev + " + uncommitted changes";
-}
+// The commit the tool was built from (rtos_shim/version.cmake: "-dirty" when the
+// tree had uncommitted changes then), not a look at some source tree now: an
+// installed tool has none.
+std::string commit_text() { return cli::git_commit(); }
 
 std::string utc_now() {
   const std::time_t t = std::time(nullptr);
@@ -74,7 +49,7 @@ std::string latency_text(const Result& r) {
 }
 
 bool write_markdown(const std::string& path, const std::vector<Result>& res, const std::string& cmdline) {
-  const std::string source = commit_text();  // before the file is opened: writing it makes the tree dirty
+  const std::string source = commit_text();
   FILE* f = std::fopen(path.c_str(), "w");
   if (f == nullptr) {
     return false;
@@ -159,7 +134,7 @@ double four_decimals(double v) {
 bool write_json(const std::string& path, const std::vector<Result>& res) {
   nlohmann::ordered_json doc;
   doc["date"] = utc_now();
-  doc["source"] = commit_text();  // before the file is opened: writing it makes the tree dirty
+  doc["source"] = commit_text();
   nlohmann::ordered_json rows = nlohmann::ordered_json::array();
   for (const Result& r : res) {
     nlohmann::ordered_json j;

@@ -8,6 +8,6 @@ add_library(cutbox_study STATIC
   trial_runner.cc)
 target_include_directories(cutbox_study PUBLIC ${CUTBOX_HOST_TOOLS_DIR})
 target_include_directories(cutbox_study SYSTEM PRIVATE ${TOMLPLUSPLUS_INCLUDE_DIR})
-target_compile_definitions(cutbox_study PRIVATE TOML_HEADER_ONLY=1 CUTBOX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_definitions(cutbox_study PRIVATE TOML_HEADER_ONLY=1)
 target_link_libraries(cutbox_study PUBLIC cutbox_sim cutbox_plant cutbox_firmware
-                      PRIVATE cutbox_warnings)
+                      PRIVATE cutbox_cli cutbox_warnings)

@@ -23,9 +23,7 @@
 #include <toml++/toml.h>
 #pragma GCC diagnostic pop
 
-#ifndef CUTBOX_SOURCE_DIR
-#define CUTBOX_SOURCE_DIR "."
-#endif
+#include "data_dir.h"
 
 namespace cutbox::study {
 
@@ -354,7 +352,7 @@ std::string default_models_path() {
   if (env != nullptr && env[0] != '\0') {
     return env;
   }
-  return std::string(CUTBOX_SOURCE_DIR) + "/config/models.toml";
+  return paths::data_file("config/models.toml");
 }
 
 }  // namespace cutbox::study

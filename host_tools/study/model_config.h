@@ -78,7 +78,8 @@ bool apply_override(ModelLoad* load, const std::string& assignment, std::string*
 /// Recomputes the derived clay fields from the loaded ones.
 void derive(ModelConfig* cfg);
 
-/// The default models file: $CUTBOX_MODELS, else <source dir>/config/models.toml.
+/// The default models file: $CUTBOX_MODELS, else <data dir>/config/models.toml
+/// (rtos_shim/data_dir.h: the install's or the build tree's share/cutbox).
 std::string default_models_path();
 
 }  // namespace cutbox::study

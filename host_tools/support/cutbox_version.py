@@ -46,7 +46,12 @@ def git_commit(repo: str = REPO) -> str:
         return env
     commit = _git(repo, "describe", "--always", "--abbrev=12")
     if not commit:
-        return "unknown"
+        # An install (<prefix>/share/cutbox, no work tree): the commit it was built from.
+        try:
+            with open(os.path.join(repo, "commit"), encoding="utf-8") as f:
+                return f.read().strip() or "unknown"
+        except OSError:
+            return "unknown"
     # Tracked files changed against HEAD (staged or not), as describe --dirty counts them.
     status = _git(repo, "status", "--porcelain", "--untracked-files=no")
     return commit + "-dirty" if status else commit

@@ -82,7 +82,6 @@ endif()
 
 # The simulated experiment: one trial in process, and the replay of its log.
 cutbox_tool(cutbox-trial cutbox_trial.cc trial_files.cc)
-target_compile_definitions(cutbox-trial PRIVATE CUTBOX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(cutbox-trial PRIVATE cutbox_study cutbox_bus_tools)
 cutbox_tool(cutbox-replay cutbox_replay.cc)
 target_link_libraries(cutbox-replay PRIVATE cutbox_study cutbox_bus_tools)

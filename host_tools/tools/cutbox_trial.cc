@@ -34,8 +34,9 @@
 // (KEY_HELLO, KEY_SESSION) and the MACs, never a key: cutbox-replay with the
 // same --keys reproduces it bit for bit. metrics.json names the key IDs.
 // The analysis runs as $CUTBOX_PYTHON (default /usr/bin/python3) on
-// $CUTBOX_SOURCE_DIR/host_tools/analysis/cutbox-analyze (default: the source
-// tree this binary was configured from).
+// <data dir>/host_tools/analysis/cutbox-analyze: <prefix>/share/cutbox of the
+// install or build tree this binary runs from, or $CUTBOX_DATA_DIR
+// (rtos_shim/data_dir.h).
 //
 // Exit: 0 completed; 3 timeout; 4 fault (the box faulted, or left ACTIVE);
 // 1 bad input (models, parameters, key store, shape, output directory) or the

@@ -12,12 +12,9 @@
 #include <sstream>
 #include <system_error>
 
+#include "data_dir.h"
 #include "study/candump.h"
 #include "tools/tool_support.h"
-
-#ifndef CUTBOX_SOURCE_DIR
-#define CUTBOX_SOURCE_DIR "."
-#endif
 
 namespace cutbox::tools {
 namespace {
@@ -204,12 +201,12 @@ bool read_json_object(const std::string& path, nlohmann::ordered_json* out) {
 /// failed, with *note saying why).
 nlohmann::ordered_json run_analysis(const std::string& out_dir, const std::string& log_path,
                                     const std::string& shape_path, std::string* note) {
-  const std::string src = env_or("CUTBOX_SOURCE_DIR", CUTBOX_SOURCE_DIR);
+  const std::string analyze = paths::data_file("host_tools/analysis/cutbox-analyze");
   const std::string py = env_or("CUTBOX_PYTHON", "/usr/bin/python3");
   const std::string tmp_json = out_dir + "/.analysis.json";
-  const std::string cmd = shell_quote(py) + " " + shell_quote(src + "/host_tools/analysis/cutbox-analyze") + " " +
-                          shell_quote(log_path) + " --shape " + shell_quote(shape_path) + " --json " +
-                          shell_quote(tmp_json) + " > " + shell_quote(out_dir + "/analysis.txt") + " 2>&1";
+  const std::string cmd = shell_quote(py) + " " + shell_quote(analyze) + " " + shell_quote(log_path) + " --shape " +
+                          shell_quote(shape_path) + " --json " + shell_quote(tmp_json) + " > " +
+                          shell_quote(out_dir + "/analysis.txt") + " 2>&1";
   const int sys = std::system(cmd.c_str());
   nlohmann::ordered_json j;
   if (sys == 0 && read_json_object(tmp_json, &j)) {

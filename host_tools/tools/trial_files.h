@@ -69,7 +69,7 @@ nlohmann::ordered_json json_number(double v);
 /// The analysis's JSON object in path; false when missing or not an object.
 bool read_json_object(const std::string& path, nlohmann::ordered_json* out);
 
-/// Runs $CUTBOX_PYTHON $CUTBOX_SOURCE_DIR/host_tools/analysis/cutbox-analyze on
+/// Runs $CUTBOX_PYTHON <data dir>/host_tools/analysis/cutbox-analyze (data_dir.h) on
 /// the trial's log (output in out_dir/analysis.txt): its metrics object, or
 /// null metrics with *note saying why it failed.
 nlohmann::ordered_json run_analysis(const std::string& out_dir, const std::string& log_path,

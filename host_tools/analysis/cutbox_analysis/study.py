@@ -877,6 +877,11 @@ def snapshot_inputs(cfg: StudyConfig, snap_dir: str) -> dict:
     os.makedirs(snap_dir)
     b = os.path.join(snap_dir, os.path.basename(cfg.trial_bin))
     shutil.copy2(cfg.trial_bin, b)
+    # The copy finds its data (the analysis it runs) where the original does:
+    # <prefix>/share/cutbox beside the original's bin/ (rtos_shim/data_dir.h).
+    data = os.path.join(os.path.dirname(os.path.dirname(os.path.realpath(cfg.trial_bin))), "share", "cutbox")
+    if not os.environ.get("CUTBOX_DATA_DIR") and os.path.isdir(data):
+        os.environ["CUTBOX_DATA_DIR"] = data
     cfg.trial_bin = b
     if os.path.isfile(models):
         orig["models"] = os.path.abspath(models)
