@@ -200,6 +200,13 @@ int main(int argc, char** argv) {
     if (rc >= 0) {
       return rc;
     }
+  } else if (!opt.null_port) {
+    // A cell: each CAN controller at the image's bit rates (docs/bringup.md).
+    const cutbox::Params& p = box->core().params();
+    const int rc = cd::check_cell_links(opt, p.bus.arb_bitrate_bps, p.bus.data_bitrate_bps, &links_note);
+    if (rc >= 0) {
+      return rc;
+    }
   }
 
   cd::OpenPorts open;

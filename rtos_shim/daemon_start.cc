@@ -1,5 +1,6 @@
 #include "daemon_start.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
@@ -157,6 +158,33 @@ int check_emulator_links(const Options& o, std::string* links_note) {
   if (!refusal.empty()) {
     std::fprintf(stderr, "cutbox: %s; not starting\n", refusal.c_str());
     return 1;
+  }
+  return -1;
+}
+
+int check_cell_links(const Options& o, std::uint32_t arb_bps, std::uint32_t data_bps, std::string* links_note) {
+  std::vector<std::string> seen;
+  for (const std::string* name : {&o.master_if, &o.slave_if, &o.trace_if, &o.console_if}) {
+    if (name->empty() || std::find(seen.begin(), seen.end(), *name) != seen.end()) {
+      continue;
+    }
+    seen.push_back(*name);
+    cutbox::LinkInfo info;
+    std::string err;
+    if (!cutbox::read_link_info(*name, &info, &err)) {
+      std::fprintf(stderr, "cutbox: %s (the daemon checks every interface's bit timing against the image)\n",
+                   err.c_str());
+      return 1;
+    }
+    const std::string refusal = cutbox::bit_timing_refusal(*name, info, arb_bps, data_bps);
+    if (!refusal.empty()) {
+      std::fprintf(stderr, "cutbox: %s; not starting\n", refusal.c_str());
+      return 1;
+    }
+    *links_note +=
+        (links_note->empty() ? "" : ", ") + *name + " " + (info.kind.empty() ? "(no kind)" : info.kind) +
+        (info.kind == "can" ? " " + std::to_string(info.bitrate) + "/" + std::to_string(info.data_bitrate) + " bit/s"
+                            : std::string());
   }
   return -1;
 }

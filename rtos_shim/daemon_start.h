@@ -67,6 +67,12 @@ std::string describe_keys(KeyRing& ring);
 /// ("vcan0 vcan, ...") when they are, else the exit code (printed).
 int check_emulator_links(const Options& o, std::string* links_note);
 
+/// Without --emulator: every CAN controller the daemon opens (link kind "can")
+/// runs CAN FD at the image's bit rates (link_kind.h bit_timing_refusal()),
+/// read from the kernel before any socket is opened. -1 to go on; 1 after
+/// printing the refusal naming the link's value and the image's.
+int check_cell_links(const Options& o, std::uint32_t arb_bps, std::uint32_t data_bps, std::string* links_note);
+
 /// A LoopbackPort with --null-port, else a SocketCAN FD port on ifname; one that
 /// receives gets a filter for every ID of the protocol table.
 std::unique_ptr<Port> make_port(const Options& o, const std::string& ifname, std::uint8_t bus, bool receives);

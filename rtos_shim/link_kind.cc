@@ -1,5 +1,6 @@
 #include "link_kind.h"
 
+#include <linux/can/netlink.h>
 #include <linux/if_link.h>
 #include <linux/netlink.h>
 #include <linux/rtnetlink.h>
@@ -69,7 +70,7 @@ std::string emulator_link_refusal(const std::vector<LinkKind>& links) {
   return "";
 }
 
-bool parse_link_reply(const std::uint8_t* buf, std::size_t n, std::string* kind, int* err) {
+bool parse_link_info(const std::uint8_t* buf, std::size_t n, LinkInfo* info, int* err) {
   std::size_t at = 0;
   while (at + sizeof(nlmsghdr) <= n) {
     nlmsghdr h{};
@@ -93,14 +94,36 @@ bool parse_link_reply(const std::uint8_t* buf, std::size_t n, std::string* kind,
       if (attrs > end) {
         break;
       }
-      std::string found;
+      LinkInfo found;
       bool nested_ok = true;
+      const auto can_attr = [&](const Attr& c) {
+        if ((c.type == IFLA_CAN_BITTIMING || c.type == IFLA_CAN_DATA_BITTIMING) && c.length >= sizeof(can_bittiming)) {
+          can_bittiming bt{};
+          std::memcpy(&bt, buf + c.payload, sizeof bt);
+          if (c.type == IFLA_CAN_BITTIMING) {
+            found.bittiming = true;
+            found.bitrate = bt.bitrate;
+            found.sample_point = bt.sample_point;
+          } else {
+            found.data_bittiming = true;
+            found.data_bitrate = bt.bitrate;
+            found.data_sample_point = bt.sample_point;
+          }
+        } else if (c.type == IFLA_CAN_CTRLMODE && c.length >= sizeof(can_ctrlmode)) {
+          can_ctrlmode cm{};
+          std::memcpy(&cm, buf + c.payload, sizeof cm);
+          found.fd = (cm.flags & CAN_CTRLMODE_FD) != 0U;
+        }
+      };
       const bool ok = for_each_attr(buf, attrs, end, [&](const Attr& a) {
         if (a.type == IFLA_LINKINFO) {
           nested_ok = for_each_attr(buf, a.payload, a.payload + a.length,
                                     [&](const Attr& i) {
                                       if (i.type == IFLA_INFO_KIND) {
-                                        found = attr_string(buf, i);
+                                        found.kind = attr_string(buf, i);
+                                      } else if (i.type == IFLA_INFO_DATA) {
+                                        nested_ok =
+                                            for_each_attr(buf, i.payload, i.payload + i.length, can_attr) && nested_ok;
                                       }
                                     }) &&
                       nested_ok;
@@ -109,7 +132,7 @@ bool parse_link_reply(const std::uint8_t* buf, std::size_t n, std::string* kind,
       if (!ok || !nested_ok) {
         break;
       }
-      *kind = found;
+      *info = found;
       return true;
     }
     at += align4(h.nlmsg_len);
@@ -118,7 +141,51 @@ bool parse_link_reply(const std::uint8_t* buf, std::size_t n, std::string* kind,
   return false;
 }
 
+bool parse_link_reply(const std::uint8_t* buf, std::size_t n, std::string* kind, int* err) {
+  LinkInfo info;
+  if (!parse_link_info(buf, n, &info, err)) {
+    return false;
+  }
+  *kind = info.kind;
+  return true;
+}
+
+std::string bit_timing_refusal(const std::string& ifname, const LinkInfo& info, std::uint32_t arb_bps,
+                               std::uint32_t data_bps) {
+  if (info.kind != "can") {
+    return "";
+  }
+  const std::string fix = " (the installed .network files set both: docs/bringup.md)";
+  if (!info.bittiming) {
+    return ifname + ": the controller reports no bit timing; the image's bus.arb_bitrate_bps is " +
+           std::to_string(arb_bps) + " bit/s" + fix;
+  }
+  if (info.bitrate != arb_bps) {
+    return ifname + ": arbitration bit rate " + std::to_string(info.bitrate) +
+           " bit/s, the image's bus.arb_bitrate_bps " + std::to_string(arb_bps) + " bit/s" + fix;
+  }
+  if (!info.fd) {
+    return ifname + ": CAN FD is off (the box's frames are CAN FD); the image's bus.data_bitrate_bps is " +
+           std::to_string(data_bps) + " bit/s" + fix;
+  }
+  if (!info.data_bittiming || info.data_bitrate != data_bps) {
+    return ifname + ": data bit rate " +
+           (info.data_bittiming ? std::to_string(info.data_bitrate) : std::string("none")) +
+           " bit/s, the image's bus.data_bitrate_bps " + std::to_string(data_bps) + " bit/s" + fix;
+  }
+  return "";
+}
+
 bool read_link_kind(const std::string& ifname, std::string* kind, std::string* err) {
+  LinkInfo info;
+  if (!read_link_info(ifname, &info, err)) {
+    return false;
+  }
+  *kind = info.kind;
+  return true;
+}
+
+bool read_link_info(const std::string& ifname, LinkInfo* info, std::string* err) {
   auto fail = [&](const std::string& what, int e) {
     *err = ifname + ": " + what + ": " + errno_text(e);
     return false;
@@ -154,7 +221,7 @@ bool read_link_kind(const std::string& ifname, std::string* kind, std::string* e
 
   const int fd = ::socket(AF_NETLINK, SOCK_RAW | SOCK_CLOEXEC, NETLINK_ROUTE);
   if (fd < 0) {
-    return fail("socket(AF_NETLINK, NETLINK_ROUTE) for its link kind", errno);
+    return fail("socket(AF_NETLINK, NETLINK_ROUTE) for its link kind and bit timing", errno);
   }
   sockaddr_nl kernel{};
   kernel.nl_family = AF_NETLINK;
@@ -175,7 +242,7 @@ bool read_link_kind(const std::string& ifname, std::string* kind, std::string* e
     return fail("RTM_GETLINK answer", recv_err);
   }
   int e = 0;
-  if (!parse_link_reply(buf.data(), static_cast<std::size_t>(got), kind, &e)) {
+  if (!parse_link_info(buf.data(), static_cast<std::size_t>(got), info, &e)) {
     return fail(e == ENODEV ? std::string("no such interface") : std::string("RTM_GETLINK"), e);
   }
   return true;

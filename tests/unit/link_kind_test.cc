@@ -6,6 +6,7 @@
 #include "link_kind.h"
 
 #include <gtest/gtest.h>
+#include <linux/can/netlink.h>
 #include <linux/if_link.h>
 #include <linux/netlink.h>
 #include <linux/rtnetlink.h>
@@ -97,6 +98,90 @@ std::vector<std::uint8_t> newlink(const std::string& name, const char* kind) {
     m.close_attr(li, m.bytes().size());
   }
   return m.done();
+}
+
+// A CAN controller's answer: kind "can" and, in IFLA_INFO_DATA, its bit
+// timings (each present only when given: 0 leaves it out) and control mode.
+std::vector<std::uint8_t> can_newlink(std::uint32_t bitrate, std::uint32_t data_bitrate, bool fd) {
+  Msg m(RTM_NEWLINK);
+  ifinfomsg i{};
+  m.put(&i, sizeof i);
+  m.string_attr(IFLA_IFNAME, "can0");
+  const std::size_t li = m.open_attr(IFLA_LINKINFO | NLA_F_NESTED);
+  m.string_attr(IFLA_INFO_KIND, "can");
+  const std::size_t data = m.open_attr(IFLA_INFO_DATA | NLA_F_NESTED);
+  const auto timing = [&](std::uint16_t type, std::uint32_t rate, std::uint32_t sp) {
+    can_bittiming bt{};
+    bt.bitrate = rate;
+    bt.sample_point = sp;
+    const std::size_t a = m.open_attr(type);
+    m.put(&bt, sizeof bt);
+    m.close_attr(a, m.bytes().size());
+  };
+  if (bitrate != 0) {
+    timing(IFLA_CAN_BITTIMING, bitrate, 800);
+  }
+  if (data_bitrate != 0) {
+    timing(IFLA_CAN_DATA_BITTIMING, data_bitrate, 750);
+  }
+  can_ctrlmode cm{};
+  cm.mask = CAN_CTRLMODE_FD;
+  cm.flags = fd ? CAN_CTRLMODE_FD : 0U;
+  const std::size_t c = m.open_attr(IFLA_CAN_CTRLMODE);
+  m.put(&cm, sizeof cm);
+  m.close_attr(c, m.bytes().size());
+  m.close_attr(data, m.bytes().size());
+  m.close_attr(li, m.bytes().size());
+  return m.done();
+}
+
+LinkInfo parsed(const std::vector<std::uint8_t>& b) {
+  LinkInfo info;
+  int err = 0;
+  EXPECT_TRUE(parse_link_info(b.data(), b.size(), &info, &err)) << err;
+  return info;
+}
+
+TEST(LinkBitTiming, ParsesAControllersBitTimingAndFdMode) {
+  const LinkInfo info = parsed(can_newlink(1000000, 5000000, true));
+  EXPECT_EQ(info.kind, "can");
+  EXPECT_TRUE(info.bittiming);
+  EXPECT_EQ(info.bitrate, 1000000U);
+  EXPECT_EQ(info.sample_point, 800U);
+  EXPECT_TRUE(info.data_bittiming);
+  EXPECT_EQ(info.data_bitrate, 5000000U);
+  EXPECT_EQ(info.data_sample_point, 750U);
+  EXPECT_TRUE(info.fd);
+  const LinkInfo classic = parsed(can_newlink(500000, 0, false));
+  EXPECT_EQ(classic.bitrate, 500000U);
+  EXPECT_FALSE(classic.data_bittiming);
+  EXPECT_FALSE(classic.fd);
+  const LinkInfo vcan = parsed(newlink("vcan0", "vcan"));
+  EXPECT_FALSE(vcan.bittiming);
+  EXPECT_FALSE(vcan.fd);
+}
+
+TEST(LinkBitTiming, TheImagesRatesOnAnFdControllerPass) {
+  EXPECT_EQ(bit_timing_refusal("can0", parsed(can_newlink(1000000, 5000000, true)), 1000000, 5000000), "");
+  // Not a controller: nothing to compare (the emulator's links, a dummy).
+  EXPECT_EQ(bit_timing_refusal("vcan0", parsed(newlink("vcan0", "vcan")), 1000000, 5000000), "");
+}
+
+TEST(LinkBitTiming, EachMismatchIsRefusedNamingBothValues) {
+  const std::string arb = bit_timing_refusal("can0", parsed(can_newlink(500000, 5000000, true)), 1000000, 5000000);
+  EXPECT_NE(arb.find("can0: arbitration bit rate 500000 bit/s, the image's bus.arb_bitrate_bps 1000000 bit/s"),
+            std::string::npos)
+      << arb;
+  const std::string data = bit_timing_refusal("can1", parsed(can_newlink(1000000, 2000000, true)), 1000000, 5000000);
+  EXPECT_NE(data.find("can1: data bit rate 2000000 bit/s, the image's bus.data_bitrate_bps 5000000 bit/s"),
+            std::string::npos)
+      << data;
+  const std::string classic = bit_timing_refusal("can0", parsed(can_newlink(1000000, 0, false)), 1000000, 5000000);
+  EXPECT_NE(classic.find("can0: CAN FD is off"), std::string::npos) << classic;
+  const std::string none = bit_timing_refusal("can0", parsed(can_newlink(0, 0, true)), 1000000, 5000000);
+  EXPECT_NE(none.find("can0: the controller reports no bit timing; the image's bus.arb_bitrate_bps is 1000000"),
+            std::string::npos)
+      << none;
 }
 
 TEST(LinkKind, ParsesTheKindOfAnAnswer) {
