@@ -14,6 +14,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
 endif()
 
+include(GNUInstallDirs)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
@@ -58,6 +59,42 @@ add_subdirectory(firmware)
 add_subdirectory(drivers)
 add_subdirectory(rtos_shim)
 add_subdirectory(host_tools)
+add_subdirectory(config)  # the data in the build tree and in an install (rtos_shim/data_dir.h)
+
+# Install: the daemon and the tools a cell, a bench and an integrator use
+# (not the benchmarks, the fuzz replays or the tests); the node kit and its
+# CMake package (drivers/node); the data (config/CMakeLists.txt).
+install(TARGETS cutbox cutbox-param cutbox-keys cutbox-console cutbox-sim cutbox-record cutbox-conformance
+                cutbox-dbc cutbox-frames cutbox-busload cutbox-law cutbox-faults cutbox-trial cutbox-replay
+                cutbox-soak cutbox-demo
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
+# The Python tools on PATH: links into share/cutbox/host_tools, where they find
+# their modules as they do in the source tree.
+foreach(link "cutbox-doctor=doctor/cutbox-doctor" "cutbox-analyze=analysis/cutbox-analyze")
+  string(REPLACE "=" ";" link_parts "${link}")
+  list(GET link_parts 0 link_name)
+  list(GET link_parts 1 link_target)
+  install(CODE "file(MAKE_DIRECTORY \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_BINDIR}\")
+file(CREATE_LINK \"../${CMAKE_INSTALL_DATADIR}/cutbox/host_tools/${link_target}\"
+     \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_BINDIR}/${link_name}\" SYMBOLIC)
+message(STATUS \"Installing: \$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_BINDIR}/${link_name} -> ${link_target}\")"
+          COMPONENT runtime)
+endforeach()
+
+# The CMake package of the node kit: find_package(cutbox) gives cutbox::node
+# (with cutbox::drivers, cutbox::firmware); examples/gateway uses it.
+include(CMakePackageConfigHelpers)
+install(TARGETS cutbox_firmware cutbox_drivers cutbox_node EXPORT cutboxTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT devel)
+set(cutbox_cmake_dir ${CMAKE_INSTALL_LIBDIR}/cmake/cutbox)
+install(EXPORT cutboxTargets NAMESPACE cutbox:: DESTINATION ${cutbox_cmake_dir} COMPONENT devel)
+configure_package_config_file(config/cutbox-config.cmake.in ${CMAKE_BINARY_DIR}/cutbox-config.cmake
+                              INSTALL_DESTINATION ${cutbox_cmake_dir})
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/cutbox-config-version.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/cutbox-config.cmake ${CMAKE_BINARY_DIR}/cutbox-config-version.cmake
+        DESTINATION ${cutbox_cmake_dir} COMPONENT devel)
+
+include(config/package.cmake)
 
 if(CUTBOX_BUILD_TESTS)
   enable_testing()

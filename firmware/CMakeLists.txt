@@ -35,10 +35,15 @@ add_library(cutbox_firmware STATIC
   src/node_codec.cc
   ${CUTBOX_GEN_DIR}/params_generated.cc)
 target_include_directories(cutbox_firmware PUBLIC
-  ${CMAKE_CURRENT_SOURCE_DIR}/include
-  ${CUTBOX_GEN_DIR})
-target_link_libraries(cutbox_firmware PUBLIC Eigen3::Eigen PRIVATE cutbox_warnings)
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${CUTBOX_GEN_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(cutbox_firmware PUBLIC Eigen3::Eigen PRIVATE $<BUILD_INTERFACE:cutbox_warnings>)
 target_compile_options(cutbox_firmware PRIVATE -fno-exceptions -fno-rtti)
 # Eigen must never allocate in firmware; fixed-size types only.
 target_compile_definitions(cutbox_firmware PUBLIC EIGEN_NO_AUTOMATIC_RESIZING)
-set_target_properties(cutbox_firmware PROPERTIES POSITION_INDEPENDENT_CODE ON)
+set_target_properties(cutbox_firmware PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME firmware)
+# The node kit's headers include the protocol, the codec and the parameters.
+install(DIRECTORY include/cutbox DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT devel)
+install(FILES ${CUTBOX_GEN_DIR}/cutbox/params_generated.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/cutbox
+        COMPONENT devel)

@@ -246,6 +246,21 @@ foreach(t bus_engage bus_watchdog bus_badframes bus_conformance bus_requests bus
                        ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_BUILD_DIR=${CMAKE_BINARY_DIR}")
 endforeach()
 
+# The install and the package (issue 16): staged into a scratch root, the tools
+# run from there, the unit verified, the example gateway built against the
+# installed CMake package, cutbox-doctor's JSON, the .deb through lintian; and on
+# the bus: the main job through the installed binaries and the example gateway
+# under the installed cutbox-conformance. Not in a sanitizer build (the example
+# would link instrumented libraries without the runtime).
+if(NOT CUTBOX_SANITIZE AND NOT CUTBOX_UBSAN_ONLY)
+  add_test(NAME package_py COMMAND ${CUTBOX_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/package/package_test.py)
+  set_tests_properties(package_py PROPERTIES LABELS package TIMEOUT 600 RESOURCE_LOCK package_stage
+                       ENVIRONMENT "CUTBOX_SOURCE_DIR=${PROJECT_SOURCE_DIR};CUTBOX_BUILD_DIR=${CMAKE_BINARY_DIR}")
+  add_test(NAME vcan_installed COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/vcan/installed_test.sh ${CMAKE_BINARY_DIR}
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(vcan_installed PROPERTIES LABELS vcan TIMEOUT 900 RUN_SERIAL TRUE RESOURCE_LOCK package_stage)
+endif()
+
 # Fuzzing and soak: the fuzz targets' seed corpora through their
 # regression runners (label unit; libFuzzer binaries with clang and
 # CUTBOX_FUZZ=ON, host_tools/fuzz/run-fuzz), and a short simulated soak.

@@ -48,6 +48,9 @@ bus_params_with() {
 }
 
 bus_log() { echo "${BUS_NAME:-bus}: $*"; }
+
+# bus_is_vcan IF: the link is virtual CAN (vcan, vxcan), as the kernel names its kind.
+bus_is_vcan() { ip -details link show "$1" 2>/dev/null | grep -qE '^\s+(vcan|vxcan)( |$)'; }
 bus_die() { echo "${BUS_NAME:-bus}: FAIL: $*" >&2; exit 1; }
 
 bus_init() { # DIR_PARENT
@@ -55,10 +58,21 @@ bus_init() { # DIR_PARENT
   BUS_BUILD=${CUTBOX_BUILD_DIR:-$BUS_ROOT/build/release}
   BUS_BIN=${CUTBOX_BIN_DIR:-$BUS_BUILD/bin}
   BUS_ROUTE=${CUTBOX_VCAN_ROUTE:-}
+  # The interfaces (main-job.sh --master-if/--slave-if): vcan0/vcan1 in the
+  # harness; on a bench two CAN FD controllers, where the box runs as a cell
+  # (no --emulator: real time required, the default image, run as root).
+  BUS_MASTER_IF=${BUS_MASTER_IF:-vcan0}
+  BUS_SLAVE_IF=${BUS_SLAVE_IF:-vcan1}
+  BUS_EMULATOR=--emulator
+  local images=${CUTBOX_IMAGE_DIR:-$BUS_BUILD/config}
+  if [[ -z $BUS_ROUTE ]] && ! bus_is_vcan "$BUS_MASTER_IF" && ! bus_is_vcan "$BUS_SLAVE_IF"; then
+    BUS_ROUTE=bench
+  fi
   case $BUS_ROUTE in
-    uml) BUS_IMAGE=$BUS_BUILD/config/emulator.cbp; BUS_PARAMS_SRC=$BUS_ROOT/config/profiles/emulator.toml ;;
-    native) BUS_IMAGE=$BUS_BUILD/config/default.cbp; BUS_PARAMS_SRC=$BUS_ROOT/config/params.toml ;;
-    *) bus_die "CUTBOX_VCAN_ROUTE is '$BUS_ROUTE': run me through host_tools/with-vcan" ;;
+    uml) BUS_IMAGE=$images/emulator.cbp; BUS_PARAMS_SRC=$BUS_ROOT/config/profiles/emulator.toml ;;
+    native) BUS_IMAGE=$images/default.cbp; BUS_PARAMS_SRC=$BUS_ROOT/config/params.toml ;;
+    bench) BUS_IMAGE=$images/default.cbp; BUS_PARAMS_SRC=$BUS_ROOT/config/params.toml; BUS_EMULATOR="" ;;
+    *) bus_die "CUTBOX_VCAN_ROUTE is '$BUS_ROUTE': run me through host_tools/with-vcan (or name two CAN FD controllers)" ;;
   esac
   for t in cutbox cutbox-sim cutbox-console cutbox-record cutbox-param; do
     [[ -x $BUS_BIN/$t ]] || bus_die "$BUS_BIN/$t is missing: build first (cmake --build)"
@@ -127,7 +141,7 @@ bus_stop_all() {
 bus_console() { "$BUS_BIN/cutbox-console" --state-file "$BUS_DIR/console.state" "$@"; }
 
 # bus_status_json IF: one BOX_STATUS as JSON on stdout (empty on failure).
-bus_status_json() { bus_console --if "${1:-vcan0}" status --json --timeout "${2:-20}" 2>/dev/null; }
+bus_status_json() { bus_console --if "${1:-$BUS_MASTER_IF}" status --json --timeout "${2:-20}" 2>/dev/null; }
 
 # bus_field JSON KEY: a field of a status JSON object.
 bus_field() { /usr/bin/python3 -c 'import json,sys; print(json.loads(sys.argv[1])[sys.argv[2]])' "$1" "$2"; }
@@ -139,18 +153,19 @@ bus_field() { /usr/bin/python3 -c 'import json,sys; print(json.loads(sys.argv[1]
 # emulator) and, natively, the default (cell) image without refusing to run when
 # real time fails.
 bus_start_box() {
-  bus_start box "$BUS_BIN/cutbox" --emulator --master-if vcan0 --slave-if vcan1 --priority "$BUS_BOX_PRIO" \
-    --stats-json "$BUS_DIR/box.json" "$@"
-  [[ -n $(bus_status_json vcan0 60) ]] || { cat "$BUS_DIR/box.out" >&2; bus_die "the box sent no BOX_STATUS"; }
+  # shellcheck disable=SC2086 # BUS_EMULATOR is empty on a bench
+  bus_start box "$BUS_BIN/cutbox" $BUS_EMULATOR --master-if "$BUS_MASTER_IF" --slave-if "$BUS_SLAVE_IF" \
+    --priority "$BUS_BOX_PRIO" --stats-json "$BUS_DIR/box.json" "$@"
+  [[ -n $(bus_status_json "$BUS_MASTER_IF" 60) ]] || { cat "$BUS_DIR/box.out" >&2; bus_die "the box sent no BOX_STATUS"; }
 }
 
 # bus_start_sims [ARGS...]: both simulators (master on vcan0, slave on vcan1)
 # on the parameters given in ARGS (e.g. --store S), then waits until the box
 # reports neither ABSENT.
 bus_start_sims() {
-  bus_start master "$BUS_BIN/cutbox-sim" --role master --if vcan0 --priority "$BUS_SIM_PRIO" \
+  bus_start master "$BUS_BIN/cutbox-sim" --role master --if "$BUS_MASTER_IF" --priority "$BUS_SIM_PRIO" \
     --stats-json "$BUS_DIR/master.json" ${BUS_MASTER_ARGS:-} "$@"
-  bus_start slave "$BUS_BIN/cutbox-sim" --role slave --if vcan1 --priority "$BUS_SIM_PRIO" \
+  bus_start slave "$BUS_BIN/cutbox-sim" --role slave --if "$BUS_SLAVE_IF" --priority "$BUS_SIM_PRIO" \
     --stats-json "$BUS_DIR/slave.json" ${BUS_SLAVE_ARGS:-} "$@"
   bus_wait_present
 }
@@ -158,7 +173,7 @@ bus_start_sims() {
 bus_wait_present() {
   local s
   for _ in $(seq 60); do
-    s=$(bus_status_json vcan0 10)
+    s=$(bus_status_json "$BUS_MASTER_IF" 10)
     [[ -n $s && $(bus_field "$s" absent_mask) == 0 ]] && return 0
     sleep 0.5
   done

@@ -2,6 +2,8 @@
 # The main job on the bus. Runs INSIDE the vcan harness:
 #
 #   host_tools/with-vcan -- host_tools/vcan/main-job.sh [--shape hold|line|bend|slant|index] [--out DIR]
+#   host_tools/vcan/main-job.sh --master-if can0 --slave-if can1 [...]   (a bench: two CAN FD
+#       controllers, as root; the box runs as a cell on the default image, no --emulator)
 #   host_tools/vcan/main-job.sh --help | --version      (no harness needed)
 #
 # 1. flashes the image for the route into a fresh A/B store (emulator.cbp under
@@ -34,7 +36,7 @@ BUS_NAME=main-job
 . "$(dirname "$0")/buslib.sh"
 
 prog=main-job.sh
-usage_lines="usage: main-job.sh [--shape hold|line|bend|slant|index] [--out DIR]"
+usage_lines="usage: main-job.sh [--shape hold|line|bend|slant|index] [--out DIR] [--master-if IF] [--slave-if IF]"
 # The command-line conventions of every cutbox tool (rtos_shim/command_line.h),
 # judged before anything needs the harness: --help: the usage and the comment
 # above on stdout, exit 0; --version: the commit and the parameter schema,
@@ -46,6 +48,7 @@ show_help() {
   echo "  --shape S  the master's operator shape for T, U and C, cutbox-sim --shape: hold, line (default),"
   echo "             bend, slant or index (the fourth engagement is always U with index)"
   echo "  --out DIR  parent of the run directory (default \$CUTBOX_BUILD_DIR/main-job, build/release/main-job)"
+  echo "  --master-if IF, --slave-if IF  the buses (default vcan0, vcan1; two CAN FD controllers: a bench)"
   echo "  -h, --help this help; --version: the version (git commit, parameter schema)"
   echo
   sed -n '2,/^set -/{/^#/{s/^# \{0,1\}//;p}}' "${BASH_SOURCE[0]}"
@@ -62,6 +65,11 @@ while [[ $# -gt 0 ]]; do
     --shape=*) shape=${1#*=}; shift ;;
     --out) [[ $# -ge 2 && -n $2 ]] || usage_error "--out needs a directory"; out=$2; shift 2 ;;
     --out=*) out=${1#*=}; [[ -n $out ]] || usage_error "--out needs a directory"; shift ;;
+    --master-if | --slave-if)
+      [[ $# -ge 2 && -n $2 ]] || usage_error "$1 needs an interface name"
+      [[ $1 == --master-if ]] && BUS_MASTER_IF=$2 || BUS_SLAVE_IF=$2; shift 2 ;;
+    --master-if=*) BUS_MASTER_IF=${1#*=}; [[ -n $BUS_MASTER_IF ]] || usage_error "--master-if needs an interface name"; shift ;;
+    --slave-if=*) BUS_SLAVE_IF=${1#*=}; [[ -n $BUS_SLAVE_IF ]] || usage_error "--slave-if needs an interface name"; shift ;;
     -h | --help) show_help ;;
     --version) show_version ;;
     -*) usage_error "unknown option '$1'" ;;
@@ -82,7 +90,7 @@ profile=$([[ $BUS_ROUTE == uml ]] && echo "emulator profile, $BUS_PERIOD_US us p
 bus_log "route $BUS_ROUTE: $profile ($(basename "$BUS_IMAGE")); run directory $BUS_DIR"
 "$BUS_BIN/cutbox-param" flash "$BUS_IMAGE" --store "$store" || bus_die "flashing $BUS_IMAGE failed"
 
-bus_start rec "$BUS_BIN/cutbox-record" --if vcan0,vcan1 -o "$log"
+bus_start rec "$BUS_BIN/cutbox-record" --if "$BUS_MASTER_IF,$BUS_SLAVE_IF" -o "$log"
 bus_start_box --store "$store"
 BUS_MASTER_ARGS="--shape $shape,$shape,$shape,index" BUS_SLAVE_ARGS="--force-bias 0.8,-0.4,0.3,0" \
   bus_start_sims --store "$store"
@@ -101,7 +109,7 @@ shape_seconds() {
 
 failed=0
 bus_log "tare (the slave's sensor carries a bias of 0.8, -0.4, 0.3 N)"
-if ! bus_console --if vcan0 tare --timeout 10; then
+if ! bus_console --if "$BUS_MASTER_IF" tare --timeout 10; then
   failed=1
   bus_log "the tare failed: the cuts run with the bias fed back"
 fi
@@ -112,25 +120,25 @@ for mode in T U C U; do
     # The index cut on the expert constraint profile (CONTROL_SPEC 8), chosen
     # by name as the box's image names it; the box reports the index.
     bus_log "profile expert (by name, from $(basename "$BUS_IMAGE"))"
-    if ! bus_console --if vcan0 profile expert --image "$BUS_IMAGE" --timeout 10; then
+    if ! bus_console --if "$BUS_MASTER_IF" profile expert --image "$BUS_IMAGE" --timeout 10; then
       failed=1
       bus_log "selecting the expert profile failed: the index cut runs on profile 0"
     fi
   fi
   bus_log "mode $mode: engage"
-  if ! bus_console --if vcan0 engage --mode "$mode" --wait-state ACTIVE --timeout 60; then
+  if ! bus_console --if "$BUS_MASTER_IF" engage --mode "$mode" --wait-state ACTIVE --timeout 60; then
     failed=1
     bus_log "mode $mode did not reach ACTIVE; resetting for the next mode"
-    bus_console --if vcan0 reset --timeout 10 || true
+    bus_console --if "$BUS_MASTER_IF" reset --timeout 10 || true
     continue
   fi
   cut_s=$(shape_seconds "$k")
   bus_log "mode $mode: shape #$k runs $cut_s s"
   sleep "$(awk -v s="$cut_s" 'BEGIN { print s + 0.5 }')"
   bus_log "mode $mode: disengage"
-  if ! bus_console --if vcan0 disengage --wait-state IDLE --timeout 30; then
+  if ! bus_console --if "$BUS_MASTER_IF" disengage --wait-state IDLE --timeout 30; then
     failed=1
-    bus_console --if vcan0 reset --timeout 10 || true
+    bus_console --if "$BUS_MASTER_IF" reset --timeout 10 || true
   fi
 done
 
@@ -142,7 +150,7 @@ bus_stop rec || failed=1
 wall=$(awk -v a="$t_start" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }')
 
 echo
-echo "== main job on the bus: route $BUS_ROUTE, $profile; box, master and slave simulators on vcan0/vcan1; ${wall} s"
+echo "== main job on the bus: route $BUS_ROUTE, $profile; box, master and slave simulators on $BUS_MASTER_IF/$BUS_SLAVE_IF; ${wall} s"
 /usr/bin/python3 "$BUS_ROOT/host_tools/vcan/busrun.py" "$log" --period-us "$BUS_PERIOD_US" --json "$BUS_DIR/report.json" \
   || failed=1
 /usr/bin/python3 - "$BUS_DIR/report.json" <<'EOF' || failed=1

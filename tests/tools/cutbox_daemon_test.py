@@ -680,7 +680,7 @@ class InstalledUnit(unittest.TestCase):
         execs = [line for line in unit.splitlines() if line.startswith("ExecStart=")]
         self.assertEqual(len(execs), 1, execs)
         words = execs[0].split()
-        self.assertEqual(words[0], "ExecStart=/usr/local/bin/cutbox")
+        self.assertEqual(words[0], "ExecStart=/usr/bin/cutbox")  # the package's (config/CMakeLists.txt)
         prio = int(words[words.index("--priority") + 1]) if "--priority" in words else 80
         self.assertTrue(1 <= prio <= 98, f"real time in the unit: --priority {prio}")
 

@@ -50,6 +50,12 @@ PYTHON_TOOLS = [
       (["--sche", tool("config/params.toml"), "--header", f"{TMP.name}/h.h", "--source", f"{TMP.name}/s.cc"],
        "--sche")]),
     ("cutbox_version.py", [PYTHON, tool("host_tools/support/cutbox_version.py")], ["x"], []),
+    ("gen_networkd.py", [PYTHON, tool("host_tools/params/gen_networkd.py")],
+     ["--schema", tool("config/params.toml"), "--out-dir", f"{TMP.name}/network"],
+     [(["--schema"], "--schema"), (["--schema", tool("config/params.toml")], "--out-dir")]),
+    ("cutbox-doctor", [PYTHON, tool("host_tools/doctor/cutbox-doctor")], ["--cyclictest-seconds", "0"],
+     [(["--cpu", "x"], "--cpu"), (["--priority", "99"], "--priority 99"), (["--cpu", "4096"], "--cpu 4096"),
+      (["--cyclictest-seconds=-1"], "--cyclictest-seconds")]),
     ("busrun.py", [PYTHON, tool("host_tools/vcan/busrun.py")], [NOWHERE],
      [([NOWHERE, "--period-us=fast"], "--period-us")]),
     ("make_seeds.py", [PYTHON, tool("tests/fuzz/make_seeds.py")], ["--out", f"{TMP.name}/corpus"],
@@ -72,6 +78,7 @@ PYTHON_TOOLS = [
 ]
 
 BASH_TOOLS = [
+    ("stage", [tool("host_tools/package/stage")], [], [([NOWHERE], "usage: host_tools/package/stage")]),
     ("run-bench", [tool("host_tools/bench/run-bench")], [], [([NOWHERE, NOWHERE], "one BUILD_DIR only")]),
     ("bench-all", [tool("host_tools/bench/bench-all")], [],
      [(["--cycles=many"], "--cycles"), (["--cycles"], "--cycles needs a value")]),

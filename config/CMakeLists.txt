@@ -1,0 +1,107 @@
+# config: the data the box and its tools run on, in the build tree and in an
+# install (the same layout in both, rtos_shim/data_dir.h):
+#   <prefix>/bin/                 the daemon and the tools
+#   <prefix>/share/cutbox/config/ params.toml, models.toml, cutbox.dbc, profiles/,
+#                                 examples/, the compiled images (*.cbp)
+#   <prefix>/share/cutbox/host_tools/  the Python tools the C++ tools run
+#                                 (analysis, support, params, doctor)
+# plus, installed only: the systemd unit and the CAN FD .network files, docs
+# under share/doc/cutbox, /etc/cutbox (the link keys, root-only) and
+# /var/lib/cutbox (the parameter store).
+
+# The build tree: <build>/share/cutbox links each entry to the source tree (and
+# the images to <build>/config), so a tool run from <build>/bin finds what an
+# installed one finds under <prefix>/share/cutbox. Entries added to config/ need
+# a re-configure (the links are made here).
+set(cutbox_build_data ${CMAKE_BINARY_DIR}/share/cutbox)
+file(MAKE_DIRECTORY ${cutbox_build_data}/config)
+foreach(entry cutbox.dbc params.toml models.toml test.keys profiles examples)
+  file(CREATE_LINK ${CMAKE_CURRENT_SOURCE_DIR}/${entry} ${cutbox_build_data}/config/${entry} SYMBOLIC)
+endforeach()
+foreach(image default emulator soft_walls)
+  file(CREATE_LINK ${CMAKE_BINARY_DIR}/config/${image}.cbp ${cutbox_build_data}/config/${image}.cbp SYMBOLIC)
+endforeach()
+file(CREATE_LINK ${PROJECT_SOURCE_DIR}/host_tools ${cutbox_build_data}/host_tools SYMBOLIC)
+
+# Install directories. A package (prefix /usr) puts the unit and the .network
+# files where Debian's systemd reads a package's (/lib/systemd, the merged /usr
+# makes it the same as /usr/lib/systemd); any other prefix keeps them under it.
+# Other prefixes keep everything relative to the prefix, so that
+# `cmake --install BUILD --prefix DIR` puts all of it under DIR (GNUInstallDirs
+# makes etc and var absolute only for /usr).
+if(CMAKE_INSTALL_PREFIX STREQUAL "/usr")
+  set(cutbox_systemd_default /lib/systemd)
+  set(cutbox_etc_dir ${CMAKE_INSTALL_FULL_SYSCONFDIR}/cutbox)
+  set(cutbox_var_dir ${CMAKE_INSTALL_FULL_LOCALSTATEDIR}/lib/cutbox)
+else()
+  set(cutbox_systemd_default lib/systemd)
+  set(cutbox_etc_dir ${CMAKE_INSTALL_SYSCONFDIR}/cutbox)
+  set(cutbox_var_dir ${CMAKE_INSTALL_LOCALSTATEDIR}/lib/cutbox)
+endif()
+set(CUTBOX_SYSTEMD_DIR ${cutbox_systemd_default} CACHE PATH "Where system/ (the unit) and network/ (.network files) go")
+set(cutbox_share ${CMAKE_INSTALL_DATADIR}/cutbox)
+
+# The unit as installed: ExecStart names the installed daemon.
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/cutbox.service cutbox_unit)
+string(REPLACE "/usr/bin/cutbox " "${CMAKE_INSTALL_FULL_BINDIR}/cutbox " cutbox_unit "${cutbox_unit}")
+string(REPLACE "/var/lib/cutbox/" "${CMAKE_INSTALL_FULL_LOCALSTATEDIR}/lib/cutbox/" cutbox_unit "${cutbox_unit}")
+string(REPLACE "/etc/cutbox/" "${CMAKE_INSTALL_FULL_SYSCONFDIR}/cutbox/" cutbox_unit "${cutbox_unit}")
+file(GENERATE OUTPUT ${CMAKE_BINARY_DIR}/systemd/system/cutbox.service CONTENT "${cutbox_unit}")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS cutbox.service)
+
+# The CAN FD links at the bit rates of the default image.
+set(cutbox_network_dir ${CMAKE_BINARY_DIR}/systemd/network)
+set(cutbox_network_files ${cutbox_network_dir}/80-cutbox-master.network ${cutbox_network_dir}/80-cutbox-slave.network)
+add_custom_command(
+  OUTPUT ${cutbox_network_files}
+  COMMAND ${CUTBOX_PYTHON} ${PROJECT_SOURCE_DIR}/host_tools/params/gen_networkd.py
+          --schema ${CMAKE_CURRENT_SOURCE_DIR}/params.toml --out-dir ${cutbox_network_dir}
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/params.toml ${PROJECT_SOURCE_DIR}/host_tools/params/gen_networkd.py
+          ${PROJECT_SOURCE_DIR}/host_tools/params/gen_params.py
+  COMMENT "Writing the CAN FD .network files from config/params.toml"
+  VERBATIM)
+add_custom_target(cutbox_network ALL DEPENDS ${cutbox_network_files})
+
+install(FILES cutbox.dbc params.toml models.toml DESTINATION ${cutbox_share}/config COMPONENT runtime)
+install(FILES profiles/emulator.toml profiles/novice.toml profiles/expert.toml
+        DESTINATION ${cutbox_share}/config/profiles COMPONENT runtime)
+install(FILES examples/soft_walls.toml DESTINATION ${cutbox_share}/config/examples COMPONENT runtime)
+# The public TEST keys: the emulator's and the simulators' (cutbox-keys refuses
+# them for a cell; the daemon exits 4 on them without --emulator).
+install(FILES test.keys DESTINATION ${cutbox_share}/config COMPONENT runtime)
+install(FILES ${CMAKE_BINARY_DIR}/config/default.cbp ${CMAKE_BINARY_DIR}/config/emulator.cbp
+              ${CMAKE_BINARY_DIR}/config/soft_walls.cbp
+        DESTINATION ${cutbox_share}/config COMPONENT runtime)
+install(FILES ${CMAKE_BINARY_DIR}/systemd/system/cutbox.service DESTINATION ${CUTBOX_SYSTEMD_DIR}/system
+        COMPONENT runtime)
+install(FILES ${cutbox_network_files} DESTINATION ${CUTBOX_SYSTEMD_DIR}/network COMPONENT runtime)
+
+# The Python the installed tools run (cutbox-trial runs cutbox-analyze; every
+# Python tool's --version reads the schema through gen_params.py).
+set(cutbox_py_exclude PATTERN "__pycache__" EXCLUDE PATTERN "*.pyc" EXCLUDE)
+install(PROGRAMS ${PROJECT_SOURCE_DIR}/host_tools/analysis/cutbox-analyze
+                 ${PROJECT_SOURCE_DIR}/host_tools/analysis/cutbox-report
+                 ${PROJECT_SOURCE_DIR}/host_tools/analysis/cutbox-study
+        DESTINATION ${cutbox_share}/host_tools/analysis COMPONENT runtime)
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/host_tools/analysis/cutbox_analysis
+        DESTINATION ${cutbox_share}/host_tools/analysis COMPONENT runtime ${cutbox_py_exclude})
+install(PROGRAMS ${PROJECT_SOURCE_DIR}/host_tools/doctor/cutbox-doctor
+        DESTINATION ${cutbox_share}/host_tools/doctor COMPONENT runtime)
+install(PROGRAMS ${PROJECT_SOURCE_DIR}/host_tools/support/cutbox_version.py
+        DESTINATION ${cutbox_share}/host_tools/support COMPONENT runtime)
+install(PROGRAMS ${PROJECT_SOURCE_DIR}/host_tools/params/gen_params.py
+                 ${PROJECT_SOURCE_DIR}/host_tools/params/gen_networkd.py
+        DESTINATION ${cutbox_share}/host_tools/params COMPONENT runtime)
+# The commit the Python tools' --version names where there is no git work tree
+# (rtos_shim/version.cmake writes it beside version_generated.cc).
+install(FILES ${CMAKE_BINARY_DIR}/share/cutbox/commit DESTINATION ${cutbox_share} COMPONENT runtime)
+
+# The parameter store's and the keys' directories: root-only keys.
+install(DIRECTORY DESTINATION ${cutbox_var_dir} COMPONENT runtime)
+install(DIRECTORY DESTINATION ${cutbox_etc_dir} COMPONENT runtime
+        DIRECTORY_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE)
+
+# Documentation.
+install(FILES ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT runtime)
+file(GLOB cutbox_docs ${PROJECT_SOURCE_DIR}/docs/*.md)
+install(FILES ${cutbox_docs} DESTINATION ${CMAKE_INSTALL_DOCDIR}/docs COMPONENT runtime)
