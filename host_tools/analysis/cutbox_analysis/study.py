@@ -146,11 +146,14 @@ def repo_root() -> str:
 
 
 def default_trial_bin() -> str:
-    """$CUTBOX_BIN_DIR/cutbox-trial, else build/release/bin/cutbox-trial of this checkout."""
+    """$CUTBOX_BIN_DIR/cutbox-trial, else build/release/bin/cutbox-trial of this checkout, else (an
+    install: this package under <prefix>/share/cutbox) <prefix>/bin/cutbox-trial."""
     d = os.environ.get("CUTBOX_BIN_DIR")
     if d:
         return os.path.join(d, "cutbox-trial")
-    return os.path.join(repo_root(), "build", "release", "bin", "cutbox-trial")
+    built = os.path.join(repo_root(), "build", "release", "bin", "cutbox-trial")
+    installed = os.path.normpath(os.path.join(repo_root(), "..", "..", "bin", "cutbox-trial"))
+    return installed if not os.path.exists(built) and os.path.exists(installed) else built
 
 
 def check_trial_bin(path: str) -> str:
@@ -666,7 +669,10 @@ def params_info(trial_bin: str, params: str | None) -> dict:
                     out["note"] = f"cutbox-param compile failed: {c.stderr.strip()[-200:]}"
                     return out
             else:
-                image = os.path.join(os.path.dirname(os.path.dirname(trial_bin)), "config", "default.cbp")
+                prefix = os.path.dirname(os.path.dirname(os.path.realpath(trial_bin)))
+                image = os.path.join(prefix, "config", "default.cbp")  # a build tree
+                if not os.path.isfile(image):  # an install (data_dir.h)
+                    image = os.path.join(prefix, "share", "cutbox", "config", "default.cbp")
                 if not os.path.isfile(image):
                     out["note"] = f"no {image}: schema hash not recorded"
                     return out
