@@ -105,3 +105,63 @@ install(DIRECTORY DESTINATION ${cutbox_etc_dir} COMPONENT runtime
 install(FILES ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT runtime)
 file(GLOB cutbox_docs ${PROJECT_SOURCE_DIR}/docs/*.md)
 install(FILES ${cutbox_docs} DESTINATION ${CMAKE_INSTALL_DOCDIR}/docs COMPONENT runtime)
+
+# Manual pages, from each program's --help and --version (help2man, at build
+# time; skipped with a note when help2man is missing: the package then lacks
+# them, which lintian reports). Installed as share/man/man1/<tool>.1.gz.
+find_program(CUTBOX_HELP2MAN help2man)
+find_program(CUTBOX_GZIP_MAN gzip)
+set(cutbox_man_pages
+    "cutbox=the cutbox daemon: the 1 kHz control loop between a haptic master and a robot arm over CAN FD"
+    "cutbox-param=compile, show, verify and flash cutbox parameter images"
+    "cutbox-keys=generate, show, rotate and install cutbox link keys"
+    "cutbox-console=the cutbox operator console on the bus: engage, disengage, reset, tare, profile, status"
+    "cutbox-sim=a simulated cutbox device node (master or slave) on a CAN FD interface"
+    "cutbox-record=record CAN FD interfaces in candump -L format"
+    "cutbox-conformance=check a device node against the cutbox device contract"
+    "cutbox-dbc=print the cutbox CAN database from the protocol table"
+    "cutbox-frames=firmware-encoded cutbox frames for seeded random values"
+    "cutbox-busload=worst-case load of the cutbox CAN FD buses"
+    "cutbox-law=evaluate one cutbox control law on CSV input"
+    "cutbox-faults=the cutbox fault-injection matrix in simulated time"
+    "cutbox-trial=one trial of the simulated cutting experiment"
+    "cutbox-replay=replay a candump log through the cutbox box step"
+    "cutbox-soak=hours of simulated cutbox operation"
+    "cutbox-demo=the cutbox closed-loop cut in simulated time"
+    "cutbox-doctor=check a real-time PC against what the cutbox box needs"
+    "cutbox-analyze=the metrics of one cutbox trial log")
+if(CUTBOX_HELP2MAN AND CUTBOX_GZIP_MAN AND NOT CUTBOX_SANITIZE AND NOT CUTBOX_UBSAN_ONLY)
+  set(cutbox_man_dir ${CMAKE_BINARY_DIR}/man/man1)
+  set(cutbox_man_files)
+  foreach(entry IN LISTS cutbox_man_pages)
+    string(FIND "${entry}" "=" eq)
+    string(SUBSTRING "${entry}" 0 ${eq} man_tool)
+    math(EXPR eq "${eq} + 1")
+    string(SUBSTRING "${entry}" ${eq} -1 man_name)
+    if(man_tool STREQUAL "cutbox-doctor")
+      set(man_exe ${PROJECT_SOURCE_DIR}/host_tools/doctor/cutbox-doctor)
+      set(man_dep ${man_exe})
+    elseif(man_tool STREQUAL "cutbox-analyze")
+      set(man_exe ${PROJECT_SOURCE_DIR}/host_tools/analysis/cutbox-analyze)
+      set(man_dep ${man_exe})
+    else()
+      set(man_exe $<TARGET_FILE:${man_tool}>)
+      set(man_dep ${man_tool})
+    endif()
+    set(man_file ${cutbox_man_dir}/${man_tool}.1)
+    add_custom_command(
+      OUTPUT ${man_file}.gz
+      COMMAND ${CMAKE_COMMAND} -E make_directory ${cutbox_man_dir}
+      COMMAND ${CUTBOX_HELP2MAN} --no-info --no-discard-stderr --section 1 --source cutbox
+              --name "${man_name}" --output ${man_file} ${man_exe}
+      COMMAND ${CUTBOX_GZIP_MAN} -9nf ${man_file}
+      DEPENDS ${man_dep}
+      COMMENT "Writing the manual page of ${man_tool} (help2man)"
+      VERBATIM)
+    list(APPEND cutbox_man_files ${man_file}.gz)
+  endforeach()
+  add_custom_target(cutbox_man ALL DEPENDS ${cutbox_man_files})
+  install(FILES ${cutbox_man_files} DESTINATION ${CMAKE_INSTALL_MANDIR}/man1 COMPONENT runtime)
+elseif(NOT CUTBOX_HELP2MAN)
+  message(STATUS "help2man not found: no manual pages (host_tools/setup installs it)")
+endif()

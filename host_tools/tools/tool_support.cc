@@ -202,7 +202,7 @@ bool parse_misbehaviour(const std::string& list, sim::NodeMisbehaviour* out, std
 std::string misbehaviour_names() {
   std::string s;
   for (const Misbehaviour& m : kMisbehaviours) {
-    s += (s.empty() ? "" : "|") + std::string(m.name);
+    s += (s.empty() ? "" : ", ") + std::string(m.name);
   }
   return s;
 }

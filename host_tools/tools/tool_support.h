@@ -67,7 +67,7 @@ bool parse_double(const char* s, double lo, double hi, double* out) noexcept;
 /// "replayed_key_session" (any_key_session), "old_session" (reuses_nonce)).
 /// False with *error naming the unknown one.
 bool parse_misbehaviour(const std::string& list, sim::NodeMisbehaviour* out, std::string* error);
-/// Every misbehaviour name joined with '|'.
+/// Every misbehaviour name, joined with ", " (help text and errors wrap there).
 std::string misbehaviour_names();
 
 // ----------------------------------------------------------------- scene

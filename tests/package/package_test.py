@@ -73,6 +73,8 @@ class Installed(unittest.TestCase):
         self.assertEqual(stat.S_IMODE((ROOT / "etc" / "cutbox").stat().st_mode), 0o700)
         self.assertTrue((ROOT / "var" / "lib" / "cutbox").is_dir())
         self.assertEqual(list(ROOT.rglob("__pycache__")), [])
+        for t in INSTALLED_TOOLS:  # help2man's, from --help (config/CMakeLists.txt)
+            self.assertTrue((USR / "share" / "man" / "man1" / f"{t}.1.gz").is_file(), f"no manual page for {t}")
 
     def test_no_source_or_build_path_in_the_binaries(self):
         for t in INSTALLED_TOOLS[:16]:
@@ -177,6 +179,9 @@ class Package(unittest.TestCase):
         print("package_test: lintian:\n" + (r.stdout or "(no output)"), flush=True)
         errors = [line for line in r.stdout.splitlines() if line.startswith("E:")]
         self.assertEqual(errors, [], r.stdout)
+        # The one warning left is deliberate: the link keys' directory is root-only (0700).
+        warnings = [line for line in r.stdout.splitlines() if line.startswith("W:")]
+        self.assertEqual(warnings, ["W: cutbox: non-standard-dir-perm 0700 != 0755 [etc/cutbox/]"], r.stdout)
 
 
 if __name__ == "__main__":
