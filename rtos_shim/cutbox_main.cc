@@ -269,9 +269,10 @@ int main(int argc, char** argv) {
                 rt_report.warnings > 0 ? " (see the warnings above)" : "");
   } else {
     std::printf(
-        "cutbox: image target %s%s\n",
+        "cutbox: image target %s%s%s\n",
         params.image.target == cutbox::kImageTargetEmulator ? "emulator (refused: no --emulator)" : "cell",
-        rt_required ? "; real time in place" : "; the box stays in FAULT(PARAM_INVALID): real time not required");
+        rt_required ? "; real time in place" : "; the box stays in FAULT(PARAM_INVALID): real time not required",
+        links_note.empty() ? "" : ("; links " + links_note).c_str());
   }
   std::printf("cutbox: period %u us; master %s, slave %s%s; trace %s; %s; parameters: %s\n", period_us,
               opt.master_if.c_str(), opt.slave_if.c_str(), box_cfg.shared_bus ? " (one shared bus)" : "",

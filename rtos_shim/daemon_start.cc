@@ -134,25 +134,39 @@ std::unique_ptr<cutbox::Port> make_port(const Options& o, const std::string& ifn
   return std::make_unique<cutbox::SocketCanPort>(cfg);
 }
 
+namespace {
+
+// The interfaces the daemon opens, each once (a shared bus names one twice).
+std::vector<std::string> distinct_links(const Options& o) {
+  std::vector<std::string> out;
+  for (const std::string* name : {&o.master_if, &o.slave_if, &o.trace_if, &o.console_if}) {
+    if (!name->empty() && std::find(out.begin(), out.end(), *name) == out.end()) {
+      out.push_back(*name);
+    }
+  }
+  return out;
+}
+
+void note_link(std::string* links_note, const std::string& ifname, const cutbox::LinkInfo& info) {
+  *links_note += (links_note->empty() ? "" : ", ") + ifname + " " + (info.kind.empty() ? "(no kind)" : info.kind);
+  if (info.kind == "can") {
+    *links_note += " " + std::to_string(info.bitrate) + "/" + std::to_string(info.data_bitrate) + " bit/s";
+  }
+}
+
+}  // namespace
+
 int check_emulator_links(const Options& o, std::string* links_note) {
   std::vector<cutbox::LinkKind> links;
-  for (const std::string* name : {&o.master_if, &o.slave_if, &o.trace_if, &o.console_if}) {
-    bool seen = name->empty();
-    for (const cutbox::LinkKind& l : links) {
-      seen = seen || l.ifname == *name;
-    }
-    if (seen) {
-      continue;
-    }
-    cutbox::LinkKind l;
-    l.ifname = *name;
+  for (const std::string& name : distinct_links(o)) {
+    cutbox::LinkInfo info;
     std::string err;
-    if (!cutbox::read_link_kind(l.ifname, &l.kind, &err)) {
+    if (!cutbox::read_link_info(name, &info, &err)) {
       std::fprintf(stderr, "cutbox: %s (--emulator checks the link kind of every interface)\n", err.c_str());
       return 1;
     }
-    *links_note += (links_note->empty() ? "" : ", ") + l.ifname + " " + (l.kind.empty() ? "(no kind)" : l.kind);
-    links.push_back(l);
+    note_link(links_note, name, info);
+    links.push_back(cutbox::LinkKind{name, info.kind});
   }
   const std::string refusal = cutbox::emulator_link_refusal(links);
   if (!refusal.empty()) {
@@ -163,28 +177,20 @@ int check_emulator_links(const Options& o, std::string* links_note) {
 }
 
 int check_cell_links(const Options& o, std::uint32_t arb_bps, std::uint32_t data_bps, std::string* links_note) {
-  std::vector<std::string> seen;
-  for (const std::string* name : {&o.master_if, &o.slave_if, &o.trace_if, &o.console_if}) {
-    if (name->empty() || std::find(seen.begin(), seen.end(), *name) != seen.end()) {
-      continue;
-    }
-    seen.push_back(*name);
+  for (const std::string& name : distinct_links(o)) {
     cutbox::LinkInfo info;
     std::string err;
-    if (!cutbox::read_link_info(*name, &info, &err)) {
+    if (!cutbox::read_link_info(name, &info, &err)) {
       std::fprintf(stderr, "cutbox: %s (the daemon checks every interface's bit timing against the image)\n",
                    err.c_str());
       return 1;
     }
-    const std::string refusal = cutbox::bit_timing_refusal(*name, info, arb_bps, data_bps);
+    const std::string refusal = cutbox::bit_timing_refusal(name, info, arb_bps, data_bps);
     if (!refusal.empty()) {
       std::fprintf(stderr, "cutbox: %s; not starting\n", refusal.c_str());
       return 1;
     }
-    *links_note +=
-        (links_note->empty() ? "" : ", ") + *name + " " + (info.kind.empty() ? "(no kind)" : info.kind) +
-        (info.kind == "can" ? " " + std::to_string(info.bitrate) + "/" + std::to_string(info.data_bitrate) + " bit/s"
-                            : std::string());
+    note_link(links_note, name, info);
   }
   return -1;
 }

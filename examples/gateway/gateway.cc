@@ -16,6 +16,7 @@
 // Exit: 0 stopped (SIGINT, SIGTERM, --seconds), 1 start failure, 2 usage.
 #include <time.h>
 
+#include <algorithm>
 #include <array>
 #include <csignal>
 #include <cstdint>
