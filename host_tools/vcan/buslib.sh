@@ -49,8 +49,8 @@ bus_params_with() {
 
 bus_log() { echo "${BUS_NAME:-bus}: $*"; }
 
-# bus_is_vcan IF: the link is virtual CAN (vcan, vxcan), as the kernel names its kind.
-bus_is_vcan() { ip -details link show "$1" 2>/dev/null | grep -qE '^\s+(vcan|vxcan)( |$)'; }
+# bus_is_can IF: the link is a CAN controller (kind "can" in `ip -details`: not vcan).
+bus_is_can() { ip -details link show "$1" 2>/dev/null | grep -qE '^\s+can( |$)'; }
 bus_die() { echo "${BUS_NAME:-bus}: FAIL: $*" >&2; exit 1; }
 
 bus_init() { # DIR_PARENT
@@ -65,7 +65,7 @@ bus_init() { # DIR_PARENT
   BUS_SLAVE_IF=${BUS_SLAVE_IF:-vcan1}
   BUS_EMULATOR=--emulator
   local images=${CUTBOX_IMAGE_DIR:-$BUS_BUILD/config}
-  if [[ -z $BUS_ROUTE ]] && ! bus_is_vcan "$BUS_MASTER_IF" && ! bus_is_vcan "$BUS_SLAVE_IF"; then
+  if [[ -z $BUS_ROUTE ]] && bus_is_can "$BUS_MASTER_IF" && bus_is_can "$BUS_SLAVE_IF"; then
     BUS_ROUTE=bench
   fi
   case $BUS_ROUTE in
