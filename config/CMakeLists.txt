@@ -18,9 +18,29 @@ file(MAKE_DIRECTORY ${cutbox_build_data}/config)
 foreach(entry cutbox.dbc params.toml models.toml test.keys profiles examples)
   file(CREATE_LINK ${CMAKE_CURRENT_SOURCE_DIR}/${entry} ${cutbox_build_data}/config/${entry} SYMBOLIC)
 endforeach()
-foreach(image default emulator soft_walls)
-  file(CREATE_LINK ${CMAKE_BINARY_DIR}/config/${image}.cbp ${cutbox_build_data}/config/${image}.cbp SYMBOLIC)
+# The images the build produces from config/ under <build>/config: default.cbp
+# from params.toml, the emulator profile and the soft-walls example (docs/param_image.md);
+# each with the constraint profiles its source names (profiles/novice.toml, expert.toml).
+# One list: compiled here, linked into <build>/share/cutbox/config, installed below.
+set(CUTBOX_IMAGE_DIR ${CMAKE_BINARY_DIR}/config)
+set(cutbox_image_files)
+foreach(entry "default=params.toml" "emulator=profiles/emulator.toml" "soft_walls=examples/soft_walls.toml")
+  string(REPLACE "=" ";" entry_parts "${entry}")
+  list(GET entry_parts 0 image_name)
+  list(GET entry_parts 1 image_source)
+  set(image_file ${CUTBOX_IMAGE_DIR}/${image_name}.cbp)
+  add_custom_command(
+    OUTPUT ${image_file}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${CUTBOX_IMAGE_DIR}
+    COMMAND cutbox-param compile ${CMAKE_CURRENT_SOURCE_DIR}/${image_source} -o ${image_file}
+    DEPENDS cutbox-param ${CMAKE_CURRENT_SOURCE_DIR}/${image_source} ${CMAKE_CURRENT_SOURCE_DIR}/profiles/novice.toml
+            ${CMAKE_CURRENT_SOURCE_DIR}/profiles/expert.toml
+    COMMENT "Compiling the parameter image ${image_name}.cbp from config/${image_source}"
+    VERBATIM)
+  file(CREATE_LINK ${image_file} ${cutbox_build_data}/config/${image_name}.cbp SYMBOLIC)
+  list(APPEND cutbox_image_files ${image_file})
 endforeach()
+add_custom_target(cutbox_images ALL DEPENDS ${cutbox_image_files})
 file(CREATE_LINK ${PROJECT_SOURCE_DIR}/host_tools ${cutbox_build_data}/host_tools SYMBOLIC)
 
 # Install directories. A package (prefix /usr) puts the unit and the .network
@@ -69,9 +89,7 @@ install(FILES examples/soft_walls.toml DESTINATION ${cutbox_share}/config/exampl
 # The public TEST keys: the emulator's and the simulators' (cutbox-keys refuses
 # them for a cell; the daemon exits 4 on them without --emulator).
 install(FILES test.keys DESTINATION ${cutbox_share}/config COMPONENT runtime)
-install(FILES ${CMAKE_BINARY_DIR}/config/default.cbp ${CMAKE_BINARY_DIR}/config/emulator.cbp
-              ${CMAKE_BINARY_DIR}/config/soft_walls.cbp
-        DESTINATION ${cutbox_share}/config COMPONENT runtime)
+install(FILES ${cutbox_image_files} DESTINATION ${cutbox_share}/config COMPONENT runtime)
 install(FILES ${CMAKE_BINARY_DIR}/systemd/system/cutbox.service DESTINATION ${CUTBOX_SYSTEMD_DIR}/system
         COMPONENT runtime)
 install(FILES ${cutbox_network_files} DESTINATION ${CUTBOX_SYSTEMD_DIR}/network COMPONENT runtime)

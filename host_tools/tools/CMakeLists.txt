@@ -39,29 +39,6 @@ target_link_libraries(cutbox-frames PRIVATE cutbox_firmware)
 cutbox_tool(cutbox-busload cutbox_busload.cc)
 target_link_libraries(cutbox-busload PRIVATE cutbox_bus_load cutbox_params_choice)
 
-# The images the build produces from config/ under <build>/config: default.cbp
-# from params.toml, the emulator profile and the soft-walls example (docs/param_image.md);
-# each with the constraint profiles its source names (config/profiles/novice.toml, expert.toml).
-set(CUTBOX_IMAGE_DIR ${CMAKE_BINARY_DIR}/config)
-set(cutbox_image_files)
-foreach(entry "default=config/params.toml" "emulator=config/profiles/emulator.toml"
-              "soft_walls=config/examples/soft_walls.toml")
-  string(REPLACE "=" ";" entry_parts "${entry}")
-  list(GET entry_parts 0 image_name)
-  list(GET entry_parts 1 image_source)
-  set(image_file ${CUTBOX_IMAGE_DIR}/${image_name}.cbp)
-  add_custom_command(
-    OUTPUT ${image_file}
-    COMMAND ${CMAKE_COMMAND} -E make_directory ${CUTBOX_IMAGE_DIR}
-    COMMAND cutbox-param compile ${PROJECT_SOURCE_DIR}/${image_source} -o ${image_file}
-    DEPENDS cutbox-param ${PROJECT_SOURCE_DIR}/${image_source} ${PROJECT_SOURCE_DIR}/config/profiles/novice.toml
-            ${PROJECT_SOURCE_DIR}/config/profiles/expert.toml
-    COMMENT "Compiling the parameter image ${image_name}.cbp from ${image_source}"
-    VERBATIM)
-  list(APPEND cutbox_image_files ${image_file})
-endforeach()
-add_custom_target(cutbox_images ALL DEPENDS ${cutbox_image_files})
-
 # The bus tools on SocketCAN: device simulators, operator console, recorder
 # (the conformance of a device node: ../conformance).
 cutbox_tool(cutbox-sim cutbox_sim.cc sim_node_loop.cc)

@@ -28,9 +28,10 @@ WORK = BUILD / "package-test"
 ROOT = WORK / "root"
 USR = ROOT / "usr"
 SHARE = USR / "share" / "cutbox"
-INSTALLED_TOOLS = ["cutbox", "cutbox-param", "cutbox-keys", "cutbox-console", "cutbox-sim", "cutbox-record",
-                   "cutbox-conformance", "cutbox-dbc", "cutbox-frames", "cutbox-busload", "cutbox-law", "cutbox-faults",
-                   "cutbox-trial", "cutbox-replay", "cutbox-soak", "cutbox-demo", "cutbox-doctor", "cutbox-analyze"]
+CXX_TOOLS = ["cutbox", "cutbox-param", "cutbox-keys", "cutbox-console", "cutbox-sim", "cutbox-record",
+             "cutbox-conformance", "cutbox-dbc", "cutbox-frames", "cutbox-busload", "cutbox-law", "cutbox-faults",
+             "cutbox-trial", "cutbox-replay", "cutbox-soak", "cutbox-demo"]
+INSTALLED_TOOLS = CXX_TOOLS + ["cutbox-doctor", "cutbox-analyze"]
 
 
 def env_without_source():
@@ -77,7 +78,7 @@ class Installed(unittest.TestCase):
             self.assertTrue((USR / "share" / "man" / "man1" / f"{t}.1.gz").is_file(), f"no manual page for {t}")
 
     def test_no_source_or_build_path_in_the_binaries(self):
-        for t in INSTALLED_TOOLS[:16]:
+        for t in CXX_TOOLS:
             data = (USR / "bin" / t).read_bytes()
             for path in (str(SRC), str(BUILD)):
                 self.assertNotIn(path.encode(), data, f"{t} holds {path}")

@@ -145,6 +145,13 @@ def repo_root() -> str:
     return os.path.normpath(os.path.join(here, "..", "..", ".."))
 
 
+def data_dir_of(trial_bin: str) -> str:
+    """Where a cutbox binary finds its data, as rtos_shim/data_dir.h computes it:
+    <prefix>/share/cutbox beside its bin/ (an install, or a build tree, whose
+    share/cutbox links to the sources and the compiled images)."""
+    return os.path.join(os.path.dirname(os.path.dirname(os.path.realpath(trial_bin))), "share", "cutbox")
+
+
 def default_trial_bin() -> str:
     """$CUTBOX_BIN_DIR/cutbox-trial, else build/release/bin/cutbox-trial of this checkout, else (an
     install: this package under <prefix>/share/cutbox) <prefix>/bin/cutbox-trial."""
@@ -669,10 +676,9 @@ def params_info(trial_bin: str, params: str | None) -> dict:
                     out["note"] = f"cutbox-param compile failed: {c.stderr.strip()[-200:]}"
                     return out
             else:
-                prefix = os.path.dirname(os.path.dirname(os.path.realpath(trial_bin)))
-                image = os.path.join(prefix, "config", "default.cbp")  # a build tree
-                if not os.path.isfile(image):  # an install (data_dir.h)
-                    image = os.path.join(prefix, "share", "cutbox", "config", "default.cbp")
+                built = os.path.join(os.path.dirname(os.path.dirname(trial_bin)), "config", "default.cbp")
+                image = built if os.path.isfile(built) else os.path.join(data_dir_of(trial_bin), "config",
+                                                                              "default.cbp")  # an install
                 if not os.path.isfile(image):
                     out["note"] = f"no {image}: schema hash not recorded"
                     return out
@@ -885,7 +891,7 @@ def snapshot_inputs(cfg: StudyConfig, snap_dir: str) -> dict:
     shutil.copy2(cfg.trial_bin, b)
     # The copy finds its data (the analysis it runs) where the original does:
     # <prefix>/share/cutbox beside the original's bin/ (rtos_shim/data_dir.h).
-    data = os.path.join(os.path.dirname(os.path.dirname(os.path.realpath(cfg.trial_bin))), "share", "cutbox")
+    data = data_dir_of(cfg.trial_bin)
     if not os.environ.get("CUTBOX_DATA_DIR") and os.path.isdir(data):
         os.environ["CUTBOX_DATA_DIR"] = data
     cfg.trial_bin = b
