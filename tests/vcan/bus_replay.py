@@ -35,6 +35,11 @@ f. flood: cangen floods the master bus (vcan0) with KEY_HELLO_MASTER frames
    while IDLE and while ACTIVE: the slave is
    never reported ABSENT, never times out, its echo age stays low; whatever the
    box reports names the master (MASTER_* fault or event) or nothing.
+   In IDLE also a burst of 200 such hellos in one sendmmsg(2): all queued
+   between two cycles whatever the host's speed (cangen's one frame per system
+   call may be slower than the box drains on a loaded host), so the master port's
+   64-frame drain budget is reached (bus_replay_test.sh reads rx_budget_hits)
+   with the same judgement of the slave.
 g. chain: the slave simulator opens its enabling chain --chain-open-after-ms
    after ACTIVE: IDLE with event ENABLING_CHAIN_OPEN in the cycle that read the
    slave's first state with ChainClosed = 0, no fault; an engage with the chain
@@ -46,9 +51,12 @@ counted in box cycles. Exit 1 when a check failed.
 from __future__ import annotations
 
 import argparse
+import ctypes
 import math
 import os
 import signal
+import socket
+import struct
 import subprocess
 import sys
 import threading
@@ -375,6 +383,63 @@ def flood(box: Box, what: str, n_hello: int, n_unknown: int):
     return seen, dt, n_hello + n_unknown
 
 
+class _IoVec(ctypes.Structure):
+    _fields_ = [("base", ctypes.c_void_p), ("len", ctypes.c_size_t)]
+
+
+class _MsgHdr(ctypes.Structure):
+    _fields_ = [("name", ctypes.c_void_p), ("namelen", ctypes.c_uint32), ("iov", ctypes.POINTER(_IoVec)),
+                ("iovlen", ctypes.c_size_t), ("control", ctypes.c_void_p), ("controllen", ctypes.c_size_t),
+                ("flags", ctypes.c_int)]
+
+
+class _MMsgHdr(ctypes.Structure):
+    _fields_ = [("hdr", _MsgHdr), ("len", ctypes.c_uint)]
+
+
+def burst(iface: str, can_id: int, n: int, length: int = 24) -> int:
+    """Sends n CAN FD frames of random content in ONE sendmmsg(2) call, so that
+    they reach the box's socket queue between two of its cycles however slow the
+    host is (cangen writes one frame per system call: on a loaded host that is
+    slower than the box drains, and the drain budget then is never reached).
+    Returns the number the kernel took."""
+    s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+    try:
+        s.setsockopt(socket.SOL_CAN_RAW, socket.CAN_RAW_FD_FRAMES, 1)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
+        s.bind((iface,))
+        # struct canfd_frame: can_id, len, flags (CANFD_BRS), 2 reserved, data[64]
+        bufs = [ctypes.create_string_buffer(struct.pack("<IBBBB", can_id, length, 0x01, 0, 0) +
+                                            os.urandom(length) + bytes(64 - length), 72) for _ in range(n)]
+        iovs = (_IoVec * n)(*[_IoVec(ctypes.cast(b, ctypes.c_void_p), 72) for b in bufs])
+        msgs = (_MMsgHdr * n)()
+        for i in range(n):
+            msgs[i].hdr.iov = ctypes.pointer(iovs[i])
+            msgs[i].hdr.iovlen = 1
+        libc = ctypes.CDLL(None, use_errno=True)
+        sent = libc.sendmmsg(s.fileno(), msgs, n, 0)
+        if sent < 0:
+            raise OSError(ctypes.get_errno(), f"sendmmsg on {iface}: {os.strerror(ctypes.get_errno())}")
+        return sent
+    finally:
+        s.close()
+
+
+def burst_in_idle(box: Box, n: int):
+    """f: a burst of n frames larger than the box's per-port drain budget (64),
+    queued at once: the box reads it over several cycles (the JSON report's
+    rx_budget_hits, checked by bus_replay_test.sh), the slave is not starved."""
+    box.watch.drain()
+    sent = burst("vcan0", ID_KEY_HELLO_MASTER, n)
+    seen = box.collect(40)
+    R.check(sent == n, f"f: burst: the kernel took {sent} of {n} KEY_HELLO_MASTER frames in one sendmmsg")
+    judge_flood(seen, "IDLE, burst", 0.0, sent, "IDLE")
+
+
+def rate(n: int, dt: float) -> str:
+    return f"in {dt:.1f} s, {n / dt:.0f} frames/s" if dt > 0 else "at once"
+
+
 def judge_flood(seen, what: str, dt: float, n: int, want_state: str):
     p0 = page0s(seen)
     if not R.check(len(p0) > 20, f"f: {what}: {len(p0)} status frames during the flood"):
@@ -387,7 +452,7 @@ def judge_flood(seen, what: str, dt: float, n: int, want_state: str):
     age = max(int(f["SlaveAgeCycles"]) for f in p0)
     R.check(not slave_absent and not slave_faults and not slave_events,
             f"f: {what}: the slave never ABSENT, no SLAVE_* fault or event over {cyc(p0[-1]['Cycle'], p0[0]['Cycle'])} "
-            f"cycles of a {n}-frame flood on the master bus ({n / dt:.0f} frames/s)")
+            f"cycles of a {n}-frame flood on the master bus ({rate(n, dt)})")
     R.check(age <= 6, f"f: {what}: the slave's echo age stays low (max {age} cycles)")
     states = sorted({v2.STATES.get(int(f["State"]), "?") for f in p0})
     missed = int(p0[-1]["MissedDeadlines"]) - int(p0[0]["MissedDeadlines"])
@@ -401,7 +466,7 @@ def judge_flood(seen, what: str, dt: float, n: int, want_state: str):
     R.check(states == [want_state] or names_master or overran,
             f"f: {what}: the box stays {want_state}, names the master, or faults LOOP_OVERRUN after missed "
             f"deadlines: states {states}, faults/events {other}, {missed} missed deadlines")
-    R.measure(f"f: {what}: {n} frames in {dt:.1f} s ({n / dt:.0f}/s) on vcan0; states {states}; slave echo age max "
+    R.measure(f"f: {what}: {n} frames ({rate(n, dt)}) on vcan0; states {states}; slave echo age max "
               f"{age} cycles; master echo age max {max(int(f['MasterAgeCycles']) for f in p0)} cycles; "
               f"{missed} missed deadlines")
 
@@ -413,6 +478,7 @@ def floods(box: Box):
         return
     seen, dt, n = flood(box, "IDLE", 3000, 1000)
     judge_flood(seen, "IDLE", dt, n, "IDLE")
+    burst_in_idle(box, 200)
     rc, doc, err = box.console("engage", "--mode", "T", "--wait-state", "ACTIVE", "--timeout", "60")
     if not R.check(rc == 0, f"f: engage T: ACTIVE ({doc['state'] if doc else err})"):
         return

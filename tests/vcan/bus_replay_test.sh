@@ -9,8 +9,10 @@
 #      was killed: every replayed frame fails its MAC: in IDLE the
 #      master goes ABSENT within timeout + 2 and an engage is refused
 #      REFUSED_MASTER_ABSENT; in ACTIVE FAULT(MASTER_AUTH) before the timeout;
-#   f. a bounded cangen flood of the master bus in IDLE and in ACTIVE: the slave
-#      is never ABSENT nor timed out; what the box reports names the master;
+#   f. a bounded cangen flood of the master bus in IDLE and in ACTIVE, and in
+#      IDLE a burst beyond the drain budget sent at once: the slave is never
+#      ABSENT nor timed out; what the box reports names the master; the master
+#      port reached its budget (rx_budget_hits), the slave port never did;
 #   g. the slave's enabling chain opening while ACTIVE (cutbox-sim
 #      --chain-open-after-ms): IDLE, ENABLING_CHAIN_OPEN, no fault; engage
 #      refused REFUSED_CHAIN_OPEN until SIGUSR1 closes it.
