@@ -114,6 +114,11 @@ set_tests_properties(cutbox_keys_py PROPERTIES LABELS tools
 # MAC of tests/vcan/v2frames.py against frames the C++ side sealed (no CAN).
 cutbox_gtest(status_auth_test tools tools/status_auth_test.cc)
 target_link_libraries(status_auth_test PRIVATE cutbox_bus_tools)
+# cutbox-console status --follow: which BOX_STATUS changes make a line, and the
+# follow loop on a keyed Box's frames through a fake port in simulated time (no CAN).
+cutbox_gtest(console_follow_test unit tools/console_follow_test.cc
+             ${PROJECT_SOURCE_DIR}/host_tools/tools/console_status.cc)
+target_link_libraries(console_follow_test PRIVATE cutbox_bus_tools nlohmann_json::nlohmann_json)
 add_executable(seal_vectors tools/seal_vectors.cc)
 target_link_libraries(seal_vectors PRIVATE cutbox_drivers cutbox_firmware cutbox_warnings)
 add_test(NAME v2frames_mac_py

@@ -65,6 +65,7 @@ struct Options {
   State wait_state = State::kBoot;
   double timeout_s = 5.0;
   bool json = false;
+  bool follow = false;  ///< status --follow: one line per change (console_status.h, follow_status)
   std::string state_file;
   bool force_session = false;
   std::uint64_t session = 0;

@@ -2,11 +2,75 @@
 
 #include <cinttypes>
 #include <cstdio>
+#include <cstring>
+
+#include "stop_signal.h"
 
 namespace cutbox::tools::console {
 namespace {
 
 const char* yes_no(bool b) { return b ? "1" : "0"; }
+
+/// The absent nodes as status_text gives them: "M", "S", "MS", "-" for none.
+std::string absent_text(std::uint8_t mask) {
+  std::string a;
+  if ((mask & 1U) != 0) {
+    a += 'M';
+  }
+  if ((mask & 2U) != 0) {
+    a += 'S';
+  }
+  return mask == 0 ? "-" : a;
+}
+
+std::string named(const char* table, int value) { return value_name(table, value); }
+
+/// One field --follow follows: its status_json key, its words in status_text,
+/// its raw value (what is compared) and its value as status_text prints it.
+struct Followed {
+  const char* key;
+  const char* words;
+  std::int64_t (*raw)(const proto::StatusView&);
+  std::string (*text)(const proto::StatusView&);
+};
+
+using V = proto::StatusView;
+constexpr std::array<Followed, 13> kFollowed{{
+    {"state", "state", [](const V& s) -> std::int64_t { return static_cast<int>(s.state); },
+     [](const V& s) { return named("State", static_cast<int>(s.state)); }},
+    {"mode", "mode", [](const V& s) -> std::int64_t { return static_cast<int>(s.mode); },
+     [](const V& s) { return named("Mode", static_cast<int>(s.mode)); }},
+    {"phase", "phase", [](const V& s) -> std::int64_t { return static_cast<int>(s.phase); },
+     [](const V& s) { return named("Phase", static_cast<int>(s.phase)); }},
+    {"fault", "fault", [](const V& s) -> std::int64_t { return static_cast<int>(s.fault); },
+     [](const V& s) { return named("FaultCode", static_cast<int>(s.fault)); }},
+    {"fault_sub", "sub-code", [](const V& s) -> std::int64_t { return s.fault_sub; },
+     [](const V& s) {
+       char b[16];
+       std::snprintf(b, sizeof b, "0x%04X", static_cast<unsigned>(s.fault_sub));
+       return std::string(b);
+     }},
+    {"event", "event", [](const V& s) -> std::int64_t { return static_cast<int>(s.event); },
+     [](const V& s) { return named("Event", static_cast<int>(s.event)); }},
+    {"blocked_by", "blocked-by", [](const V& s) -> std::int64_t { return static_cast<int>(s.blocked_by); },
+     [](const V& s) { return named("Event", static_cast<int>(s.blocked_by)); }},
+    {"absent_mask", "absent", [](const V& s) -> std::int64_t { return s.absent_mask; },
+     [](const V& s) { return absent_text(s.absent_mask); }},
+    {"master_enabled", "enabled master", [](const V& s) -> std::int64_t { return s.master_enabled ? 1 : 0; },
+     [](const V& s) { return std::string(yes_no(s.master_enabled)); }},
+    {"slave_enabled", "enabled slave", [](const V& s) -> std::int64_t { return s.slave_enabled ? 1 : 0; },
+     [](const V& s) { return std::string(yes_no(s.slave_enabled)); }},
+    {"master_limited", "limited master", [](const V& s) -> std::int64_t { return s.master_limited ? 1 : 0; },
+     [](const V& s) { return std::string(yes_no(s.master_limited)); }},
+    {"slave_limited", "limited slave", [](const V& s) -> std::int64_t { return s.slave_limited ? 1 : 0; },
+     [](const V& s) { return std::string(yes_no(s.slave_limited)); }},
+    {"chain_closed", "chain", [](const V& s) -> std::int64_t { return s.chain_closed ? 1 : 0; },
+     [](const V& s) { return std::string(s.chain_closed ? "closed" : "open"); }},
+}};
+
+/// How long one read_status() call of --follow lasts at most: a stop request
+/// is seen at the next frame (100 Hz) or after this.
+constexpr std::uint64_t kFollowPollUs = 100000;
 
 }  // namespace
 
@@ -46,14 +110,13 @@ std::string status_text(const Seen& seen, unsigned console, bool sent, std::uint
   }
   std::snprintf(
       buf, sizeof buf,
-      "cycle %u: state %s mode %s phase %s fault %s sub-code 0x%04X fault-cycle %u event %s blocked-by %s absent %s%s "
+      "cycle %u: state %s mode %s phase %s fault %s sub-code 0x%04X fault-cycle %u event %s blocked-by %s absent %s "
       "ages master %.1f ms (%u cycles%s) slave %.1f ms (%u cycles%s) enabled master %s slave %s limited master %s "
       "slave %s chain %s foreign-sender %s e2e-bad %u rx-unknown %u rx-wrong-bus %u rx-dropped %u missed %u; %s%s",
       s.cycle, value_name("State", static_cast<int>(s.state)), value_name("Mode", static_cast<int>(s.mode)),
       value_name("Phase", static_cast<int>(s.phase)), value_name("FaultCode", static_cast<int>(s.fault)),
       static_cast<unsigned>(s.fault_sub), s.fault_cycle, value_name("Event", static_cast<int>(s.event)),
-      value_name("Event", static_cast<int>(s.blocked_by)), (s.absent_mask & 1U) != 0 ? "M" : "",
-      (s.absent_mask & 2U) != 0 ? "S" : (s.absent_mask == 0 ? "-" : ""), s.master_age_s * 1e3,
+      value_name("Event", static_cast<int>(s.blocked_by)), absent_text(s.absent_mask).c_str(), s.master_age_s * 1e3,
       static_cast<unsigned>(s.master_age_cycles), s.master_echo_fresh ? ", fresh" : ", not fresh", s.slave_age_s * 1e3,
       static_cast<unsigned>(s.slave_age_cycles), s.slave_echo_fresh ? ", fresh" : ", not fresh",
       yes_no(s.master_enabled), yes_no(s.slave_enabled), yes_no(s.master_limited), yes_no(s.slave_limited),
@@ -173,6 +236,113 @@ nlohmann::ordered_json status_json(const Seen& seen, unsigned console, bool sent
   j["status_verified"] = seen.verified;
   j["status_mac_failed"] = seen.mac_failed;
   return j;
+}
+
+std::vector<std::string> status_changes(const proto::StatusView& before, const proto::StatusView& now) {
+  std::vector<std::string> changed;
+  for (const Followed& f : kFollowed) {
+    if (f.raw(before) != f.raw(now)) {
+      changed.emplace_back(f.key);
+    }
+  }
+  return changed;
+}
+
+std::string follow_line(const proto::StatusView* before, const Seen& seen, unsigned console, bool json) {
+  std::vector<std::string> changed;
+  if (before == nullptr) {
+    for (const Followed& f : kFollowed) {
+      changed.emplace_back(f.key);
+    }
+  } else {
+    changed = status_changes(*before, seen.v);
+    if (changed.empty()) {
+      return "";
+    }
+  }
+  if (json) {
+    nlohmann::ordered_json j = status_json(seen, console, false, 0);
+    j["changed"] = changed;
+    j["baseline"] = before == nullptr;
+    return j.dump();
+  }
+  std::string line = "cycle " + std::to_string(seen.v.cycle) + (before == nullptr ? ": baseline: " : ": ");
+  const char* sep = "";
+  for (const Followed& f : kFollowed) {
+    if (before == nullptr) {
+      line += sep + std::string(f.words) + " " + f.text(seen.v);
+    } else if (f.raw(*before) != f.raw(seen.v)) {
+      line += sep + std::string(f.words) + " " + f.text(*before) + " -> " + f.text(seen.v);
+    } else {
+      continue;
+    }
+    sep = ", ";
+  }
+  return line;
+}
+
+int follow_status(Port& port, Clock& clock, StatusAuth& auth, const FollowSetup& setup,
+                  const volatile std::sig_atomic_t* stop, std::FILE* out, std::FILE* err) {
+  const auto timeout_us = static_cast<std::uint64_t>(setup.timeout_s * 1e6);
+  Seen seen;
+  proto::StatusView last;
+  bool have_last = false;
+  std::uint64_t lines = 0;
+  std::uint64_t heard_us = clock.now_us();  // the last verified BOX_STATUS (first: the start)
+  std::uint64_t failed_at_heard = auth.failed();
+  bool timed_out = false;
+  while (*stop == 0) {
+    const std::uint64_t now = clock.now_us();
+    if (now >= heard_us + timeout_us) {
+      timed_out = true;
+      break;
+    }
+    (void)read_status(port, clock, std::min(heard_us + timeout_us, now + kFollowPollUs), auth, &seen,
+                      [&](std::uint8_t page, std::uint64_t) {
+                        heard_us = clock.now_us();
+                        failed_at_heard = auth.failed();
+                        if (!have_last && page != 0) {
+                          return *stop != 0;  // the baseline is a page 0 (event, absent nodes, bits)
+                        }
+                        const std::string line =
+                            follow_line(have_last ? &last : nullptr, seen, setup.console, setup.json);
+                        if (!line.empty()) {
+                          std::fprintf(out, "%s\n", line.c_str());
+                          std::fflush(out);
+                          last = seen.v;
+                          have_last = true;
+                          ++lines;
+                        }
+                        return *stop != 0;
+                      });
+  }
+  const char* ifname = setup.ifname.c_str();
+  if (timed_out) {
+    const std::uint64_t failed = auth.failed() - failed_at_heard;
+    if (seen.verified == 0 && auth.failed() == 0) {
+      std::fprintf(err, "cutbox-console: no BOX_STATUS on %s within %.1f s: is the box running on this bus?\n", ifname,
+                   setup.timeout_s);
+    } else if (failed > 0 || auth.held() > 0) {
+      std::fprintf(err,
+                   "cutbox-console: no verified BOX_STATUS on %s for %.1f s (%" PRIu64
+                   " failed their MAC meanwhile, %zu held unverified): not believed\n",
+                   ifname, setup.timeout_s, failed, auth.held());
+    } else {
+      std::fprintf(err, "cutbox-console: BOX_STATUS stopped on %s: none for %.1f s after cycle %u: the box stopped?\n",
+                   ifname, setup.timeout_s, seen.v.cycle);
+    }
+  }
+  std::string how = " (timeout)";
+  if (!timed_out) {
+    const int sig = stop_signal();
+    how = sig != 0 ? std::string(" by SIG") + sigabbrev_np(sig) : std::string(" (stop requested)");
+  }
+  const std::string why = auth.failed() > 0 ? std::string(" (") + kStatusMacFailure + "; never printed)" : "";
+  std::fprintf(err,
+               "cutbox-console: follow on %s ended%s: %" PRIu64 " lines, %" PRIu64 " BOX_STATUS verified, %" PRIu64
+               " failed their MAC%s\n",
+               ifname, how.c_str(), lines, auth.verified(), auth.failed(), why.c_str());
+  return timed_out ? 1 : 0;
 }
 
 }  // namespace cutbox::tools::console

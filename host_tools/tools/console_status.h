@@ -17,12 +17,23 @@
 // Session or a console key (then unsealed): the box honours it whatever its
 // MAC. The status printed gains page 1's authentication fields: key IDs, MAC
 // failures per link, not-yet-keyed count.
+//
+// status --follow (follow_status): the first verified page 0 is printed as the
+// baseline, then one line per verified frame whose followed fields (state,
+// mode, phase, fault, sub-code, event, blocked-by, absent nodes, the nodes'
+// Enabled and Limited bits, the slave's chain; never the cycle, the fault's
+// cycle, ages, latencies, the box's limit flags or counters, which move every
+// cycle) differ from the last line's, until a stop signal (exit 0) or
+// --timeout S without a verified BOX_STATUS (exit 1: the box stopped). Frames
+// that fail their MAC are never printed; their count is said at the end.
 // Host side: allocates, prints.
 #pragma once
 
 #include <algorithm>
 #include <array>
+#include <csignal>
 #include <cstdint>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -30,6 +41,7 @@
 
 #include "clock.h"
 #include "cutbox/node_codec.h"
+#include "port.h"
 #include "socketcan_port.h"
 #include "tools/tool_support.h"
 
@@ -66,8 +78,7 @@ nlohmann::ordered_json status_json(const Seen& seen, unsigned console, bool sent
 /// or the deadline passes; true when it held. Only frames whose MAC verified
 /// (StatusAuth, in receive order) are merged into *seen and shown to `enough`.
 template <typename Pred>
-bool read_status(SocketCanPort& port, Clock& clock, std::uint64_t deadline_us, StatusAuth& auth, Seen* seen,
-                 Pred enough) {
+bool read_status(Port& port, Clock& clock, std::uint64_t deadline_us, StatusAuth& auth, Seen* seen, Pred enough) {
   std::array<proto::CanFrame, 64> rx{};
   std::vector<StatusAuth::Frame> good;
   while (true) {
@@ -106,5 +117,40 @@ void report_mac_failures(const StatusAuth& auth, const std::string& ifname);
 /// console's consumed Seq) or the deadline; false after saying why on stderr.
 bool wait_for_page1(SocketCanPort& port, Clock& clock, std::uint64_t deadline_us, StatusAuth& auth, Seen* seen,
                     const std::string& ifname, double timeout_s);
+
+// ----------------------------------------------------------------- --follow
+
+/// The status_json keys of the followed fields (see the header) that differ
+/// between `before` and `now`, in status_json's order: state, mode, phase,
+/// fault, fault_sub, event, blocked_by, absent_mask, master_enabled,
+/// slave_enabled, master_limited, slave_limited, chain_closed. Empty when
+/// only the cycle, ages, latencies, counters or page 1 fields differ.
+std::vector<std::string> status_changes(const proto::StatusView& before, const proto::StatusView& now);
+
+/// One --follow line, without its newline, for the merged status `seen`
+/// against `before` (the status of the last line printed; nullptr: the
+/// baseline, every followed field given); "" when no followed field changed.
+/// Text, in status_text's words and values: "cycle N: state IDLE -> FAULT,
+/// absent - -> MS" and "cycle N: baseline: state IDLE, mode NONE, ...".
+/// JSON: status_json() (nothing sent) plus "changed" (status_changes'
+/// keys; the baseline: every followed key) and "baseline".
+std::string follow_line(const proto::StatusView* before, const Seen& seen, unsigned console, bool json);
+
+/// What status --follow prints and how long it waits.
+struct FollowSetup {
+  std::string ifname;      ///< for messages
+  unsigned console = 0;    ///< the console ID whose Seq the JSON names
+  bool json = false;       ///< JSON Lines instead of text
+  double timeout_s = 5.0;  ///< without a verified BOX_STATUS this long: exit 1
+};
+
+/// status --follow: reads BOX_STATUS from `port` (verified by `auth`) and
+/// prints the baseline and each change (follow_line) on `out`, flushed line by
+/// line, until *stop is nonzero (returns 0) or setup.timeout_s pass without a
+/// verified BOX_STATUS (returns 1, said on `err` naming the interface). Ends
+/// with one line on `err`: the lines printed, the frames verified and those
+/// that failed their MAC (never printed).
+int follow_status(Port& port, Clock& clock, StatusAuth& auth, const FollowSetup& setup,
+                  const volatile std::sig_atomic_t* stop, std::FILE* out, std::FILE* err);
 
 }  // namespace cutbox::tools::console

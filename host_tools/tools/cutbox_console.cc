@@ -3,7 +3,7 @@
 // BOX_STATUS:
 //
 //   cutbox-console --if IF [--console N] engage --mode T|U|C | disengage | reset | tare
-//                  | profile NAME|INDEX [--image FILE] | status
+//                  | profile NAME|INDEX [--image FILE] | status [--follow]
 //                  [--wait-state STATE --timeout S] [--json] [--state-file FILE]
 //                  [--session HEX] [--seq N] [--keys FILE]
 //
@@ -18,7 +18,11 @@
 // (Session, this console's consumed Seq, and whether it now equals the Seq
 // sent: "consumed"); names from the DBC value tables (tools/console_status.h).
 // `status` sends nothing and prints the next page 0 merged with the next
-// page 1. --wait-state STATE keeps reading until the box reports STATE (exit 0)
+// page 1; `status --follow` prints it as a baseline, then one line per change
+// (state, mode, phase, fault, event, blocked-by, absent nodes, the nodes' bits;
+// --json: JSON Lines with "changed") until SIGINT/SIGTERM (exit 0) or --timeout
+// S without a verified BOX_STATUS (exit 1) (follow_status, tools/console_status.h).
+// --wait-state STATE keeps reading until the box reports STATE (exit 0)
 // or --timeout S passes (exit 1). `tare` (CONTROL_SPEC 8) then waits for the
 // tare's end: exit 0 on TARE_DONE (the bias printed from the next page 1), 1 on
 // a refusal or an abort, with its event. `profile` (CONTROL_SPEC 8) selects a
@@ -45,6 +49,7 @@
 #include "key_store.h"
 #include "param_store.h"
 #include "socketcan_port.h"
+#include "stop_signal.h"
 #include "tools/console_requests.h"
 #include "tools/console_status.h"
 #include "tools/tool_support.h"
@@ -54,7 +59,7 @@ namespace {
 
 constexpr const char* kSynopsis =
     "cutbox-console --if IF [--console N] engage --mode T|U|C | disengage | reset | tare\n"
-    "               | profile NAME|INDEX [--image FILE] | status\n"
+    "               | profile NAME|INDEX [--image FILE] | status [--follow]\n"
     "               [--wait-state STATE --timeout S] [--json] [--state-file FILE]\n"
     "               [--session HEX] [--seq N] [--keys FILE]";
 constexpr const char* kCommands =
@@ -65,11 +70,15 @@ constexpr const char* kCommands =
     "                the box takes it in IDLE, slave still and in free air (CONTROL_SPEC 8)\n"
     "  profile:      as reset with a constraint profile's index (a NAME needs --image, the box's\n"
     "                image: cutbox-param show lists its profiles); exit 0 on PROFILE_SELECTED\n"
-    "  status:       print the next BOX_STATUS (page 0 and page 1)";
+    "  status:       print the next BOX_STATUS (page 0 and page 1); --follow: print it, then one\n"
+    "                line per change of state, mode, phase, fault, sub-code, event, blocked-by,\n"
+    "                absent nodes, enabled/limited bits or chain (never per cycle), until\n"
+    "                SIGINT/SIGTERM; frames that fail their MAC are counted, never printed";
 constexpr const char* kFooter =
     "Exit status: 0 done; 1 no BOX_STATUS (or no page 1 before a request) within --timeout (box not\n"
     "running?), none verified (wrong console key?), the state not reached, the interface cannot be\n"
-    "opened, the key store cannot be read or has no console key, every send failed; 2 usage.";
+    "opened, the key store cannot be read or has no console key, every send failed; 2 usage.\n"
+    "status --follow: 0 on SIGINT/SIGTERM; 1 after --timeout S without a verified BOX_STATUS.";
 
 /// -1: go on; else the exit code (help, version, usage error).
 int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
@@ -91,9 +100,12 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
   app.add_option("--wait-state", wait_state,
                  "wait until the box reports STATE (" + value_names("State") + "): exit 0, or 1 on timeout")
       ->type_name("STATE");
-  app.add_option("--timeout", timeout, "seconds to wait for BOX_STATUS, its page 1, the state (default 5)")
+  app.add_option("--timeout", timeout,
+                 "seconds to wait for BOX_STATUS, its page 1, the state (default 5);\n"
+                 "--follow: the longest silence of BOX_STATUS before exit 1")
       ->type_name("S");
-  app.add_flag("--json", o->json, "print the status as one JSON object");
+  app.add_flag("--json", o->json, "print the status as one JSON object (--follow: one a line, with \"changed\")");
+  app.add_flag("--follow", o->follow, "status: keep reading, one line per change (the first: the baseline)");
   app.add_option("--state-file", o->state_file,
                  "where Seq, alive counter and the last Session continue from, per\n"
                  "interface and console (default ${TMPDIR:-/tmp}/cutbox-console.IF.state)")
@@ -112,6 +124,7 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
     return rc;
   }
   std::string profile_arg;
+  std::string cmd_word;
   bool want_profile_arg = false;
   for (const std::string& a : commands) {
     if (want_profile_arg) {
@@ -133,6 +146,7 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
       return cli::usage_error(app, "one command only, got a second one: '" + a + "'");
     }
     o->cmd = c;
+    cmd_word = a;
     want_profile_arg = c == Command::kProfile;
   }
   if (o->cmd == Command::kProfile) {
@@ -207,6 +221,12 @@ int parse_args(CLI::App& app, int argc, char** argv, Options* o) {
   if (o->cmd == Command::kNone) {
     return cli::usage_error(app, "a command is required: engage, disengage, reset, tare, profile or status");
   }
+  if (o->follow && o->cmd != Command::kStatus) {
+    return cli::usage_error(app, "--follow is for status only, not " + cmd_word);
+  }
+  if (o->follow && o->wait) {
+    return cli::usage_error(app, "--follow and --wait-state: one or the other");
+  }
   if (o->cmd == Command::kEngage && o->mode == Mode::kNone) {
     return cli::usage_error(app, "engage needs --mode T|U|C");
   }
@@ -262,6 +282,10 @@ int run(int argc, char** argv) {
     return rc;
   }
   std::string err;
+  if (opt.follow && !install_stop_handlers(&err)) {  // SIGINT/SIGTERM end --follow with exit 0
+    std::fprintf(stderr, "cutbox-console: %s\n", err.c_str());
+    return 1;
+  }
   if (!opt.profile_name.empty() && !resolve_profile(&opt)) {
     return 1;
   }
@@ -298,6 +322,10 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "%s\n", warning.c_str());
   }
   MonotonicClock clock;
+  if (opt.follow) {
+    return follow_status(port, clock, auth, FollowSetup{opt.ifname, opt.console, opt.json, opt.timeout_s}, stop_flag(),
+                         stdout, stderr);
+  }
   const auto timeout_us = static_cast<std::uint64_t>(opt.timeout_s * 1e6);
   const std::uint64_t deadline = clock.now_us() + timeout_us;
   Seen seen;

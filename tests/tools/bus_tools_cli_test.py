@@ -83,7 +83,7 @@ class Console(unittest.TestCase):
         self.assertIn("Exit status: 0 done", r.stdout)
         for flag in ("--console N", "--session HEX", "--seq N", "--state-file FILE", "--wait-state STATE",
                      "--timeout S", "--json", "engage --mode T|U|C", "disengage", "reset", "status",
-                     "--keys FILE"):
+                     "--keys FILE", "status [--follow]", "--follow"):
             self.assertIn(flag, r.stdout)
         self.assertIn("page 1", r.stdout)  # requests wait for the box's Session and Seq
 
@@ -130,6 +130,14 @@ class Console(unittest.TestCase):
         self.assert_usage(["--if", NO_IF, "status", "--wait-state", "RUNNING"], "--wait-state wants one of")
         self.assert_usage(["--if", NO_IF, "status", "--keys"], "--keys: 1 required FILE missing")
         self.assert_usage(["--if", NO_IF, "status", "--keys", ""], "--keys wants a key store file")
+        # status --follow: status only, and not with --wait-state.
+        self.assert_usage(["--if", NO_IF, "reset", "--follow"], "--follow is for status only, not reset")
+        self.assert_usage(["--if", NO_IF, "--follow", "engage", "--mode", "T"],
+                          "--follow is for status only, not engage")
+        self.assert_usage(["--if", NO_IF, "disengage", "--follow", "--json"], "--follow is for status only")
+        self.assert_usage(["--if", NO_IF, "status", "--follow", "--wait-state", "IDLE"],
+                          "--follow and --wait-state: one or the other")
+        self.assert_usage(["--if", NO_IF, "--follow"], "a command is required")
 
     def test_key_stores_that_cannot_be_used_exit_1_before_the_bus(self):
         with tempfile.TemporaryDirectory() as d:
@@ -170,6 +178,8 @@ class Console(unittest.TestCase):
             state = pathlib.Path(d) / "console.state"
             cases = [
                 ["status", "--json"],
+                ["status", "--follow"],
+                ["status", "--follow", "--json", "--console", "1"],
                 ["--console", "3", "engage", "--mode", "C", "--wait-state", "ACTIVE"],
                 ["--console=2", "engage", "--mode=T", "--wait-state=ACTIVE", "--seq=7", "--session=0xab"],
                 ["--console", "0", "--session", "0xFFFFFFFFFFFFFFFF", "--seq", "65535", "reset"],
