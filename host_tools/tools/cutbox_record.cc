@@ -1,7 +1,7 @@
 // cutbox-record: records CAN (FD) traffic of one or more interfaces into a
 // candump -L compatible log:
 //
-//   cutbox-record --if IF[,IF2...] -o FILE [--seconds N] [--batch-ms N]
+//   cutbox-record --if IF[,IF2...] -o FILE [--seconds N] [--batch-ms N] [--follow]
 //                 [--verify [--keys FILE]]
 //
 // One line per frame, in the format of can-utils' `candump -L`, which
@@ -21,9 +21,12 @@
 // permitted, else SO_RCVBUF) to ride out guest stalls of a few hundred ms;
 // frames the kernel still dropped are counted (SO_RXQ_OVFL) and reported.
 //
-// Lines are written in blocks; the file is complete when the recorder exits
-// (SIGTERM/SIGINT or --seconds), and then it prints, per interface, the frames
-// recorded and dropped.
+// Lines are written in blocks of 512 KiB; the file is complete when the
+// recorder exits (SIGTERM/SIGINT or --seconds), and then it prints, per
+// interface, the frames recorded and dropped. With --follow each batch is
+// written and flushed as it is read (one write(2) per batch), so a reader that
+// follows the file (cutbox-monitor --follow, tail -f) sees a frame within about
+// --batch-ms of its arrival; every line is whole when written.
 //
 // --verify: also checks the MAC of every intact BOX_STATUS it
 // records, per interface, under the console key of --keys FILE (cutbox-keys;
@@ -61,7 +64,7 @@ namespace cutbox::tools::record {
 namespace {
 
 constexpr const char* kSynopsis =
-    "cutbox-record --if IF[,IF2...] -o FILE [--seconds N] [--batch-ms N] [--verify [--keys FILE]]";
+    "cutbox-record --if IF[,IF2...] -o FILE [--seconds N] [--batch-ms N] [--follow] [--verify [--keys FILE]]";
 constexpr const char* kDescription =
     "Records every frame of the interfaces into FILE in candump -L format (kernel receive\n"
     "time, CAN FD flags nibble), until SIGTERM/SIGINT or N seconds.";
@@ -74,6 +77,7 @@ struct Args {
   std::string path;
   double seconds = 0.0;
   std::uint64_t batch_ms = 10;
+  bool follow = false;
   bool verify = false;
   std::string keys_path;
 };
@@ -90,6 +94,8 @@ int parse_args(CLI::App& app, int argc, char** argv, Args* a) {
   app.add_option("-o", a->path, "the log written (candump -L)")->type_name("FILE");
   app.add_option("--seconds", seconds, "stop after N seconds (default: until SIGTERM/SIGINT)")->type_name("N");
   app.add_option("--batch-ms", batch, "read the queues every N ms (default 10; 1..1000)")->type_name("N");
+  app.add_flag("--follow", a->follow,
+               "write and flush every batch (for a reader following the file: cutbox-monitor --follow)");
   app.add_flag("--verify", a->verify, "check the MAC of every BOX_STATUS recorded (console key) and report");
   CLI::Option* keys = app.add_option("--keys", a->keys_path,
                                      "the link key store for --verify (cutbox-keys; default the public TEST keys)")
@@ -203,8 +209,11 @@ int run(int argc, char** argv) {
     for (Iface& f : ifaces) {
       drain(&f, &buf);
     }
-    if (buf.size() >= (std::size_t{1} << 19) || last) {
+    if (buf.size() >= (std::size_t{1} << 19) || last || (args.follow && !buf.empty())) {
       if (!buf.empty() && std::fwrite(buf.data(), 1, buf.size(), out) != buf.size()) {
+        write_failed = true;
+      }
+      if (args.follow && std::fflush(out) != 0) {
         write_failed = true;
       }
       buf.clear();
