@@ -251,6 +251,16 @@ foreach(t bus_engage bus_watchdog bus_badframes bus_conformance bus_requests bus
                        ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_BUILD_DIR=${CMAKE_BINARY_DIR}")
 endforeach()
 
+# The monitor (docs/monitor.md): its decoder, model, metrics, sources and web
+# API without a bus, its page in headless Chromium on a followed log; and in a
+# vcan session the page through a live session (IDLE -> ACTIVE U -> FAULT), the
+# monitor live on SocketCAN with requests.
+add_subdirectory(monitor)
+add_test(NAME vcan_monitor COMMAND ${CUTBOX_PYTHON} ${PROJECT_SOURCE_DIR}/tests/vcan/monitor_test.py
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(vcan_monitor PROPERTIES LABELS vcan TIMEOUT 900 RUN_SERIAL TRUE
+                     ENVIRONMENT "CUTBOX_BIN_DIR=${CMAKE_RUNTIME_OUTPUT_DIRECTORY};CUTBOX_BUILD_DIR=${CMAKE_BINARY_DIR}")
+
 # The install and the package (issue 16): staged into a scratch root, the tools
 # run from there, the unit verified, the example gateway built against the
 # installed CMake package, cutbox-doctor's JSON, the .deb through lintian; and on

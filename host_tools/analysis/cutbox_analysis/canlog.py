@@ -724,6 +724,14 @@ class Database:
             raise DbcError(f"CAN database {self.path} has no message {name}")
         return m
 
+    def value_names(self, message: str, signal: str) -> dict:
+        """The DBC's value table (VAL_) of one signal: {raw value: name}, empty when it has none."""
+        fr = self._frames[self.message(message).can_id]
+        sig = fr.signal_by_name(signal)
+        if sig is None:
+            raise DbcError(f"CAN database {self.path}: message {message} has no signal {signal}")
+        return {int(k): str(v) for k, v in (sig.values or {}).items()}
+
     # -- reference path: canmatrix, one frame at a time
     def decode_frame(self, can_id: int, data: bytes) -> dict:
         """Physical values of one frame via canmatrix's Frame.decode (NaN for "not available")."""

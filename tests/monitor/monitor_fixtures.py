@@ -1,0 +1,82 @@
+"""Shared fixtures of the monitor's tests: the DBC, trial logs made by
+cutbox-trial (simulated time, no bus), and BOX_STATUS frames encoded from
+values (to write a fault into a log the simulation would not produce)."""
+
+from __future__ import annotations
+
+import binascii
+import os
+import subprocess
+import sys
+import tempfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__))))
+sys.path.insert(0, os.path.join(ROOT, "host_tools", "monitor"))
+sys.path.insert(0, os.path.join(ROOT, "host_tools", "analysis"))
+
+from cutbox_analysis.canlog import Database  # noqa: E402
+
+DBC = os.path.join(ROOT, "config", "cutbox.dbc")
+BIN = os.environ.get("CUTBOX_BIN_DIR", os.path.join(ROOT, "build", "release", "bin"))
+MONITOR = os.path.join(ROOT, "host_tools", "monitor", "cutbox-monitor")
+_DB = None
+
+
+def db() -> Database:
+    global _DB
+    if _DB is None:
+        _DB = Database(DBC)
+    return _DB
+
+
+def trial_log(out_dir: str, mode: str = "U", shape: str = "L", trace: bool = True) -> str:
+    """A trial's candump log (1 kHz, both buses; BOX_TRACE on the master bus when trace)."""
+    argv = [os.path.join(BIN, "cutbox-trial"), "--mode", mode, "--shape", shape, "--subject", "1", "--out", out_dir,
+            "--no-metrics", "--no-csv", "--quiet"]
+    if trace:
+        src = os.path.join(out_dir + ".trace.toml")
+        with open(src, "w") as fh:
+            fh.write("[trace]\nenable = true\n")
+        argv += ["--params", src]
+    subprocess.run(argv, check=True)
+    return os.path.join(out_dir, "trial.log")
+
+
+def encode(name: str, values: dict, counter: int) -> bytes:
+    """A frame of message `name` with these raw-scaled physical values (others 0),
+    its alive counter and E2E CRC (no MAC: the monitor does not verify it)."""
+    m = db().message(name)
+    v = 0
+    for s in m.signals:
+        if s.name in ("E2E_CRC", "E2E_Counter") or s.name not in values:
+            continue
+        raw = round((values[s.name] - s.offset) / s.factor)
+        v |= (raw & ((1 << s.length) - 1)) << s.start_bit
+    v |= (counter & 0xFF) << m.signal("E2E_Counter").start_bit
+    data = bytearray(v.to_bytes(m.length, "little"))
+    crc = binascii.crc_hqx(bytes(data[2:]) + bytes((m.data_id & 0xFF, m.data_id >> 8)), 0xFFFF)
+    data[0], data[1] = crc & 0xFF, crc >> 8
+    return bytes(data)
+
+
+def candump_line(t: float, iface: str, can_id: int, data: bytes, fd: bool = True) -> str:
+    sep = "##1" if fd else "#"
+    return f"({t:.6f}) {iface} {can_id:03X}{sep}{data.hex().upper()}\n"
+
+
+def fault_tail(last_t: float, cycle: int, n: int = 30, fault: str = "SLAVE_TIMEOUT", sub: int = 1,
+               period: float = 0.001) -> list:
+    """candump lines: n BOX_STATUS page-0 frames in FAULT(fault, sub) after last_t, the slave absent."""
+    d = db()
+    codes = {v: k for k, v in d.value_names("BOX_STATUS", "FaultCode").items()}
+    sid = d.message("BOX_STATUS").can_id
+    out = []
+    for i in range(n):
+        vals = {"State": 4, "Mode": 2, "Page": 0, "FaultCode": codes[fault], "FaultSub": sub, "Cycle": cycle + 10 * i,
+                "FaultCycle": cycle, "AbsentNodes": 2, "MasterAgeCycles": 1, "SlaveAgeCycles": 255, "ChainClosed": 1}
+        out.append(candump_line(last_t + (i + 1) * 10 * period, "vcan0", sid, encode("BOX_STATUS", vals, 200 + i)))
+    return out
+
+
+def tmpdir() -> str:
+    return tempfile.mkdtemp(prefix="cutbox-monitor-test.")
