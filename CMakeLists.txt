@@ -70,7 +70,8 @@ install(TARGETS cutbox cutbox-param cutbox-keys cutbox-console cutbox-sim cutbox
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
 # The Python tools on PATH: links into share/cutbox/host_tools, where they find
 # their modules as they do in the source tree.
-foreach(link "cutbox-doctor=doctor/cutbox-doctor" "cutbox-analyze=analysis/cutbox-analyze")
+foreach(link "cutbox-doctor=doctor/cutbox-doctor" "cutbox-analyze=analysis/cutbox-analyze"
+             "cutbox-monitor=monitor/cutbox-monitor")
   string(REPLACE "=" ";" link_parts "${link}")
   list(GET link_parts 0 link_name)
   list(GET link_parts 1 link_target)

@@ -4,7 +4,7 @@
 #   <prefix>/share/cutbox/config/ params.toml, models.toml, cutbox.dbc, profiles/,
 #                                 examples/, the compiled images (*.cbp)
 #   <prefix>/share/cutbox/host_tools/  the Python tools the C++ tools run
-#                                 (analysis, support, params, doctor)
+#                                 (analysis, support, params, doctor, monitor)
 # plus, installed only: the systemd unit and the CAN FD .network files, docs
 # under share/doc/cutbox, /etc/cutbox (the link keys, root-only) and
 # /var/lib/cutbox (the parameter store).
@@ -68,6 +68,12 @@ string(REPLACE "/var/lib/cutbox/" "${CMAKE_INSTALL_FULL_LOCALSTATEDIR}/lib/cutbo
 string(REPLACE "/etc/cutbox/" "${CMAKE_INSTALL_FULL_SYSCONFDIR}/cutbox/" cutbox_unit "${cutbox_unit}")
 file(GENERATE OUTPUT ${CMAKE_BINARY_DIR}/systemd/system/cutbox.service CONTENT "${cutbox_unit}")
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS cutbox.service)
+# The monitor's unit (docs/monitor.md) likewise.
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/cutbox-monitor.service cutbox_monitor_unit)
+string(REPLACE "/usr/bin/cutbox-monitor " "${CMAKE_INSTALL_FULL_BINDIR}/cutbox-monitor " cutbox_monitor_unit
+               "${cutbox_monitor_unit}")
+file(GENERATE OUTPUT ${CMAKE_BINARY_DIR}/systemd/system/cutbox-monitor.service CONTENT "${cutbox_monitor_unit}")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS cutbox-monitor.service)
 
 # The CAN FD links at the bit rates of the default image.
 set(cutbox_network_dir ${CMAKE_BINARY_DIR}/systemd/network)
@@ -90,8 +96,8 @@ install(FILES examples/soft_walls.toml DESTINATION ${cutbox_share}/config/exampl
 # them for a cell; the daemon exits 4 on them without --emulator).
 install(FILES test.keys DESTINATION ${cutbox_share}/config COMPONENT runtime)
 install(FILES ${cutbox_image_files} DESTINATION ${cutbox_share}/config COMPONENT runtime)
-install(FILES ${CMAKE_BINARY_DIR}/systemd/system/cutbox.service DESTINATION ${CUTBOX_SYSTEMD_DIR}/system
-        COMPONENT runtime)
+install(FILES ${CMAKE_BINARY_DIR}/systemd/system/cutbox.service ${CMAKE_BINARY_DIR}/systemd/system/cutbox-monitor.service
+        DESTINATION ${CUTBOX_SYSTEMD_DIR}/system COMPONENT runtime)
 install(FILES ${cutbox_network_files} DESTINATION ${CUTBOX_SYSTEMD_DIR}/network COMPONENT runtime)
 
 # The Python the installed tools run (cutbox-trial runs cutbox-analyze; every
@@ -105,6 +111,11 @@ install(DIRECTORY ${PROJECT_SOURCE_DIR}/host_tools/analysis/cutbox_analysis
         DESTINATION ${cutbox_share}/host_tools/analysis COMPONENT runtime ${cutbox_py_exclude})
 install(PROGRAMS ${PROJECT_SOURCE_DIR}/host_tools/doctor/cutbox-doctor
         DESTINATION ${cutbox_share}/host_tools/doctor COMPONENT runtime)
+# The monitor: its modules and its page (the vendored uPlot file with its licence).
+install(PROGRAMS ${PROJECT_SOURCE_DIR}/host_tools/monitor/cutbox-monitor
+        DESTINATION ${cutbox_share}/host_tools/monitor COMPONENT runtime)
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/host_tools/monitor/cutbox_monitor ${PROJECT_SOURCE_DIR}/host_tools/monitor/web
+        DESTINATION ${cutbox_share}/host_tools/monitor COMPONENT runtime ${cutbox_py_exclude})
 install(PROGRAMS ${PROJECT_SOURCE_DIR}/host_tools/support/cutbox_version.py
         DESTINATION ${cutbox_share}/host_tools/support COMPONENT runtime)
 install(PROGRAMS ${PROJECT_SOURCE_DIR}/host_tools/params/gen_params.py
@@ -147,7 +158,8 @@ set(cutbox_man_pages
     "cutbox-soak=hours of simulated cutbox operation"
     "cutbox-demo=the cutbox closed-loop cut in simulated time"
     "cutbox-doctor=check a real-time PC against what the cutbox box needs"
-    "cutbox-analyze=the metrics of one cutbox trial log")
+    "cutbox-analyze=the metrics of one cutbox trial log"
+    "cutbox-monitor=watch the cutbox box live: web page, journal events, Prometheus metrics")
 if(CUTBOX_HELP2MAN AND CUTBOX_GZIP_MAN AND NOT CUTBOX_SANITIZE AND NOT CUTBOX_UBSAN_ONLY)
   set(cutbox_man_dir ${CMAKE_BINARY_DIR}/man/man1)
   set(cutbox_man_files)
@@ -161,6 +173,9 @@ if(CUTBOX_HELP2MAN AND CUTBOX_GZIP_MAN AND NOT CUTBOX_SANITIZE AND NOT CUTBOX_UB
       set(man_dep ${man_exe})
     elseif(man_tool STREQUAL "cutbox-analyze")
       set(man_exe ${PROJECT_SOURCE_DIR}/host_tools/analysis/cutbox-analyze)
+      set(man_dep ${man_exe})
+    elseif(man_tool STREQUAL "cutbox-monitor")
+      set(man_exe ${PROJECT_SOURCE_DIR}/host_tools/monitor/cutbox-monitor)
       set(man_dep ${man_exe})
     else()
       set(man_exe $<TARGET_FILE:${man_tool}>)

@@ -56,11 +56,13 @@ set(CPACK_DEBIAN_PACKAGE_HOMEPAGE "https://example.org/cutbox")
 # libnettle8) from dpkg-shlibdeps; python3 for the Python tools. What only some
 # tools use is recommended: the analysis's numpy, scipy, pandas, matplotlib,
 # statsmodels, python-can and canmatrix; the doctor's cyclictest (rt-tests);
+# the monitor's prometheus-client (/metrics) and systemd (the journal; without it
+# the monitor says so and writes its events as JSON Lines only);
 # can-utils and iproute2 for bring-up by hand.
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 set(CPACK_DEBIAN_PACKAGE_DEPENDS "python3")
 set(CPACK_DEBIAN_PACKAGE_RECOMMENDS
-    "rt-tests, iproute2, can-utils, python3-numpy, python3-scipy, python3-pandas, python3-matplotlib, python3-statsmodels, python3-can, python3-canmatrix")
+    "rt-tests, iproute2, can-utils, python3-numpy, python3-scipy, python3-pandas, python3-matplotlib, python3-statsmodels, python3-can, python3-canmatrix, python3-prometheus-client, python3-systemd")
 # A gateway built against the node kit (find_package(cutbox)) needs a compiler
 # and the kit's own dependencies' headers.
 set(CPACK_DEBIAN_PACKAGE_SUGGESTS "systemd, cmake, g++, pkg-config, libeigen3-dev, nettle-dev")

@@ -104,6 +104,14 @@ class Installed(unittest.TestCase):
         self.assertIn(str(SHARE / "config" / "models.toml"), json.dumps(metrics))
         self.assertGreater(metrics["time_s"], 0.0)  # the installed cutbox-analyze ran on the log
         self.assertEqual(metrics["outcome"], "completed", metrics)
+        # The monitor finds its DBC, its modules and its page under share/cutbox.
+        r = run([USR / "bin" / "cutbox-monitor", "--log", out / "trial.log", "--speed", "0", "--no-http", "--summary",
+                 "--quiet", "--journal", "off"])
+        self.assertEqual(r.returncode, 0, r.stdout + r.stderr)
+        doc = json.loads(r.stdout)
+        self.assertEqual((doc["state"], doc["mode"]), ("ACTIVE", "U"))
+        self.assertIn("state ENGAGE -> ACTIVE (U)", [e["text"] for e in doc["events"]])
+        self.assertTrue((SHARE / "host_tools" / "monitor" / "web" / "vendor" / "uPlot.iife.min.js").is_file())
 
     def test_the_installed_unit_verifies_and_names_installed_paths(self):
         unit = (ROOT / "lib" / "systemd" / "system" / "cutbox.service").read_text()
@@ -118,6 +126,15 @@ class Installed(unittest.TestCase):
         r = run(["systemd-analyze", "verify", "--man=no", copy])
         self.assertEqual(r.returncode, 0, r.stdout + r.stderr)
         self.assertEqual(r.stderr.strip(), "", "systemd-analyze verify warns")
+        mon = (ROOT / "lib" / "systemd" / "system" / "cutbox-monitor.service").read_text()
+        self.assertIn("ExecStart=/usr/bin/cutbox-monitor --if can0 --if can1 ", mon)
+        exec_line = next(x for x in mon.splitlines() if x.startswith("ExecStart="))
+        self.assertNotIn("--allow-requests", exec_line, "the installed monitor only listens")
+        copy = WORK / "cutbox-monitor.service"
+        copy.write_text(mon.replace("ExecStart=/usr/bin/cutbox-monitor ", f"ExecStart={USR}/bin/cutbox-monitor "))
+        r = run(["systemd-analyze", "verify", "--man=no", copy])
+        self.assertEqual(r.returncode, 0, r.stdout + r.stderr)
+        self.assertEqual(r.stderr.strip(), "", "systemd-analyze verify warns on cutbox-monitor.service")
         for role, iface in (("master", "can0"), ("slave", "can1")):
             net = (ROOT / "lib" / "systemd" / "network" / f"80-cutbox-{role}.network").read_text()
             self.assertIn(f"Name={iface}", net)
