@@ -36,7 +36,7 @@ BUS_NAME=main-job
 . "$(dirname "$0")/buslib.sh"
 
 prog=main-job.sh
-usage_lines="usage: main-job.sh [--shape hold|line|bend|slant|index] [--out DIR] [--master-if IF] [--slave-if IF]"
+usage_lines="usage: main-job.sh [--shape hold|line|bend|slant|index] [--out DIR] [--master-if IF] [--slave-if IF] [--monitor-log FILE]"
 # The command-line conventions of every cutbox tool (rtos_shim/command_line.h),
 # judged before anything needs the harness: --help: the usage and the comment
 # above on stdout, exit 0; --version: the commit and the parameter schema,
@@ -49,6 +49,9 @@ show_help() {
   echo "             bend, slant or index (the fourth engagement is always U with index)"
   echo "  --out DIR  parent of the run directory (default \$CUTBOX_BUILD_DIR/main-job, build/release/main-job)"
   echo "  --master-if IF, --slave-if IF  the buses (default vcan0, vcan1; two CAN FD controllers: a bench)"
+  echo "  --monitor-log FILE  BOX_TRACE on (on vcan2, its own interface, where the harness can make it; else on"
+  echo "             the master bus) and the recording written into FILE as it goes (cutbox-record --follow),"
+  echo "             for cutbox-monitor --follow FILE (host_tools/run-main --monitor starts it on the host)"
   echo "  -h, --help this help; --version: the version (git commit, parameter schema)"
   echo
   sed -n '2,/^set -/{/^#/{s/^# \{0,1\}//;p}}' "${BASH_SOURCE[0]}"
@@ -57,6 +60,7 @@ show_help() {
 show_version() { exec /usr/bin/python3 "$(dirname "$0")/../support/cutbox_version.py" "$prog"; }
 usage_error() { printf "%s: %s\n%s\nTry '%s --help'.\n" "$prog" "$1" "$usage_lines" "$prog" >&2; exit 2; }
 
+monitor_log=""
 shape=line  # slant: T mode cuts sideways into the clay and faults OUTPUT_LIMIT (see the closing note of 2026-12-13)
 out=""
 while [[ $# -gt 0 ]]; do
@@ -65,6 +69,8 @@ while [[ $# -gt 0 ]]; do
     --shape=*) shape=${1#*=}; shift ;;
     --out) [[ $# -ge 2 && -n $2 ]] || usage_error "--out needs a directory"; out=$2; shift 2 ;;
     --out=*) out=${1#*=}; [[ -n $out ]] || usage_error "--out needs a directory"; shift ;;
+    --monitor-log) [[ $# -ge 2 && -n $2 ]] || usage_error "--monitor-log needs a file"; monitor_log=$2; shift 2 ;;
+    --monitor-log=*) monitor_log=${1#*=}; [[ -n $monitor_log ]] || usage_error "--monitor-log needs a file"; shift ;;
     --master-if | --slave-if)
       [[ $# -ge 2 && -n $2 ]] || usage_error "$1 needs an interface name"
       [[ $1 == --master-if ]] && BUS_MASTER_IF=$2 || BUS_SLAVE_IF=$2; shift 2 ;;
@@ -88,10 +94,30 @@ store=$BUS_DIR/params.store
 log=$BUS_DIR/bus.log
 profile=$([[ $BUS_ROUTE == uml ]] && echo "emulator profile, $BUS_PERIOD_US us period" || echo "default parameters, $BUS_PERIOD_US us period")
 bus_log "route $BUS_ROUTE: $profile ($(basename "$BUS_IMAGE")); run directory $BUS_DIR"
-"$BUS_BIN/cutbox-param" flash "$BUS_IMAGE" --store "$store" || bus_die "flashing $BUS_IMAGE failed"
+image=$BUS_IMAGE
+rec_ifs=$BUS_MASTER_IF,$BUS_SLAVE_IF
+box_args=()
+rec_args=()
+if [[ -n $monitor_log ]]; then
+  # The monitor's plots need BOX_TRACE: the route's image with trace.enable, the
+  # trace on an interface of its own where the harness lets us make one.
+  bus_params_with "$BUS_DIR/monitor.toml" "[trace]\nenable = true"
+  image=$BUS_DIR/monitor.cbp
+  "$BUS_BIN/cutbox-param" compile "$BUS_DIR/monitor.toml" -o "$image" >/dev/null || bus_die "compiling the trace image failed"
+  if [[ $BUS_ROUTE == uml ]] && ip link add dev vcan2 type vcan 2>/dev/null && ip link set vcan2 mtu 72 up; then
+    box_args=(--trace-if vcan2)
+    rec_ifs=$rec_ifs,vcan2
+    bus_log "monitor: BOX_TRACE on vcan2 (its own interface)"
+  else
+    bus_log "monitor: BOX_TRACE on the master bus (no interface of its own here)"
+  fi
+  log=$monitor_log
+  rec_args=(--follow)
+fi
+"$BUS_BIN/cutbox-param" flash "$image" --store "$store" || bus_die "flashing $image failed"
 
-bus_start rec "$BUS_BIN/cutbox-record" --if "$BUS_MASTER_IF,$BUS_SLAVE_IF" -o "$log"
-bus_start_box --store "$store"
+bus_start rec "$BUS_BIN/cutbox-record" "${rec_args[@]}" --if "$rec_ifs" -o "$log"
+bus_start_box --store "$store" "${box_args[@]}"
 BUS_MASTER_ARGS="--shape $shape,$shape,$shape,index" BUS_SLAVE_ARGS="--force-bias 0.8,-0.4,0.3,0" \
   bus_start_sims --store "$store"
 bus_log "box and both simulators up; shapes: $shape for T, U and C, then index in U"
