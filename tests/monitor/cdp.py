@@ -50,7 +50,8 @@ class Browser:
     """A headless Chromium driven over the CDP pipe; use it as a context manager."""
 
     def __init__(self, width: int = 1280, height: int = 900, timeout: float = 30.0,
-                 executable: str = "/usr/bin/chromium") -> None:
+                 executable: str = "/usr/bin/chromium", nice: int = 0) -> None:
+        """nice: the browser's niceness (e.g. 19 beside a guest whose timing is measured)."""
         self.width, self.height, self.timeout = width, height, timeout
         self._lock, self._cond = threading.Lock(), threading.Condition()  # pipe writes; all state below
         self._replies: Dict[int, Dict[str, Any]] = {}
@@ -67,6 +68,8 @@ class Browser:
             a, b = (fcntl.fcntl(fd, fcntl.F_DUPFD_CLOEXEC, 10) for fd in (child_in, child_out))  # clear of 3, 4
             os.dup2(a, 3)
             os.dup2(b, 4)
+            if nice:
+                os.nice(nice)
         argv = [executable, *FLAGS, "--user-data-dir=%s/profile" % self._tmp,
                 "--window-size=%d,%d" % (width, height), "about:blank"]
         try:  # PEP 446: our other fds are non-inheritable, so close_fds=False leaks nothing

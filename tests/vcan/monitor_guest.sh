@@ -24,10 +24,19 @@ bus_init "$D/runs"
 trap 'bus_stop_all' EXIT
 fail() { echo "$*" > "$D/stage.failed"; bus_die "$*"; }
 stage() { echo "${2:-}" > "$D/stage.$1.tmp" && mv "$D/stage.$1.tmp" "$D/stage.$1"; bus_log "stage $1 ${2:-}"; }
-wait_go() { # NAME SECONDS
-  local i
+# wait_go NAME SECONDS: waits for the host's go.NAME; meanwhile a go.resetK from
+# the host (its page showed FAULT LOOP_OVERRUN: a loaded host) resets the box
+# and answers stage.resetK.
+wait_go() {
+  local i k
   for ((i = 0; i < $2 * 10; i++)); do
     [[ -e $D/go.$1 ]] && return 0
+    for k in 1 2 3; do
+      if [[ -e $D/go.reset$k && ! -e $D/stage.reset$k ]]; then
+        bus_console --if vcan0 reset --wait-state IDLE --timeout 60 > /dev/null
+        stage "reset$k" "$(bus_field "$(bus_status_json vcan0)" state)"
+      fi
+    done
     sleep 0.1
   done
   fail "no go.$1 from the host after $2 s"

@@ -30,8 +30,11 @@ import time
 
 import v2frames as v2
 
-R = v2.Report("monitor_requests")
 HERE = os.path.dirname(os.path.realpath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "monitor"))
+import procs  # noqa: E402
+
+R = v2.Report("monitor_requests")
 MONITOR = os.path.join(HERE, "..", "..", "host_tools", "monitor", "cutbox-monitor")
 
 
@@ -42,12 +45,6 @@ def status(bin_dir: str, state_file: str) -> dict | None:
         return json.loads(r.stdout)
     except ValueError:
         return None
-
-
-def cpu_s(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as fh:
-        f = fh.read().rsplit(")", 1)[1].split()
-    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
 
 
 class Api:
@@ -136,9 +133,9 @@ def main() -> int:
         t = threading.Thread(target=sse_client, args=(api, stop, got), daemon=True)
         t.start()
         time.sleep(1.0)
-        s2, c0, w0 = status(a.bin, st_file), cpu_s(mon.pid), time.monotonic()
+        s2, c0, w0 = status(a.bin, st_file), procs.cpu_s(mon.pid), time.monotonic()
         time.sleep(a.window_s)
-        s3, c1, w1 = status(a.bin, st_file), cpu_s(mon.pid), time.monotonic()
+        s3, c1, w1 = status(a.bin, st_file), procs.cpu_s(mon.pid), time.monotonic()
         without = s1["missed_deadlines"] - s0["missed_deadlines"]
         with_mon = s3["missed_deadlines"] - s2["missed_deadlines"]
         cyc_without = (s1["cycle"] - s0["cycle"]) & 0xFFFFFFFF
@@ -193,13 +190,9 @@ def main() -> int:
         time.sleep(0.5)
         stop.set()
     finally:
-        mon.terminate()
-        try:
-            mon.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            mon.kill()
-    R.check(mon.returncode == 0, f"the monitor exited {mon.returncode} on SIGTERM")
-    evs = [json.loads(x) for x in open(events)] if os.path.exists(events) else []
+        rc = procs.stop(mon)
+    R.check(rc == 0, f"the monitor exited {rc} on SIGTERM")
+    evs = procs.read_jsonl(events)
     texts = [e["text"] for e in evs]
     R.check(any(e["kind"] == "reset" for e in evs), "the events hold the reset")
     R.check(any("-> ACTIVE (U)" in x for x in texts) and any("ACTIVE -> IDLE" in x for x in texts),

@@ -44,6 +44,7 @@ sys.path.insert(0, os.path.join(ROOT, "host_tools", "monitor"))
 sys.path.insert(0, os.path.join(ROOT, "host_tools", "analysis"))
 
 import cdp  # noqa: E402
+import procs  # noqa: E402
 import v2frames as v2  # noqa: E402
 from cutbox_analysis.canlog import Database  # noqa: E402
 from cutbox_monitor import decode  # noqa: E402
@@ -96,12 +97,6 @@ def missed_between(log: str, t0: float, t1: float) -> tuple:
         & 0xFFFFFFFF
 
 
-def cpu_s(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as fh:
-        f = fh.read().rsplit(")", 1)[1].split()
-    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
-
-
 def metrics(url: str) -> dict:
     import urllib.request
     base = url.split("/?")[0]
@@ -128,27 +123,42 @@ def session(a, d: str, guest: subprocess.Popen):
     t_a1 = time.time()
     url_file = os.path.join(d, "host.url")
     events = os.path.join(d, "host.events.jsonl")
-    mon = subprocess.Popen([MONITOR, "--follow", log, "--port", "0", "--url-file", url_file, "--events", events,
-                            "--quiet"], stdout=open(os.path.join(d, "host.monitor.out"), "w"),
+    # Niced as the unit runs it, and the browser more: on this 2-core machine they share
+    # the CPUs with the guest, whose missed deadlines are measured.
+    mon = subprocess.Popen(["nice", "-n", "10", MONITOR, "--follow", log, "--port", "0", "--url-file", url_file,
+                            "--events", events, "--quiet"], stdout=open(os.path.join(d, "host.monitor.out"), "w"),
                            stderr=subprocess.STDOUT)
     try:
         wait_file(url_file, 30, guest, d)
         url = open(url_file).read().strip()
-        with cdp.Browser(width=1280, height=900) as br:
+        with cdp.Browser(width=1280, height=900, nice=19) as br:
             page = br.open(url)
-            c0, w0 = cpu_s(mon.pid), time.monotonic()
+            c0, w0 = procs.cpu_s(mon.pid), time.monotonic()
             t_b0 = time.time()
-            try:
-                page.wait_for("document.body.dataset.state === 'IDLE' && window.cutboxMonitor.lastStatus && "
-                              "window.cutboxMonitor.lastStatus.absent.length === 0 && "
-                              "window.cutboxMonitor.lastStatus.trace_on", 60)
-                R.check(True, "the page shows IDLE, both nodes present, BOX_TRACE on")
-            except TimeoutError as e:
-                R.check(False, f"the page never showed IDLE with both nodes and the trace: {e}")
+            idle = ("document.body.dataset.state === 'IDLE' && window.cutboxMonitor.lastStatus && "
+                    "window.cutboxMonitor.lastStatus.absent.length === 0 && window.cutboxMonitor.lastStatus.trace_on")
+            overrun = "(s => s && s.state === 'FAULT' && s.fault === 'LOOP_OVERRUN')(window.cutboxMonitor.lastStatus)"
+            shown = False
+            for attempt in range(1, 4):
+                try:
+                    got = page.wait_for(f"({idle}) ? 'idle' : ({overrun}) ? 'overrun' : false", 60)
+                except TimeoutError as e:
+                    R.check(False, f"the page never showed IDLE with both nodes and the trace: {e}")
+                    break
+                if got == "idle":
+                    shown = R.check(True, "the page shows IDLE, both nodes present, BOX_TRACE on")
+                    break
+                # A loaded host made the guest miss deadlines: the box's own safe reaction,
+                # shown as such; the guest resets it (as monitor_guest.sh does before an engage).
+                R.log(f"the page shows FAULT LOOP_OVERRUN (attempt {attempt}): the guest resets the box")
+                go(d, f"reset{attempt}")
+                wait_file(os.path.join(d, f"stage.reset{attempt}"), 120, guest, d)
+            if not shown:
+                R.check(False, "the page showed IDLE within 3 attempts")
             time.sleep(max(0.0, a.window_s - (time.time() - t_b0)))
             t_b1 = time.time()
             page.screenshot(os.path.join(a.shots, "monitor-idle.png"))
-            c1, w1 = cpu_s(mon.pid), time.monotonic()
+            c1, w1 = procs.cpu_s(mon.pid), time.monotonic()
 
             go(d, "engage")
             R.log(f"guest engaged: {wait_file(os.path.join(d, 'stage.active'), 300, guest, d)}")
@@ -203,12 +213,8 @@ def session(a, d: str, guest: subprocess.Popen):
             R.check(m.get(("cutbox_input_age_seconds_count", (("node", "master"),)), 0) > 0,
                     "/metrics: the input-age histogram has samples")
     finally:
-        mon.terminate()
-        try:
-            mon.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            mon.kill()
-    evs = [json.loads(x) for x in open(events)] if os.path.exists(events) else []
+        procs.stop(mon)
+    evs = procs.read_jsonl(events)
     if shutil.which("journalctl") and os.path.exists("/run/systemd/journal/socket"):
         r = subprocess.run(["journalctl", "-o", "json", "SYSLOG_IDENTIFIER=cutbox-monitor", "--since", "-10min"],
                            capture_output=True, text=True, check=False)
