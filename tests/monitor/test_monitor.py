@@ -165,6 +165,23 @@ class ModelTest(unittest.TestCase):
         self.assertEqual((snap["state"], snap["fault"]), ("IDLE", "NONE"))
         self.assertEqual(mon.faults["SLAVE_TIMEOUT"], 1)
 
+    def test_a_box_that_starts_again_is_followed_not_ignored(self):
+        db = fx.db()
+        mon = model.Monitor(names(db))
+        dec = decode.Decoder(db)
+        sid = db.message("BOX_STATUS").can_id
+        lines = [fx.candump_line(1.0 + i * 0.01, "vcan0", sid, fx.encode("BOX_STATUS", {
+            "State": 3, "Mode": 1, "Page": 0, "Cycle": 50_000 + 10 * i, "ChainClosed": 1}, i)) for i in range(5)]
+        lines.append(fx.candump_line(1.05, "vcan1", sid, fx.encode("BOX_STATUS", {
+            "State": 3, "Mode": 1, "Page": 0, "Cycle": 50_030, "ChainClosed": 1}, 3)))  # the other bus's copy
+        lines += [fx.candump_line(9.0 + i * 0.01, "vcan0", sid, fx.encode("BOX_STATUS", {
+            "State": 1, "Page": 0, "Cycle": 1 + 10 * i, "ChainClosed": 1}, 100 + i)) for i in range(3)]
+        feed_log(mon, dec, lines)
+        texts = [e["text"] for e in mon.events]
+        self.assertEqual(texts, ["box seen: ACTIVE", "box restarted: cycle 50040 -> 1", "box seen: IDLE"])
+        self.assertEqual((mon.snapshot()["state"], mon.snapshot()["cycle"]), ("IDLE", 21))
+        self.assertEqual(mon.age_n["master"], 5 + 3, "the other bus's copy of cycle 50030 taken once")
+
     def test_status_taken_once_per_cycle_from_both_buses(self):
         mon = self.run_session()
         n_status = sum(1 for f in frames_of(_LOGS["trace"]) if f.can_id == 0x130 and f.iface == "vcan0")

@@ -6,7 +6,8 @@ the web server's threads (snapshot, take_updates, metrics): one lock.
 
 Events. The monitor compares each new BOX_STATUS page 0 (taken once per box
 cycle: the box sends it on more than one bus) with the previous one and emits
-an event for: a state change (a FAULT -> IDLE one is a reset), a new fault
+an event for: a state change (a FAULT -> IDLE one is a reset), a box that started again (its
+cycle went far back), a new fault
 (code or sub-code), a change of the box's last supervisor event (refusals,
 ENGAGE_ACCEPTED, DISENGAGED, ...), and a node going absent or present again.
 The box latches its last event: the same refusal twice in a row is one change.
@@ -31,6 +32,9 @@ NODE_BITS = {"master": 1, "slave": 2}
 #: Input-age histogram buckets (seconds): 1, 2, 5 ms ... up to the slowest timeout.
 AGE_BUCKETS = (0.001, 0.002, 0.005, 0.010, 0.020, 0.050, 0.100, 0.200, 0.500)
 SERIES = ("fm_x", "fm_y", "fm_z", "f_lat", "d_tot_mm", "yaw_err_deg")
+#: A status whose cycle is this far behind the last one is a box that started
+#: again (its cycle counts from 1), not a late copy from the other bus.
+RESTART_BACK_CYCLES = 1000
 
 
 def _serial_newer(a: int, b: int) -> bool:
@@ -109,9 +113,13 @@ class Monitor:
             self.page1 = v
             return
         cyc = int(v.get("Cycle", 0))
+        restarted = False
         if self.last_cycle is not None and not _serial_newer(cyc, self.last_cycle):
-            return  # the same status from another bus, or an older one
+            if (self.last_cycle - cyc) & 0xFFFFFFFF <= RESTART_BACK_CYCLES:
+                return  # the same status from another bus, or an older one
+            restarted = True  # the cycle went far back: the box started again
         prev = self.page0
+        old_cycle = self.last_cycle
         self.page0, self.status_t, self.last_cycle = v, t, cyc
         for node in NODE_BITS:
             age = v.get("MasterAge" if node == "master" else "SlaveAge")
@@ -121,6 +129,9 @@ class Monitor:
                 self.age_sum[node] += age
                 self.age_n[node] += 1
         self.version += 1
+        if restarted:
+            self._event(t, v, "restart", f"box restarted: cycle {old_cycle} -> {cyc}", prio=4)
+            prev = None  # judged afresh, as at the first status
         self._judge(prev, v, t)
         self.changed.notify_all()
 
