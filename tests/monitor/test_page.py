@@ -39,7 +39,6 @@ class Writer(threading.Thread):
         self.limit = 0
         self.pos = 0
         self.cv = threading.Condition()
-        self.done = False
         self.start()
 
     def release(self, upto: int):
@@ -79,7 +78,6 @@ class Writer(threading.Thread):
                 if self.pos % 50 == 0:
                     fh.flush()
             fh.flush()
-        self.done = True
 
 
 class PageTest(unittest.TestCase):

@@ -724,6 +724,12 @@ class Database:
             raise DbcError(f"CAN database {self.path} has no message {name}")
         return m
 
+    def transmitter(self, can_id: int) -> str | None:
+        """The DBC's sending node of a message (BO_ ... NODE), or None."""
+        fr = self._frames.get(can_id)
+        tx = getattr(fr, "transmitters", None) if fr is not None else None
+        return str(tx[0]) if tx else None
+
     def value_names(self, message: str, signal: str) -> dict:
         """The DBC's value table (VAL_) of one signal: {raw value: name}, empty when it has none."""
         fr = self._frames[self.message(message).can_id]

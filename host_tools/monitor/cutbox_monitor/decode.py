@@ -59,10 +59,7 @@ class Decoder:
         self.db = db
         self._msgs = {}
         for can_id, m in db.messages.items():
-            sender = None
-            fr = db._frames.get(can_id)  # noqa: SLF001 (the transmitter is not in MessageLayout)
-            if fr is not None and getattr(fr, "transmitters", None):
-                sender = SENDERS.get(str(fr.transmitters[0]).upper())
+            sender = SENDERS.get((db.transmitter(can_id) or "").upper())
             sel = m.selector
             self._msgs[can_id] = (m, _compile(m), sel.name if sel else None, sender)
         self._last_counter = {}

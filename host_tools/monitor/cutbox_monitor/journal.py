@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import threading
 
 SOCKET = "/run/systemd/journal/socket"
@@ -68,7 +67,3 @@ class Journal:
     def close(self):
         if self.events is not None:
             self.events.close()
-
-
-def stderr_journal(mode: str, events_path: str | None, quiet: bool) -> Journal:
-    return Journal(mode, events_path, None if quiet else sys.stdout)

@@ -30,9 +30,8 @@ from . import model
 
 
 class _Collector:
-    def __init__(self, mon: model.Monitor, follow_clock: bool):
+    def __init__(self, mon: model.Monitor):
         self.mon = mon
-        self.follow_clock = follow_clock
 
     def collect(self):
         mon = self.mon
@@ -97,14 +96,14 @@ class _Collector:
         yield g
         yield GaugeMetricFamily("cutbox_trace_on", "1 while BOX_TRACE frames arrive",
                                 value=1 if snap["trace_on"] else 0)
-        if snap["newest_t"] is not None and self.follow_clock:
+        if snap["newest_t"] is not None:
             yield GaugeMetricFamily("cutbox_monitor_frame_age_seconds", "now - the newest frame's time",
                                     value=max(0.0, time.time() - snap["newest_t"]))
 
 
-def registry(mon: model.Monitor, follow_clock: bool = True) -> CollectorRegistry:
+def registry(mon: model.Monitor) -> CollectorRegistry:
     r = CollectorRegistry(auto_describe=False)
-    r.register(_Collector(mon, follow_clock))
+    r.register(_Collector(mon))
     return r
 
 

@@ -59,7 +59,6 @@ class Monitor:
         self.event_serial = 0
         self.version = 0  # bumped on every status or event change
         self.frames = collections.Counter()  # (node, verdict) -> n
-        self.by_message = collections.Counter()
         self.faults = collections.Counter()
         self.age_hist = {n: [0] * (len(AGE_BUCKETS) + 1) for n in NODE_BITS}
         self.age_sum = {n: 0.0 for n in NODE_BITS}
@@ -82,8 +81,6 @@ class Monitor:
         with self.lock:
             node = sender or "unknown"
             self.frames[(node, verdict)] += 1
-            if name:
-                self.by_message[(name, verdict)] += 1
             if self.frame_seconds is not None:
                 self.bus_bits[iface] += self.frame_seconds(length, fd)
                 self.bus_first_t.setdefault(iface, t)
@@ -261,9 +258,8 @@ class Monitor:
         with self.lock:
             self._flush_if_old()
             evs = [e for e in self.events if e["serial"] > since_event]
-            n_new = self._point_serial - since_point
-            pts = list(self._points)[-n_new:] if 0 < n_new <= len(self._points) else (
-                list(self._points) if n_new > 0 else [])
+            n = min(self._point_serial - since_point, len(self._points))
+            pts = [self._points[i] for i in range(len(self._points) - n, len(self._points))]  # the newest n
             return self._snapshot(), evs, pts, self._point_serial
 
     def _flush_if_old(self):

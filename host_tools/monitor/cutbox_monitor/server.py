@@ -101,7 +101,6 @@ class Server(socketserver.ThreadingMixIn, http.server.HTTPServer):
         self.token = secrets.token_urlsafe(32)
         self.registry = metrics_mod.registry(mon) if metrics_mod is not None else None
         self.stopping = threading.Event()
-        self.sse_clients = 0
         super().__init__(("127.0.0.1", port), Handler)
         self.port = self.server_address[1]
         self.hosts = {f"127.0.0.1:{self.port}", f"localhost:{self.port}"}
@@ -246,7 +245,6 @@ class Handler(http.server.BaseHTTPRequestHandler):
         srv, mon = self.server, self.server.mon
         period = 1.0 / srv.rate_hz
         since_ev, since_pt, version, last = 0, 0, -1, 0.0
-        srv.sse_clients += 1
         try:
             while not srv.stopping.is_set():
                 version = mon.wait(version, period)
@@ -262,9 +260,7 @@ class Handler(http.server.BaseHTTPRequestHandler):
                 self.wfile.write(b"event: status\ndata: " + data.encode() + b"\n\n")
                 self.wfile.flush()
         except (BrokenPipeError, ConnectionResetError, ValueError):
-            pass
-        finally:
-            srv.sse_clients -= 1
+            pass  # the page went away
 
 
 def _clean(x):
