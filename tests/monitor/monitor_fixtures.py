@@ -4,7 +4,6 @@ values (to write a fault into a log the simulation would not produce)."""
 
 from __future__ import annotations
 
-import binascii
 import os
 import subprocess
 import sys
@@ -14,12 +13,16 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__
 sys.path.insert(0, os.path.join(ROOT, "host_tools", "monitor"))
 sys.path.insert(0, os.path.join(ROOT, "host_tools", "analysis"))
 
+sys.path.insert(0, os.path.join(ROOT, "tests", "vcan"))
+
+import v2frames  # noqa: E402
 from cutbox_analysis.canlog import Database  # noqa: E402
 
 DBC = os.path.join(ROOT, "config", "cutbox.dbc")
 BIN = os.environ.get("CUTBOX_BIN_DIR", os.path.join(ROOT, "build", "release", "bin"))
 MONITOR = os.path.join(ROOT, "host_tools", "monitor", "cutbox-monitor")
 _DB = None
+_CODEC = None
 
 
 def db() -> Database:
@@ -43,20 +46,13 @@ def trial_log(out_dir: str, mode: str = "U", shape: str = "L", trace: bool = Tru
 
 
 def encode(name: str, values: dict, counter: int) -> bytes:
-    """A frame of message `name` with these raw-scaled physical values (others 0),
-    its alive counter and E2E CRC (no MAC: the monitor does not verify it)."""
-    m = db().message(name)
-    v = 0
-    for s in m.signals:
-        if s.name in ("E2E_CRC", "E2E_Counter") or s.name not in values:
-            continue
-        raw = round((values[s.name] - s.offset) / s.factor)
-        v |= (raw & ((1 << s.length) - 1)) << s.start_bit
-    v |= (counter & 0xFF) << m.signal("E2E_Counter").start_bit
-    data = bytearray(v.to_bytes(m.length, "little"))
-    crc = binascii.crc_hqx(bytes(data[2:]) + bytes((m.data_id & 0xFF, m.data_id >> 8)), 0xFFFF)
-    data[0], data[1] = crc & 0xFF, crc >> 8
-    return bytes(data)
+    """A frame of message `name` with these physical values (others 0), its alive
+    counter and E2E CRC, by the vcan tests' codec (no MAC: the monitor does not
+    verify it)."""
+    global _CODEC
+    if _CODEC is None:
+        _CODEC = v2frames.Codec(DBC)
+    return _CODEC.encode(name, values, counter)
 
 
 def candump_line(t: float, iface: str, can_id: int, data: bytes, fd: bool = True) -> str:

@@ -46,7 +46,7 @@ sys.path.insert(0, os.path.join(ROOT, "host_tools", "analysis"))
 import cdp  # noqa: E402
 import procs  # noqa: E402
 import v2frames as v2  # noqa: E402
-from cutbox_analysis.canlog import Database  # noqa: E402
+from cutbox_analysis.canlog import Database, parse_candump_line  # noqa: E402
 from cutbox_monitor import decode  # noqa: E402
 from prometheus_client.parser import text_string_to_metric_families  # noqa: E402
 
@@ -79,14 +79,10 @@ def missed_between(log: str, t0: float, t1: float) -> tuple:
     first = last = None
     with open(log) as fh:
         for line in fh:
-            parts = line.split()
-            if len(parts) != 3 or not parts[2].startswith(f"{sid:03X}#"):
+            f, _ = parse_candump_line(line)
+            if f is None or f.can_id != sid or not t0 <= f.t_us / 1e6 <= t1:
                 continue
-            t = float(parts[0][1:-1])
-            if not t0 <= t <= t1:
-                continue
-            hexdata = parts[2].split("#", 2)[-1][1:] if "##" in parts[2] else parts[2].split("#")[1]
-            _, verdict, v = dec.decode(parts[1], sid, bytes.fromhex(hexdata))
+            _, verdict, v = dec.decode(f.iface, sid, f.data)
             if verdict != "good" or int(v.get("Page", 0)) != 0:
                 continue
             first = first or v

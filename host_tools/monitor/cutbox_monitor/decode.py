@@ -9,18 +9,17 @@ signal against canmatrix's path on recorded frames).
 
 The protocol rules are the analysis's (canlog.py): a frame of another length
 than the DBC's is bad; the E2E CRC (CRC-16/CCITT-FALSE over bytes 2.. and the
-data ID, binascii.crc_hqx) must match; a repeated alive counter on the same
+data ID, canlog.crc16_ccitt_false) must match; a repeated alive counter on the same
 interface is stale; a signed signal at its most negative raw value is "not
 available" (NaN). Multiplexed messages decode the page's signals only.
 """
 
 from __future__ import annotations
 
-import binascii
 import math
 from dataclasses import dataclass
 
-from cutbox_analysis.canlog import Database, MessageLayout
+from cutbox_analysis.canlog import Database, MessageLayout, crc16_ccitt_false
 
 GOOD, BAD_LENGTH, BAD_CRC, STALE, UNKNOWN = "good", "bad_length", "bad_crc", "stale", "unknown"
 
@@ -80,7 +79,7 @@ class Decoder:
         if len(data) != m.length:
             return m.name, BAD_LENGTH, None
         if m.data_id is not None and m.length >= 3:
-            crc = binascii.crc_hqx(bytes(data[2:]) + bytes((m.data_id & 0xFF, m.data_id >> 8)), 0xFFFF)
+            crc = crc16_ccitt_false(bytes(data[2:]) + bytes((m.data_id & 0xFF, m.data_id >> 8)))
             if crc != (data[0] | (data[1] << 8)):
                 return m.name, BAD_CRC, None
             key = (iface, can_id)
